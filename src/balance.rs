@@ -1,0 +1,263 @@
+//! Equiangular balance correction (paper sec. 2.2, eq. 11).
+//!
+//! Each tumble inclination (band) is split into four tool-face quadrants.
+//! A quadrant has a middle point and two points symmetric about it, at
+//! `T_n = (n - 0.5)·30°`; with the three residual vectors `dÊ` and the three
+//! gravity vectors `G` as columns, the cell's residual matrix is
+//! `dS = dÊ · G⁻¹`, and the correction is `G ← G - dS G`.
+//!
+//! Beyond the paper, so that a tool turning slowly sees no step:
+//! * across a quadrant edge the two cells are blended with a smoothstep over
+//!   the 30° between the last balance point of one quadrant and the first of
+//!   the next, so each cell is used alone at its own three points;
+//! * across inclination, the two neighbouring bands' corrections are
+//!   interpolated linearly;
+//! * towards vertical, below the first band, the quadrant-specific part fades
+//!   into the mean of the four cells, since tool face (and so the quadrant)
+//!   is undefined at vertical.
+//!
+//! Two variants: `three_point` (the paper: each cell from its three balance
+//! points) and `all_stations` (all four cells of a band fitted together, by
+//! least squares, from every station of the band, with the same blending).
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// How far (degrees) a station may be from a balance position and count.
+pub const POSITION_TOLERANCE_DEG: f64 = 0.1;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BalanceVariant {
+    ThreePoint,
+    AllStations,
+}
+
+impl BalanceVariant {
+    pub const ALL: [BalanceVariant; 2] = [BalanceVariant::ThreePoint, BalanceVariant::AllStations];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BalanceVariant::ThreePoint => "three_point",
+            BalanceVariant::AllStations => "all_stations",
+        }
+    }
+}
+
+/// The 12 balance tool faces, degrees.
+pub fn balance_positions_deg() -> [f64; 12] {
+    std::array::from_fn(|n| (n as f64 + 0.5) * 30.0)
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// Weights of the four quadrant cells at tool face `toolface_deg`; they sum to 1.
+pub fn quadrant_weights(toolface_deg: f64) -> [f64; 4] {
+    let u = toolface_deg.rem_euclid(360.0);
+    let q = ((u / 90.0) as usize).min(3);
+    let offset = u - 90.0 * q as f64;
+    let mut w = [0.0; 4];
+    if offset < 15.0 {
+        let own = smoothstep((offset + 15.0) / 30.0);
+        w[q] = own;
+        w[(q + 3) % 4] = 1.0 - own;
+    } else if offset > 75.0 {
+        let own = smoothstep((105.0 - offset) / 30.0);
+        w[q] = own;
+        w[(q + 1) % 4] = 1.0 - own;
+    } else {
+        w[q] = 1.0;
+    }
+    w
+}
+
+/// The quadrant a tool face falls in, 0..3.
+pub fn quadrant_of(toolface_deg: f64) -> usize {
+    ((toolface_deg.rem_euclid(360.0) / 90.0) as usize).min(3)
+}
+
+/// One station's tumble-stage residual.
+#[derive(Debug, Clone, Copy)]
+pub struct Residual {
+    pub toolface_deg: f64,
+    /// Reference gravity.
+    pub gravity: Vector3<f64>,
+    /// Tumble-corrected minus reference.
+    pub residual: Vector3<f64>,
+}
+
+/// Paper eq. 11 for one quadrant: finds its three balance points.
+pub fn three_point_cell(quadrant: usize, residuals: &[Residual]) -> Result<Matrix3<f64>, String> {
+    let positions = &balance_positions_deg()[3 * quadrant..3 * quadrant + 3];
+    let mut g = Matrix3::zeros();
+    let mut de = Matrix3::zeros();
+    let mut missing = Vec::new();
+    for (col, &p) in positions.iter().enumerate() {
+        match residuals.iter().find(|r| {
+            crate::attitude::angle_difference(r.toolface_deg.to_radians(), p.to_radians())
+                .to_degrees()
+                .abs()
+                <= POSITION_TOLERANCE_DEG
+        }) {
+            Some(r) => {
+                g.set_column(col, &r.gravity);
+                de.set_column(col, &r.residual);
+            }
+            None => missing.push(format!("{p}°")),
+        }
+    }
+    if !missing.is_empty() {
+        return Err(format!("balance positions missing: {}", missing.join(", ")));
+    }
+    g.try_inverse()
+        .map(|g_inv| de * g_inv)
+        .ok_or_else(|| "balance positions give a singular gravity matrix".to_string())
+}
+
+/// All four cells of a band fitted together from every station, with the
+/// blending of the live correction in the design.
+pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], String> {
+    let mut per_quadrant = [0usize; 4];
+    for r in residuals {
+        per_quadrant[quadrant_of(r.toolface_deg)] += 1;
+    }
+    if let Some(q) = per_quadrant.iter().position(|&n| n < 3) {
+        return Err(format!(
+            "quadrant {q} has {} stations, needs 3",
+            per_quadrant[q]
+        ));
+    }
+    // Unknowns: 4 cells × 9 entries; each station gives 3 equations.
+    let rows = 3 * residuals.len();
+    let mut a = DMatrix::<f64>::zeros(rows, 36);
+    let mut b = DVector::<f64>::zeros(rows);
+    for (j, r) in residuals.iter().enumerate() {
+        let w = quadrant_weights(r.toolface_deg);
+        for (q, &wq) in w.iter().enumerate().filter(|(_, w)| **w > 0.0) {
+            for row in 0..3 {
+                for col in 0..3 {
+                    a[(3 * j + row, 9 * q + 3 * row + col)] = wq * r.gravity[col];
+                }
+            }
+        }
+        for row in 0..3 {
+            b[3 * j + row] = r.residual[row];
+        }
+    }
+    let svd = a.svd(true, true);
+    let max = svd.singular_values.max();
+    if svd.singular_values.min() <= max * 1e-12 {
+        return Err("stations do not determine the cells (singular)".into());
+    }
+    let x = svd.solve(&b, 0.0).map_err(|e| e.to_string())?;
+    Ok(std::array::from_fn(|q| {
+        Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col])
+    }))
+}
+
+/// Balance cells of every band, ready for lookup.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BalanceTable {
+    /// Band inclinations, radians, ascending.
+    pub inclinations: Vec<f64>,
+    /// Per band: its four cells, or `None` where the band has no balance.
+    pub cells: Vec<Option<[Matrix3<f64>; 4]>>,
+}
+
+impl BalanceTable {
+    /// The correction to subtract at a first-pass attitude (radians).
+    ///
+    /// Each of the two bands around the inclination gives its cells'
+    /// correction on its own circle, `ΔS_b(T) G(I_b, T)`, and the two vectors
+    /// are interpolated. Interpolating the matrices instead would mix the
+    /// z-column and x/y-column parts of a cell, which only balance each other
+    /// at the cell's own inclination.
+    pub fn correction(&self, inclination: f64, toolface: f64) -> Vector3<f64> {
+        let n = self.inclinations.len();
+        if n == 0 {
+            return Vector3::zeros();
+        }
+        let (lower, upper, t) = match self.inclinations.iter().position(|&b| b > inclination) {
+            Some(0) => (0, 0, 0.0),
+            None => (n - 1, n - 1, 0.0),
+            Some(k) => {
+                let (a, b) = (self.inclinations[k - 1], self.inclinations[k]);
+                (k - 1, k, (inclination - a) / (b - a))
+            }
+        };
+        let specific = (inclination / self.inclinations[0]).clamp(0.0, 1.0);
+        let w = quadrant_weights(toolface.to_degrees());
+        let (st, ct) = toolface.sin_cos();
+        let band = |k: usize| -> Vector3<f64> {
+            match &self.cells[k] {
+                None => Vector3::zeros(),
+                Some(cells) => {
+                    let mean = cells.iter().sum::<Matrix3<f64>>() / 4.0;
+                    let blended: Matrix3<f64> = cells.iter().zip(w).map(|(c, wq)| c * wq).sum();
+                    let (si, ci) = self.inclinations[k].sin_cos();
+                    (blended * specific + mean * (1.0 - specific))
+                        * Vector3::new(si * ct, si * st, -ci)
+                }
+            }
+        };
+        if lower == upper {
+            band(lower)
+        } else {
+            band(lower) * (1.0 - t) + band(upper) * t
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::Attitude;
+
+    #[test]
+    fn weights_are_continuous_and_exact_at_balance_points() {
+        let mut last = quadrant_weights(0.0);
+        let mut t = 0.0;
+        while t < 720.0 {
+            let w = quadrant_weights(t);
+            assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            let step: f64 = w.iter().zip(last).map(|(a, b)| (a - b).abs()).sum();
+            assert!(step < 0.01, "step {step} at {t}");
+            last = w;
+            t += 0.05;
+        }
+        for (n, p) in balance_positions_deg().iter().enumerate() {
+            assert_eq!(quadrant_weights(*p)[n / 3], 1.0);
+        }
+    }
+
+    #[test]
+    fn three_point_cell_reproduces_its_residuals() {
+        let ds = Matrix3::new(1e-5, 2e-5, -1e-5, 3e-5, -2e-5, 1e-5, 5e-6, 1e-6, 2e-6);
+        let residuals: Vec<Residual> = (0..72)
+            .map(|k| {
+                let t = k as f64 * 5.0;
+                let g = Attitude::from_degrees(4.806, t).gravity();
+                Residual {
+                    toolface_deg: t,
+                    gravity: g,
+                    residual: ds * g,
+                }
+            })
+            .collect();
+        for q in 0..4 {
+            let cell = three_point_cell(q, &residuals).unwrap();
+            assert!((cell - ds).norm() < 1e-12);
+        }
+        let cells = all_station_cells(&residuals).unwrap();
+        for c in cells {
+            assert!((c - ds).norm() < 1e-10, "{}", (c - ds).norm());
+        }
+        let sparse: Vec<Residual> = residuals.iter().copied().filter(|r| r.toolface_deg < 40.0).collect();
+        let err = three_point_cell(0, &sparse).unwrap_err();
+        assert!(err.contains("75°"), "{err}");
+        assert!(all_station_cells(&sparse).unwrap_err().contains("quadrant 1"));
+    }
+}

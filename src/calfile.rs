@@ -1,0 +1,329 @@
+//! The calibration file: a versioned YAML document.
+//!
+//! Loading validates everything once, at the edge, and names the key and the
+//! reason on any error. The `id` is a hash of the content (everything but
+//! the id itself, as serialised), so two files with the same id hold the same
+//! calibration, and an edited file is noticed.
+
+use crate::balance::{BalanceTable, BalanceVariant};
+use crate::calibration::{Calibration, TumbleSeries};
+use crate::efpf::{EllipsoidReport, Global, PlaneReport};
+use crate::series::MAX_HARMONICS;
+use crate::tumble::AxisFit;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use thiserror::Error;
+
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, Error)]
+pub enum CalibrationFileError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Syntax { path: String, message: String },
+    #[error("{path}: key `{key}`: {reason}")]
+    Invalid {
+        path: String,
+        key: String,
+        reason: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GlobalFile {
+    /// `Ĝ = matrix · (E - offset_g)`, rows.
+    pub matrix: [[f64; 3]; 3],
+    pub offset_g: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TumbleFile {
+    pub harmonics: usize,
+    /// Nine series (L row-major, then m), each `[a0, a1, b1, a2, b2, ...]`.
+    pub coefficients: Vec<Vec<f64>>,
+    /// Cross-validation error for each harmonic count tried.
+    pub cross_validation: Vec<(usize, f64)>,
+    /// Band inclinations (degrees, ascending) and, per band, its own fit
+    /// minus the series, interpolated linearly between bands.
+    pub band_inclinations_deg: Vec<f64>,
+    pub band_residuals: Vec<[f64; 9]>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandTumbleFile {
+    pub x: AxisFit,
+    pub y: AxisFit,
+    pub z: AxisFit,
+    /// This band's own correction (L row-major, then m).
+    pub correction: [f64; 9],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellFile {
+    /// `dS`, rows; absent when the cell could not be fitted.
+    pub matrix: Option<[[f64; 3]; 3]>,
+    /// Why the cell is absent.
+    pub reason: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadrantFile {
+    pub stations: usize,
+    pub balance_positions_deg: Vec<f64>,
+    pub three_point: CellFile,
+    pub all_stations: CellFile,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageRms {
+    pub efpf_g: f64,
+    pub tumble_g: Option<f64>,
+    pub three_point_g: Option<f64>,
+    pub all_stations_g: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandFile {
+    pub inclination_deg: f64,
+    pub stations: usize,
+    /// Absent when the band could not be fitted; see `notes`.
+    pub tumble: Option<BandTumbleFile>,
+    pub quadrants: Vec<QuadrantFile>,
+    /// RMS of |G - G_ref| over the band's stations after each stage, g.
+    pub residual_rms: StageRms,
+    pub notes: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Statistics {
+    pub rows: usize,
+    pub stations: usize,
+    pub ellipsoid: EllipsoidReport,
+    pub planes: Vec<PlaneReport>,
+    pub notes: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    pub format_version: u32,
+    pub id: String,
+    pub created: String,
+    pub input_hash: String,
+    pub tool_serial: Option<String>,
+    pub noise_sigma_g: f64,
+    pub balance_variant: BalanceVariant,
+    pub global: GlobalFile,
+    pub tumble: Option<TumbleFile>,
+    pub bands: Vec<BandFile>,
+    pub statistics: Statistics,
+}
+
+impl TumbleFile {
+    pub fn to_series(&self) -> TumbleSeries {
+        TumbleSeries {
+            harmonics: self.harmonics,
+            coefficients: std::array::from_fn(|q| self.coefficients[q].clone()),
+            band_inclinations: self.band_inclinations_deg.iter().map(|d| d.to_radians()).collect(),
+            band_residuals: self.band_residuals.clone(),
+        }
+    }
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Hash of fit input rows, order included.
+pub fn input_hash(values: impl Iterator<Item = f64>) -> String {
+    let mut h = Sha256::new();
+    for v in values {
+        h.update(v.to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn matrix(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| rows[r][c])
+}
+
+impl CalibrationFile {
+    /// The id this content should carry.
+    pub fn content_id(&self) -> String {
+        let mut unnamed = self.clone();
+        unnamed.id = String::new();
+        let text = serde_yaml::to_string(&unnamed).expect("calibration serialises");
+        sha256_hex(text.as_bytes())[..16].to_string()
+    }
+
+    pub fn with_id(mut self) -> Self {
+        self.id = self.content_id();
+        self
+    }
+
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(self).expect("calibration serialises")
+    }
+
+    pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileError> {
+        let version: Option<u32> = serde_yaml::from_str::<serde_yaml::Value>(text)
+            .ok()
+            .and_then(|v| v.get("format_version").and_then(|v| v.as_u64()))
+            .map(|v| v as u32);
+        if let Some(v) = version.filter(|&v| v != FORMAT_VERSION) {
+            return Err(CalibrationFileError::Invalid {
+                path: path.into(),
+                key: "format_version".into(),
+                reason: format!("version {v} is not supported (this tiltcal reads {FORMAT_VERSION})"),
+            });
+        }
+        let file: CalibrationFile =
+            serde_yaml::from_str(text).map_err(|e| CalibrationFileError::Syntax {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        file.into_calibration(path)
+    }
+
+    pub fn load(path: &str) -> Result<Calibration, CalibrationFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
+            path: path.into(),
+            source,
+        })?;
+        Self::from_yaml(path, &text)
+    }
+
+    /// Validates and builds the lookup tables.
+    pub fn into_calibration(self, path: &str) -> Result<Calibration, CalibrationFileError> {
+        let invalid = |key: &str, reason: String| CalibrationFileError::Invalid {
+            path: path.into(),
+            key: key.into(),
+            reason,
+        };
+        let finite = |key: &str, values: &[f64]| -> Result<(), CalibrationFileError> {
+            match values.iter().position(|v| !v.is_finite()) {
+                Some(i) => Err(invalid(key, format!("element {i} is {}, not a finite number", values[i]))),
+                None => Ok(()),
+            }
+        };
+        if self.format_version != FORMAT_VERSION {
+            return Err(invalid("format_version", format!("{} is not {FORMAT_VERSION}", self.format_version)));
+        }
+        let expected = self.content_id();
+        if self.id != expected {
+            return Err(invalid(
+                "id",
+                format!("`{}` does not match the content (expected `{expected}`): the file was edited or damaged", self.id),
+            ));
+        }
+        finite("noise_sigma_g", &[self.noise_sigma_g])?;
+        if self.noise_sigma_g <= 0.0 {
+            return Err(invalid("noise_sigma_g", "must be positive".into()));
+        }
+        finite("global.matrix", &self.global.matrix.concat())?;
+        finite("global.offset_g", &self.global.offset_g)?;
+        let m = matrix(&self.global.matrix);
+        let det = m.determinant();
+        if det.abs() < 0.5 || det.abs() > 2.0 {
+            return Err(invalid(
+                "global.matrix",
+                format!("determinant {det} is singular or far from a scale near 1"),
+            ));
+        }
+        let global = Global {
+            matrix: m,
+            offset: Vector3::from(self.global.offset_g),
+        };
+        let tumble = match &self.tumble {
+            None => None,
+            Some(t) => {
+                if t.harmonics > MAX_HARMONICS {
+                    return Err(invalid("tumble.harmonics", format!("{} exceeds {MAX_HARMONICS}", t.harmonics)));
+                }
+                if t.coefficients.len() != 9 {
+                    return Err(invalid("tumble.coefficients", format!("has {} series, needs 9", t.coefficients.len())));
+                }
+                for (q, c) in t.coefficients.iter().enumerate() {
+                    let key = format!("tumble.coefficients[{q}]");
+                    if c.len() != 1 + 2 * t.harmonics {
+                        return Err(invalid(&key, format!("has {} terms, needs {}", c.len(), 1 + 2 * t.harmonics)));
+                    }
+                    finite(&key, c)?;
+                }
+                if t.band_residuals.len() != t.band_inclinations_deg.len() {
+                    return Err(invalid(
+                        "tumble.band_residuals",
+                        format!("has {} entries for {} band inclinations", t.band_residuals.len(), t.band_inclinations_deg.len()),
+                    ));
+                }
+                finite("tumble.band_inclinations_deg", &t.band_inclinations_deg)?;
+                if t.band_inclinations_deg.windows(2).any(|w| w[1] <= w[0]) {
+                    return Err(invalid("tumble.band_inclinations_deg", "must be ascending".into()));
+                }
+                for (b, r) in t.band_residuals.iter().enumerate() {
+                    finite(&format!("tumble.band_residuals[{b}]"), r)?;
+                }
+                Some(t.to_series())
+            }
+        };
+        let mut last = f64::NEG_INFINITY;
+        let mut tables = [
+            BalanceTable { inclinations: vec![], cells: vec![] },
+            BalanceTable { inclinations: vec![], cells: vec![] },
+        ];
+        for (b, band) in self.bands.iter().enumerate() {
+            let key = format!("bands[{b}]");
+            finite(&format!("{key}.inclination_deg"), &[band.inclination_deg])?;
+            if band.inclination_deg <= last || !(0.0..=180.0).contains(&band.inclination_deg) {
+                return Err(invalid(
+                    &format!("{key}.inclination_deg"),
+                    "bands must be in ascending inclination within [0, 180]".into(),
+                ));
+            }
+            last = band.inclination_deg;
+            if band.quadrants.len() != 4 {
+                return Err(invalid(&format!("{key}.quadrants"), format!("has {}, needs 4", band.quadrants.len())));
+            }
+            for variant in BalanceVariant::ALL {
+                let mut cells = Vec::new();
+                for (q, quadrant) in band.quadrants.iter().enumerate() {
+                    let cell = match variant {
+                        BalanceVariant::ThreePoint => &quadrant.three_point,
+                        BalanceVariant::AllStations => &quadrant.all_stations,
+                    };
+                    let ckey = format!("{key}.quadrants[{q}].{}.matrix", variant.name());
+                    if let Some(mx) = &cell.matrix {
+                        finite(&ckey, &mx.concat())?;
+                        if mx.concat().iter().any(|v| v.abs() > 0.1) {
+                            return Err(invalid(&ckey, "entries above 0.1: not a residual correction".into()));
+                        }
+                        cells.push(matrix(mx));
+                    }
+                }
+                // A band's balance is used only when all four cells exist.
+                let table = &mut tables[variant as usize];
+                table.inclinations.push(band.inclination_deg.to_radians());
+                table.cells.push(<[Matrix3<f64>; 4]>::try_from(cells).ok());
+            }
+        }
+        Ok(Calibration {
+            file: self,
+            global,
+            tumble,
+            balance: tables,
+        })
+    }
+}

@@ -1,0 +1,20 @@
+//! tiltcal: live attitude correction for downhole drilling tools.
+//!
+//! The core is pure math: nalgebra and f64 in, results and reports out.
+//! Files, DDS and clocks live in the binaries.
+
+pub mod attitude;
+pub mod balance;
+pub mod calfile;
+pub mod calibration;
+pub mod efpf;
+pub mod evaluate;
+pub mod experiment;
+pub mod fit;
+pub mod lm;
+pub mod plan;
+pub mod rng;
+pub mod series;
+pub mod sim;
+pub mod stations;
+pub mod tumble;

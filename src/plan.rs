@@ -1,0 +1,166 @@
+//! Station plans: which attitudes a stand visits, for the fit set and for
+//! the held-out test set.
+
+use crate::attitude::Attitude;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum PlanError {
+    #[error("{path}: {source}")]
+    Yaml {
+        path: String,
+        source: serde_yaml::Error,
+    },
+    #[error("{path}: {key}: {reason}")]
+    Invalid {
+        path: String,
+        key: String,
+        reason: String,
+    },
+}
+
+/// A list of angles, or an inclusive range `{from, to, step}`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Angles {
+    List(Vec<f64>),
+    Range { from: f64, to: f64, step: f64 },
+}
+
+impl Angles {
+    fn values(&self) -> Vec<f64> {
+        match self {
+            Angles::List(v) => v.clone(),
+            Angles::Range { from, to, step } => {
+                let n = ((to - from) / step + 1e-9).floor() as usize;
+                (0..=n).map(|k| from + k as f64 * step).collect()
+            }
+        }
+    }
+
+    fn check(&self, key: &str) -> Result<(), String> {
+        match self {
+            Angles::List(v) if v.is_empty() => Err(format!("{key}: empty list")),
+            Angles::List(v) => match v.iter().find(|x| !x.is_finite()) {
+                Some(x) => Err(format!("{key}: {x} is not a finite angle")),
+                None => Ok(()),
+            },
+            Angles::Range { from, to, step } => {
+                if !(from.is_finite() && to.is_finite() && step.is_finite()) {
+                    Err(format!("{key}: from, to and step must be finite"))
+                } else if *step <= 0.0 || to < from {
+                    Err(format!("{key}: needs step > 0 and to >= from"))
+                } else if (to - from) / step > 100_000.0 {
+                    Err(format!("{key}: more than 100000 angles"))
+                } else {
+                    Ok(())
+                }
+            }
+        }
+    }
+}
+
+/// Every combination of the inclinations and tool faces given.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Sweep {
+    pub name: String,
+    pub inclinations_deg: Angles,
+    pub toolfaces_deg: Angles,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    pub samples_per_station: usize,
+    pub fit: Vec<Sweep>,
+    pub test: Vec<Sweep>,
+}
+
+impl Plan {
+    pub fn from_yaml(path: &str, text: &str) -> Result<Self, PlanError> {
+        let plan: Plan = serde_yaml::from_str(text).map_err(|source| PlanError::Yaml {
+            path: path.to_string(),
+            source,
+        })?;
+        plan.validate(path)?;
+        Ok(plan)
+    }
+
+    fn validate(&self, path: &str) -> Result<(), PlanError> {
+        let invalid = |key: String, reason: String| PlanError::Invalid {
+            path: path.to_string(),
+            key,
+            reason,
+        };
+        if self.samples_per_station == 0 {
+            return Err(invalid("samples_per_station".into(), "must be at least 1".into()));
+        }
+        for (section, sweeps) in [("fit", &self.fit), ("test", &self.test)] {
+            if sweeps.is_empty() {
+                return Err(invalid(section.into(), "no sweeps".into()));
+            }
+            for (n, sweep) in sweeps.iter().enumerate() {
+                let key = format!("{section}[{n}] ({})", sweep.name);
+                sweep
+                    .inclinations_deg
+                    .check("inclinations_deg")
+                    .and_then(|_| sweep.toolfaces_deg.check("toolfaces_deg"))
+                    .map_err(|reason| invalid(key.clone(), reason))?;
+                if let Some(i) = sweep
+                    .inclinations_deg
+                    .values()
+                    .into_iter()
+                    .find(|i| !(0.0..=180.0).contains(i))
+                {
+                    return Err(invalid(key, format!("inclination {i}° outside [0, 180]")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn fit_stations(&self) -> Vec<Attitude> {
+        stations(&self.fit)
+    }
+
+    pub fn test_stations(&self) -> Vec<Attitude> {
+        stations(&self.test)
+    }
+}
+
+fn stations(sweeps: &[Sweep]) -> Vec<Attitude> {
+    sweeps
+        .iter()
+        .flat_map(|s| {
+            let tfs = s.toolfaces_deg.values();
+            s.inclinations_deg
+                .values()
+                .into_iter()
+                .flat_map(move |i| {
+                    tfs.clone()
+                        .into_iter()
+                        .map(move |t| Attitude::from_degrees(i, t.rem_euclid(360.0)))
+                })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_are_inclusive_and_errors_name_the_key() {
+        let text = "samples_per_station: 2\nfit:\n  - name: a\n    inclinations_deg: [1.8]\n    toolfaces_deg: {from: 0, to: 355, step: 5}\ntest:\n  - name: b\n    inclinations_deg: [2]\n    toolfaces_deg: [1, 2]\n";
+        let plan = Plan::from_yaml("p.yaml", text).unwrap();
+        assert_eq!(plan.fit_stations().len(), 72);
+        let bad = text.replace("[2]", "[200]");
+        let err = Plan::from_yaml("p.yaml", &bad).unwrap_err().to_string();
+        assert!(err.contains("p.yaml") && err.contains("test[0]") && err.contains("200"), "{err}");
+        let unknown = text.replace("samples_per_station", "samples");
+        let err = Plan::from_yaml("p.yaml", &unknown).unwrap_err().to_string();
+        assert!(err.contains("samples"), "{err}");
+    }
+}

@@ -1,0 +1,208 @@
+//! From unlabeled rows to stations, rotation sets and tumble inclinations.
+//!
+//! A stand's export carries no labels, so everything is found from the
+//! reference angles: rows with the same reference attitude are one station;
+//! stations whose reference gravity has the same component along a tool axis
+//! lie on one circle about that axis (a rotation set, for PF); stations of one
+//! inclination that go round in tool face are a tumble (a band).
+
+use crate::attitude::Attitude;
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+
+/// Reference angles closer than this (degrees) are the same stand position.
+pub const SAME_ANGLE_DEG: f64 = 1e-6;
+/// Fewest distinct tool faces that make a tumble.
+pub const MIN_TUMBLE_TOOLFACES: usize = 12;
+/// Fewest stations that make a rotation set for the plane fit.
+pub const MIN_ROTATION_SET: usize = 6;
+/// Below this inclination (degrees) tool face is not a rotation: no tumble.
+pub const MIN_TUMBLE_INCLINATION_DEG: f64 = 0.5;
+
+/// Fit input: one sample with its stand reading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitRow {
+    pub accel_g: Vector3<f64>,
+    pub reference: Attitude,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Station {
+    pub reference: Attitude,
+    pub mean_g: Vector3<f64>,
+    /// Sample standard deviation per axis (0 for a single sample).
+    pub spread_g: Vector3<f64>,
+    pub count: usize,
+}
+
+fn key(angle_rad: f64) -> i64 {
+    (angle_rad.to_degrees() / SAME_ANGLE_DEG).round() as i64
+}
+
+/// Groups rows by reference attitude, in order of first appearance.
+pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
+    let mut index: BTreeMap<(i64, i64), usize> = BTreeMap::new();
+    let mut members: Vec<Vec<Vector3<f64>>> = Vec::new();
+    let mut references = Vec::new();
+    for row in rows {
+        let k = (key(row.reference.inclination), key(row.reference.toolface));
+        let n = *index.entry(k).or_insert_with(|| {
+            members.push(Vec::new());
+            references.push(row.reference);
+            members.len() - 1
+        });
+        members[n].push(row.accel_g);
+    }
+    members
+        .into_iter()
+        .zip(references)
+        .map(|(samples, reference)| {
+            let count = samples.len();
+            let mean_g = samples.iter().sum::<Vector3<f64>>() / count as f64;
+            let spread_g = if count > 1 {
+                samples
+                    .iter()
+                    .map(|s| (s - mean_g).component_mul(&(s - mean_g)))
+                    .sum::<Vector3<f64>>()
+                    .map(|v| (v / (count - 1) as f64).sqrt())
+            } else {
+                Vector3::zeros()
+            };
+            Station {
+                reference,
+                mean_g,
+                spread_g,
+                count,
+            }
+        })
+        .collect()
+}
+
+/// Pooled within-station noise per sample (g), from every station with
+/// more than one sample; `None` when no station has two.
+pub fn pooled_noise(stations: &[Station]) -> Option<f64> {
+    let (mut sum, mut dof) = (0.0, 0usize);
+    for s in stations.iter().filter(|s| s.count > 1) {
+        sum += s.spread_g.norm_squared() * (s.count - 1) as f64;
+        dof += 3 * (s.count - 1);
+    }
+    (dof > 0).then(|| (sum / dof as f64).sqrt())
+}
+
+/// Stations on one circle about a tool axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotationSet {
+    pub axis: usize,
+    pub stations: Vec<usize>,
+}
+
+/// Splits sorted values into runs whose neighbours differ by at most `tol`.
+fn clusters(mut items: Vec<(f64, usize)>, tol: f64) -> Vec<Vec<usize>> {
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    let mut last = f64::NEG_INFINITY;
+    for (v, i) in items {
+        match out.last_mut() {
+            Some(run) if v - last <= tol => run.push(i),
+            _ => out.push(vec![i]),
+        }
+        last = v;
+    }
+    out
+}
+
+/// Rotation sets about x, y and z, found from the reference gravity.
+pub fn rotation_sets(stations: &[Station]) -> Vec<RotationSet> {
+    let gravities: Vec<Vector3<f64>> = stations.iter().map(|s| s.reference.gravity()).collect();
+    let mut sets = Vec::new();
+    for axis in 0..3 {
+        let items = gravities.iter().enumerate().map(|(i, g)| (g[axis], i)).collect();
+        for run in clusters(items, 1e-8) {
+            // Distinct directions on the circle (the pole may repeat under many tool faces).
+            let mut distinct: Vec<Vector3<f64>> = Vec::new();
+            for &i in &run {
+                if distinct.iter().all(|d| (d - gravities[i]).norm() > 1e-7) {
+                    distinct.push(gravities[i]);
+                }
+            }
+            let radius = (1.0 - gravities[run[0]][axis].powi(2)).max(0.0).sqrt();
+            if distinct.len() >= MIN_ROTATION_SET && radius > 0.01 {
+                sets.push(RotationSet {
+                    axis,
+                    stations: run,
+                });
+            }
+        }
+    }
+    sets
+}
+
+/// Stations of one tumble inclination.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tumble {
+    pub inclination: f64,
+    pub stations: Vec<usize>,
+}
+
+/// Inclinations at which the tool went round in tool face.
+pub fn tumbles(stations: &[Station]) -> Vec<Tumble> {
+    let items = stations
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.reference.inclination.to_degrees(), i))
+        .collect();
+    clusters(items, SAME_ANGLE_DEG)
+        .into_iter()
+        .filter_map(|run| {
+            let inclination = stations[run[0]].reference.inclination;
+            let deg = inclination.to_degrees();
+            if !(MIN_TUMBLE_INCLINATION_DEG..=180.0 - MIN_TUMBLE_INCLINATION_DEG).contains(&deg) {
+                return None;
+            }
+            let mut faces: Vec<i64> = run.iter().map(|&i| key(stations[i].reference.toolface)).collect();
+            faces.sort();
+            faces.dedup();
+            (faces.len() >= MIN_TUMBLE_TOOLFACES).then_some(Tumble {
+                inclination,
+                stations: run,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(i: f64, t: f64) -> FitRow {
+        FitRow {
+            accel_g: Attitude::from_degrees(i, t).gravity(),
+            reference: Attitude::from_degrees(i, t),
+        }
+    }
+
+    #[test]
+    fn finds_stations_sets_and_tumbles_in_shuffled_rows() {
+        let mut rows = Vec::new();
+        for k in 0..36 {
+            rows.push(row(90.0, k as f64 * 10.0));
+            rows.push(row(3.006, k as f64 * 10.0));
+            rows.push(row(3.006, k as f64 * 10.0));
+        }
+        for k in 0..=18 {
+            rows.push(row(k as f64 * 10.0, 90.0));
+            rows.push(row(k as f64 * 10.0, 270.0));
+        }
+        rows.reverse();
+        let stations = group_stations(&rows);
+        assert_eq!(stations.len(), 36 * 2 + 19 * 2 - 2); // 90°/90° and 90°/270° are shared
+        assert!(stations.iter().filter(|s| s.count == 2).count() >= 36);
+        let sets = rotation_sets(&stations);
+        assert!(sets.iter().any(|s| s.axis == 0 && s.stations.len() >= 38));
+        assert_eq!(sets.iter().filter(|s| s.axis == 2).count(), 2);
+        let t = tumbles(&stations);
+        let incl: Vec<f64> = t.iter().map(|t| t.inclination.to_degrees()).collect();
+        assert_eq!(incl.len(), 2, "{incl:?}");
+        assert!((incl[0] - 3.006).abs() < 1e-9 && (incl[1] - 90.0).abs() < 1e-9);
+    }
+}
