@@ -255,9 +255,17 @@ mod tests {
         for c in cells {
             assert!((c - ds).norm() < 1e-10, "{}", (c - ds).norm());
         }
-        let sparse: Vec<Residual> = residuals.iter().copied().filter(|r| r.toolface_deg < 40.0).collect();
+        let sparse: Vec<Residual> = residuals
+            .iter()
+            .copied()
+            .filter(|r| r.toolface_deg < 40.0)
+            .collect();
         let err = three_point_cell(0, &sparse).unwrap_err();
         assert!(err.contains("75°"), "{err}");
-        assert!(all_station_cells(&sparse).unwrap_err().contains("quadrant 1"));
+        assert!(
+            all_station_cells(&sparse)
+                .unwrap_err()
+                .contains("quadrant 1")
+        );
     }
 }

@@ -137,14 +137,21 @@ impl TumbleFile {
         TumbleSeries {
             harmonics: self.harmonics,
             coefficients: std::array::from_fn(|q| self.coefficients[q].clone()),
-            band_inclinations: self.band_inclinations_deg.iter().map(|d| d.to_radians()).collect(),
+            band_inclinations: self
+                .band_inclinations_deg
+                .iter()
+                .map(|d| d.to_radians())
+                .collect(),
             band_residuals: self.band_residuals.clone(),
         }
     }
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 /// Hash of fit input rows, order included.
@@ -187,7 +194,9 @@ impl CalibrationFile {
             return Err(CalibrationFileError::Invalid {
                 path: path.into(),
                 key: "format_version".into(),
-                reason: format!("version {v} is not supported (this tiltcal reads {FORMAT_VERSION})"),
+                reason: format!(
+                    "version {v} is not supported (this tiltcal reads {FORMAT_VERSION})"
+                ),
             });
         }
         let file: CalibrationFile =
@@ -215,18 +224,27 @@ impl CalibrationFile {
         };
         let finite = |key: &str, values: &[f64]| -> Result<(), CalibrationFileError> {
             match values.iter().position(|v| !v.is_finite()) {
-                Some(i) => Err(invalid(key, format!("element {i} is {}, not a finite number", values[i]))),
+                Some(i) => Err(invalid(
+                    key,
+                    format!("element {i} is {}, not a finite number", values[i]),
+                )),
                 None => Ok(()),
             }
         };
         if self.format_version != FORMAT_VERSION {
-            return Err(invalid("format_version", format!("{} is not {FORMAT_VERSION}", self.format_version)));
+            return Err(invalid(
+                "format_version",
+                format!("{} is not {FORMAT_VERSION}", self.format_version),
+            ));
         }
         let expected = self.content_id();
         if self.id != expected {
             return Err(invalid(
                 "id",
-                format!("`{}` does not match the content (expected `{expected}`): the file was edited or damaged", self.id),
+                format!(
+                    "`{}` does not match the content (expected `{expected}`): the file was edited or damaged",
+                    self.id
+                ),
             ));
         }
         finite("noise_sigma_g", &[self.noise_sigma_g])?;
@@ -251,27 +269,43 @@ impl CalibrationFile {
             None => None,
             Some(t) => {
                 if t.harmonics > MAX_HARMONICS {
-                    return Err(invalid("tumble.harmonics", format!("{} exceeds {MAX_HARMONICS}", t.harmonics)));
+                    return Err(invalid(
+                        "tumble.harmonics",
+                        format!("{} exceeds {MAX_HARMONICS}", t.harmonics),
+                    ));
                 }
                 if t.coefficients.len() != 9 {
-                    return Err(invalid("tumble.coefficients", format!("has {} series, needs 9", t.coefficients.len())));
+                    return Err(invalid(
+                        "tumble.coefficients",
+                        format!("has {} series, needs 9", t.coefficients.len()),
+                    ));
                 }
                 for (q, c) in t.coefficients.iter().enumerate() {
                     let key = format!("tumble.coefficients[{q}]");
                     if c.len() != 1 + 2 * t.harmonics {
-                        return Err(invalid(&key, format!("has {} terms, needs {}", c.len(), 1 + 2 * t.harmonics)));
+                        return Err(invalid(
+                            &key,
+                            format!("has {} terms, needs {}", c.len(), 1 + 2 * t.harmonics),
+                        ));
                     }
                     finite(&key, c)?;
                 }
                 if t.band_residuals.len() != t.band_inclinations_deg.len() {
                     return Err(invalid(
                         "tumble.band_residuals",
-                        format!("has {} entries for {} band inclinations", t.band_residuals.len(), t.band_inclinations_deg.len()),
+                        format!(
+                            "has {} entries for {} band inclinations",
+                            t.band_residuals.len(),
+                            t.band_inclinations_deg.len()
+                        ),
                     ));
                 }
                 finite("tumble.band_inclinations_deg", &t.band_inclinations_deg)?;
                 if t.band_inclinations_deg.windows(2).any(|w| w[1] <= w[0]) {
-                    return Err(invalid("tumble.band_inclinations_deg", "must be ascending".into()));
+                    return Err(invalid(
+                        "tumble.band_inclinations_deg",
+                        "must be ascending".into(),
+                    ));
                 }
                 for (b, r) in t.band_residuals.iter().enumerate() {
                     finite(&format!("tumble.band_residuals[{b}]"), r)?;
@@ -281,8 +315,14 @@ impl CalibrationFile {
         };
         let mut last = f64::NEG_INFINITY;
         let mut tables = [
-            BalanceTable { inclinations: vec![], cells: vec![] },
-            BalanceTable { inclinations: vec![], cells: vec![] },
+            BalanceTable {
+                inclinations: vec![],
+                cells: vec![],
+            },
+            BalanceTable {
+                inclinations: vec![],
+                cells: vec![],
+            },
         ];
         for (b, band) in self.bands.iter().enumerate() {
             let key = format!("bands[{b}]");
@@ -295,7 +335,10 @@ impl CalibrationFile {
             }
             last = band.inclination_deg;
             if band.quadrants.len() != 4 {
-                return Err(invalid(&format!("{key}.quadrants"), format!("has {}, needs 4", band.quadrants.len())));
+                return Err(invalid(
+                    &format!("{key}.quadrants"),
+                    format!("has {}, needs 4", band.quadrants.len()),
+                ));
             }
             for variant in BalanceVariant::ALL {
                 let mut cells = Vec::new();
@@ -308,7 +351,10 @@ impl CalibrationFile {
                     if let Some(mx) = &cell.matrix {
                         finite(&ckey, &mx.concat())?;
                         if mx.concat().iter().any(|v| v.abs() > 0.1) {
-                            return Err(invalid(&ckey, "entries above 0.1: not a residual correction".into()));
+                            return Err(invalid(
+                                &ckey,
+                                "entries above 0.1: not a residual correction".into(),
+                            ));
                         }
                         cells.push(matrix(mx));
                     }

@@ -105,7 +105,11 @@ impl TumbleSeries {
         let mut basis = [0.0; 1 + 2 * series::MAX_HARMONICS];
         let n = 1 + 2 * self.harmonics;
         series::basis_into(cos_i, sin_i, self.harmonics, &mut basis[..n]);
-        let local = crate::series::piecewise_linear(&self.band_inclinations, &self.band_residuals, inclination);
+        let local = crate::series::piecewise_linear(
+            &self.band_inclinations,
+            &self.band_residuals,
+            inclination,
+        );
         let values = std::array::from_fn(|q| {
             self.coefficients[q]
                 .iter()
@@ -148,7 +152,11 @@ impl Calibration {
     pub fn best_stage(&self) -> Stage {
         if self.tumble.is_none() {
             Stage::EfPf
-        } else if self.balance.iter().any(|t| t.cells.iter().any(Option::is_some)) {
+        } else if self
+            .balance
+            .iter()
+            .any(|t| t.cells.iter().any(Option::is_some))
+        {
             Stage::Balance
         } else {
             Stage::Tumble
@@ -160,7 +168,12 @@ impl Calibration {
         self.correct_with(e, stage, self.default_variant())
     }
 
-    pub fn correct_with(&self, e: &Vector3<f64>, stage: Stage, variant: BalanceVariant) -> Corrected {
+    pub fn correct_with(
+        &self,
+        e: &Vector3<f64>,
+        stage: Stage,
+        variant: BalanceVariant,
+    ) -> Corrected {
         if stage == Stage::Raw {
             return self.finish(*e, 0.0, 0.0, Stage::Raw);
         }
@@ -172,7 +185,11 @@ impl Calibration {
         let Some(tumble) = self.tumble.as_ref().filter(|_| stage >= Stage::Tumble) else {
             return self.finish(first, incl0, tf0, Stage::EfPf);
         };
-        let (cos_i, sin_i) = if norm > 0.0 { (-first.z / norm, radial / norm) } else { (1.0, 0.0) };
+        let (cos_i, sin_i) = if norm > 0.0 {
+            (-first.z / norm, radial / norm)
+        } else {
+            (1.0, 0.0)
+        };
         let g = tumble.at(cos_i, sin_i, incl0).apply(&first);
         let table = self.table(variant);
         if stage < Stage::Balance || table.cells.iter().all(Option::is_none) {
@@ -197,7 +214,11 @@ impl Calibration {
         bands
             .iter()
             .enumerate()
-            .min_by(|a, b| (a.1 - inclination).abs().total_cmp(&(b.1 - inclination).abs()))
+            .min_by(|a, b| {
+                (a.1 - inclination)
+                    .abs()
+                    .total_cmp(&(b.1 - inclination).abs())
+            })
             .map(|(k, _)| k as u8)
             .unwrap_or(0)
     }

@@ -161,7 +161,10 @@ pub fn plane_fit(
         axis[set.axis] = 1.0;
         b += weight * axis * normal.transpose();
         axes_seen[set.axis] = true;
-        let rms_g = (pts.iter().map(|p| (p - centroid).dot(&normal).powi(2)).sum::<f64>()
+        let rms_g = (pts
+            .iter()
+            .map(|p| (p - centroid).dot(&normal).powi(2))
+            .sum::<f64>()
             / pts.len() as f64)
             .sqrt();
         reports.push(PlaneReport {

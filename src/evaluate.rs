@@ -68,7 +68,9 @@ impl Moments {
         if self.n < 2 {
             return 0.0;
         }
-        ((self.sum_sq - self.sum * self.sum / n) / (n - 1.0)).max(0.0).sqrt()
+        ((self.sum_sq - self.sum * self.sum / n) / (n - 1.0))
+            .max(0.0)
+            .sqrt()
     }
 }
 
@@ -96,7 +98,8 @@ impl Evaluation {
             .entry((inclination_key(inclination_deg), method))
             .or_default();
         cell.inclination.push(got.inclination - truth.inclination);
-        cell.toolface.push(angle_difference(got.toolface, truth.toolface));
+        cell.toolface
+            .push(angle_difference(got.toolface, truth.toolface));
     }
 
     pub fn merge(&mut self, other: &Evaluation) {
@@ -126,28 +129,146 @@ impl Evaluation {
 }
 
 /// Scores every method on the test rows.
-pub fn evaluate(cal: &Calibration, baseline: Option<&LinearBaseline>, rows: &[TestRow]) -> Evaluation {
+pub fn evaluate(
+    cal: &Calibration,
+    baseline: Option<&LinearBaseline>,
+    rows: &[TestRow],
+) -> Evaluation {
     let mut ev = Evaluation::default();
     for row in rows {
         let incl = row.reference.inclination.to_degrees();
+        // A stage the calibration lacks is not shown, except the full
+        // pipeline: it is scored as a user gets it, whatever bands it used.
         for stage in [Stage::Raw, Stage::EfPf, Stage::Tumble, Stage::Balance] {
             let got = cal.correct(&row.accel_g, stage);
-            if got.stage == stage {
+            if got.stage == stage || stage == Stage::Balance {
                 ev.add(incl, Method::Stage(stage), got.attitude, row.truth);
             }
         }
         for variant in BalanceVariant::ALL {
             let got = cal.correct_with(&row.accel_g, Stage::Balance, variant);
-            if got.stage == Stage::Balance {
-                ev.add(incl, Method::Balance(variant), got.attitude, row.truth);
-            }
+            ev.add(incl, Method::Balance(variant), got.attitude, row.truth);
         }
         if let Some(b) = baseline {
-            ev.add(incl, Method::LinearBaseline, b.apply(&row.accel_g), row.truth);
+            ev.add(
+                incl,
+                Method::LinearBaseline,
+                b.apply(&row.accel_g),
+                row.truth,
+            );
         }
         if let Some(f) = row.floor {
             ev.add(incl, Method::Floor, f, row.truth);
         }
     }
     ev
+}
+
+/// The methods shown in tables, in pipeline order, that have data.
+pub fn shown_methods(ev: &Evaluation) -> Vec<Method> {
+    let order = [
+        Method::Stage(Stage::Raw),
+        Method::Stage(Stage::EfPf),
+        Method::Stage(Stage::Tumble),
+        Method::Balance(BalanceVariant::ThreePoint),
+        Method::Balance(BalanceVariant::AllStations),
+        Method::LinearBaseline,
+        Method::Floor,
+    ];
+    let have = ev.methods();
+    order.into_iter().filter(|m| have.contains(m)).collect()
+}
+
+/// Which error a table shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Angle {
+    Inclination,
+    Toolface,
+}
+
+fn moments(cell: &Cell, angle: Angle) -> &Moments {
+    match angle {
+        Angle::Inclination => &cell.inclination,
+        Angle::Toolface => &cell.toolface,
+    }
+}
+
+/// Tables 3 and 4: mean ± 1σ in degrees, per inclination and method.
+pub fn table_mean_sigma(ev: &Evaluation, angle: Angle) -> (Vec<String>, Vec<Vec<String>>) {
+    let methods = shown_methods(ev);
+    let mut header = vec!["I (deg)".to_string()];
+    header.extend(methods.iter().map(|m| m.name()));
+    let rows = ev
+        .inclinations_deg()
+        .into_iter()
+        .map(|i| {
+            let mut row = vec![format!("{i:.3}")];
+            for m in &methods {
+                row.push(match ev.get(i, *m) {
+                    Some(c) => {
+                        let mo = moments(c, angle);
+                        format!(
+                            "{:+.5} ± {:.5}",
+                            mo.mean().to_degrees(),
+                            mo.std().to_degrees()
+                        )
+                    }
+                    None => "-".into(),
+                });
+            }
+            row
+        })
+        .collect();
+    (header, rows)
+}
+
+/// RMS error over the floor's RMS, per inclination and method.
+pub fn table_ratios(ev: &Evaluation, angle: Angle) -> Option<(Vec<String>, Vec<Vec<String>>)> {
+    let methods: Vec<Method> = shown_methods(ev)
+        .into_iter()
+        .filter(|m| *m != Method::Floor)
+        .collect();
+    let mut header = vec!["I (deg)".to_string(), "floor (deg)".to_string()];
+    header.extend(methods.iter().map(|m| m.name()));
+    let mut rows = Vec::new();
+    for i in ev.inclinations_deg() {
+        let floor = moments(ev.get(i, Method::Floor)?, angle).rms();
+        let mut row = vec![format!("{i:.3}"), format!("{:.6}", floor.to_degrees())];
+        for m in &methods {
+            row.push(match ev.get(i, *m) {
+                Some(c) => format!("{:.3}", moments(c, angle).rms() / floor),
+                None => "-".into(),
+            });
+        }
+        rows.push(row);
+    }
+    Some((header, rows))
+}
+
+/// Plain-text rendering of a table, columns aligned.
+pub fn render_text(header: &[String], rows: &[Vec<String>]) -> String {
+    let widths: Vec<usize> = (0..header.len())
+        .map(|c| {
+            rows.iter()
+                .map(|r| r[c].chars().count())
+                .chain([header[c].chars().count()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let line = |cells: &[String]| {
+        cells
+            .iter()
+            .zip(&widths)
+            .map(|(c, w)| format!("{c:>w$}"))
+            .collect::<Vec<_>>()
+            .join("  ")
+    };
+    let mut out = line(header);
+    out.push('\n');
+    for r in rows {
+        out.push_str(&line(r));
+        out.push('\n');
+    }
+    out
 }

@@ -14,11 +14,28 @@ pub struct SimulatedRun {
     pub test: Vec<SimSample>,
 }
 
-pub fn simulate_run(plan: &Plan, model: &ErrorModel, turntable: Turntable, seed: u64) -> SimulatedRun {
+pub fn simulate_run(
+    plan: &Plan,
+    model: &ErrorModel,
+    turntable: Turntable,
+    seed: u64,
+) -> SimulatedRun {
     let mut rng = Rng::new(seed);
     let sensor = SensorTruth::draw(model, &mut rng);
-    let fit = sim::simulate(&sensor, turntable, &plan.fit_stations(), plan.samples_per_station, &mut rng);
-    let test = sim::simulate(&sensor, turntable, &plan.test_stations(), plan.samples_per_station, &mut rng);
+    let fit = sim::simulate(
+        &sensor,
+        turntable,
+        &plan.fit_stations(),
+        plan.samples_per_station,
+        &mut rng,
+    );
+    let test = sim::simulate(
+        &sensor,
+        turntable,
+        &plan.test_stations(),
+        plan.samples_per_station,
+        &mut rng,
+    );
     SimulatedRun { sensor, fit, test }
 }
 

@@ -50,7 +50,11 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 
 fn tumble_at(series: &TumbleSeries, g: &Vector3<f64>) -> Correction {
     let n = g.norm();
-    series.at(-g.z / n, g.x.hypot(g.y) / n, Attitude::from_gravity(g).inclination)
+    series.at(
+        -g.z / n,
+        g.x.hypot(g.y) / n,
+        Attitude::from_gravity(g).inclination,
+    )
 }
 
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
@@ -64,7 +68,8 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     let noise = match stations::pooled_noise(&stations) {
         Some(n) if n > 0.0 => n,
         _ => {
-            notes.push("no station has two samples: noise taken from the ellipsoid residual".into());
+            notes
+                .push("no station has two samples: noise taken from the ellipsoid residual".into());
             ellipsoid.radius_rms_g.max(1e-9)
         }
     };
@@ -94,7 +99,11 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             None
         } else {
             let g: Vec<_> = t.stations.iter().map(|&i| corrected[i]).collect();
-            let tf: Vec<_> = t.stations.iter().map(|&i| stations[i].reference.toolface).collect();
+            let tf: Vec<_> = t
+                .stations
+                .iter()
+                .map(|&i| stations[i].reference.toolface)
+                .collect();
             let sig: Vec<_> = t
                 .stations
                 .iter()
@@ -112,7 +121,10 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     // Across inclination (Fig. 5).
     let fitted: Vec<(f64, usize, Correction)> = band_fits
         .iter()
-        .filter_map(|(t, _, f, _)| f.as_ref().map(|f| (t.inclination, t.stations.len(), f.correction)))
+        .filter_map(|(t, _, f, _)| {
+            f.as_ref()
+                .map(|f| (t.inclination, t.stations.len(), f.correction))
+        })
         .collect();
     let series = if fitted.is_empty() {
         None
@@ -130,7 +142,8 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                     .collect()
             })
             .collect();
-        let (harmonics, cv) = series::choose_harmonics(&incl, &columns, &weights, series::MAX_HARMONICS);
+        let (harmonics, cv) =
+            series::choose_harmonics(&incl, &columns, &weights, series::MAX_HARMONICS);
         let coefficients: Option<Vec<Vec<f64>>> = (0..9)
             .map(|q| series::fit(&incl, &columns[q], &weights[q], harmonics))
             .collect();
@@ -162,7 +175,10 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     // Balance cells and per-stage residuals per band.
     let mut bands = Vec::new();
     for (t, quadrant_counts, fit, mut band_notes) in band_fits {
-        let efpf_g = rms(t.stations.iter().map(|&i| (corrected[i] - references[i]).norm()));
+        let efpf_g = rms(t
+            .stations
+            .iter()
+            .map(|&i| (corrected[i] - references[i]).norm()));
         let residuals: Option<Vec<Residual>> = live_series.as_ref().map(|s| {
             t.stations
                 .iter()
@@ -217,16 +233,27 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             .map(|v| v.try_into().unwrap());
         let residual_rms = StageRms {
             efpf_g,
-            tumble_g: residuals.as_ref().map(|r| rms(r.iter().map(|r| r.residual.norm()))),
-            three_point_g: residuals.as_ref().zip(three_ok.as_ref()).map(|(r, c)| after(c, r)),
-            all_stations_g: residuals.as_ref().zip(all.as_ref().ok()).map(|(r, c)| after(c, r)),
+            tumble_g: residuals
+                .as_ref()
+                .map(|r| rms(r.iter().map(|r| r.residual.norm()))),
+            three_point_g: residuals
+                .as_ref()
+                .zip(three_ok.as_ref())
+                .map(|(r, c)| after(c, r)),
+            all_stations_g: residuals
+                .as_ref()
+                .zip(all.as_ref().ok())
+                .map(|(r, c)| after(c, r)),
         };
         for (variant, missing) in [
             (BalanceVariant::ThreePoint, three.iter().any(|c| c.is_err())),
             (BalanceVariant::AllStations, all.is_err()),
         ] {
             if missing && residuals.is_some() {
-                band_notes.push(format!("balance ({}) left out for this band", variant.name()));
+                band_notes.push(format!(
+                    "balance ({}) left out for this band",
+                    variant.name()
+                ));
             }
         }
         let quadrants = (0..4)

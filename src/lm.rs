@@ -148,7 +148,10 @@ mod tests {
             })
             .collect();
         let (p, report) = minimise(&Exponential, DVector::from_vec(vec![1.0, 0.0]), &data, 100);
-        assert!((p[0] - 2.0).abs() < 1e-9 && (p[1] + 1.3).abs() < 1e-9, "{p}");
+        assert!(
+            (p[0] - 2.0).abs() < 1e-9 && (p[1] + 1.3).abs() < 1e-9,
+            "{p}"
+        );
         assert!(report.residual_rms < 1e-10);
         assert_ne!(report.termination, Termination::MaxIterations);
     }

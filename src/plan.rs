@@ -95,7 +95,10 @@ impl Plan {
             reason,
         };
         if self.samples_per_station == 0 {
-            return Err(invalid("samples_per_station".into(), "must be at least 1".into()));
+            return Err(invalid(
+                "samples_per_station".into(),
+                "must be at least 1".into(),
+            ));
         }
         for (section, sweeps) in [("fit", &self.fit), ("test", &self.test)] {
             if sweeps.is_empty() {
@@ -135,14 +138,11 @@ fn stations(sweeps: &[Sweep]) -> Vec<Attitude> {
         .iter()
         .flat_map(|s| {
             let tfs = s.toolfaces_deg.values();
-            s.inclinations_deg
-                .values()
-                .into_iter()
-                .flat_map(move |i| {
-                    tfs.clone()
-                        .into_iter()
-                        .map(move |t| Attitude::from_degrees(i, t.rem_euclid(360.0)))
-                })
+            s.inclinations_deg.values().into_iter().flat_map(move |i| {
+                tfs.clone()
+                    .into_iter()
+                    .map(move |t| Attitude::from_degrees(i, t.rem_euclid(360.0)))
+            })
         })
         .collect()
 }
@@ -158,7 +158,10 @@ mod tests {
         assert_eq!(plan.fit_stations().len(), 72);
         let bad = text.replace("[2]", "[200]");
         let err = Plan::from_yaml("p.yaml", &bad).unwrap_err().to_string();
-        assert!(err.contains("p.yaml") && err.contains("test[0]") && err.contains("200"), "{err}");
+        assert!(
+            err.contains("p.yaml") && err.contains("test[0]") && err.contains("200"),
+            "{err}"
+        );
         let unknown = text.replace("samples_per_station", "samples");
         let err = Plan::from_yaml("p.yaml", &unknown).unwrap_err().to_string();
         assert!(err.contains("samples"), "{err}");

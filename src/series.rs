@@ -34,7 +34,12 @@ pub fn basis(inclination: f64, harmonics: usize) -> Vec<f64> {
 }
 
 /// Weighted least squares of one series; `None` if the system is singular.
-pub fn fit(inclinations: &[f64], values: &[f64], weights: &[f64], harmonics: usize) -> Option<Vec<f64>> {
+pub fn fit(
+    inclinations: &[f64],
+    values: &[f64],
+    weights: &[f64],
+    harmonics: usize,
+) -> Option<Vec<f64>> {
     let n = 1 + 2 * harmonics;
     if inclinations.len() < n {
         return None;
@@ -148,7 +153,12 @@ mod tests {
             .collect();
         let vals: Vec<f64> = incl.iter().map(|&i| truth(i)).collect();
         let w = vec![1.0; incl.len()];
-        let (h, _) = choose_harmonics(&incl, &[vals.clone()], &[w.clone()], 3);
+        let (h, _) = choose_harmonics(
+            &incl,
+            std::slice::from_ref(&vals),
+            std::slice::from_ref(&w),
+            3,
+        );
         assert_eq!(h, 2);
         let c = fit(&incl, &vals, &w, 2).unwrap();
         for d in [2.4, 7.0, 45.0, 75.0] {

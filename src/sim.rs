@@ -220,8 +220,10 @@ impl Turntable {
                 positioning_sigma_deg,
             } => {
                 let counts = |rad: f64| (rad.to_degrees() / encoder_deg).round() * encoder_deg;
-                let reading =
-                    Attitude::from_degrees(counts(commanded.inclination), counts(commanded.toolface));
+                let reading = Attitude::from_degrees(
+                    counts(commanded.inclination),
+                    counts(commanded.toolface),
+                );
                 let reading = Attitude {
                     inclination: reading.inclination,
                     toolface: crate::attitude::wrap_toolface(reading.toolface),
@@ -287,7 +289,13 @@ mod tests {
     fn inverse_recovers_gravity_exactly() {
         let mut rng = Rng::new(3);
         let sensor = SensorTruth::draw(&ErrorModel::default(), &mut rng);
-        for &(i, t) in &[(0.0, 0.0), (1.8, 33.0), (60.0, 200.0), (120.0, 359.0), (180.0, 5.0)] {
+        for &(i, t) in &[
+            (0.0, 0.0),
+            (1.8, 33.0),
+            (60.0, 200.0),
+            (120.0, 359.0),
+            (180.0, 5.0),
+        ] {
             let g = Attitude::from_degrees(i, t).gravity();
             let back = sensor.invert(&sensor.output(&g));
             assert!((back - g).norm() < 1e-14, "{i} {t}: {}", (back - g).norm());

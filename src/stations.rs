@@ -116,7 +116,11 @@ pub fn rotation_sets(stations: &[Station]) -> Vec<RotationSet> {
     let gravities: Vec<Vector3<f64>> = stations.iter().map(|s| s.reference.gravity()).collect();
     let mut sets = Vec::new();
     for axis in 0..3 {
-        let items = gravities.iter().enumerate().map(|(i, g)| (g[axis], i)).collect();
+        let items = gravities
+            .iter()
+            .enumerate()
+            .map(|(i, g)| (g[axis], i))
+            .collect();
         for run in clusters(items, 1e-8) {
             // Distinct directions on the circle (the pole may repeat under many tool faces).
             let mut distinct: Vec<Vector3<f64>> = Vec::new();
@@ -159,7 +163,10 @@ pub fn tumbles(stations: &[Station]) -> Vec<Tumble> {
             if !(MIN_TUMBLE_INCLINATION_DEG..=180.0 - MIN_TUMBLE_INCLINATION_DEG).contains(&deg) {
                 return None;
             }
-            let mut faces: Vec<i64> = run.iter().map(|&i| key(stations[i].reference.toolface)).collect();
+            let mut faces: Vec<i64> = run
+                .iter()
+                .map(|&i| key(stations[i].reference.toolface))
+                .collect();
             faces.sort();
             faces.dedup();
             (faces.len() >= MIN_TUMBLE_TOOLFACES).then_some(Tumble {

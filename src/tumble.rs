@@ -114,7 +114,14 @@ impl Correction {
     pub fn to_array(&self) -> [f64; 9] {
         let l = &self.l;
         [
-            l[(0, 0)], l[(0, 1)], l[(1, 0)], l[(1, 1)], l[(2, 0)], l[(2, 1)], self.m.x, self.m.y,
+            l[(0, 0)],
+            l[(0, 1)],
+            l[(1, 0)],
+            l[(1, 1)],
+            l[(2, 0)],
+            l[(2, 1)],
+            self.m.x,
+            self.m.y,
             self.m.z,
         ]
     }
@@ -227,7 +234,11 @@ mod tests {
                 let fd = (model.value_and_gradient(&up, &theta).0
                     - model.value_and_gradient(&down, &theta).0)
                     / (2.0 * h);
-                assert!((fd - grad[k]).abs() < 1e-8, "param {k}: fd {fd} analytic {}", grad[k]);
+                assert!(
+                    (fd - grad[k]).abs() < 1e-8,
+                    "param {k}: fd {fd} analytic {}",
+                    grad[k]
+                );
             }
         }
     }
@@ -255,11 +266,22 @@ mod tests {
         let toolfaces: Vec<f64> = (0..72).map(|k| (k as f64 * 5.0).to_radians()).collect();
         let corrected: Vec<Vector3<f64>> = toolfaces
             .iter()
-            .map(|&t| a * Attitude { inclination, toolface: t }.gravity() + d)
+            .map(|&t| {
+                a * Attitude {
+                    inclination,
+                    toolface: t,
+                }
+                .gravity()
+                    + d
+            })
             .collect();
         let fit = fit_tumble(inclination, &corrected, &toolfaces, &vec![1e-5; 72]).unwrap();
         for (g, &t) in corrected.iter().zip(&toolfaces) {
-            let truth = Attitude { inclination, toolface: t }.gravity();
+            let truth = Attitude {
+                inclination,
+                toolface: t,
+            }
+            .gravity();
             assert!((fit.correction.apply(g) - truth).norm() < 1e-12);
         }
         for axis in &fit.axes {

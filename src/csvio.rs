@@ -1,0 +1,252 @@
+//! CSV rows in and out. Columns are found by name; extra columns are
+//! ignored. Accelerations are m/s² in files and g inside.
+//! Parsing works on any reader, so it is tested without files.
+
+use crate::attitude::{Attitude, STANDARD_GRAVITY, wrap_toolface};
+use crate::evaluate::TestRow;
+use crate::stations::FitRow;
+use nalgebra::Vector3;
+use std::io::Read;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum CsvError {
+    #[error("{path}: {reason}")]
+    File { path: String, reason: String },
+    #[error("{path}: missing column `{column}` (header has: {header})")]
+    MissingColumn {
+        path: String,
+        column: String,
+        header: String,
+    },
+    #[error("{path}:{line}: column `{column}`: {reason}")]
+    Value {
+        path: String,
+        line: u64,
+        column: String,
+        reason: String,
+    },
+    #[error("{path}: no data rows")]
+    NoRows { path: String },
+}
+
+/// A parsed table: the named numeric columns asked for, row by row.
+struct Table {
+    rows: Vec<Vec<Option<f64>>>,
+}
+
+fn read_table(
+    path: &str,
+    reader: impl Read,
+    required: &[&str],
+    optional: &[&str],
+) -> Result<Table, CsvError> {
+    let mut csv = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let header = csv
+        .headers()
+        .map_err(|e| CsvError::File {
+            path: path.into(),
+            reason: e.to_string(),
+        })?
+        .clone();
+    let find = |name: &str| header.iter().position(|h| h == name);
+    let mut columns = Vec::new();
+    for &name in required {
+        columns.push(Some(find(name).ok_or_else(|| CsvError::MissingColumn {
+            path: path.into(),
+            column: name.into(),
+            header: header.iter().collect::<Vec<_>>().join(","),
+        })?));
+    }
+    for &name in optional {
+        columns.push(find(name));
+    }
+    let names: Vec<&str> = required.iter().chain(optional).copied().collect();
+    let mut rows = Vec::new();
+    for record in csv.records() {
+        let record = record.map_err(|e| {
+            let line = e.position().map(|p| p.line()).unwrap_or(0);
+            CsvError::Value {
+                path: path.into(),
+                line,
+                column: "(row)".into(),
+                reason: e.to_string(),
+            }
+        })?;
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        let mut row = Vec::with_capacity(columns.len());
+        for (col, name) in columns.iter().zip(&names) {
+            let Some(index) = col else {
+                row.push(None);
+                continue;
+            };
+            let text = record.get(*index).unwrap_or("");
+            let value = text.parse::<f64>().map_err(|_| CsvError::Value {
+                path: path.into(),
+                line,
+                column: name.to_string(),
+                reason: if text.is_empty() {
+                    "empty value".into()
+                } else {
+                    format!("`{text}` is not a number")
+                },
+            })?;
+            if !value.is_finite() {
+                return Err(CsvError::Value {
+                    path: path.into(),
+                    line,
+                    column: name.to_string(),
+                    reason: format!("`{text}` is not finite"),
+                });
+            }
+            row.push(Some(value));
+        }
+        rows.push(row);
+    }
+    if rows.is_empty() {
+        return Err(CsvError::NoRows { path: path.into() });
+    }
+    Ok(Table { rows })
+}
+
+fn accel(r: &[Option<f64>]) -> Vector3<f64> {
+    Vector3::new(r[0].unwrap(), r[1].unwrap(), r[2].unwrap()) / STANDARD_GRAVITY
+}
+
+fn attitude(i: Option<f64>, t: Option<f64>) -> Attitude {
+    let a = Attitude::from_degrees(i.unwrap(), t.unwrap());
+    Attitude {
+        inclination: a.inclination,
+        toolface: wrap_toolface(a.toolface),
+    }
+}
+
+const ACCEL: [&str; 3] = ["ax", "ay", "az"];
+const REFERENCE: [&str; 5] = ["ax", "ay", "az", "inclination_deg", "toolface_deg"];
+
+/// Rows for `tiltcal fit`.
+pub fn read_fit_rows(path: &str, reader: impl Read) -> Result<Vec<FitRow>, CsvError> {
+    let table = read_table(path, reader, &REFERENCE, &[])?;
+    Ok(table
+        .rows
+        .iter()
+        .map(|r| FitRow {
+            accel_g: accel(r),
+            reference: attitude(r[3], r[4]),
+        })
+        .collect())
+}
+
+/// Accelerations for `tiltcal correct`, in g.
+pub fn read_accel_rows(path: &str, reader: impl Read) -> Result<Vec<Vector3<f64>>, CsvError> {
+    Ok(read_table(path, reader, &ACCEL, &[])?
+        .rows
+        .iter()
+        .map(|r| accel(r))
+        .collect())
+}
+
+/// Held-out rows with truth for `tiltcal evaluate`.
+pub fn read_test_rows(path: &str, reader: impl Read) -> Result<Vec<TestRow>, CsvError> {
+    let required = [
+        "ax",
+        "ay",
+        "az",
+        "inclination_deg",
+        "toolface_deg",
+        "true_inclination_deg",
+        "true_toolface_deg",
+    ];
+    let table = read_table(
+        path,
+        reader,
+        &required,
+        &["floor_inclination_deg", "floor_toolface_deg"],
+    )?;
+    Ok(table
+        .rows
+        .iter()
+        .map(|r| TestRow {
+            accel_g: accel(r),
+            reference: attitude(r[3], r[4]),
+            truth: attitude(r[5], r[6]),
+            floor: r[7].zip(r[8]).map(|(i, t)| attitude(Some(i), Some(t))),
+        })
+        .collect())
+}
+
+/// Writes a header and rows of numbers in the shortest form that reads
+/// back to the same f64 (Rust's `{}`).
+pub fn write_rows(
+    out: &mut impl std::io::Write,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<f64>>,
+) -> std::io::Result<()> {
+    writeln!(out, "{}", header.join(","))?;
+    for row in rows {
+        let mut line = String::with_capacity(16 * row.len());
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            line.push_str(&format!("{v}"));
+        }
+        writeln!(out, "{line}")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_by_name_extras_ignored() {
+        let text = "toolface_deg,extra,az,ay,ax,inclination_deg\n10,x,-9.8,0,0.1,1.8\n";
+        let rows = read_fit_rows("f.csv", text.as_bytes()).unwrap();
+        assert_eq!(rows.len(), 1);
+        assert!((rows[0].accel_g.z + 9.8 / STANDARD_GRAVITY).abs() < 1e-15);
+        assert!((rows[0].reference.toolface.to_degrees() - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_name_file_line_and_column() {
+        let e =
+            read_fit_rows("f.csv", "ax,ay,az,inclination_deg\n1,2,3,4\n".as_bytes()).unwrap_err();
+        assert!(
+            e.to_string().contains("f.csv") && e.to_string().contains("toolface_deg"),
+            "{e}"
+        );
+        let e = read_fit_rows(
+            "f.csv",
+            "ax,ay,az,inclination_deg,toolface_deg\n1,2,3,4,5\n1,2,abc,4,5\n".as_bytes(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("f.csv:3: column `az`"), "{e}");
+        let e = read_accel_rows("g.csv", "ax,ay,az\n1,NaN,3\n".as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("g.csv:2") && e.contains("`ay`") && e.contains("not finite"),
+            "{e}"
+        );
+        let e = read_accel_rows("h.csv", "ax,ay,az\n".as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("h.csv: no data rows"), "{e}");
+    }
+
+    #[test]
+    fn numbers_are_written_to_read_back_exactly() {
+        let mut out = Vec::new();
+        let v = vec![0.1 + 0.2, -9.806_650_000_000_001, 1e-300, 123456.789e10];
+        write_rows(&mut out, &["a", "b", "c", "d"], std::iter::once(v.clone())).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let line = text.lines().nth(1).unwrap();
+        let back: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(back, v);
+    }
+}
