@@ -1,0 +1,336 @@
+//! The `tiltcal` command line end to end on files, good input and bad.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use tiltcal::calfile::CalibrationFile;
+use tiltcal::calibration::Stage;
+use tiltcal::csvio;
+
+fn tiltcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("tiltcal runs")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Simulates and fits once per test that needs a calibration.
+fn calibrated(name: &str) -> PathBuf {
+    let d = dir(name);
+    let o = tiltcal(&["simulate", "--seed", "5", "--output-dir", s(&d)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("fit.csv")),
+        "--output",
+        s(&d.join("cal.yaml")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    d
+}
+
+#[test]
+fn fit_then_correct_matches_the_library_row_for_row() {
+    let d = calibrated("contract");
+    let cal = CalibrationFile::load(s(&d.join("cal.yaml"))).unwrap();
+    for (stage, name) in [
+        (Stage::Raw, "raw"),
+        (Stage::EfPf, "efpf"),
+        (Stage::Tumble, "tumble"),
+        (Stage::Balance, "balance"),
+    ] {
+        let out = d.join(format!("out_{name}.csv"));
+        let o = tiltcal(&[
+            "correct",
+            "--calibration",
+            s(&d.join("cal.yaml")),
+            "--input",
+            s(&d.join("test.csv")),
+            "--output",
+            s(&out),
+            "--stage",
+            name,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let input =
+            csvio::read_accel_rows("test.csv", std::fs::File::open(d.join("test.csv")).unwrap())
+                .unwrap();
+        let text = std::fs::read_to_string(&out).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (ci, ct) = (
+            header.iter().position(|h| *h == "inclination_deg").unwrap(),
+            header.iter().position(|h| *h == "toolface_deg").unwrap(),
+        );
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), input.len());
+        for (row, e) in rows.iter().zip(&input) {
+            let want = cal.correct(e, stage);
+            assert_eq!(row[ci], want.attitude.inclination.to_degrees());
+            assert_eq!(row[ct], want.attitude.toolface.to_degrees());
+            assert!((0.0..360.0).contains(&row[ct]));
+        }
+    }
+    let o = tiltcal(&[
+        "evaluate",
+        "--calibration",
+        s(&d.join("cal.yaml")),
+        "--input",
+        s(&d.join("test.csv")),
+        "--fit",
+        s(&d.join("fit.csv")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "dI: mean ± 1σ",
+        "dT: RMS over the noise floor",
+        "linear12",
+        "balance:all_stations",
+        "59.994",
+    ] {
+        assert!(text.contains(want), "missing {want} in\n{text}");
+    }
+    let report = d.join("report.html");
+    let o = tiltcal(&[
+        "report",
+        "--calibration",
+        s(&d.join("cal.yaml")),
+        "--input",
+        s(&d.join("test.csv")),
+        "--output",
+        s(&report),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(report).unwrap();
+    assert!(html.contains("<svg") && html.contains("dT at I = 1.800°"));
+}
+
+#[test]
+fn fit_accepts_rows_in_any_order_with_extra_columns() {
+    let d = calibrated("order");
+    let text = std::fs::read_to_string(d.join("fit.csv")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    let header = lines.remove(0);
+    lines.reverse();
+    let shuffled: String = std::iter::once(format!("note,{header}"))
+        .chain(lines.iter().map(|l| format!("x,{l}")))
+        .map(|l| l + "\n")
+        .collect();
+    std::fs::write(d.join("shuffled.csv"), shuffled).unwrap();
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("shuffled.csv")),
+        "--output",
+        s(&d.join("cal2.yaml")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = CalibrationFile::load(s(&d.join("cal.yaml"))).unwrap();
+    let b = CalibrationFile::load(s(&d.join("cal2.yaml"))).unwrap();
+    assert_eq!(a.file.bands.len(), b.file.bands.len());
+    let sample = nalgebra::Vector3::new(0.02, -0.03, -0.999);
+    let (x, y) = (
+        a.correct(&sample, Stage::Balance),
+        b.correct(&sample, Stage::Balance),
+    );
+    assert!((x.attitude.inclination - y.attitude.inclination).abs() < 1e-12);
+    assert!((x.attitude.toolface - y.attitude.toolface).abs() < 1e-9);
+}
+
+fn assert_refused(o: &Output, needles: &[&str], output: &Path) {
+    assert!(!o.status.success(), "should fail");
+    let e = stderr(o);
+    for n in needles {
+        assert!(e.contains(n), "`{n}` not in: {e}");
+    }
+    assert!(
+        !output.exists(),
+        "partial output left at {}",
+        output.display()
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(output.parent().unwrap())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn bad_csv_is_refused_with_file_line_and_column_and_no_output() {
+    let d = calibrated("bad_csv");
+    let cal = d.join("cal.yaml");
+    let cases: [(&str, &str, Vec<&str>); 4] = [
+        (
+            "missing.csv",
+            "ax,ay\n1,2\n",
+            vec!["missing.csv", "missing column `az`"],
+        ),
+        (
+            "text.csv",
+            "ax,ay,az\n0,0,-9.8\n0,zero,-9.8\n",
+            vec!["text.csv:3", "`ay`", "not a number"],
+        ),
+        (
+            "nan.csv",
+            "ax,ay,az\n0,0,inf\n",
+            vec!["nan.csv:2", "`az`", "not finite"],
+        ),
+        ("empty.csv", "ax,ay,az\n", vec!["empty.csv", "no data rows"]),
+    ];
+    for (name, text, needles) in cases {
+        let input = d.join(name);
+        std::fs::write(&input, text).unwrap();
+        let out = d.join(format!("{name}.out"));
+        let o = tiltcal(&[
+            "correct",
+            "--calibration",
+            s(&cal),
+            "--input",
+            s(&input),
+            "--output",
+            s(&out),
+        ]);
+        assert_refused(&o, &needles, &out);
+        let out = d.join(format!("{name}.yaml"));
+        let o = tiltcal(&["fit", "--input", s(&input), "--output", s(&out)]);
+        assert!(!o.status.success() && !out.exists(), "fit accepted {name}");
+    }
+}
+
+#[test]
+fn bad_calibration_files_name_the_key() {
+    let d = calibrated("bad_cal");
+    let good = std::fs::read_to_string(d.join("cal.yaml")).unwrap();
+    let input = d.join("test.csv");
+    let id_line = good
+        .lines()
+        .find(|l| l.starts_with("id:"))
+        .unwrap()
+        .to_string();
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (
+            good.replace("format_version: 1", "format_version: 7"),
+            vec!["format_version", "version 7"],
+        ),
+        (
+            good.replacen("noise_sigma_g:", "noise_sigma:", 1),
+            vec!["noise_sigma"],
+        ),
+        (
+            good.replacen(&id_line, "id: 0123456789abcdef", 1),
+            vec!["`id`", "does not match"],
+        ),
+        (
+            {
+                // A non-finite number, with the id recomputed so only the number is wrong.
+                let mut f: CalibrationFile = serde_yaml::from_str(&good).unwrap();
+                f.global.offset_g[1] = f64::NAN;
+                f.with_id().to_yaml()
+            },
+            vec!["global.offset_g", "not a finite number"],
+        ),
+        (
+            {
+                let mut f: CalibrationFile = serde_yaml::from_str(&good).unwrap();
+                f.global.matrix[2] = f.global.matrix[1];
+                f.with_id().to_yaml()
+            },
+            vec!["global.matrix", "singular"],
+        ),
+    ];
+    for (k, (text, needles)) in cases.into_iter().enumerate() {
+        let path = d.join(format!("bad{k}.yaml"));
+        std::fs::write(&path, text).unwrap();
+        let out = d.join(format!("bad{k}.csv"));
+        let o = tiltcal(&[
+            "correct",
+            "--calibration",
+            s(&path),
+            "--input",
+            s(&input),
+            "--output",
+            s(&out),
+        ]);
+        let mut all = needles.clone();
+        let p = path.to_string_lossy().into_owned();
+        all.push(&p);
+        assert_refused(&o, &all, &out);
+    }
+}
+
+#[test]
+fn a_band_that_cannot_support_a_stage_says_so() {
+    let d = calibrated("sparse");
+    // Keep only tool faces below 150° at 10.008°: two quadrants.
+    let text = std::fs::read_to_string(d.join("fit.csv")).unwrap();
+    let mut out = String::new();
+    for (n, line) in text.lines().enumerate() {
+        let cols: Vec<&str> = line.split(',').collect();
+        let keep = n == 0 || !(cols[3] == "10.008" && cols[4].parse::<f64>().unwrap() > 150.0);
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    std::fs::write(d.join("sparse.csv"), out).unwrap();
+    let cal = d.join("sparse.yaml");
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("sparse.csv")),
+        "--output",
+        s(&cal),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("10.008") && e.contains("tumble left out") && e.contains("2 quadrants"),
+        "{e}"
+    );
+    let c = CalibrationFile::load(s(&cal)).unwrap();
+    let band = c
+        .file
+        .bands
+        .iter()
+        .find(|b| (b.inclination_deg - 10.008).abs() < 1e-9)
+        .unwrap();
+    assert!(band.tumble.is_none());
+    assert!(band.notes.iter().any(|n| n.contains("needs at least 3")));
+}
+
+#[test]
+fn help_lists_every_command() {
+    let o = tiltcal(&["--help"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    for c in [
+        "fit",
+        "correct",
+        "simulate",
+        "evaluate",
+        "report",
+        "demo",
+        "benchmark",
+    ] {
+        assert!(text.contains(c), "{c} missing from --help");
+    }
+}
