@@ -37,7 +37,8 @@ impl Attitude {
     /// axis (`gx = gy = 0`) tool face is undefined and reported as 0; the
     /// caller flags tool face unreliable below its near-vertical threshold.
     pub fn from_gravity(g: &Vector3<f64>) -> Self {
-        let inclination = g.x.hypot(g.y).atan2(-g.z);
+        // sqrt of the sum rather than hypot: |g| is near 1, and hypot is slower.
+        let inclination = (g.x * g.x + g.y * g.y).sqrt().atan2(-g.z);
         Self {
             inclination,
             toolface: wrap_toolface(g.y.atan2(g.x)),

@@ -56,22 +56,54 @@ fn smoothstep(x: f64) -> f64 {
 
 /// Weights of the four quadrant cells at tool face `toolface_deg`; they sum to 1.
 pub fn quadrant_weights(toolface_deg: f64) -> [f64; 4] {
-    let u = toolface_deg.rem_euclid(360.0);
-    let q = ((u / 90.0) as usize).min(3);
-    let offset = u - 90.0 * q as f64;
+    let (s, c) = toolface_deg.to_radians().sin_cos();
+    quadrant_weights_sc(s, c)
+}
+
+/// `sin 15°`: the blend zone reaches from an edge to the nearest balance point.
+const SIN_BLEND: f64 = 0.258_819_045_102_520_74;
+
+/// The same weights from `(sin T, cos T)`, without trigonometry: the blend
+/// across an edge runs on the sine of the angle from that edge, which is
+/// monotone over the ±15° zone and reaches ±sin 15° at the balance points.
+pub fn quadrant_weights_sc(sin_t: f64, cos_t: f64) -> [f64; 4] {
+    let q = quadrant_from_signs(sin_t, cos_t);
+    // Sines of the angles from the quadrant's lower and upper edges.
+    let (from_lower, from_upper) = match q {
+        0 => (sin_t, cos_t),
+        1 => (-cos_t, sin_t),
+        2 => (-sin_t, -cos_t),
+        _ => (cos_t, -sin_t),
+    };
     let mut w = [0.0; 4];
-    if offset < 15.0 {
-        let own = smoothstep((offset + 15.0) / 30.0);
+    if from_lower < SIN_BLEND {
+        let own = smoothstep((from_lower / SIN_BLEND + 1.0) / 2.0);
         w[q] = own;
         w[(q + 3) % 4] = 1.0 - own;
-    } else if offset > 75.0 {
-        let own = smoothstep((105.0 - offset) / 30.0);
+    } else if from_upper < SIN_BLEND {
+        let own = smoothstep((from_upper / SIN_BLEND + 1.0) / 2.0);
         w[q] = own;
         w[(q + 1) % 4] = 1.0 - own;
     } else {
         w[q] = 1.0;
     }
     w
+}
+
+/// Quadrant of the tool face with `(sin T, cos T)`, from signs alone,
+/// consistent with `quadrant_of` (T in [90q, 90q + 90)).
+pub fn quadrant_from_signs(sin_t: f64, cos_t: f64) -> usize {
+    if cos_t > 0.0 && sin_t >= 0.0 {
+        0
+    } else if cos_t <= 0.0 && sin_t > 0.0 {
+        1
+    } else if cos_t < 0.0 && sin_t <= 0.0 {
+        2
+    } else if cos_t >= 0.0 && sin_t < 0.0 {
+        3
+    } else {
+        0
+    }
 }
 
 /// The quadrant a tool face falls in, 0..3.
@@ -165,9 +197,33 @@ pub struct BalanceTable {
     pub inclinations: Vec<f64>,
     /// Per band: its four cells, or `None` where the band has no balance.
     pub cells: Vec<Option<[Matrix3<f64>; 4]>>,
+    /// Per band: the mean of its cells, and sin/cos of its inclination.
+    means: Vec<Matrix3<f64>>,
+    sin_cos: Vec<(f64, f64)>,
 }
 
 impl BalanceTable {
+    pub fn new(inclinations: Vec<f64>, cells: Vec<Option<[Matrix3<f64>; 4]>>) -> Self {
+        let means = cells
+            .iter()
+            .map(|c| {
+                c.map(|c| c.iter().sum::<Matrix3<f64>>() / 4.0)
+                    .unwrap_or_else(Matrix3::zeros)
+            })
+            .collect();
+        let sin_cos = inclinations.iter().map(|i| i.sin_cos()).collect();
+        Self {
+            inclinations,
+            cells,
+            means,
+            sin_cos,
+        }
+    }
+
+    pub fn any_cells(&self) -> bool {
+        self.cells.iter().any(Option::is_some)
+    }
+
     /// The correction to subtract at a first-pass attitude (radians).
     ///
     /// Each of the two bands around the inclination gives its cells'
@@ -175,7 +231,7 @@ impl BalanceTable {
     /// are interpolated. Interpolating the matrices instead would mix the
     /// z-column and x/y-column parts of a cell, which only balance each other
     /// at the cell's own inclination.
-    pub fn correction(&self, inclination: f64, toolface: f64) -> Vector3<f64> {
+    pub fn correction(&self, inclination: f64, sin_t: f64, cos_t: f64) -> Vector3<f64> {
         let n = self.inclinations.len();
         if n == 0 {
             return Vector3::zeros();
@@ -189,19 +245,19 @@ impl BalanceTable {
             }
         };
         let specific = (inclination / self.inclinations[0]).clamp(0.0, 1.0);
-        let w = quadrant_weights(toolface.to_degrees());
-        let (st, ct) = toolface.sin_cos();
+        let w = quadrant_weights_sc(sin_t, cos_t);
         let band = |k: usize| -> Vector3<f64> {
-            match &self.cells[k] {
-                None => Vector3::zeros(),
-                Some(cells) => {
-                    let mean = cells.iter().sum::<Matrix3<f64>>() / 4.0;
-                    let blended: Matrix3<f64> = cells.iter().zip(w).map(|(c, wq)| c * wq).sum();
-                    let (si, ci) = self.inclinations[k].sin_cos();
-                    (blended * specific + mean * (1.0 - specific))
-                        * Vector3::new(si * ct, si * st, -ci)
+            let Some(cells) = &self.cells[k] else {
+                return Vector3::zeros();
+            };
+            let mut ds = self.means[k] * (1.0 - specific);
+            for (c, &wq) in cells.iter().zip(&w) {
+                if wq != 0.0 {
+                    ds += c * (wq * specific);
                 }
             }
+            let (si, ci) = self.sin_cos[k];
+            ds * Vector3::new(si * cos_t, si * sin_t, -ci)
         };
         if lower == upper {
             band(lower)

@@ -134,16 +134,15 @@ pub struct CalibrationFile {
 
 impl TumbleFile {
     pub fn to_series(&self) -> TumbleSeries {
-        TumbleSeries {
-            harmonics: self.harmonics,
-            coefficients: std::array::from_fn(|q| self.coefficients[q].clone()),
-            band_inclinations: self
-                .band_inclinations_deg
+        TumbleSeries::new(
+            self.harmonics,
+            std::array::from_fn(|q| self.coefficients[q].clone()),
+            self.band_inclinations_deg
                 .iter()
                 .map(|d| d.to_radians())
                 .collect(),
-            band_residuals: self.band_residuals.clone(),
-        }
+            self.band_residuals.clone(),
+        )
     }
 }
 
@@ -314,16 +313,7 @@ impl CalibrationFile {
             }
         };
         let mut last = f64::NEG_INFINITY;
-        let mut tables = [
-            BalanceTable {
-                inclinations: vec![],
-                cells: vec![],
-            },
-            BalanceTable {
-                inclinations: vec![],
-                cells: vec![],
-            },
-        ];
+        let mut tables: [(Vec<f64>, Vec<Option<[Matrix3<f64>; 4]>>); 2] = Default::default();
         for (b, band) in self.bands.iter().enumerate() {
             let key = format!("bands[{b}]");
             finite(&format!("{key}.inclination_deg"), &[band.inclination_deg])?;
@@ -360,16 +350,16 @@ impl CalibrationFile {
                     }
                 }
                 // A band's balance is used only when all four cells exist.
-                let table = &mut tables[variant as usize];
-                table.inclinations.push(band.inclination_deg.to_radians());
-                table.cells.push(<[Matrix3<f64>; 4]>::try_from(cells).ok());
+                let (inclinations, table) = &mut tables[variant as usize];
+                inclinations.push(band.inclination_deg.to_radians());
+                table.push(<[Matrix3<f64>; 4]>::try_from(cells).ok());
             }
         }
         Ok(Calibration {
             file: self,
             global,
             tumble,
-            balance: tables,
+            balance: tables.map(|(i, c)| BalanceTable::new(i, c)),
         })
     }
 }

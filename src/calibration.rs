@@ -6,7 +6,7 @@
 //! sample, so no band or quadrant edge makes a step.
 
 use crate::attitude::{Attitude, STANDARD_GRAVITY};
-use crate::balance::{BalanceTable, BalanceVariant, quadrant_of};
+use crate::balance::{BalanceTable, BalanceVariant};
 use crate::calfile::CalibrationFile;
 use crate::efpf::Global;
 use crate::series;
@@ -98,27 +98,48 @@ pub struct TumbleSeries {
     /// Band inclinations (radians, ascending) and the band fit minus the series there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
+    /// The coefficients in fixed-size arrays, for the live path.
+    padded: [[f64; TERMS]; 9],
 }
+
+const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
 
 impl TumbleSeries {
     pub fn at(&self, cos_i: f64, sin_i: f64, inclination: f64) -> Correction {
-        let mut basis = [0.0; 1 + 2 * series::MAX_HARMONICS];
-        let n = 1 + 2 * self.harmonics;
-        series::basis_into(cos_i, sin_i, self.harmonics, &mut basis[..n]);
-        let local = crate::series::piecewise_linear(
-            &self.band_inclinations,
-            &self.band_residuals,
-            inclination,
+        let mut basis = [0.0; TERMS];
+        series::basis_into(
+            cos_i,
+            sin_i,
+            self.harmonics,
+            &mut basis[..1 + 2 * self.harmonics],
         );
-        let values = std::array::from_fn(|q| {
-            self.coefficients[q]
-                .iter()
-                .zip(&basis[..n])
-                .map(|(c, b)| c * b)
-                .sum::<f64>()
-                + local[q]
-        });
+        let mut values =
+            series::piecewise_linear(&self.band_inclinations, &self.band_residuals, inclination);
+        for (v, c) in values.iter_mut().zip(&self.padded) {
+            // Unused terms are zero in both arrays.
+            *v += c.iter().zip(&basis).map(|(c, b)| c * b).sum::<f64>();
+        }
         Correction::from_array(&values)
+    }
+
+    pub fn new(
+        harmonics: usize,
+        coefficients: [Vec<f64>; 9],
+        band_inclinations: Vec<f64>,
+        band_residuals: Vec<[f64; 9]>,
+    ) -> Self {
+        let padded = std::array::from_fn(|q| {
+            let mut p = [0.0; TERMS];
+            p[..coefficients[q].len()].copy_from_slice(&coefficients[q]);
+            p
+        });
+        Self {
+            harmonics,
+            coefficients,
+            band_inclinations,
+            band_residuals,
+            padded,
+        }
     }
 }
 
@@ -175,16 +196,22 @@ impl Calibration {
         variant: BalanceVariant,
     ) -> Corrected {
         if stage == Stage::Raw {
-            return self.finish(*e, 0.0, 0.0, Stage::Raw);
+            return self.finish(*e, Attitude::from_gravity(e), 0.0, 0, Stage::Raw);
         }
         let first = self.global.apply(e);
-        let norm = first.norm();
-        let radial = first.x.hypot(first.y);
-        let first_pass = Attitude::from_gravity(&first);
-        let (incl0, tf0) = (first_pass.inclination, first_pass.toolface.to_degrees());
+        let radial = (first.x * first.x + first.y * first.y).sqrt();
+        let incl0 = radial.atan2(-first.z);
+        let quadrant = crate::balance::quadrant_from_signs(first.y, first.x) as u8;
         let Some(tumble) = self.tumble.as_ref().filter(|_| stage >= Stage::Tumble) else {
-            return self.finish(first, incl0, tf0, Stage::EfPf);
+            return self.finish(
+                first,
+                Attitude::from_gravity(&first),
+                incl0,
+                quadrant,
+                Stage::EfPf,
+            );
         };
+        let norm = (radial * radial + first.z * first.z).sqrt();
         let (cos_i, sin_i) = if norm > 0.0 {
             (-first.z / norm, radial / norm)
         } else {
@@ -192,19 +219,43 @@ impl Calibration {
         };
         let g = tumble.at(cos_i, sin_i, incl0).apply(&first);
         let table = self.table(variant);
-        if stage < Stage::Balance || table.cells.iter().all(Option::is_none) {
-            return self.finish(g, incl0, tf0, Stage::Tumble);
+        if stage < Stage::Balance || !table.any_cells() {
+            return self.finish(
+                g,
+                Attitude::from_gravity(&g),
+                incl0,
+                quadrant,
+                Stage::Tumble,
+            );
         }
-        let delta = table.correction(incl0, first_pass.toolface);
-        self.finish(g - delta, incl0, tf0, Stage::Balance)
+        let (sin_t, cos_t) = if radial > 0.0 {
+            (first.y / radial, first.x / radial)
+        } else {
+            (0.0, 1.0)
+        };
+        let corrected = g - table.correction(incl0, sin_t, cos_t);
+        self.finish(
+            corrected,
+            Attitude::from_gravity(&corrected),
+            incl0,
+            quadrant,
+            Stage::Balance,
+        )
     }
 
-    fn finish(&self, g: Vector3<f64>, incl0: f64, tf0: f64, stage: Stage) -> Corrected {
+    fn finish(
+        &self,
+        g: Vector3<f64>,
+        attitude: Attitude,
+        incl0: f64,
+        quadrant: u8,
+        stage: Stage,
+    ) -> Corrected {
         Corrected {
             gravity_g: g,
-            attitude: Attitude::from_gravity(&g),
+            attitude,
             band: self.nearest_band(incl0),
-            quadrant: quadrant_of(tf0) as u8,
+            quadrant,
             stage,
         }
     }
@@ -221,5 +272,38 @@ impl Calibration {
             })
             .map(|(k, _)| k as u8)
             .unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::balance::quadrant_of;
+
+    #[test]
+    fn quadrant_from_signs_matches_the_tool_face() {
+        let mut rng = crate::rng::Rng::new(9);
+        let mut cases: Vec<Vector3<f64>> = (0..2000)
+            .map(|_| Vector3::new(rng.symmetric(1.0), rng.symmetric(1.0), -1.0))
+            .collect();
+        for (x, y) in [
+            (1.0, 0.0),
+            (0.0, 1.0),
+            (-1.0, 0.0),
+            (0.0, -1.0),
+            (0.0, 0.0),
+            (-1.0, -0.0),
+            (1.0, -0.0),
+        ] {
+            cases.push(Vector3::new(x, y, -1.0));
+        }
+        for g in cases {
+            let t = Attitude::from_gravity(&g).toolface.to_degrees();
+            assert_eq!(
+                crate::balance::quadrant_from_signs(g.y, g.x),
+                quadrant_of(t),
+                "{g:?} at {t}"
+            );
+        }
     }
 }

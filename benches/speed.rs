@@ -1,0 +1,66 @@
+//! Speed of the live correction and of a full refit, single thread.
+//! A plain harness (no criterion) keeps the build lean: each figure is the
+//! median of repeated timed batches, with the spread shown.
+//!
+//!     cargo bench --bench speed
+
+use std::hint::black_box;
+use std::time::Instant;
+use tiltcal::calibration::Stage;
+use tiltcal::experiment::{fit_rows, simulate_run};
+use tiltcal::fit::{FitOptions, fit};
+use tiltcal::plan::Plan;
+use tiltcal::sim::{ErrorModel, Turntable};
+
+fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[0], v[v.len() / 2], v[v.len() - 1])
+}
+
+fn main() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+    let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, 1);
+    let rows = fit_rows(&run.fit);
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    let samples: Vec<_> = run.test.iter().map(|s| s.accel_g).collect();
+    assert_eq!(
+        cal.best_stage(),
+        Stage::Balance,
+        "the timed calibration must have balance cells"
+    );
+
+    for stage in [Stage::EfPf, Stage::Tumble, Stage::Balance] {
+        let mut per_sample = Vec::new();
+        for _ in 0..31 {
+            let start = Instant::now();
+            let mut acc = 0.0;
+            for _ in 0..20 {
+                for e in &samples {
+                    acc += cal.correct(black_box(e), stage).attitude.toolface;
+                }
+            }
+            black_box(acc);
+            per_sample.push(start.elapsed().as_nanos() as f64 / (20 * samples.len()) as f64);
+        }
+        let (lo, mid, hi) = median(per_sample);
+        println!(
+            "correct ({:>7}) per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
+            stage.name(),
+            20 * samples.len()
+        );
+    }
+
+    let mut refit = Vec::new();
+    for _ in 0..21 {
+        let start = Instant::now();
+        black_box(fit(black_box(&rows), &FitOptions::default()).unwrap());
+        refit.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    let (lo, mid, hi) = median(refit);
+    println!(
+        "full refit of {} rows ({} stations): median {mid:.2} ms (min {lo:.2}, max {hi:.2}; 21 runs)",
+        rows.len(),
+        cal.file.statistics.stations
+    );
+}
