@@ -17,6 +17,9 @@ use thiserror::Error;
 
 pub const FORMAT_VERSION: u32 = 1;
 
+/// The four quadrant cells of one band.
+type Cells = [Matrix3<f64>; 4];
+
 #[derive(Debug, Error)]
 pub enum CalibrationFileError {
     #[error("{path}: cannot read: {source}")]
@@ -313,7 +316,7 @@ impl CalibrationFile {
             }
         };
         let mut last = f64::NEG_INFINITY;
-        let mut tables: [(Vec<f64>, Vec<Option<[Matrix3<f64>; 4]>>); 2] = Default::default();
+        let mut tables: [(Vec<f64>, Vec<Option<Cells>>); 2] = Default::default();
         for (b, band) in self.bands.iter().enumerate() {
             let key = format!("bands[{b}]");
             finite(&format!("{key}.inclination_deg"), &[band.inclination_deg])?;
@@ -352,7 +355,7 @@ impl CalibrationFile {
                 // A band's balance is used only when all four cells exist.
                 let (inclinations, table) = &mut tables[variant as usize];
                 inclinations.push(band.inclination_deg.to_radians());
-                table.push(<[Matrix3<f64>; 4]>::try_from(cells).ok());
+                table.push(Cells::try_from(cells).ok());
             }
         }
         Ok(Calibration {
