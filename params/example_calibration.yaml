@@ -6,9 +6,9 @@
 format_version: 1
 # First 16 hex digits of the SHA-256 of the content without the id.
 # Published as Attitude.calibration_id.
-id: 7d13061b7687f407
+id: ceed0c3c30b6c8c5
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-12T17:00:36Z
+created: 2026-12-12T17:04:07Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.
@@ -263,7 +263,7 @@ bands:
     # After EF+PF.
     efpf_g: 0.00003372411597033956
     # After the tumble correction.
-    tumble_g: 0.00001776587800794251
+    tumble_g: 0.000017765978304184543
     # After balance with three-point cells (null if not used).
     three_point_g: null
     # After balance with all-station cells (null if not used).
@@ -359,7 +359,7 @@ bands:
       reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
   residual_rms:
     efpf_g: 0.000030279885860617733
-    tumble_g: 0.000014975427720507482
+    tumble_g: 0.000014975194998767254
     three_point_g: null
     all_stations_g: null
   notes:
@@ -452,7 +452,7 @@ bands:
       reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
   residual_rms:
     efpf_g: 0.000029587598512344204
-    tumble_g: 0.000017905501420500412
+    tumble_g: 0.000017905625609557864
     three_point_g: null
     all_stations_g: null
   notes:
@@ -545,7 +545,7 @@ bands:
       reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
   residual_rms:
     efpf_g: 0.00003768038897219664
-    tumble_g: 0.000018308666536666475
+    tumble_g: 0.000018308671965137652
     three_point_g: null
     all_stations_g: null
   notes:
@@ -638,7 +638,7 @@ bands:
       reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
   residual_rms:
     efpf_g: 0.00009675519078052283
-    tumble_g: 0.000019627201840074257
+    tumble_g: 0.000019627293788784567
     three_point_g: null
     all_stations_g: null
   notes:
@@ -731,7 +731,7 @@ bands:
       reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
   residual_rms:
     efpf_g: 0.00009403550571437008
-    tumble_g: 0.000024144547494081854
+    tumble_g: 0.00002414452874338538
     three_point_g: null
     all_stations_g: null
   notes:
@@ -812,7 +812,7 @@ bands:
       reason: stations do not determine the cells (singular)
   residual_rms:
     efpf_g: 0.000053378258597251796
-    tumble_g: 0.000025993512235735853
+    tumble_g: 0.0000259935128764346
     three_point_g: null
     all_stations_g: null
   notes:

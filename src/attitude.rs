@@ -46,10 +46,17 @@ impl Attitude {
     }
 }
 
-/// Maps any angle to [0, 2π). `rem_euclid` alone can return 2π for tiny
-/// negative inputs, so that case is folded back to 0.
+/// Maps any angle to [0, 2π). The common case (an `atan2` result) takes
+/// one comparison; `rem_euclid` (an fmod) only for the rest. A tiny negative
+/// input rounds to exactly 2π, which is folded back to 0.
 pub fn wrap_toolface(angle: f64) -> f64 {
-    let wrapped = angle.rem_euclid(TAU);
+    let wrapped = if (0.0..TAU).contains(&angle) {
+        angle
+    } else if (-TAU..0.0).contains(&angle) {
+        angle + TAU
+    } else {
+        angle.rem_euclid(TAU)
+    };
     if wrapped >= TAU { 0.0 } else { wrapped }
 }
 

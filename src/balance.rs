@@ -11,7 +11,7 @@
 //!   the 30° between the last balance point of one quadrant and the first of
 //!   the next, so each cell is used alone at its own three points;
 //! * across inclination, the two neighbouring bands' corrections are
-//!   interpolated linearly;
+//!   interpolated linearly in `1 - cos I`;
 //! * towards vertical, below the first band, the quadrant-specific part fades
 //!   into the mean of the four cells, since tool face (and so the quadrant)
 //!   is undefined at vertical.
@@ -197,9 +197,10 @@ pub struct BalanceTable {
     pub inclinations: Vec<f64>,
     /// Per band: its four cells, or `None` where the band has no balance.
     pub cells: Vec<Option<[Matrix3<f64>; 4]>>,
-    /// Per band: the mean of its cells, and sin/cos of its inclination.
+    /// Per band: the mean of its cells, sin/cos of its inclination, and `1 - cos I`.
     means: Vec<Matrix3<f64>>,
     sin_cos: Vec<(f64, f64)>,
+    knots: Vec<f64>,
 }
 
 impl BalanceTable {
@@ -212,11 +213,13 @@ impl BalanceTable {
             })
             .collect();
         let sin_cos = inclinations.iter().map(|i| i.sin_cos()).collect();
+        let knots = inclinations.iter().map(|i| 1.0 - i.cos()).collect();
         Self {
             inclinations,
             cells,
             means,
             sin_cos,
+            knots,
         }
     }
 
@@ -224,27 +227,28 @@ impl BalanceTable {
         self.cells.iter().any(Option::is_some)
     }
 
-    /// The correction to subtract at a first-pass attitude (radians).
+    /// The correction to subtract at a first-pass attitude, given as
+    /// `1 - cos I₀` and `(sin T₀, cos T₀)` (no trigonometry per sample).
     ///
     /// Each of the two bands around the inclination gives its cells'
     /// correction on its own circle, `ΔS_b(T) G(I_b, T)`, and the two vectors
     /// are interpolated. Interpolating the matrices instead would mix the
     /// z-column and x/y-column parts of a cell, which only balance each other
     /// at the cell's own inclination.
-    pub fn correction(&self, inclination: f64, sin_t: f64, cos_t: f64) -> Vector3<f64> {
-        let n = self.inclinations.len();
+    pub fn correction(&self, versine: f64, sin_t: f64, cos_t: f64) -> Vector3<f64> {
+        let n = self.knots.len();
         if n == 0 {
             return Vector3::zeros();
         }
-        let (lower, upper, t) = match self.inclinations.iter().position(|&b| b > inclination) {
+        let (lower, upper, t) = match self.knots.iter().position(|&b| b > versine) {
             Some(0) => (0, 0, 0.0),
             None => (n - 1, n - 1, 0.0),
             Some(k) => {
-                let (a, b) = (self.inclinations[k - 1], self.inclinations[k]);
-                (k - 1, k, (inclination - a) / (b - a))
+                let (a, b) = (self.knots[k - 1], self.knots[k]);
+                (k - 1, k, (versine - a) / (b - a))
             }
         };
-        let specific = (inclination / self.inclinations[0]).clamp(0.0, 1.0);
+        let specific = (versine / self.knots[0]).clamp(0.0, 1.0);
         let w = quadrant_weights_sc(sin_t, cos_t);
         let band = |k: usize| -> Vector3<f64> {
             let Some(cells) = &self.cells[k] else {

@@ -157,49 +157,148 @@ const HEADER: &str = "# tiltcal calibration (format 1). Written by `tiltcal fit`
 
 /// What each key means: unit, range, default. Shown once per key.
 const KEY_DOCS: &[(&str, &str)] = &[
-    ("format_version", "Schema version of this file; this tiltcal reads 1."),
-    ("id", "First 16 hex digits of the SHA-256 of the content without the id.\nPublished as Attitude.calibration_id."),
+    (
+        "format_version",
+        "Schema version of this file; this tiltcal reads 1.",
+    ),
+    (
+        "id",
+        "First 16 hex digits of the SHA-256 of the content without the id.\nPublished as Attitude.calibration_id.",
+    ),
     ("created", "When the fit ran, RFC 3339 UTC."),
-    ("input_hash", "SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order)."),
-    ("tool_serial", "Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise."),
-    ("noise_sigma_g", "Per-sample noise 1σ (g), pooled from the spread within stations;\nused for the sigmas of the live attitude. > 0."),
-    ("balance_variant", "Balance cells used by default: three_point (the paper, eq. 11) or\nall_stations (every station of the band; measured better, the default)."),
-    ("global", "EF+PF: reference-free global calibration, Ĝ = matrix · (E - offset_g)."),
-    ("matrix", "3×3, rows; scale, non-orthogonality (EF) and misalignment (PF). Determinant near 1."),
-    ("offset_g", "Sensor bias as seen at the output (g), the ellipsoid centre."),
-    ("tumble", "Tumble correction across inclination, G = Ĝ + L·Ĝxy + m; null if no tumble was fitted."),
-    ("harmonics", "Sine/cosine harmonics of I in each series (0..3), chosen by cross-validation."),
-    ("coefficients", "Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each\n[a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI."),
-    ("cross_validation", "[harmonics, leave-one-inclination-out error] for each count tried."),
-    ("band_inclinations_deg", "Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to."),
-    ("band_residuals", "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in I between bands so each band gets exactly its fit."),
-    ("bands", "One entry per tumble inclination found in the fit data, ascending."),
-    ("inclination_deg", "The band's reference inclination, degrees, [0, 180]."),
+    (
+        "input_hash",
+        "SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).",
+    ),
+    (
+        "tool_serial",
+        "Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.",
+    ),
+    (
+        "noise_sigma_g",
+        "Per-sample noise 1σ (g), pooled from the spread within stations;\nused for the sigmas of the live attitude. > 0.",
+    ),
+    (
+        "balance_variant",
+        "Balance cells used by default: three_point (the paper, eq. 11) or\nall_stations (every station of the band; measured better, the default).",
+    ),
+    (
+        "global",
+        "EF+PF: reference-free global calibration, Ĝ = matrix · (E - offset_g).",
+    ),
+    (
+        "matrix",
+        "3×3, rows; scale, non-orthogonality (EF) and misalignment (PF). Determinant near 1.",
+    ),
+    (
+        "offset_g",
+        "Sensor bias as seen at the output (g), the ellipsoid centre.",
+    ),
+    (
+        "tumble",
+        "Tumble correction across inclination, G = Ĝ + L·Ĝxy + m; null if no tumble was fitted.",
+    ),
+    (
+        "harmonics",
+        "Sine/cosine harmonics of I in each series (0..3), chosen by cross-validation.",
+    ),
+    (
+        "coefficients",
+        "Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each\n[a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI.",
+    ),
+    (
+        "cross_validation",
+        "[harmonics, leave-one-inclination-out error] for each count tried.",
+    ),
+    (
+        "band_inclinations_deg",
+        "Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.",
+    ),
+    (
+        "band_residuals",
+        "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in I between bands so each band gets exactly its fit.",
+    ),
+    (
+        "bands",
+        "One entry per tumble inclination found in the fit data, ascending.",
+    ),
+    (
+        "inclination_deg",
+        "The band's reference inclination, degrees, [0, 180].",
+    ),
     ("stations", "Stations (distinct stand positions) used."),
-    ("x", "Eq. 4 for the x axis: params [β (g), K, δ (rad)] of β + sin I·K·cos(θ + δ),\nwith the solver's report (termination, iterations, residual_rms in g)."),
-    ("y", "Eq. 4 for the y axis: [β, K, δ] of β + sin I·K·sin(θ + δ)."),
-    ("z", "z axis: [β, Kc, Ks] of β - cos I + sin I·(Kc cos θ + Ks sin θ)."),
+    (
+        "x",
+        "Eq. 4 for the x axis: params [β (g), K, δ (rad)] of β + sin I·K·cos(θ + δ),\nwith the solver's report (termination, iterations, residual_rms in g).",
+    ),
+    (
+        "y",
+        "Eq. 4 for the y axis: [β, K, δ] of β + sin I·K·sin(θ + δ).",
+    ),
+    (
+        "z",
+        "z axis: [β, Kc, Ks] of β - cos I + sin I·(Kc cos θ + Ks sin θ).",
+    ),
     ("params", "Fitted parameters, see the axis."),
     ("report", "How the Levenberg-Marquardt fit ended."),
-    ("termination", "converged, cost_stalled, max_iterations or singular."),
+    (
+        "termination",
+        "converged, cost_stalled, max_iterations or singular.",
+    ),
     ("iterations", "Gauss-Newton / LM iterations taken."),
-    ("residual_rms", "RMS of the unweighted residuals at the solution, g."),
-    ("correction", "This band's own correction (L row-major, then m)."),
-    ("quadrants", "Four tool-face quadrants, [0°, 90°), [90°, 180°), ..."),
-    ("balance_positions_deg", "Balance positions (n - 0.5)·30° found among the stations (within 0.1°)."),
-    ("three_point", "Paper eq. 11 cell: dS = dÊ·G⁻¹ from the quadrant's three balance positions."),
-    ("all_stations", "Cell fitted with the band's other cells from every station (blended as applied),\nshrunk by 1 - 1/F."),
-    ("reason", "Why the cell is absent (missing positions, not significant, singular); null if present."),
-    ("residual_rms", "RMS of |G - G_ref| over the band's stations after each stage, g."),
+    (
+        "residual_rms",
+        "RMS of the unweighted residuals at the solution, g.",
+    ),
+    (
+        "correction",
+        "This band's own correction (L row-major, then m).",
+    ),
+    (
+        "quadrants",
+        "Four tool-face quadrants, [0°, 90°), [90°, 180°), ...",
+    ),
+    (
+        "balance_positions_deg",
+        "Balance positions (n - 0.5)·30° found among the stations (within 0.1°).",
+    ),
+    (
+        "three_point",
+        "Paper eq. 11 cell: dS = dÊ·G⁻¹ from the quadrant's three balance positions.",
+    ),
+    (
+        "all_stations",
+        "Cell fitted with the band's other cells from every station (blended as applied),\nshrunk by 1 - 1/F.",
+    ),
+    (
+        "reason",
+        "Why the cell is absent (missing positions, not significant, singular); null if present.",
+    ),
+    (
+        "residual_rms",
+        "RMS of |G - G_ref| over the band's stations after each stage, g.",
+    ),
     ("efpf_g", "After EF+PF."),
     ("tumble_g", "After the tumble correction."),
-    ("three_point_g", "After balance with three-point cells (null if not used)."),
-    ("all_stations_g", "After balance with all-station cells (null if not used)."),
+    (
+        "three_point_g",
+        "After balance with three-point cells (null if not used).",
+    ),
+    (
+        "all_stations_g",
+        "After balance with all-station cells (null if not used).",
+    ),
     ("notes", "What was left out and why."),
     ("statistics", "Fit statistics."),
     ("rows", "Input rows."),
-    ("ellipsoid", "EF: stations used, RMS of |Ĝ| - 1 (g), condition number of the fit."),
-    ("planes", "PF: one entry per rotation set: tool axis, level of the reference component\nalong it, stations, fitted normal, RMS distance from the plane (g)."),
+    (
+        "ellipsoid",
+        "EF: stations used, RMS of |Ĝ| - 1 (g), condition number of the fit.",
+    ),
+    (
+        "planes",
+        "PF: one entry per rotation set: tool axis, level of the reference component\nalong it, stations, fitted normal, RMS distance from the plane (g).",
+    ),
 ];
 
 fn sha256_hex(bytes: &[u8]) -> String {
@@ -245,7 +344,11 @@ impl CalibrationFile {
         for line in plain.lines() {
             let body = line.trim_start();
             let indent = line.len() - body.len();
-            let key = body.trim_start_matches("- ").split(':').next().unwrap_or("");
+            let key = body
+                .trim_start_matches("- ")
+                .split(':')
+                .next()
+                .unwrap_or("");
             if body.contains(':') && !key.contains(' ') && explained.insert(key.to_string()) {
                 if let Some((_, text)) = KEY_DOCS.iter().find(|(k, _)| *k == key) {
                     let pad = " ".repeat(indent + if body.starts_with("- ") { 2 } else { 0 });
@@ -431,10 +534,20 @@ impl CalibrationFile {
                 table.push(Cells::try_from(cells).ok());
             }
         }
+        let band_edges = self
+            .bands
+            .windows(2)
+            .map(|w| {
+                1.0 - ((w[0].inclination_deg + w[1].inclination_deg) / 2.0)
+                    .to_radians()
+                    .cos()
+            })
+            .collect();
         Ok(Calibration {
             file: self,
             global,
             tumble,
+            band_edges,
             balance: tables.map(|(i, c)| BalanceTable::new(i, c)),
         })
     }

@@ -90,6 +90,9 @@ impl Corrected {
 /// The tumble correction as series in inclination, plus what the series
 /// leaves at each band, interpolated linearly between bands, so that every
 /// band gets exactly its own fit and the series carries the shape between.
+///
+/// Between bands the live path interpolates in `1 - cos I` rather than in I:
+/// it is monotone over [0, π], continuous, and needs no `atan2` per sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TumbleSeries {
     pub harmonics: usize,
@@ -98,14 +101,15 @@ pub struct TumbleSeries {
     /// Band inclinations (radians, ascending) and the band fit minus the series there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
-    /// The coefficients in fixed-size arrays, for the live path.
+    /// The coefficients in fixed-size arrays, and `1 - cos I` of the bands, for the live path.
     padded: [[f64; TERMS]; 9],
+    knots: Vec<f64>,
 }
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
 
 impl TumbleSeries {
-    pub fn at(&self, cos_i: f64, sin_i: f64, inclination: f64) -> Correction {
+    pub fn at(&self, cos_i: f64, sin_i: f64) -> Correction {
         let mut basis = [0.0; TERMS];
         series::basis_into(
             cos_i,
@@ -113,8 +117,7 @@ impl TumbleSeries {
             self.harmonics,
             &mut basis[..1 + 2 * self.harmonics],
         );
-        let mut values =
-            series::piecewise_linear(&self.band_inclinations, &self.band_residuals, inclination);
+        let mut values = series::piecewise_linear(&self.knots, &self.band_residuals, 1.0 - cos_i);
         for (v, c) in values.iter_mut().zip(&self.padded) {
             // Unused terms are zero in both arrays.
             *v += c.iter().zip(&basis).map(|(c, b)| c * b).sum::<f64>();
@@ -133,12 +136,14 @@ impl TumbleSeries {
             p[..coefficients[q].len()].copy_from_slice(&coefficients[q]);
             p
         });
+        let knots = band_inclinations.iter().map(|i| 1.0 - i.cos()).collect();
         Self {
             harmonics,
             coefficients,
             band_inclinations,
             band_residuals,
             padded,
+            knots,
         }
     }
 }
@@ -150,6 +155,8 @@ pub struct Calibration {
     pub global: Global,
     pub tumble: Option<TumbleSeries>,
     pub balance: [BalanceTable; 2],
+    /// `1 - cos I` half way between neighbouring bands.
+    pub band_edges: Vec<f64>,
 }
 
 impl Calibration {
@@ -196,34 +203,42 @@ impl Calibration {
         variant: BalanceVariant,
     ) -> Corrected {
         if stage == Stage::Raw {
-            return self.finish(*e, Attitude::from_gravity(e), 0.0, 0, Stage::Raw);
+            let attitude = Attitude::from_gravity(e);
+            let quadrant = crate::balance::quadrant_from_signs(e.y, e.x) as u8;
+            return self.finish(
+                *e,
+                attitude,
+                1.0 - attitude.inclination.cos(),
+                quadrant,
+                Stage::Raw,
+            );
         }
         let first = self.global.apply(e);
         let radial = (first.x * first.x + first.y * first.y).sqrt();
-        let incl0 = radial.atan2(-first.z);
-        let quadrant = crate::balance::quadrant_from_signs(first.y, first.x) as u8;
-        let Some(tumble) = self.tumble.as_ref().filter(|_| stage >= Stage::Tumble) else {
-            return self.finish(
-                first,
-                Attitude::from_gravity(&first),
-                incl0,
-                quadrant,
-                Stage::EfPf,
-            );
-        };
         let norm = (radial * radial + first.z * first.z).sqrt();
         let (cos_i, sin_i) = if norm > 0.0 {
             (-first.z / norm, radial / norm)
         } else {
             (1.0, 0.0)
         };
-        let g = tumble.at(cos_i, sin_i, incl0).apply(&first);
+        let versine = 1.0 - cos_i;
+        let quadrant = crate::balance::quadrant_from_signs(first.y, first.x) as u8;
+        let Some(tumble) = self.tumble.as_ref().filter(|_| stage >= Stage::Tumble) else {
+            return self.finish(
+                first,
+                Attitude::from_gravity(&first),
+                versine,
+                quadrant,
+                Stage::EfPf,
+            );
+        };
+        let g = tumble.at(cos_i, sin_i).apply(&first);
         let table = self.table(variant);
         if stage < Stage::Balance || !table.any_cells() {
             return self.finish(
                 g,
                 Attitude::from_gravity(&g),
-                incl0,
+                versine,
                 quadrant,
                 Stage::Tumble,
             );
@@ -233,11 +248,11 @@ impl Calibration {
         } else {
             (0.0, 1.0)
         };
-        let corrected = g - table.correction(incl0, sin_t, cos_t);
+        let corrected = g - table.correction(versine, sin_t, cos_t);
         self.finish(
             corrected,
             Attitude::from_gravity(&corrected),
-            incl0,
+            versine,
             quadrant,
             Stage::Balance,
         )
@@ -247,31 +262,22 @@ impl Calibration {
         &self,
         g: Vector3<f64>,
         attitude: Attitude,
-        incl0: f64,
+        versine: f64,
         quadrant: u8,
         stage: Stage,
     ) -> Corrected {
         Corrected {
             gravity_g: g,
             attitude,
-            band: self.nearest_band(incl0),
+            // Bands are centred on their inclinations; the edges lie half way.
+            band: self
+                .band_edges
+                .iter()
+                .take_while(|&&edge| edge < versine)
+                .count() as u8,
             quadrant,
             stage,
         }
-    }
-
-    fn nearest_band(&self, inclination: f64) -> u8 {
-        let bands = &self.balance[0].inclinations;
-        bands
-            .iter()
-            .enumerate()
-            .min_by(|a, b| {
-                (a.1 - inclination)
-                    .abs()
-                    .total_cmp(&(b.1 - inclination).abs())
-            })
-            .map(|(k, _)| k as u8)
-            .unwrap_or(0)
     }
 }
 

@@ -50,11 +50,7 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 
 fn tumble_at(series: &TumbleSeries, g: &Vector3<f64>) -> Correction {
     let n = g.norm();
-    series.at(
-        -g.z / n,
-        g.x.hypot(g.y) / n,
-        Attitude::from_gravity(g).inclination,
-    )
+    series.at(-g.z / n, g.x.hypot(g.y) / n)
 }
 
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {

@@ -1,0 +1,124 @@
+//! The live correction has no step at band or quadrant edges, a defined
+//! result at vertical, and survives its own file format unchanged.
+
+use tiltcal::attitude::{Attitude, angle_difference};
+use tiltcal::calfile::CalibrationFile;
+use tiltcal::calibration::{Stage, Status};
+use tiltcal::experiment::{fit_rows, simulate_run};
+use tiltcal::fit::{FitOptions, fit};
+use tiltcal::plan::Plan;
+use tiltcal::rng::Rng;
+use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
+
+fn setup() -> (tiltcal::calibration::Calibration, SensorTruth) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+    let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+    // Strong cross-coupling so that every band has balance cells to blend.
+    let model = ErrorModel {
+        cross_coupling_ug_per_g2: 150.0,
+        ..ErrorModel::default()
+    };
+    let run = simulate_run(&plan, &model, Turntable::Ideal, 4);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    (cal, run.sensor)
+}
+
+/// Largest change of the error between neighbouring attitudes along a path
+/// of noiseless samples; a step would show as one large change.
+fn largest_step(path: &[Attitude]) -> (f64, f64) {
+    let (cal, sensor) = setup();
+    assert_eq!(cal.best_stage(), Stage::Balance);
+    let errors: Vec<(f64, f64)> = path
+        .iter()
+        .map(|a| {
+            let got = cal
+                .correct(&sensor.output(&a.gravity()), Stage::Balance)
+                .attitude;
+            let s = a.inclination.sin();
+            (
+                got.inclination - a.inclination,
+                angle_difference(got.toolface, a.toolface) * s,
+            )
+        })
+        .collect();
+    errors.windows(2).fold((0.0, 0.0), |m, w| {
+        (
+            m.0.max((w[1].0 - w[0].0).abs()),
+            m.1.max((w[1].1 - w[0].1).abs()),
+        )
+    })
+}
+
+const NOISE: f64 = 1e-5; // g, the simulated sensor's σ
+
+#[test]
+fn turning_across_quadrant_edges_makes_no_step() {
+    for incl in [1.8, 2.4, 7.0, 45.0, 59.994] {
+        let path: Vec<Attitude> = (0..36_000)
+            .map(|k| Attitude::from_degrees(incl, k as f64 * 0.01))
+            .collect();
+        let (di, dt) = largest_step(&path);
+        // Steps of 0.01° in tool face: the error may drift, never jump.
+        assert!(
+            di < 0.02 * NOISE && dt < 0.02 * NOISE,
+            "at {incl}°: dI step {di:e}, sin I·dT step {dt:e}"
+        );
+    }
+}
+
+#[test]
+fn tilting_across_band_edges_makes_no_step() {
+    for tf in [0.0, 44.0, 90.0, 200.0] {
+        let path: Vec<Attitude> = (1..9_000)
+            .map(|k| Attitude::from_degrees(k as f64 * 0.01, tf))
+            .collect();
+        let (di, dt) = largest_step(&path);
+        assert!(
+            di < 0.02 * NOISE && dt < 0.02 * NOISE,
+            "at T {tf}°: dI step {di:e}, dT step {dt:e}"
+        );
+    }
+}
+
+#[test]
+fn vertical_is_defined_and_flagged() {
+    let (cal, sensor) = setup();
+    for g in [
+        sensor.output(&Attitude::from_degrees(0.0, 0.0).gravity()),
+        // A sample whose first pass is exactly on the axis.
+        cal.global.offset
+            + cal.global.matrix.try_inverse().unwrap() * nalgebra::Vector3::new(0.0, 0.0, -1.0),
+    ] {
+        let c = cal.correct(&g, Stage::Balance);
+        assert!(c.attitude.inclination.is_finite() && c.attitude.toolface.is_finite());
+        assert!(c.attitude.inclination < 0.01_f64.to_radians());
+        assert!((0.0..std::f64::consts::TAU).contains(&c.attitude.toolface));
+        assert_eq!(c.status(0.5_f64.to_radians(), 0.05), Status::NearVertical);
+    }
+    let shock = cal.correct(&nalgebra::Vector3::new(0.3, 0.0, -1.5), Stage::Balance);
+    assert_eq!(
+        shock.status(0.5_f64.to_radians(), 0.05),
+        Status::GravityOutOfRange
+    );
+    let tilted = cal.correct(
+        &sensor.output(&Attitude::from_degrees(10.0, 10.0).gravity()),
+        Stage::Balance,
+    );
+    assert_eq!(tilted.status(0.5_f64.to_radians(), 0.05), Status::Ok);
+}
+
+#[test]
+fn the_file_round_trip_changes_nothing() {
+    let (cal, _) = setup();
+    let text = cal.file.to_yaml();
+    let back = CalibrationFile::from_yaml("mem.yaml", &text).unwrap();
+    assert_eq!(back.id(), cal.id());
+    assert_eq!(back.file.to_yaml(), text);
+    let mut rng = Rng::new(2);
+    for _ in 0..1000 {
+        let e = nalgebra::Vector3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0));
+        for stage in Stage::ALL {
+            assert_eq!(cal.correct(&e, stage), back.correct(&e, stage));
+        }
+    }
+}
