@@ -349,12 +349,14 @@ impl CalibrationFile {
                 .split(':')
                 .next()
                 .unwrap_or("");
-            if body.contains(':') && !key.contains(' ') && explained.insert(key.to_string()) {
-                if let Some((_, text)) = KEY_DOCS.iter().find(|(k, _)| *k == key) {
-                    let pad = " ".repeat(indent + if body.starts_with("- ") { 2 } else { 0 });
-                    for l in text.lines() {
-                        out.push_str(&format!("{pad}# {l}\n"));
-                    }
+            if body.contains(':')
+                && !key.contains(' ')
+                && explained.insert(key.to_string())
+                && let Some((_, text)) = KEY_DOCS.iter().find(|(k, _)| *k == key)
+            {
+                let pad = " ".repeat(indent + if body.starts_with("- ") { 2 } else { 0 });
+                for l in text.lines() {
+                    out.push_str(&format!("{pad}# {l}\n"));
                 }
             }
             out.push_str(line);
