@@ -1,0 +1,238 @@
+//! The live corrector: one sample in, one corrected attitude out, with the
+//! counters its health report is made of. Pure: the caller passes the time.
+
+use crate::attitude::STANDARD_GRAVITY;
+use crate::calibration::{Calibration, Corrected, Stage, Status};
+use nalgebra::Vector3;
+use std::sync::Arc;
+
+/// Settings a node may change while running.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiveSettings {
+    /// Below this inclination (rad) tool face is flagged unreliable.
+    pub near_vertical: f64,
+    /// Largest relative deviation of |g| from 1 g before status 2.
+    pub gravity_tolerance: f64,
+}
+
+impl Default for LiveSettings {
+    fn default() -> Self {
+        Self {
+            near_vertical: 0.5f64.to_radians(),
+            gravity_tolerance: 0.05,
+        }
+    }
+}
+
+/// Why a sample was not corrected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InvalidSample {
+    NonFinite,
+    Zero,
+}
+
+impl InvalidSample {
+    pub fn reason(self) -> &'static str {
+        match self {
+            InvalidSample::NonFinite => "non-finite acceleration",
+            InvalidSample::Zero => "zero acceleration",
+        }
+    }
+}
+
+/// One corrected sample, ready for a message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiveOutput {
+    pub corrected: Corrected,
+    pub status: Status,
+    pub inclination_sigma: f64,
+    pub toolface_sigma: f64,
+    /// Corrected acceleration, m/s².
+    pub accel_mps2: [f64; 3],
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LiveStats {
+    pub received: u64,
+    pub corrected: u64,
+    pub invalid: u64,
+    pub near_vertical: u64,
+    pub out_of_range: u64,
+    pub last_sample_at: Option<f64>,
+    window_start: Option<f64>,
+    window_count: u64,
+    pub rate_hz: f64,
+}
+
+/// Severity of a health report (as diagnostic_msgs levels).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum HealthLevel {
+    Ok = 0,
+    Warn = 1,
+    Error = 2,
+    Stale = 3,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Health {
+    pub level: HealthLevel,
+    pub message: String,
+    pub values: Vec<(String, String)>,
+}
+
+pub struct LiveCorrector {
+    calibration: Arc<Calibration>,
+    pub settings: LiveSettings,
+    pub stats: LiveStats,
+    loaded_at: f64,
+}
+
+/// No sample for this long (s) makes the input stale.
+pub const STALE_AFTER_S: f64 = 2.0;
+
+impl LiveCorrector {
+    pub fn new(calibration: Arc<Calibration>, settings: LiveSettings, now: f64) -> Self {
+        Self {
+            calibration,
+            settings,
+            stats: LiveStats::default(),
+            loaded_at: now,
+        }
+    }
+
+    pub fn calibration(&self) -> &Arc<Calibration> {
+        &self.calibration
+    }
+
+    /// Swaps the calibration; the next sample uses the new one.
+    pub fn replace(&mut self, calibration: Arc<Calibration>, now: f64) {
+        self.calibration = calibration;
+        self.loaded_at = now;
+    }
+
+    pub fn correct(&mut self, accel_mps2: [f64; 3], now: f64) -> Result<LiveOutput, InvalidSample> {
+        self.stats.received += 1;
+        self.stats.last_sample_at = Some(now);
+        self.stats.window_count += 1;
+        self.stats.window_start.get_or_insert(now);
+        let e = Vector3::from(accel_mps2);
+        if !e.iter().all(|v| v.is_finite()) {
+            self.stats.invalid += 1;
+            return Err(InvalidSample::NonFinite);
+        }
+        if e.norm_squared() == 0.0 {
+            self.stats.invalid += 1;
+            return Err(InvalidSample::Zero);
+        }
+        let corrected = self.calibration.correct(&(e / STANDARD_GRAVITY), Stage::Balance);
+        let status = corrected.status(self.settings.near_vertical, self.settings.gravity_tolerance);
+        match status {
+            Status::NearVertical => self.stats.near_vertical += 1,
+            Status::GravityOutOfRange => self.stats.out_of_range += 1,
+            Status::Ok => {}
+        }
+        self.stats.corrected += 1;
+        let (inclination_sigma, toolface_sigma) = corrected.sigmas(self.calibration.noise_g());
+        let g = corrected.gravity_g * STANDARD_GRAVITY;
+        Ok(LiveOutput {
+            corrected,
+            status,
+            inclination_sigma,
+            toolface_sigma,
+            accel_mps2: [g.x, g.y, g.z],
+        })
+    }
+
+    /// The health report; also closes the input-rate window.
+    /// `calibration_age_s`: time since the calibration was fitted, if known.
+    pub fn health(&mut self, now: f64, calibration_age_s: Option<f64>) -> Health {
+        let s = &mut self.stats;
+        if let Some(start) = s.window_start {
+            let span = now - start;
+            if span > 0.0 {
+                s.rate_hz = s.window_count as f64 / span;
+            }
+        }
+        s.window_start = Some(now);
+        s.window_count = 0;
+        let since = s.last_sample_at.map(|t| now - t);
+        let share = |n: u64| {
+            if s.corrected == 0 {
+                0.0
+            } else {
+                n as f64 / s.corrected as f64
+            }
+        };
+        let (level, message) = match since {
+            None => (HealthLevel::Stale, "no input yet".to_string()),
+            Some(t) if t > STALE_AFTER_S => (HealthLevel::Stale, format!("no input for {t:.1} s")),
+            Some(_) if s.invalid > 0 && s.corrected == 0 => (HealthLevel::Error, "every sample invalid".into()),
+            Some(_) if s.invalid > 0 || share(s.out_of_range) > 0.01 => (
+                HealthLevel::Warn,
+                format!("{} invalid samples, {:.1}% out of gravity tolerance", s.invalid, 100.0 * share(s.out_of_range)),
+            ),
+            Some(_) => (HealthLevel::Ok, "correcting".into()),
+        };
+        s.rate_hz = if since.is_some_and(|t| t > STALE_AFTER_S) { 0.0 } else { s.rate_hz };
+        let values = vec![
+            ("input_rate_hz".into(), format!("{:.1}", s.rate_hz)),
+            ("samples_corrected".into(), s.corrected.to_string()),
+            ("invalid_samples".into(), s.invalid.to_string()),
+            (
+                "time_since_last_sample_s".into(),
+                since.map(|t| format!("{t:.3}")).unwrap_or_else(|| "never".into()),
+            ),
+            ("calibration_id".into(), self.calibration.id().to_string()),
+            (
+                "calibration_age_s".into(),
+                calibration_age_s.map(|a| format!("{a:.0}")).unwrap_or_else(|| "unknown".into()),
+            ),
+            ("calibration_loaded_s_ago".into(), format!("{:.1}", now - self.loaded_at)),
+            ("near_vertical_share".into(), format!("{:.4}", share(s.near_vertical))),
+            ("out_of_gravity_tolerance_share".into(), format!("{:.4}", share(s.out_of_range))),
+        ];
+        Health { level, message, values }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{fit_rows, simulate_run};
+    use crate::fit::{FitOptions, fit};
+    use crate::plan::Plan;
+    use crate::sim::{ErrorModel, Turntable};
+
+    fn calibration() -> Arc<Calibration> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+        let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+        let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, 3);
+        Arc::new(fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap())
+    }
+
+    #[test]
+    fn counts_and_flags_what_it_sees() {
+        let cal = calibration();
+        let mut live = LiveCorrector::new(cal.clone(), LiveSettings::default(), 0.0);
+        assert_eq!(live.health(0.0, None).level, HealthLevel::Stale);
+        let tilted = [1.0, 1.0, -9.6];
+        let out = live.correct(tilted, 0.1).unwrap();
+        let offline = cal.correct(&(Vector3::from(tilted) / STANDARD_GRAVITY), Stage::Balance);
+        assert_eq!(out.corrected, offline);
+        assert_eq!(out.status, Status::Ok);
+        assert_eq!(live.correct([f64::NAN, 0.0, -9.8], 0.2), Err(InvalidSample::NonFinite));
+        assert_eq!(live.correct([0.0, 0.0, 0.0], 0.3), Err(InvalidSample::Zero));
+        let down = (cal.global.offset + cal.global.matrix.try_inverse().unwrap() * Vector3::new(0.0, 0.0, -1.0))
+            * STANDARD_GRAVITY;
+        assert_eq!(live.correct(down.into(), 0.4).unwrap().status, Status::NearVertical);
+        assert_eq!(live.correct([3.0, 0.0, -12.0], 0.5).unwrap().status, Status::GravityOutOfRange);
+        let h = live.health(1.0, Some(60.0));
+        assert_eq!(h.level, HealthLevel::Warn);
+        let get = |k: &str| h.values.iter().find(|v| v.0 == k).unwrap().1.clone();
+        assert_eq!(get("samples_corrected"), "3");
+        assert_eq!(get("invalid_samples"), "2");
+        assert_eq!(get("calibration_id"), cal.id());
+        assert_eq!(get("input_rate_hz"), "5.0"); // 5 samples since the report at 0 s
+        assert_eq!(live.health(10.0, None).level, HealthLevel::Stale);
+    }
+}
