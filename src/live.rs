@@ -124,7 +124,9 @@ impl LiveCorrector {
             self.stats.invalid += 1;
             return Err(InvalidSample::Zero);
         }
-        let corrected = self.calibration.correct(&(e / STANDARD_GRAVITY), Stage::Balance);
+        let corrected = self
+            .calibration
+            .correct(&(e / STANDARD_GRAVITY), Stage::Balance);
         let status = corrected.status(self.settings.near_vertical, self.settings.gravity_tolerance);
         match status {
             Status::NearVertical => self.stats.near_vertical += 1,
@@ -166,32 +168,59 @@ impl LiveCorrector {
         let (level, message) = match since {
             None => (HealthLevel::Stale, "no input yet".to_string()),
             Some(t) if t > STALE_AFTER_S => (HealthLevel::Stale, format!("no input for {t:.1} s")),
-            Some(_) if s.invalid > 0 && s.corrected == 0 => (HealthLevel::Error, "every sample invalid".into()),
+            Some(_) if s.invalid > 0 && s.corrected == 0 => {
+                (HealthLevel::Error, "every sample invalid".into())
+            }
             Some(_) if s.invalid > 0 || share(s.out_of_range) > 0.01 => (
                 HealthLevel::Warn,
-                format!("{} invalid samples, {:.1}% out of gravity tolerance", s.invalid, 100.0 * share(s.out_of_range)),
+                format!(
+                    "{} invalid samples, {:.1}% out of gravity tolerance",
+                    s.invalid,
+                    100.0 * share(s.out_of_range)
+                ),
             ),
             Some(_) => (HealthLevel::Ok, "correcting".into()),
         };
-        s.rate_hz = if since.is_some_and(|t| t > STALE_AFTER_S) { 0.0 } else { s.rate_hz };
+        s.rate_hz = if since.is_some_and(|t| t > STALE_AFTER_S) {
+            0.0
+        } else {
+            s.rate_hz
+        };
         let values = vec![
             ("input_rate_hz".into(), format!("{:.1}", s.rate_hz)),
             ("samples_corrected".into(), s.corrected.to_string()),
             ("invalid_samples".into(), s.invalid.to_string()),
             (
                 "time_since_last_sample_s".into(),
-                since.map(|t| format!("{t:.3}")).unwrap_or_else(|| "never".into()),
+                since
+                    .map(|t| format!("{t:.3}"))
+                    .unwrap_or_else(|| "never".into()),
             ),
             ("calibration_id".into(), self.calibration.id().to_string()),
             (
                 "calibration_age_s".into(),
-                calibration_age_s.map(|a| format!("{a:.0}")).unwrap_or_else(|| "unknown".into()),
+                calibration_age_s
+                    .map(|a| format!("{a:.0}"))
+                    .unwrap_or_else(|| "unknown".into()),
             ),
-            ("calibration_loaded_s_ago".into(), format!("{:.1}", now - self.loaded_at)),
-            ("near_vertical_share".into(), format!("{:.4}", share(s.near_vertical))),
-            ("out_of_gravity_tolerance_share".into(), format!("{:.4}", share(s.out_of_range))),
+            (
+                "calibration_loaded_s_ago".into(),
+                format!("{:.1}", now - self.loaded_at),
+            ),
+            (
+                "near_vertical_share".into(),
+                format!("{:.4}", share(s.near_vertical)),
+            ),
+            (
+                "out_of_gravity_tolerance_share".into(),
+                format!("{:.4}", share(s.out_of_range)),
+            ),
         ];
-        Health { level, message, values }
+        Health {
+            level,
+            message,
+            values,
+        }
     }
 }
 
@@ -220,12 +249,22 @@ mod tests {
         let offline = cal.correct(&(Vector3::from(tilted) / STANDARD_GRAVITY), Stage::Balance);
         assert_eq!(out.corrected, offline);
         assert_eq!(out.status, Status::Ok);
-        assert_eq!(live.correct([f64::NAN, 0.0, -9.8], 0.2), Err(InvalidSample::NonFinite));
+        assert_eq!(
+            live.correct([f64::NAN, 0.0, -9.8], 0.2),
+            Err(InvalidSample::NonFinite)
+        );
         assert_eq!(live.correct([0.0, 0.0, 0.0], 0.3), Err(InvalidSample::Zero));
-        let down = (cal.global.offset + cal.global.matrix.try_inverse().unwrap() * Vector3::new(0.0, 0.0, -1.0))
+        let down = (cal.global.offset
+            + cal.global.matrix.try_inverse().unwrap() * Vector3::new(0.0, 0.0, -1.0))
             * STANDARD_GRAVITY;
-        assert_eq!(live.correct(down.into(), 0.4).unwrap().status, Status::NearVertical);
-        assert_eq!(live.correct([3.0, 0.0, -12.0], 0.5).unwrap().status, Status::GravityOutOfRange);
+        assert_eq!(
+            live.correct(down.into(), 0.4).unwrap().status,
+            Status::NearVertical
+        );
+        assert_eq!(
+            live.correct([3.0, 0.0, -12.0], 0.5).unwrap().status,
+            Status::GravityOutOfRange
+        );
         let h = live.health(1.0, Some(60.0));
         assert_eq!(h.level, HealthLevel::Warn);
         let get = |k: &str| h.values.iter().find(|v| v.0 == k).unwrap().1.clone();

@@ -52,21 +52,47 @@ impl ParamValue {
             Y::Number(n) => ParamValue::Double(n.as_f64().ok_or("number out of range")?),
             Y::String(s) => ParamValue::String(s.clone()),
             Y::Sequence(items) => {
-                let typed: Result<Vec<ParamValue>, String> = items.iter().map(ParamValue::from_yaml).collect();
+                let typed: Result<Vec<ParamValue>, String> =
+                    items.iter().map(ParamValue::from_yaml).collect();
                 let typed = typed?;
                 match typed.first() {
                     None => ParamValue::StringArray(vec![]),
                     Some(ParamValue::Bool(_)) => ParamValue::BoolArray(
-                        typed.iter().map(|t| match t { ParamValue::Bool(b) => Ok(*b), _ => Err("mixed array") }).collect::<Result<_, _>>()?,
+                        typed
+                            .iter()
+                            .map(|t| match t {
+                                ParamValue::Bool(b) => Ok(*b),
+                                _ => Err("mixed array"),
+                            })
+                            .collect::<Result<_, _>>()?,
                     ),
                     Some(ParamValue::Integer(_)) => ParamValue::IntegerArray(
-                        typed.iter().map(|t| match t { ParamValue::Integer(i) => Ok(*i), _ => Err("mixed array") }).collect::<Result<_, _>>()?,
+                        typed
+                            .iter()
+                            .map(|t| match t {
+                                ParamValue::Integer(i) => Ok(*i),
+                                _ => Err("mixed array"),
+                            })
+                            .collect::<Result<_, _>>()?,
                     ),
                     Some(ParamValue::Double(_)) => ParamValue::DoubleArray(
-                        typed.iter().map(|t| match t { ParamValue::Double(d) => Ok(*d), ParamValue::Integer(i) => Ok(*i as f64), _ => Err("mixed array") }).collect::<Result<_, _>>()?,
+                        typed
+                            .iter()
+                            .map(|t| match t {
+                                ParamValue::Double(d) => Ok(*d),
+                                ParamValue::Integer(i) => Ok(*i as f64),
+                                _ => Err("mixed array"),
+                            })
+                            .collect::<Result<_, _>>()?,
                     ),
                     Some(ParamValue::String(_)) => ParamValue::StringArray(
-                        typed.iter().map(|t| match t { ParamValue::String(s) => Ok(s.clone()), _ => Err("mixed array") }).collect::<Result<_, _>>()?,
+                        typed
+                            .iter()
+                            .map(|t| match t {
+                                ParamValue::String(s) => Ok(s.clone()),
+                                _ => Err("mixed array"),
+                            })
+                            .collect::<Result<_, _>>()?,
                     ),
                     Some(_) => return Err("nested arrays are not parameters".into()),
                 }
@@ -168,7 +194,10 @@ impl RosEnv {
             (None, Some("0")) => false,
             (None, _) => true,
         };
-        let rmw = match get("RMW_IMPLEMENTATION").filter(|v| !v.is_empty()).as_deref() {
+        let rmw = match get("RMW_IMPLEMENTATION")
+            .filter(|v| !v.is_empty())
+            .as_deref()
+        {
             None | Some("rmw_fastrtps_cpp") | Some("rmw_fastrtps_dynamic_cpp") => Rmw::FastRtps,
             Some("rmw_cyclonedds_cpp") => Rmw::CycloneDds,
             Some(other) => {
@@ -244,17 +273,20 @@ impl RosArgs {
                 return Err(ArgsError::Unknown(arg.clone()));
             }
             let mut value = |flag: &str| {
-                it.next().cloned().ok_or(ArgsError::MissingValue { flag: flag.into() })
+                it.next()
+                    .cloned()
+                    .ok_or(ArgsError::MissingValue { flag: flag.into() })
             };
             match arg.as_str() {
                 "-p" | "--param" => {
                     let v = value(arg)?;
                     let (name, text) = split_assign(arg, &v)?;
-                    let parsed = ParamValue::parse(text).map_err(|reason| ArgsError::Malformed {
-                        flag: arg.clone(),
-                        value: v.clone(),
-                        reason,
-                    })?;
+                    let parsed =
+                        ParamValue::parse(text).map_err(|reason| ArgsError::Malformed {
+                            flag: arg.clone(),
+                            value: v.clone(),
+                            reason,
+                        })?;
                     overrides.push((name.to_string(), parsed));
                 }
                 "--params-file" => files.push(value(arg)?),
@@ -325,7 +357,9 @@ impl RosArgs {
             log_level,
         };
         for (only, from, to) in raw_remaps {
-            if only.as_ref().is_some_and(|n| *n != out.node_name && n != default_node_name)
+            if only
+                .as_ref()
+                .is_some_and(|n| *n != out.node_name && n != default_node_name)
                 || from.starts_with("__")
             {
                 continue;
@@ -353,11 +387,15 @@ impl RosArgs {
         };
         let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| err(e.to_string()))?;
         let Some(top) = doc.as_mapping() else {
-            return Err(err("expected `node_name: ros__parameters: ...` sections".into()));
+            return Err(err(
+                "expected `node_name: ros__parameters: ...` sections".into()
+            ));
         };
         let fq = self.fully_qualified_node_name();
         for (key, section) in top {
-            let key = key.as_str().ok_or_else(|| err("section names must be strings".into()))?;
+            let key = key
+                .as_str()
+                .ok_or_else(|| err("section names must be strings".into()))?;
             let matches = key == "/**"
                 || key == self.node_name
                 || key == fq
@@ -405,18 +443,27 @@ impl RosArgs {
     }
 }
 
-fn flatten(prefix: &str, v: &serde_yaml::Value, out: &mut Vec<(String, ParamValue)>) -> Result<(), String> {
+fn flatten(
+    prefix: &str,
+    v: &serde_yaml::Value,
+    out: &mut Vec<(String, ParamValue)>,
+) -> Result<(), String> {
     match v.as_mapping() {
         Some(map) => {
             for (k, v) in map {
                 let k = k.as_str().ok_or("parameter names must be strings")?;
-                let name = if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") };
+                let name = if prefix.is_empty() {
+                    k.to_string()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 flatten(&name, v, out)?;
             }
             Ok(())
         }
         None => {
-            let value = ParamValue::from_yaml(v).map_err(|e| format!("parameter `{prefix}`: {e}"))?;
+            let value =
+                ParamValue::from_yaml(v).map_err(|e| format!("parameter `{prefix}`: {e}"))?;
             out.push((prefix.to_string(), value));
             Ok(())
         }
@@ -461,7 +508,10 @@ mod tests {
         assert_eq!(a.resolve("~/reload"), "/rig1/corr/reload");
         assert_eq!(a.resolve("/diagnostics"), "/diagnostics");
         assert_eq!(a.log_level, LogLevel::Warn);
-        assert_eq!(split_name("/rig1/corr/reload"), ("/rig1/corr".into(), "reload".into()));
+        assert_eq!(
+            split_name("/rig1/corr/reload"),
+            ("/rig1/corr".into(), "reload".into())
+        );
         assert_eq!(split_name("/attitude"), ("/".into(), "attitude".into()));
     }
 
@@ -469,10 +519,19 @@ mod tests {
     fn params_files_match_the_node_and_the_wildcard() {
         let file = "/**:\n  ros__parameters:\n    a: 1\n    nested:\n      b: [1.0, 2.5]\ncorr:\n  ros__parameters:\n    a: 2\nother:\n  ros__parameters:\n    a: 3\n";
         let read = |_: &str| Ok(file.to_string());
-        let a = RosArgs::parse(&args("--ros-args --params-file p.yaml -r __node:=corr"), "x", read).unwrap();
+        let a = RosArgs::parse(
+            &args("--ros-args --params-file p.yaml -r __node:=corr"),
+            "x",
+            read,
+        )
+        .unwrap();
         assert_eq!(a.params["a"], ParamValue::Integer(2));
-        assert_eq!(a.params["nested.b"], ParamValue::DoubleArray(vec![1.0, 2.5]));
-        let b = RosArgs::parse(&args("--ros-args --params-file p.yaml -p a:=9"), "x", read).unwrap();
+        assert_eq!(
+            a.params["nested.b"],
+            ParamValue::DoubleArray(vec![1.0, 2.5])
+        );
+        let b =
+            RosArgs::parse(&args("--ros-args --params-file p.yaml -p a:=9"), "x", read).unwrap();
         assert_eq!(b.params["a"], ParamValue::Integer(9));
     }
 
@@ -484,8 +543,16 @@ mod tests {
         assert!(e.to_string().contains("name:=value"), "{e}");
         let e = RosArgs::parse(&args("--ros-args -p"), "x", no_files).unwrap_err();
         assert_eq!(e, ArgsError::MissingValue { flag: "-p".into() });
-        let e = RosArgs::parse(&args("--ros-args --params-file missing.yaml"), "x", no_files).unwrap_err();
-        assert!(e.to_string().starts_with("missing.yaml: no such file"), "{e}");
+        let e = RosArgs::parse(
+            &args("--ros-args --params-file missing.yaml"),
+            "x",
+            no_files,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().starts_with("missing.yaml: no such file"),
+            "{e}"
+        );
         let e = RosArgs::parse(&args("--ros-args -r __ns:=relative"), "x", no_files).unwrap_err();
         assert!(e.to_string().contains("absolute"), "{e}");
         let e = RosArgs::parse(&args("--ros-args --log-level loud"), "x", no_files).unwrap_err();
@@ -498,11 +565,26 @@ mod tests {
             move |k: &str| pairs.iter().find(|p| p.0 == k).map(|p| p.1.to_string())
         };
         let e = RosEnv::from_env(env(&[])).unwrap();
-        assert_eq!((e.domain_id, e.localhost_only, e.rmw), (0, true, Rmw::FastRtps));
-        let e = RosEnv::from_env(env(&[("ROS_DOMAIN_ID", "42"), ("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")])).unwrap();
+        assert_eq!(
+            (e.domain_id, e.localhost_only, e.rmw),
+            (0, true, Rmw::FastRtps)
+        );
+        let e = RosEnv::from_env(env(&[
+            ("ROS_DOMAIN_ID", "42"),
+            ("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp"),
+        ]))
+        .unwrap();
         assert_eq!((e.domain_id, e.rmw), (42, Rmw::CycloneDds));
-        assert!(!RosEnv::from_env(env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")])).unwrap().localhost_only);
-        assert!(RosEnv::from_env(env(&[("ROS_LOCALHOST_ONLY", "1")])).unwrap().localhost_only);
+        assert!(
+            !RosEnv::from_env(env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")]))
+                .unwrap()
+                .localhost_only
+        );
+        assert!(
+            RosEnv::from_env(env(&[("ROS_LOCALHOST_ONLY", "1")]))
+                .unwrap()
+                .localhost_only
+        );
         assert!(RosEnv::from_env(env(&[("ROS_DOMAIN_ID", "300")])).is_err());
         assert!(RosEnv::from_env(env(&[("RMW_IMPLEMENTATION", "rmw_zenoh_cpp")])).is_err());
     }

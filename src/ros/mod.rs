@@ -2,4 +2,5 @@
 //! `src/bin/` are thin shells over these and the pure core.
 
 pub mod args;
+pub mod dds;
 pub mod msgs;

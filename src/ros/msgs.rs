@@ -130,7 +130,9 @@ mod tests {
     /// Field names of a struct in serialisation (wire) order.
     fn fields<T: Serialize + Default>() -> Vec<String> {
         match serde_yaml::to_value(T::default()).unwrap() {
-            serde_yaml::Value::Mapping(m) => m.keys().map(|k| k.as_str().unwrap().to_string()).collect(),
+            serde_yaml::Value::Mapping(m) => {
+                m.keys().map(|k| k.as_str().unwrap().to_string()).collect()
+            }
             _ => panic!("not a struct"),
         }
     }
@@ -142,7 +144,10 @@ mod tests {
             .filter(|l| !l.is_empty() && !l.contains('='))
             .map(|l| {
                 let mut it = l.split_whitespace();
-                (it.next().unwrap().to_string(), it.next().unwrap().to_string())
+                (
+                    it.next().unwrap().to_string(),
+                    it.next().unwrap().to_string(),
+                )
             })
             .map(|(t, n)| (n, t))
             .collect()
@@ -152,7 +157,9 @@ mod tests {
         use serde_yaml::Value as Y;
         match msg_type {
             "float64" => matches!(value, Y::Number(n) if n.is_f64()),
-            "uint8" | "byte" | "uint32" | "int32" => matches!(value, Y::Number(n) if n.is_u64() || n.is_i64()),
+            "uint8" | "byte" | "uint32" | "int32" => {
+                matches!(value, Y::Number(n) if n.is_u64() || n.is_i64())
+            }
             "bool" => matches!(value, Y::Bool(_)),
             "string" => matches!(value, Y::String(_)),
             t if t.ends_with("[]") => matches!(value, Y::Sequence(_)),
@@ -168,7 +175,12 @@ mod tests {
         let want = parse(msg_text);
         let have = fields::<T>();
         let names: Vec<&String> = want.iter().map(|w| &w.0).collect();
-        assert_eq!(have.iter().collect::<Vec<_>>(), names, "{}", std::any::type_name::<T>());
+        assert_eq!(
+            have.iter().collect::<Vec<_>>(),
+            names,
+            "{}",
+            std::any::type_name::<T>()
+        );
         let value = serde_yaml::to_value(T::default()).unwrap();
         for (name, ty) in want {
             assert!(
@@ -200,7 +212,12 @@ mod tests {
         check::<MoveToRequest>(&req);
         check::<MoveToResponse>(&resp);
         let cmake = file("CMakeLists.txt");
-        for f in ["msg/Attitude.msg", "msg/StandReference.msg", "srv/RecordStation.srv", "srv/MoveTo.srv"] {
+        for f in [
+            "msg/Attitude.msg",
+            "msg/StandReference.msg",
+            "srv/RecordStation.srv",
+            "srv/MoveTo.srv",
+        ] {
             assert!(cmake.contains(f), "CMakeLists.txt lacks {f}");
         }
     }
@@ -219,6 +236,8 @@ mod tests {
         check::<DiagnosticStatus>(
             "byte OK=0\nbyte level\nstring name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values",
         );
-        check::<DiagnosticArray>("std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status");
+        check::<DiagnosticArray>(
+            "std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status",
+        );
     }
 }

@@ -1,0 +1,552 @@
+//! `tiltcal_correct`: corrects every raw IMU sample live and publishes the
+//! attitude. A thin adapter: the math is `tiltcal::live`, the command line
+//! `tiltcal::ros::args`, the DDS set-up `tiltcal::ros::dds`.
+
+use futures::{FutureExt, StreamExt};
+use ros2_client::log::LogLevel as RosLevel;
+use ros2_client::{MessageTypeName, Node, NodeOptions, ServiceTypeName, rosout};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tiltcal::calfile::CalibrationFile;
+use tiltcal::calibration::Calibration;
+use tiltcal::live::{LiveCorrector, LiveSettings};
+use tiltcal::ros::args::{LogLevel, ParamValue, RosArgs, RosEnv};
+use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
+use tiltcal::ros::msgs::*;
+
+const NODE: &str = "tiltcal_correct";
+
+const HELP: &str = "tiltcal_correct: live tilt attitude correction on ROS 2.
+
+Subscribes to imu/data_raw (sensor_msgs/Imu), corrects each sample with the
+calibration file, publishes attitude (tiltcal_msgs/Attitude) and
+imu/data_corrected (sensor_msgs/Imu); ~/reload (std_srvs/Trigger) and
+calibration/updated (std_msgs/String, transient local) reload the file;
+/diagnostics at 1 Hz.
+
+Usage: tiltcal_correct --ros-args [-p name:=value]... [--params-file FILE]
+                       [-r from:=to]... [-r __ns:=/ns] [-r __node:=name]
+                       [--log-level debug|info|warn|error|fatal]
+
+Parameters (see params/tiltcal_correct.yaml):
+  calibration_file   string  path of the calibration YAML (required)
+  frame_id           string  frame_id of the outputs; empty keeps the input's
+  gravity_tolerance  double  relative |g| deviation before status 2 (0.05)
+  near_vertical_deg  double  inclination below which tool face is flagged (0.5)
+  input_reliable     bool    reliable input QoS (false: best effort, sensor data)
+  input_depth        integer input history depth (5)
+  output_reliable    bool    reliable output QoS (true)
+  output_depth       integer output history depth (10)
+
+Environment: ROS_DOMAIN_ID; RMW_IMPLEMENTATION (rmw_fastrtps_cpp, the default,
+or rmw_cyclonedds_cpp) picks the service wire format; DDS stays on 127.0.0.1
+unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_LOCALHOST_ONLY=0).
+Exit codes: 0 clean stop, 1 a start-up error (file, key), 2 a bad command line.";
+
+fn specs() -> Vec<ParamSpec> {
+    let s = |name, default, description, read_only, range| ParamSpec {
+        name,
+        default,
+        description,
+        read_only,
+        range,
+    };
+    vec![
+        s(
+            "calibration_file",
+            ParamValue::String(String::new()),
+            "Path of the calibration YAML.",
+            false,
+            None,
+        ),
+        s(
+            "frame_id",
+            ParamValue::String(String::new()),
+            "frame_id of the outputs; empty keeps the input's.",
+            false,
+            None,
+        ),
+        s(
+            "gravity_tolerance",
+            ParamValue::Double(0.05),
+            "Relative deviation of |g| from 1 g before status 2.",
+            false,
+            Some((1e-4, 1.0)),
+        ),
+        s(
+            "near_vertical_deg",
+            ParamValue::Double(0.5),
+            "Inclination (deg) below which tool face is flagged unreliable.",
+            false,
+            Some((0.0, 20.0)),
+        ),
+        s(
+            "input_reliable",
+            ParamValue::Bool(false),
+            "Reliable input QoS; false is best effort (sensor data).",
+            true,
+            None,
+        ),
+        s(
+            "input_depth",
+            ParamValue::Integer(5),
+            "Input history depth.",
+            true,
+            Some((1.0, 100_000.0)),
+        ),
+        s(
+            "output_reliable",
+            ParamValue::Bool(true),
+            "Reliable output QoS.",
+            true,
+            None,
+        ),
+        s(
+            "output_depth",
+            ParamValue::Integer(10),
+            "Output history depth.",
+            true,
+            Some((1.0, 100_000.0)),
+        ),
+    ]
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        println!("{HELP}");
+        return;
+    }
+    let usage = |e: String| -> ! {
+        eprintln!("{NODE}: error: {e}");
+        eprintln!("{NODE}: see {NODE} --help");
+        std::process::exit(2)
+    };
+    let ros = RosArgs::parse(&args, NODE, |p| {
+        std::fs::read_to_string(p).map_err(|e| e.to_string())
+    })
+    .unwrap_or_else(|e| usage(e.to_string()));
+    let env = RosEnv::from_env(|k| std::env::var(k).ok()).unwrap_or_else(|e| usage(e.to_string()));
+    let specs = specs();
+    let mut values = Vec::new();
+    for spec in &specs {
+        let v = match ros.params.get(spec.name) {
+            Some(v) => spec.check(v).unwrap_or_else(|e| usage(e)),
+            None => spec.default.clone(),
+        };
+        values.push((spec.name, v));
+    }
+    if let Some(unknown) = ros
+        .params
+        .keys()
+        .find(|k| !specs.iter().any(|s| s.name == k.as_str()))
+    {
+        usage(format!("unknown parameter `{unknown}`"));
+    }
+    let get = |name: &str| {
+        values
+            .iter()
+            .find(|v| v.0 == name)
+            .map(|v| v.1.clone())
+            .unwrap()
+    };
+    let ParamValue::String(path) = get("calibration_file") else {
+        unreachable!()
+    };
+    if path.is_empty() {
+        eprintln!(
+            "{NODE}: error: parameter `calibration_file` is required (-p calibration_file:=CAL.yaml)"
+        );
+        std::process::exit(1);
+    }
+    let calibration = CalibrationFile::load(&path).unwrap_or_else(|e| {
+        eprintln!("{NODE}: error: {e}");
+        std::process::exit(1)
+    });
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let local = tokio::task::LocalSet::new();
+    if let Err(e) = local.block_on(&runtime, run(ros, env, values, specs, calibration)) {
+        eprintln!("{NODE}: error: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// Log to stderr and /rosout, at or above `--log-level`.
+struct Logger {
+    min: LogLevel,
+    name: String,
+}
+
+impl Logger {
+    fn log(&self, node: &Node, level: LogLevel, msg: &str) {
+        if level < self.min {
+            return;
+        }
+        let (tag, ros_level) = match level {
+            LogLevel::Debug => ("DEBUG", RosLevel::Debug),
+            LogLevel::Info => ("INFO", RosLevel::Info),
+            LogLevel::Warn => ("WARN", RosLevel::Warn),
+            LogLevel::Error => ("ERROR", RosLevel::Error),
+            LogLevel::Fatal => ("FATAL", RosLevel::Fatal),
+        };
+        eprintln!("[{tag}] [{}]: {msg}", self.name);
+        rosout!(*node, ros_level, "{}", msg);
+    }
+}
+
+fn as_f64(v: &ParamValue) -> f64 {
+    match v {
+        ParamValue::Double(d) => *d,
+        ParamValue::Integer(i) => *i as f64,
+        _ => f64::NAN,
+    }
+}
+
+fn seconds_since_rfc3339(created: &str) -> Option<f64> {
+    let t = humantime::parse_rfc3339(created).ok()?;
+    std::time::SystemTime::now()
+        .duration_since(t)
+        .ok()
+        .map(|d| d.as_secs_f64())
+}
+
+fn now_stamp() -> Time {
+    let d = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    Time::from_nanos(d.as_nanos() as i64)
+}
+
+/// What the parameter services act on.
+struct Host<'a> {
+    node: &'a Node,
+    specs: &'a [ParamSpec],
+    live: &'a mut LiveCorrector,
+    frame_id: &'a mut String,
+    logger: &'a Logger,
+}
+
+impl ParameterHost for Host<'_> {
+    fn specs(&self) -> &[ParamSpec] {
+        self.specs
+    }
+
+    fn node(&self) -> &Node {
+        self.node
+    }
+
+    fn apply(&mut self, name: &str, value: &ParamValue) -> Result<(), String> {
+        match (name, value) {
+            ("gravity_tolerance", v) => self.live.settings.gravity_tolerance = as_f64(v),
+            ("near_vertical_deg", v) => self.live.settings.near_vertical = as_f64(v).to_radians(),
+            ("frame_id", ParamValue::String(s)) => *self.frame_id = s.clone(),
+            ("calibration_file", ParamValue::String(path)) => {
+                let cal = CalibrationFile::load(path).map_err(|e| e.to_string())?;
+                self.logger.log(
+                    self.node,
+                    LogLevel::Info,
+                    &format!("calibration {} from {path}", cal.id()),
+                );
+                self.live.replace(Arc::new(cal), 0.0);
+            }
+            _ => return Err(format!("`{name}` cannot be changed")),
+        }
+        Ok(())
+    }
+}
+
+enum LoadOrigin {
+    Service(ros2_client::RmwRequestId),
+    Announcement(String),
+}
+
+async fn run(
+    ros: RosArgs,
+    env: RosEnv,
+    values: Vec<(&'static str, ParamValue)>,
+    specs: Vec<ParamSpec>,
+    calibration: Calibration,
+) -> Result<(), String> {
+    let get = |name: &str| {
+        values
+            .iter()
+            .find(|v| v.0 == name)
+            .map(|v| v.1.clone())
+            .unwrap()
+    };
+    let flag = |name: &str| matches!(get(name), ParamValue::Bool(true));
+    let depth = |name: &str| as_f64(&get(name)) as usize;
+    let context = dds::context(&env)?;
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(false);
+    for (name, value) in &values {
+        options = options.declare_parameter(name, dds::to_ros(value));
+    }
+    let mut node = context
+        .new_node(dds::node_name(&ros)?, options)
+        .map_err(|e| format!("node: {e}"))?;
+    let logger = Logger {
+        min: ros.log_level,
+        name: ros.fully_qualified_node_name(),
+    };
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
+    tokio::task::spawn_local(spinner.spin());
+
+    let mapping = dds::service_mapping(&env);
+    let e = |e: ros2_client::CreateError| e.to_string();
+    let topic = |node: &mut Node, n: &str, pkg: &str, ty: &str| -> Result<_, String> {
+        node.create_topic(
+            &dds::name(&ros.resolve(n))?,
+            MessageTypeName::new(pkg, ty),
+            &dds::qos(true, 10, false),
+        )
+        .map_err(e)
+    };
+    let imu_topic = topic(&mut node, "imu/data_raw", "sensor_msgs", "Imu")?;
+    let imu_sub = node
+        .create_subscription::<Imu>(
+            &imu_topic,
+            Some(dds::qos(
+                flag("input_reliable"),
+                depth("input_depth"),
+                false,
+            )),
+        )
+        .map_err(e)?;
+    let out_qos = dds::qos(flag("output_reliable"), depth("output_depth"), false);
+    let attitude_topic = topic(&mut node, "attitude", "tiltcal_msgs", "Attitude")?;
+    let attitude_pub = node
+        .create_publisher::<Attitude>(&attitude_topic, Some(out_qos.clone()))
+        .map_err(e)?;
+    let corrected_topic = topic(&mut node, "imu/data_corrected", "sensor_msgs", "Imu")?;
+    let corrected_pub = node
+        .create_publisher::<Imu>(&corrected_topic, Some(out_qos))
+        .map_err(e)?;
+    let diag_topic = topic(
+        &mut node,
+        "/diagnostics",
+        "diagnostic_msgs",
+        "DiagnosticArray",
+    )?;
+    let diag_pub = node
+        .create_publisher::<DiagnosticArray>(&diag_topic, None)
+        .map_err(e)?;
+    let updated_topic = node
+        .create_topic(
+            &dds::name(&ros.resolve("calibration/updated"))?,
+            MessageTypeName::new("std_msgs", "String"),
+            &dds::qos(true, 1, true),
+        )
+        .map_err(e)?;
+    let updated_sub = node
+        .create_subscription::<String>(&updated_topic, Some(dds::qos(true, 1, true)))
+        .map_err(e)?;
+    let reload = node
+        .create_server::<TriggerRequest, TriggerResponse>(
+            mapping,
+            &dds::name(&ros.resolve("~/reload"))?,
+            &ServiceTypeName::new("std_srvs", "Trigger"),
+            dds::service_qos(),
+            dds::service_qos(),
+        )
+        .map_err(e)?;
+    let params = ParameterServices::new(&mut node, &ros.fully_qualified_node_name(), mapping)?;
+
+    let started = Instant::now();
+    let now = || started.elapsed().as_secs_f64();
+    let ParamValue::String(path) = get("calibration_file") else {
+        unreachable!()
+    };
+    let ParamValue::String(mut frame_id) = get("frame_id") else {
+        unreachable!()
+    };
+    let mut live = LiveCorrector::new(
+        Arc::new(calibration),
+        LiveSettings {
+            near_vertical: as_f64(&get("near_vertical_deg")).to_radians(),
+            gravity_tolerance: as_f64(&get("gravity_tolerance")),
+        },
+        now(),
+    );
+    logger.log(
+        &node,
+        LogLevel::Info,
+        &format!(
+            "ready: {} -> {}, calibration {} from {path}, services under the {:?} mapping",
+            ros.resolve("imu/data_raw"),
+            ros.resolve("attitude"),
+            live.calibration().id(),
+            mapping
+        ),
+    );
+
+    let (load_tx, mut load_rx) =
+        tokio::sync::mpsc::unbounded_channel::<(LoadOrigin, Result<Calibration, String>)>();
+    let load = |origin: LoadOrigin, path: String| {
+        let tx = load_tx.clone();
+        // Read and validate off the sample loop, so no sample waits for the disk.
+        tokio::task::spawn_blocking(move || {
+            let result = CalibrationFile::load(&path).map_err(|e| e.to_string());
+            let _ = tx.send((origin, result));
+        });
+    };
+    let current_path = |node: &Node| match node.get_parameter("calibration_file") {
+        Some(ros2_client::ParameterValue::String(p)) => p,
+        _ => path.clone(),
+    };
+
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| format!("SIGTERM handler: {e}"))?;
+    let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    let mut imu_stream = Box::pin(imu_sub.async_stream());
+    let mut updated_stream = Box::pin(updated_sub.async_stream());
+    let mut reload_stream = reload.receive_request_stream();
+    let mut get_s = params.get.receive_request_stream();
+    let mut set_s = params.set.receive_request_stream();
+    let mut atomic_s = params.set_atomically.receive_request_stream();
+    let mut list_s = params.list.receive_request_stream();
+    let mut describe_s = params.describe.receive_request_stream();
+    let mut types_s = params.types.receive_request_stream();
+    let mut last_invalid_log: Option<Instant> = None;
+    let mut invalid_since_log = 0u64;
+    let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
+
+    loop {
+        futures::select! {
+            sample = imu_stream.select_next_some() => {
+                let Ok((imu, _info)) = sample else { continue };
+                let a = &imu.linear_acceleration;
+                match live.correct([a.x, a.y, a.z], now()) {
+                    Ok(out) => {
+                        let mut header = imu.header.clone();
+                        if !frame_id.is_empty() {
+                            header.frame_id = frame_id.clone();
+                        }
+                        let c = &out.corrected;
+                        let attitude = Attitude {
+                            header: header.clone(),
+                            inclination: c.attitude.inclination,
+                            toolface: c.attitude.toolface,
+                            gravity: c.gravity_mps2(),
+                            inclination_sigma: out.inclination_sigma,
+                            toolface_sigma: out.toolface_sigma,
+                            band: c.band,
+                            quadrant: c.quadrant,
+                            stage: c.stage as u8,
+                            status: out.status as u8,
+                            calibration_id: live.calibration().id().to_string(),
+                        };
+                        if let Err(e) = attitude_pub.publish(attitude) {
+                            logger.log(&node, LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
+                        }
+                        let mut corrected = imu;
+                        corrected.header = header;
+                        corrected.linear_acceleration = Vector3 { x: out.accel_mps2[0], y: out.accel_mps2[1], z: out.accel_mps2[2] };
+                        corrected.orientation_covariance[0] = -1.0;
+                        let _ = corrected_pub.publish(corrected);
+                    }
+                    Err(reason) => {
+                        invalid_since_log += 1;
+                        // At most one line a second, with the count since the last.
+                        if last_invalid_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+                            logger.log(&node, LogLevel::Warn, &format!(
+                                "dropped {invalid_since_log} invalid sample(s): {} (stamp {}.{:09})",
+                                reason.reason(), imu.header.stamp.sec, imu.header.stamp.nanosec));
+                            last_invalid_log = Some(Instant::now());
+                            invalid_since_log = 0;
+                        }
+                    }
+                }
+            }
+            request = reload_stream.select_next_some() => {
+                if let Ok((id, _)) = request {
+                    load(LoadOrigin::Service(id), current_path(&node));
+                }
+            }
+            announcement = updated_stream.select_next_some() => {
+                if let Ok((id, _)) = announcement {
+                    logger.log(&node, LogLevel::Info, &format!("calibration/updated announces {id}"));
+                    load(LoadOrigin::Announcement(id), current_path(&node));
+                }
+            }
+            loaded = load_rx.recv().fuse() => {
+                let Some((origin, result)) = loaded else { continue };
+                let (success, message) = match result {
+                    Ok(cal) => {
+                        let old = live.calibration().id().to_string();
+                        let new = cal.id().to_string();
+                        if let LoadOrigin::Announcement(announced) = &origin && *announced != new {
+                            logger.log(&node, LogLevel::Warn, &format!(
+                                "announced calibration {announced}, but the file holds {new}"));
+                        }
+                        live.replace(Arc::new(cal), now());
+                        let m = format!("calibration {new} active (was {old})");
+                        logger.log(&node, LogLevel::Info, &m);
+                        (true, m)
+                    }
+                    Err(e) => {
+                        let m = format!("reload refused, calibration {} stays active: {e}", live.calibration().id());
+                        logger.log(&node, LogLevel::Error, &m);
+                        (false, m)
+                    }
+                };
+                if let LoadOrigin::Service(id) = origin {
+                    dds::reply(&reload, id, TriggerResponse { success, message });
+                }
+            }
+            r = get_s.select_next_some() => if let Ok((id, req)) = r {
+                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                dds::reply(&params.get, id, host.get(req));
+            },
+            r = set_s.select_next_some() => if let Ok((id, req)) = r {
+                let mut host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let resp = host.set(req);
+                dds::reply(&params.set, id, resp);
+            },
+            r = atomic_s.select_next_some() => if let Ok((id, req)) = r {
+                let mut host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let resp = host.set_atomically(req);
+                dds::reply(&params.set_atomically, id, resp);
+            },
+            r = list_s.select_next_some() => if let Ok((id, req)) = r {
+                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                dds::reply(&params.list, id, host.list(req));
+            },
+            r = describe_s.select_next_some() => if let Ok((id, req)) = r {
+                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                dds::reply(&params.describe, id, host.describe(req));
+            },
+            r = types_s.select_next_some() => if let Ok((id, req)) = r {
+                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                dds::reply(&params.types, id, host.types(req));
+            },
+            _ = diag_tick.tick().fuse() => {
+                let health = live.health(now(), seconds_since_rfc3339(&live.calibration().file.created));
+                let status = DiagnosticStatus {
+                    level: health.level as u8,
+                    name: format!("{}: attitude correction", logger.name),
+                    message: health.message,
+                    hardware_id: live.calibration().file.tool_serial.clone().unwrap_or_default(),
+                    values: health.values.into_iter().map(|(key, value)| KeyValue { key, value }).collect(),
+                };
+                let _ = diag_pub.publish(DiagnosticArray { header: Header { stamp: now_stamp(), frame_id: String::new() }, status: vec![status] });
+            }
+            _ = ctrl_c => {
+                logger.log(&node, LogLevel::Info, "interrupted, leaving DDS");
+                break;
+            }
+            _ = sigterm.recv().fuse() => {
+                logger.log(&node, LogLevel::Info, "terminated, leaving DDS");
+                break;
+            }
+        }
+    }
+    node.stop_spinner();
+    // Let the spinner exit and the participant announce its departure.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    Ok(())
+}
