@@ -1,7 +1,9 @@
 //! Attitude from gravity and back (paper eq. 1).
 //!
-//! Tool frame: z along the tool axis, pointing up the hole, so that a tool
-//! hanging straight down (I = 0) sees normalised gravity `[0, 0, -1]`.
+//! Tool frame: z along the tool axis, towards the bit. An accelerometer reads
+//! specific force (REP 145: at rest, the reaction to gravity, pointing up),
+//! so a tool hanging straight down (I = 0) reads `[0, 0, -1]` g, and the
+//! normalised reading is `G` of eq. 1.
 
 use nalgebra::Vector3;
 use std::f64::consts::TAU;

@@ -11,9 +11,15 @@ stdout (flushed).  Blank lines are ignored (no reply).  Logs go to stderr.
 If a command carries an "id" field it is echoed in the reply.  Non-finite floats
 (NaN, inf) are sent as null so the output is strict JSON.
 
-Commands (see the module functions ``cmd_*`` for details):
-  publish_imu, subscribe_attitude, collect_attitude, call_trigger,
-  get_parameters, set_parameters, quit
+Commands (Peer.cmd_*): publish_imu, subscribe_attitude, collect_attitude,
+call_trigger, get_parameters, set_parameters, ping, quit.  Beyond the fields
+the tests rely on, replies may carry extras: publish_imu "elapsed_s",
+"matched" and, when reliable, "acked" (wait_for_acks, "ack_timeout_s", default
+5); collect_attitude "timed_out" and "matched"; get_parameters the array values
+("byte_array" ... "string_array").  Optional inputs: publish_imu "gyro"
+([[gx,gy,gz],...]); subscribe_attitude "reliable" (default true);
+collect_attitude "topic" (default: the last subscribed); set_parameters infers
+"type" when exactly one value field is given.
 """
 
 import os
@@ -44,6 +50,18 @@ def _install_cyclone_config():
 
 _CONFIG_PATH = _install_cyclone_config()
 
+
+def _remove_config():
+    try:
+        os.unlink(_CONFIG_PATH)
+    except OSError:
+        pass
+
+
+import atexit  # noqa: E402
+
+atexit.register(_remove_config)  # os._exit paths call _remove_config themselves
+
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
@@ -72,13 +90,6 @@ from cyclonedds.util import duration  # noqa: E402
 
 def log(*args):
     print("[cyclone_peer %d]" % os.getpid(), *args, file=sys.stderr, flush=True)
-
-
-def _remove_config():
-    try:
-        os.unlink(_CONFIG_PATH)
-    except OSError:
-        pass
 
 
 # --------------------------------------------------------------------------
@@ -533,7 +544,8 @@ class Peer:
         for s in samples:
             if not isinstance(s, (list, tuple)) or len(s) != 3:
                 raise ValueError("each sample must be [ax,ay,az], got %r" % (s,))
-            acc.append([float(x) for x in s])
+            # JSON has no NaN: null stands for a non-finite value (NaN).
+            acc.append([math.nan if x is None else float(x) for x in s])
         gyro = c.get("gyro")
         if gyro is not None and len(gyro) != len(acc):
             raise ValueError("'gyro' must have as many entries as 'samples'")

@@ -1,0 +1,507 @@
+//! tiltcal_correct as its own process, driven by a real Eclipse Cyclone DDS
+//! peer (the `cyclonedds` Python package) over DDS on 127.0.0.1.
+//!
+//! Every test takes its own ROS_DOMAIN_ID (110..) so they can run at once,
+//! and stops every process it starts, also when it fails (`Proc` on drop).
+
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use tiltcal::attitude::STANDARD_GRAVITY;
+use tiltcal::calfile::CalibrationFile;
+use tiltcal::calibration::Stage;
+use tiltcal::experiment::{fit_rows, simulate_run};
+use tiltcal::fit::{FitOptions, fit};
+use tiltcal::plan::Plan;
+use tiltcal::sim::{ErrorModel, Turntable};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("ros")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The venv with cyclonedds: made by the test set-up itself, once.
+fn python() -> PathBuf {
+    static SETUP: std::sync::Once = std::sync::Once::new();
+    SETUP.call_once(|| {
+        let status = Command::new("bash")
+            .arg(format!("{ROOT}/tests/peers/setup_venv.sh"))
+            .status()
+            .expect("bash runs");
+        assert!(
+            status.success(),
+            "tests/peers/setup_venv.sh failed: the Cyclone DDS peer cannot run"
+        );
+    });
+    Path::new(ROOT).join(".venv/bin/python")
+}
+
+/// A process of ours, stopped by PID on drop: SIGTERM, then SIGKILL.
+struct Proc {
+    child: Child,
+    name: String,
+}
+
+impl Proc {
+    fn stop(&mut self) -> Option<i32> {
+        if let Ok(Some(status)) = self.child.try_wait() {
+            return status.code();
+        }
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return status.code();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        eprintln!("{}: no exit after SIGTERM, killing", self.name);
+        let _ = self.child.kill();
+        self.child.wait().ok().and_then(|s| s.code())
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn dds_env(cmd: &mut Command, domain: u16, rmw: &str) {
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("RMW_IMPLEMENTATION", rmw)
+        .env("RUST_LOG", "warn,rustdds::rtps::writer=error");
+}
+
+/// Starts the node and waits for its "ready" line; its stderr goes on to ours.
+fn start_node(domain: u16, rmw: &str, ros_args: &[&str]) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tiltcal_correct"));
+    cmd.arg("--ros-args").args(ros_args).current_dir(ROOT);
+    dds_env(&mut cmd, domain, rmw);
+    cmd.stderr(Stdio::piped()).stdout(Stdio::null());
+    let mut child = cmd.spawn().expect("tiltcal_correct starts");
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("  node| {line}");
+            if line.contains("ready:") {
+                let _ = tx.send(());
+            }
+        }
+    });
+    let proc = Proc {
+        child,
+        name: "tiltcal_correct".into(),
+    };
+    rx.recv_timeout(Duration::from_secs(20))
+        .expect("node reports ready");
+    proc
+}
+
+/// The Cyclone DDS peer, driven line by line.
+struct Peer {
+    proc: Proc,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+}
+
+impl Peer {
+    fn start(domain: u16) -> Peer {
+        let mut cmd = Command::new(python());
+        cmd.arg(format!("{ROOT}/tests/peers/cyclone_peer.py"))
+            .args(["--domain", &domain.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
+        let mut child = cmd.spawn().expect("peer starts");
+        let stdin = child.stdin.take().unwrap();
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        Peer {
+            proc: Proc {
+                child,
+                name: "cyclone_peer".into(),
+            },
+            stdin,
+            stdout,
+        }
+    }
+
+    fn call(&mut self, command: Value) -> Value {
+        writeln!(self.stdin, "{command}").unwrap();
+        self.stdin.flush().unwrap();
+        let mut line = String::new();
+        self.stdout.read_line(&mut line).expect("peer answers");
+        let reply: Value =
+            serde_json::from_str(&line).unwrap_or_else(|e| panic!("peer said {line:?}: {e}"));
+        assert_eq!(reply["ok"], json!(true), "peer: {command} -> {reply}");
+        reply
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = writeln!(self.stdin, "{}", json!({"cmd": "quit"}));
+        let _ = self.stdin.flush();
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.proc.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.proc.stop();
+    }
+}
+
+fn plan() -> Plan {
+    let path = format!("{ROOT}/params/paper_plan.yaml");
+    Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// A calibration fitted from a seeded simulation, written to `dir/name`,
+/// and the held-out samples of the same run in m/s².
+fn calibration(dir: &Path, name: &str, seed: u64) -> (PathBuf, Vec<[f64; 3]>) {
+    let run = simulate_run(&plan(), &ErrorModel::default(), Turntable::REAL, seed);
+    let cal = fit(
+        &fit_rows(&run.fit),
+        &FitOptions {
+            created: "2026-12-12T00:00:00Z".into(),
+            tool_serial: None,
+        },
+    )
+    .unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, cal.file.to_yaml()).unwrap();
+    let samples = run
+        .test
+        .iter()
+        .map(|s| {
+            let a = s.accel_g * STANDARD_GRAVITY;
+            [a.x, a.y, a.z]
+        })
+        .collect();
+    (path, samples)
+}
+
+fn index_of(a: &Value) -> usize {
+    (a["sec"].as_u64().unwrap() * 1_000_000 + a["nanosec"].as_u64().unwrap() / 1000) as usize
+}
+
+/// `tiltcal correct` on the same samples: the offline reference.
+fn offline(dir: &Path, cal: &Path, samples: &[[f64; 3]]) -> Vec<(f64, f64)> {
+    let input = dir.join("raw.csv");
+    let mut text = String::from("ax,ay,az\n");
+    for s in samples {
+        text.push_str(&format!("{},{},{}\n", s[0], s[1], s[2]));
+    }
+    std::fs::write(&input, text).unwrap();
+    let output = dir.join("offline.csv");
+    let status = Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args([
+            "correct",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--input",
+            input.to_str().unwrap(),
+            "--output",
+            output.to_str().unwrap(),
+        ])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    std::fs::read_to_string(output)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0].to_radians(), v[1].to_radians())
+        })
+        .collect()
+}
+
+fn stream(peer: &mut Peer, topic: &str, samples: &[[f64; 3]], rate_hz: f64, start_index: usize) {
+    peer.call(json!({"cmd": "publish_imu", "topic": topic, "samples": samples, "rate_hz": rate_hz,
+        "frame_id": "imu_link", "reliable": true, "start_index": start_index, "match_timeout_s": 20}));
+}
+
+fn collect(peer: &mut Peer, count: usize) -> Vec<Value> {
+    let reply = peer.call(json!({"cmd": "collect_attitude", "count": count, "timeout_s": 30}));
+    reply["attitudes"].as_array().unwrap().clone()
+}
+
+fn reliable_input() -> Vec<&'static str> {
+    vec![
+        "-p",
+        "input_reliable:=true",
+        "-p",
+        "input_depth:=5000",
+        "-p",
+        "output_depth:=5000",
+    ]
+}
+
+#[test]
+fn cyclone_peer_gets_the_offline_values_and_uses_the_services() {
+    let dir = tmp("cyclone");
+    let (cal_path, samples) = calibration(&dir, "cal.yaml", 11);
+    let samples = &samples[..400];
+    let cal = CalibrationFile::load(cal_path.to_str().unwrap()).unwrap();
+    let cal_arg = format!("calibration_file:={}", cal_path.display());
+    let mut args = reliable_input();
+    args.extend(["-p", &cal_arg]);
+    let _node = start_node(110, "rmw_cyclonedds_cpp", &args);
+    let mut peer = Peer::start(110);
+    peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
+    stream(&mut peer, "/imu/data_raw", samples, 1000.0, 0);
+    let got = collect(&mut peer, samples.len());
+    assert_eq!(got.len(), samples.len(), "every sample answered");
+    let reference = offline(&dir, &cal_path, samples);
+    for a in &got {
+        let k = index_of(a);
+        let (incl, tf) = reference[k];
+        assert!(
+            (a["inclination"].as_f64().unwrap() - incl).abs() < 1e-12,
+            "sample {k}: {a}"
+        );
+        assert!(
+            (a["toolface"].as_f64().unwrap() - tf).abs() < 1e-12,
+            "sample {k}: {a}"
+        );
+        assert_eq!(a["calibration_id"], json!(cal.id()));
+        assert_eq!(a["frame_id"], json!("imu_link"));
+        assert_eq!(
+            a["stage"],
+            json!(
+                cal.correct(
+                    &(nalgebra::Vector3::from(samples[k]) / STANDARD_GRAVITY),
+                    Stage::Balance
+                )
+                .stage as u8
+            )
+        );
+    }
+    let reload = peer.call(
+        json!({"cmd": "call_trigger", "service": "/tiltcal_correct/reload", "timeout_s": 20}),
+    );
+    assert_eq!(reload["success"], json!(true), "{reload}");
+    assert!(reload["message"].as_str().unwrap().contains(cal.id()));
+    let values = peer.call(json!({"cmd": "get_parameters", "node": "/tiltcal_correct",
+        "names": ["gravity_tolerance", "calibration_file", "input_reliable"], "timeout_s": 20}));
+    assert_eq!(values["values"][0]["double"], json!(0.05), "{values}");
+    assert_eq!(
+        values["values"][1]["string"],
+        json!(cal_path.to_str().unwrap())
+    );
+    assert_eq!(values["values"][2]["bool"], json!(true));
+    let set = peer.call(
+        json!({"cmd": "set_parameters", "node": "/tiltcal_correct", "timeout_s": 20, "parameters": [
+        {"name": "gravity_tolerance", "type": 3, "double": 0.02},
+        {"name": "input_depth", "type": 2, "integer": 3},
+        {"name": "near_vertical_deg", "type": 3, "double": 90.0}]}),
+    );
+    let results = &set["results"];
+    assert_eq!(results[0]["successful"], json!(true), "{set}");
+    assert_eq!(results[1]["successful"], json!(false));
+    assert!(
+        results[1]["reason"].as_str().unwrap().contains("read-only"),
+        "{set}"
+    );
+    assert_eq!(results[2]["successful"], json!(false));
+    assert!(
+        results[2]["reason"].as_str().unwrap().contains("outside"),
+        "{set}"
+    );
+    let values = peer.call(json!({"cmd": "get_parameters", "node": "/tiltcal_correct", "names": ["gravity_tolerance"], "timeout_s": 20}));
+    assert_eq!(values["values"][0]["double"], json!(0.02));
+}
+
+#[test]
+fn command_line_names_reach_the_peer() {
+    let dir = tmp("names");
+    let (cal_path, samples) = calibration(&dir, "cal.yaml", 12);
+    let params = dir.join("params.yaml");
+    std::fs::write(
+        &params,
+        format!(
+            "/**:\n  ros__parameters:\n    gravity_tolerance: 0.03\ncorr7:\n  ros__parameters:\n    calibration_file: {}\n    frame_id: rig_frame\n",
+            cal_path.display()
+        ),
+    )
+    .unwrap();
+    let params_arg = params.to_str().unwrap().to_string();
+    let mut args = reliable_input();
+    args.extend([
+        "--params-file",
+        &params_arg,
+        "-r",
+        "__ns:=/rig7",
+        "-r",
+        "__node:=corr7",
+        "-r",
+        "imu/data_raw:=/stand/imu",
+    ]);
+    let _node = start_node(111, "rmw_cyclonedds_cpp", &args);
+    let mut peer = Peer::start(111);
+    peer.call(json!({"cmd": "subscribe_attitude", "topic": "/rig7/attitude"}));
+    stream(&mut peer, "/stand/imu", &samples[..50], 500.0, 0);
+    let got = collect(&mut peer, 50);
+    assert_eq!(got.len(), 50);
+    assert!(got.iter().all(|a| a["frame_id"] == json!("rig_frame")));
+    let reload =
+        peer.call(json!({"cmd": "call_trigger", "service": "/rig7/corr7/reload", "timeout_s": 20}));
+    assert_eq!(reload["success"], json!(true));
+    let values = peer.call(json!({"cmd": "get_parameters", "node": "/rig7/corr7", "names": ["gravity_tolerance", "frame_id"], "timeout_s": 20}));
+    assert_eq!(values["values"][0]["double"], json!(0.03), "{values}");
+    assert_eq!(values["values"][1]["string"], json!("rig_frame"));
+    // A peer on another domain sees nothing of it.
+    let mut other = Peer::start(112);
+    other.call(json!({"cmd": "subscribe_attitude", "topic": "/rig7/attitude"}));
+    let reply = {
+        writeln!(other.stdin, "{}", json!({"cmd": "publish_imu", "topic": "/stand/imu", "samples": [[0.0, 0.0, -9.8]], "rate_hz": 10, "reliable": true, "match_timeout_s": 3})).unwrap();
+        other.stdin.flush().unwrap();
+        let mut line = String::new();
+        other.stdout.read_line(&mut line).unwrap();
+        serde_json::from_str::<Value>(&line).unwrap()
+    };
+    assert_eq!(
+        reply["ok"],
+        json!(false),
+        "a node on domain 111 matched a peer on 112: {reply}"
+    );
+}
+
+#[test]
+fn hot_reload_switches_between_two_samples_and_loses_none() {
+    let dir = tmp("reload");
+    let (cal_a, samples) = calibration(&dir, "active.yaml", 13);
+    let (cal_b, _) = calibration(&dir, "next.yaml", 14);
+    let id_a = CalibrationFile::load(cal_a.to_str().unwrap()).unwrap();
+    let id_b = CalibrationFile::load(cal_b.to_str().unwrap()).unwrap();
+    assert_ne!(id_a.id(), id_b.id());
+    let cal_arg = format!("calibration_file:={}", cal_a.display());
+    let mut args = reliable_input();
+    args.extend(["-p", &cal_arg]);
+    let _node = start_node(113, "rmw_cyclonedds_cpp", &args);
+    let mut listener = Peer::start(113);
+    listener.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
+    let n = 3000;
+    let burst: Vec<[f64; 3]> = samples.iter().cycle().take(n).copied().collect();
+    let swap = {
+        let (cal_a, cal_b) = (cal_a.clone(), cal_b.clone());
+        std::thread::spawn(move || {
+            let mut caller = Peer::start(113);
+            std::thread::sleep(Duration::from_millis(1500));
+            // Replace the file atomically, then ask for the reload mid-stream.
+            let staged = cal_a.with_extension("staged");
+            std::fs::copy(&cal_b, &staged).unwrap();
+            std::fs::rename(&staged, &cal_a).unwrap();
+            caller.call(json!({"cmd": "call_trigger", "service": "/tiltcal_correct/reload", "timeout_s": 20}))
+        })
+    };
+    let mut publisher = Peer::start(113);
+    stream(&mut publisher, "/imu/data_raw", &burst, 1000.0, 0);
+    let reload = swap.join().unwrap();
+    assert_eq!(reload["success"], json!(true), "{reload}");
+    let mut got = collect(&mut listener, n);
+    assert_eq!(got.len(), n, "no sample lost");
+    got.sort_by_key(index_of);
+    let first_new = got
+        .iter()
+        .position(|a| a["calibration_id"] == json!(id_b.id()))
+        .expect("the new calibration arrived during the stream");
+    assert!(first_new > 0 && first_new < n - 1, "switch at {first_new}");
+    for (k, a) in got.iter().enumerate() {
+        let cal = if k < first_new { &id_a } else { &id_b };
+        assert_eq!(a["calibration_id"], json!(cal.id()), "sample {k}");
+        let e = nalgebra::Vector3::from(burst[index_of(a)]) / STANDARD_GRAVITY;
+        let want = cal.correct(&e, Stage::Balance).attitude;
+        assert!(
+            (a["inclination"].as_f64().unwrap() - want.inclination).abs() < 1e-12,
+            "sample {k} corrected half-way"
+        );
+    }
+}
+
+#[test]
+fn invalid_and_shocked_samples() {
+    let dir = tmp("invalid");
+    let (cal_path, samples) = calibration(&dir, "cal.yaml", 15);
+    let cal_arg = format!("calibration_file:={}", cal_path.display());
+    let mut args = reliable_input();
+    args.extend(["-p", &cal_arg]);
+    let _node = start_node(114, "rmw_fastrtps_cpp", &args);
+    let mut peer = Peer::start(114);
+    peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
+    let nan = f64::NAN;
+    let mixed = vec![
+        samples[0],
+        [nan, 0.0, -9.8],
+        [0.0, 0.0, 0.0],
+        [4.0, 0.0, -13.0],
+        samples[1],
+    ];
+    // JSON has no NaN: the peer takes null as NaN.
+    let as_json: Vec<Value> = mixed
+        .iter()
+        .map(|s| {
+            json!(
+                s.iter()
+                    .map(|v| if v.is_nan() { Value::Null } else { json!(v) })
+                    .collect::<Vec<_>>()
+            )
+        })
+        .collect();
+    peer.call(json!({"cmd": "publish_imu", "topic": "/imu/data_raw", "samples": as_json, "rate_hz": 100, "reliable": true, "match_timeout_s": 20}));
+    let got = collect(&mut peer, 3);
+    let indices: Vec<usize> = got.iter().map(index_of).collect();
+    assert_eq!(indices, vec![0, 3, 4], "invalid samples are not published");
+    assert_eq!(got[1]["status"], json!(2), "shock: gravity out of range");
+}
+
+#[test]
+fn start_up_errors_name_the_file_and_the_key() {
+    let dir = tmp("startup");
+    let run = |args: &[&str]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_tiltcal_correct"));
+        cmd.args(args).current_dir(ROOT);
+        dds_env(&mut cmd, 115, "rmw_fastrtps_cpp");
+        cmd.output().unwrap()
+    };
+    let o = run(&[
+        "--ros-args",
+        "-p",
+        "calibration_file:=/nonexistent/cal.yaml",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/cal.yaml"));
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, "format_version: 1\nid: x\n").unwrap();
+    let arg = format!("calibration_file:={}", bad.display());
+    let o = run(&["--ros-args", "-p", &arg]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(e.contains("bad.yaml") && e.contains("missing field"), "{e}");
+    let o = run(&["--ros-args", "-p", "no_such_param:=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no_such_param"));
+    let o = run(&["positional"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["--ros-args", "-p", "gravity_tolerance:=abc"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("gravity_tolerance"));
+    let o = run(&["--help"]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("calibration_file"));
+}
