@@ -446,7 +446,7 @@ fn invalid_and_shocked_samples() {
     let mut peer = Peer::start(114);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     let nan = f64::NAN;
-    let mixed = vec![
+    let mixed = [
         samples[0],
         [nan, 0.0, -9.8],
         [0.0, 0.0, 0.0],
