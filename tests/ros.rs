@@ -445,6 +445,7 @@ fn invalid_and_shocked_samples() {
     let _node = start_node(114, "rmw_fastrtps_cpp", &args);
     let mut peer = Peer::start(114);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
+    peer.call(json!({"cmd": "subscribe_diagnostics"}));
     let nan = f64::NAN;
     let mixed = [
         samples[0],
@@ -469,6 +470,22 @@ fn invalid_and_shocked_samples() {
     let indices: Vec<usize> = got.iter().map(index_of).collect();
     assert_eq!(indices, vec![0, 3, 4], "invalid samples are not published");
     assert_eq!(got[1]["status"], json!(2), "shock: gravity out of range");
+    // Diagnostics at 1 Hz count what happened.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut seen = None;
+    while Instant::now() < deadline && seen.is_none() {
+        let reply = peer.call(json!({"cmd": "collect_diagnostics", "count": 1, "timeout_s": 2}));
+        seen = reply["diagnostics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d["status"][0].clone())
+            .find(|st| st["values"]["invalid_samples"] == json!("2"));
+    }
+    let status = seen.expect("a diagnostics message counting 2 invalid samples");
+    assert_eq!(status["values"]["samples_corrected"], json!("3"), "{status}");
+    assert!(status["name"].as_str().unwrap().contains("/tiltcal_correct"));
+    assert_eq!(status["level"], json!(1), "invalid samples make a warning: {status}");
 }
 
 #[test]

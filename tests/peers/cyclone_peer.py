@@ -149,6 +149,38 @@ class Attitude_(IdlStruct, typename="tiltcal_msgs::msg::dds_::Attitude_"):
 
 
 @dataclass
+class KeyValue_(IdlStruct, typename="diagnostic_msgs::msg::dds_::KeyValue_"):
+    key: str
+    value: str
+
+
+@dataclass
+class DiagnosticStatus_(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticStatus_"):
+    level: uint8
+    name: str
+    message: str
+    hardware_id: str
+    values: sequence[KeyValue_]
+
+
+@dataclass
+class DiagnosticArray_(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
+    header: Header_
+    status: sequence[DiagnosticStatus_]
+
+
+def diagnostics_to_dict(d):
+    return {
+        "sec": d.header.stamp.sec,
+        "status": [
+            {"level": st.level, "name": st.name, "message": st.message,
+             "hardware_id": st.hardware_id, "values": {kv.key: kv.value for kv in st.values}}
+            for st in d.status
+        ],
+    }
+
+
+@dataclass
 class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
     type: uint8
     bool_value: bool
@@ -615,6 +647,22 @@ class Peer:
         out = col.collect(count, float(c.get("timeout_s", 10)))
         return {"ok": True, "attitudes": out, "timed_out": len(out) < count,
                 "matched": col.matched_publications()}
+
+    def cmd_subscribe_diagnostics(self, c):
+        """{"cmd":"subscribe_diagnostics"}: collects /diagnostics in the background."""
+        dds_topic = topic_dds_name(c.get("topic", "/diagnostics"))
+        if dds_topic not in self.collectors:
+            self.collectors[dds_topic] = Collector(self.ents, dds_topic, DiagnosticArray_,
+                                                   qos_attitude_reader(True), diagnostics_to_dict)
+        return {"ok": True}
+
+    def cmd_collect_diagnostics(self, c):
+        """{"cmd":"collect_diagnostics","count":N,"timeout_s":T}: the arrays received so far."""
+        col = self.collectors.get(topic_dds_name(c.get("topic", "/diagnostics")))
+        if col is None:
+            raise ValueError("collect_diagnostics before subscribe_diagnostics")
+        out = col.collect(int(c.get("count", 1)), float(c.get("timeout_s", 10)))
+        return {"ok": True, "diagnostics": out}
 
     # -- services ----------------------------------------------------------
     def _client(self, service, kind, req_cls, resp_cls):

@@ -1,0 +1,298 @@
+//! Live correction over DDS on 127.0.0.1: tiltcal_correct (release) fed by a
+//! peer on the same stack (ros2-client on RustDDS) at 1 kHz and 10 kHz, and a
+//! bare relay (subscribe, copy the header, publish; no correction) for the
+//! transport's own figures. Reliable input: every sample must come back.
+//! Bounded: each run stops after its duration, every process is stopped.
+//!
+//!     cargo bench --bench latency                 # 30 s per run, 4 runs
+//!     cargo bench --bench latency -- --seconds 5  # a quick look
+//!
+//! The same binary is the relay when started with `relay` (it starts itself).
+
+use futures::StreamExt;
+use ros2_client::{MessageTypeName, Node, NodeOptions, Publisher, Subscription};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tiltcal::ros::args::RosEnv;
+use tiltcal::ros::dds;
+use tiltcal::ros::msgs::*;
+
+const DOMAIN: u16 = 140;
+/// History depth of every reader and writer: 100 ms at 10 kHz.
+const DEPTH: usize = 1000;
+
+fn env() -> RosEnv {
+    RosEnv {
+        domain_id: DOMAIN,
+        localhost_only: true,
+        rmw: tiltcal::ros::args::Rmw::FastRtps,
+    }
+}
+
+fn wall_nanos() -> i64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as i64
+}
+
+fn topic(node: &mut Node, name: &str, pkg: &str, ty: &str) -> ros2_client::dds::rustdds::Topic {
+    node.create_topic(&dds::name(name).unwrap(), MessageTypeName::new(pkg, ty), &dds::qos(true, DEPTH, false))
+        .unwrap()
+}
+
+/// The bare relay: what the transport alone costs.
+fn relay() {
+    let context = dds::context(&env()).unwrap();
+    let mut node = context
+        .new_node(ros2_client::NodeName::new("/", "tiltcal_relay").unwrap(), NodeOptions::new().enable_rosout(false))
+        .unwrap();
+    let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
+    let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
+    let sub: Subscription<Imu> = node.create_subscription(&imu_t, Some(dds::qos(true, DEPTH, false))).unwrap();
+    let publisher: Publisher<Attitude> = node.create_publisher(&att_t, Some(dds::qos(true, DEPTH, false))).unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    eprintln!("relay: ready");
+    rt.block_on(async {
+        let mut stream = Box::pin(sub.async_stream());
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).unwrap();
+        loop {
+            tokio::select! {
+                Some(Ok((imu, _))) = stream.next() => {
+                    let _ = publisher.publish(Attitude { header: imu.header, ..Default::default() });
+                }
+                _ = term.recv() => break,
+            }
+        }
+    });
+}
+
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// CPU seconds (user + system) and RSS (KiB) of a process, from /proc.
+fn usage(pid: u32) -> (f64, u64) {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let fields: Vec<&str> = stat.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    let cpu = (ticks(11) + ticks(12)) / 100.0; // utime, stime after the state field
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let rss = status
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    (cpu, rss)
+}
+
+struct RunResult {
+    sent: usize,
+    received: usize,
+    p50_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    cpu_share: f64,
+    rss_mib: f64,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Feeds the process under test at `rate_hz` for `seconds` and times every reply.
+fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult {
+    let context = dds::context(&env()).unwrap();
+    let mut node = context
+        .new_node(ros2_client::NodeName::new("/", "tiltcal_feeder").unwrap(), NodeOptions::new().enable_rosout(false))
+        .unwrap();
+    let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
+    let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
+    let publisher: Publisher<Imu> = node.create_publisher(&imu_t, Some(dds::qos(true, DEPTH, false))).unwrap();
+    let sub: Subscription<Attitude> = node.create_subscription(&att_t, Some(dds::qos(true, DEPTH, false))).unwrap();
+    let imu = |k: usize, stamp: i64| Imu {
+        header: Header { stamp: Time::from_nanos(stamp), frame_id: "imu".into() },
+        linear_acceleration: {
+            let s = samples[k % samples.len()];
+            Vector3 { x: s[0], y: s[1], z: s[2] }
+        },
+        ..Default::default()
+    };
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut stream = Box::pin(sub.async_stream());
+        // Warm up until the path is matched both ways: a reply comes back.
+        let warm = Instant::now();
+        let mut warmed = false;
+        while warm.elapsed() < Duration::from_secs(20) && !warmed {
+            let _ = publisher.publish(imu(0, 1));
+            if let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(50), stream.next()).await {
+                warmed = true;
+            }
+        }
+        assert!(warmed, "no reply within 20 s: the process under test did not match");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(50), stream.next()).await {}
+        let (cpu0, _) = usage(pid);
+        let t0 = Instant::now();
+        let start_wall = wall_nanos();
+        let total = (rate_hz * seconds) as usize;
+        let done = Arc::new(AtomicBool::new(false));
+        let sender = {
+            let done = done.clone();
+            let samples = samples.to_vec();
+            let publisher = publisher;
+            std::thread::spawn(move || {
+                let period = Duration::from_secs_f64(1.0 / rate_hz);
+                let start = Instant::now();
+                for k in 0..total {
+                    let due = start + period * k as u32;
+                    while Instant::now() < due {
+                        let left = due - Instant::now();
+                        if left > Duration::from_micros(200) {
+                            std::thread::sleep(left - Duration::from_micros(150));
+                        } else {
+                            std::hint::spin_loop();
+                        }
+                    }
+                    let s = samples[k % samples.len()];
+                    let msg = Imu {
+                        header: Header { stamp: Time::from_nanos(wall_nanos()), frame_id: "imu".into() },
+                        linear_acceleration: Vector3 { x: s[0], y: s[1], z: s[2] },
+                        ..Default::default()
+                    };
+                    while publisher.publish(msg.clone()).is_err() {
+                        std::thread::sleep(Duration::from_micros(50));
+                    }
+                }
+                done.store(true, Ordering::SeqCst);
+            })
+        };
+        let mut latencies = Vec::with_capacity(total);
+        let deadline = Duration::from_secs_f64(seconds + 10.0);
+        while latencies.len() < total && t0.elapsed() < deadline {
+            match tokio::time::timeout(Duration::from_millis(200), stream.next()).await {
+                Ok(Some(Ok((a, _)))) => {
+                    let sent = a.header.stamp.sec as i64 * 1_000_000_000 + a.header.stamp.nanosec as i64;
+                    if sent >= start_wall {
+                        latencies.push((wall_nanos() - sent) as f64 / 1000.0);
+                    }
+                }
+                _ if done.load(Ordering::SeqCst) && t0.elapsed().as_secs_f64() > seconds + 3.0 => break,
+                _ => {}
+            }
+        }
+        sender.join().unwrap();
+        let elapsed = t0.elapsed().as_secs_f64();
+        let (cpu1, rss) = usage(pid);
+        latencies.sort_by(f64::total_cmp);
+        RunResult {
+            sent: total,
+            received: latencies.len(),
+            p50_us: percentile(&latencies, 0.5),
+            p99_us: percentile(&latencies, 0.99),
+            max_us: latencies.last().copied().unwrap_or(f64::NAN),
+            cpu_share: (cpu1 - cpu0) / elapsed,
+            rss_mib: rss as f64 / 1024.0,
+        }
+    })
+}
+
+fn start(cmd: &mut Command) -> Proc {
+    cmd.env("ROS_DOMAIN_ID", DOMAIN.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    let p = Proc(cmd.spawn().expect("start"));
+    std::thread::sleep(Duration::from_millis(500));
+    p
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("relay") {
+        relay();
+        return;
+    }
+    let seconds: f64 = args
+        .iter()
+        .position(|a| a == "--seconds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(30.0);
+    let root = env!("CARGO_MANIFEST_DIR");
+    let cal = format!("{root}/params/example_calibration.yaml");
+    let samples: Vec<[f64; 3]> = (0..360)
+        .map(|k| {
+            let g = tiltcal::attitude::Attitude::from_degrees(3.0 + (k % 7) as f64, k as f64).gravity() * 9.80665;
+            [g.x, g.y, g.z]
+        })
+        .collect();
+    println!("DDS on 127.0.0.1, domain {DOMAIN}, reliable both ways, {seconds} s per run");
+    println!("{:<16} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>6} {:>8}", "process", "rate", "sent", "lost", "p50 µs", "p99 µs", "max µs", "CPU", "RSS MiB");
+    let mut p99 = std::collections::HashMap::new();
+    let mut rss_node: f64 = 0.0;
+    for rate in [1000.0, 10_000.0] {
+        for which in ["relay", "tiltcal_correct"] {
+            let proc = if which == "relay" {
+                start(Command::new(std::env::current_exe().unwrap()).arg("relay"))
+            } else {
+                start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
+                    "--ros-args",
+                    "-p",
+                    &format!("calibration_file:={cal}"),
+                    "-p",
+                    "input_reliable:=true",
+                    "-p",
+                    &format!("input_depth:={DEPTH}"),
+                    "-p",
+                    &format!("output_depth:={DEPTH}"),
+                    "--log-level",
+                    "warn",
+                ]))
+            };
+            let r = run(proc.0.id(), &samples, rate, seconds);
+            println!(
+                "{:<16} {:>5.0}Hz {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>5.1}% {:>8.1}",
+                which,
+                rate,
+                r.sent,
+                r.sent - r.received,
+                r.p50_us,
+                r.p99_us,
+                r.max_us,
+                100.0 * r.cpu_share,
+                r.rss_mib
+            );
+            p99.insert((which, rate as u32), r.p99_us);
+            if which == "tiltcal_correct" {
+                rss_node = rss_node.max(r.rss_mib);
+            }
+            drop(proc);
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+    for rate in [1000u32, 10_000] {
+        println!(
+            "p99 tiltcal_correct / relay at {rate} Hz: {:.2} (target <= 1.2)",
+            p99[&("tiltcal_correct", rate)] / p99[&("relay", rate)]
+        );
+    }
+    println!("largest RSS of tiltcal_correct: {rss_node:.1} MiB (target < 30)");
+}
