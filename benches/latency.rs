@@ -32,25 +32,42 @@ fn env() -> RosEnv {
 }
 
 fn wall_nanos() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as i64
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i64
 }
 
 fn topic(node: &mut Node, name: &str, pkg: &str, ty: &str) -> ros2_client::dds::rustdds::Topic {
-    node.create_topic(&dds::name(name).unwrap(), MessageTypeName::new(pkg, ty), &dds::qos(true, DEPTH, false))
-        .unwrap()
+    node.create_topic(
+        &dds::name(name).unwrap(),
+        MessageTypeName::new(pkg, ty),
+        &dds::qos(true, DEPTH, false),
+    )
+    .unwrap()
 }
 
 /// The bare relay: what the transport alone costs.
 fn relay() {
     let context = dds::context(&env()).unwrap();
     let mut node = context
-        .new_node(ros2_client::NodeName::new("/", "tiltcal_relay").unwrap(), NodeOptions::new().enable_rosout(false))
+        .new_node(
+            ros2_client::NodeName::new("/", "tiltcal_relay").unwrap(),
+            NodeOptions::new().enable_rosout(false),
+        )
         .unwrap();
     let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
     let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
-    let sub: Subscription<Imu> = node.create_subscription(&imu_t, Some(dds::qos(true, DEPTH, false))).unwrap();
-    let publisher: Publisher<Attitude> = node.create_publisher(&att_t, Some(dds::qos(true, DEPTH, false))).unwrap();
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let sub: Subscription<Imu> = node
+        .create_subscription(&imu_t, Some(dds::qos(true, DEPTH, false)))
+        .unwrap();
+    let publisher: Publisher<Attitude> = node
+        .create_publisher(&att_t, Some(dds::qos(true, DEPTH, false)))
+        .unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
     eprintln!("relay: ready");
     rt.block_on(async {
         let mut stream = Box::pin(sub.async_stream());
@@ -70,7 +87,9 @@ struct Proc(Child);
 
 impl Drop for Proc {
     fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.0.id().to_string()])
+            .status();
         let deadline = Instant::now() + Duration::from_secs(5);
         while Instant::now() < deadline {
             if let Ok(Some(_)) = self.0.try_wait() {
@@ -86,8 +105,18 @@ impl Drop for Proc {
 /// CPU seconds (user + system) and RSS (KiB) of a process, from /proc.
 fn usage(pid: u32) -> (f64, u64) {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    let fields: Vec<&str> = stat.rsplit(')').next().unwrap_or("").split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
     let cpu = (ticks(11) + ticks(12)) / 100.0; // utime, stime after the state field
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
     let rss = status
@@ -120,21 +149,38 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult {
     let context = dds::context(&env()).unwrap();
     let mut node = context
-        .new_node(ros2_client::NodeName::new("/", "tiltcal_feeder").unwrap(), NodeOptions::new().enable_rosout(false))
+        .new_node(
+            ros2_client::NodeName::new("/", "tiltcal_feeder").unwrap(),
+            NodeOptions::new().enable_rosout(false),
+        )
         .unwrap();
     let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
     let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
-    let publisher: Publisher<Imu> = node.create_publisher(&imu_t, Some(dds::qos(true, DEPTH, false))).unwrap();
-    let sub: Subscription<Attitude> = node.create_subscription(&att_t, Some(dds::qos(true, DEPTH, false))).unwrap();
+    let publisher: Publisher<Imu> = node
+        .create_publisher(&imu_t, Some(dds::qos(true, DEPTH, false)))
+        .unwrap();
+    let sub: Subscription<Attitude> = node
+        .create_subscription(&att_t, Some(dds::qos(true, DEPTH, false)))
+        .unwrap();
     let imu = |k: usize, stamp: i64| Imu {
-        header: Header { stamp: Time::from_nanos(stamp), frame_id: "imu".into() },
+        header: Header {
+            stamp: Time::from_nanos(stamp),
+            frame_id: "imu".into(),
+        },
         linear_acceleration: {
             let s = samples[k % samples.len()];
-            Vector3 { x: s[0], y: s[1], z: s[2] }
+            Vector3 {
+                x: s[0],
+                y: s[1],
+                z: s[2],
+            }
         },
         ..Default::default()
     };
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
     rt.block_on(async {
         let mut stream = Box::pin(sub.async_stream());
         // Warm up until the path is matched both ways: a reply comes back.
@@ -142,13 +188,20 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
         let mut warmed = false;
         while warm.elapsed() < Duration::from_secs(20) && !warmed {
             let _ = publisher.publish(imu(0, 1));
-            if let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(50), stream.next()).await {
+            if let Ok(Some(_)) =
+                tokio::time::timeout(Duration::from_millis(50), stream.next()).await
+            {
                 warmed = true;
             }
         }
-        assert!(warmed, "no reply within 20 s: the process under test did not match");
+        assert!(
+            warmed,
+            "no reply within 20 s: the process under test did not match"
+        );
         tokio::time::sleep(Duration::from_millis(500)).await;
-        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(50), stream.next()).await {}
+        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(50), stream.next()).await
+        {
+        }
         let (cpu0, _) = usage(pid);
         let t0 = Instant::now();
         let start_wall = wall_nanos();
@@ -173,8 +226,15 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
                     }
                     let s = samples[k % samples.len()];
                     let msg = Imu {
-                        header: Header { stamp: Time::from_nanos(wall_nanos()), frame_id: "imu".into() },
-                        linear_acceleration: Vector3 { x: s[0], y: s[1], z: s[2] },
+                        header: Header {
+                            stamp: Time::from_nanos(wall_nanos()),
+                            frame_id: "imu".into(),
+                        },
+                        linear_acceleration: Vector3 {
+                            x: s[0],
+                            y: s[1],
+                            z: s[2],
+                        },
                         ..Default::default()
                     };
                     while publisher.publish(msg.clone()).is_err() {
@@ -189,12 +249,15 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
         while latencies.len() < total && t0.elapsed() < deadline {
             match tokio::time::timeout(Duration::from_millis(200), stream.next()).await {
                 Ok(Some(Ok((a, _)))) => {
-                    let sent = a.header.stamp.sec as i64 * 1_000_000_000 + a.header.stamp.nanosec as i64;
+                    let sent =
+                        a.header.stamp.sec as i64 * 1_000_000_000 + a.header.stamp.nanosec as i64;
                     if sent >= start_wall {
                         latencies.push((wall_nanos() - sent) as f64 / 1000.0);
                     }
                 }
-                _ if done.load(Ordering::SeqCst) && t0.elapsed().as_secs_f64() > seconds + 3.0 => break,
+                _ if done.load(Ordering::SeqCst) && t0.elapsed().as_secs_f64() > seconds + 3.0 => {
+                    break;
+                }
                 _ => {}
             }
         }
@@ -240,12 +303,17 @@ fn main() {
     let cal = format!("{root}/params/example_calibration.yaml");
     let samples: Vec<[f64; 3]> = (0..360)
         .map(|k| {
-            let g = tiltcal::attitude::Attitude::from_degrees(3.0 + (k % 7) as f64, k as f64).gravity() * 9.80665;
+            let g = tiltcal::attitude::Attitude::from_degrees(3.0 + (k % 7) as f64, k as f64)
+                .gravity()
+                * 9.80665;
             [g.x, g.y, g.z]
         })
         .collect();
     println!("DDS on 127.0.0.1, domain {DOMAIN}, reliable both ways, {seconds} s per run");
-    println!("{:<16} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>6} {:>8}", "process", "rate", "sent", "lost", "p50 µs", "p99 µs", "max µs", "CPU", "RSS MiB");
+    println!(
+        "{:<16} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>6} {:>8}",
+        "process", "rate", "sent", "lost", "p50 µs", "p99 µs", "max µs", "CPU", "RSS MiB"
+    );
     let mut p99 = std::collections::HashMap::new();
     let mut rss_node: f64 = 0.0;
     for rate in [1000.0, 10_000.0] {

@@ -483,9 +483,22 @@ fn invalid_and_shocked_samples() {
             .find(|st| st["values"]["invalid_samples"] == json!("2"));
     }
     let status = seen.expect("a diagnostics message counting 2 invalid samples");
-    assert_eq!(status["values"]["samples_corrected"], json!("3"), "{status}");
-    assert!(status["name"].as_str().unwrap().contains("/tiltcal_correct"));
-    assert_eq!(status["level"], json!(1), "invalid samples make a warning: {status}");
+    assert_eq!(
+        status["values"]["samples_corrected"],
+        json!("3"),
+        "{status}"
+    );
+    assert!(
+        status["name"]
+            .as_str()
+            .unwrap()
+            .contains("/tiltcal_correct")
+    );
+    assert_eq!(
+        status["level"],
+        json!(1),
+        "invalid samples make a warning: {status}"
+    );
 }
 
 #[test]
