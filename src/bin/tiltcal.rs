@@ -59,8 +59,9 @@ impl TurntableArg {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Fit a calibration from rows of ax,ay,az (m/s²) and inclination_deg,toolface_deg.
-    /// Stations, rotation sets and tumble inclinations are found from the reference angles.
+    /// Fit a calibration from rows of ax,ay,az (m/s²) and inclination_deg,toolface_deg,
+    /// or from a tiltcal_tumble journal. Stations, rotation sets and tumble
+    /// inclinations are found from the reference angles.
     Fit {
         #[arg(long)]
         input: PathBuf,
@@ -164,31 +165,8 @@ fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path.file_name().context("output path has no file name")?;
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> std::io::Result<()> {
-        let file = std::fs::File::create(&tmp)?;
-        {
-            let mut w = std::io::BufWriter::new(&file);
-            write(&mut w)?;
-            w.flush()?;
-        }
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        bail!("{}: cannot write: {e}", display(path));
-    }
-    Ok(())
+    tiltcal::files::write_atomic(path, write)
+        .with_context(|| format!("{}: cannot write", display(path)))
 }
 
 fn load_plan(path: &Path) -> Result<Plan> {
@@ -205,8 +183,21 @@ fn now() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
+/// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
 fn read_fit(path: &Path) -> Result<Vec<tiltcal::stations::FitRow>> {
-    Ok(csvio::read_fit_rows(&display(path), open(path)?)?)
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", display(path)))?;
+    if tiltcal::journal::is_journal(&text) {
+        let recovered = tiltcal::journal::parse(&display(path), &text)?;
+        for w in &recovered.warnings {
+            eprintln!("tiltcal: warning: {w}");
+        }
+        if recovered.stations.is_empty() {
+            bail!("{}: the journal holds no complete station", display(path));
+        }
+        return Ok(tiltcal::journal::fit_rows(&recovered.stations));
+    }
+    Ok(csvio::read_fit_rows(&display(path), text.as_bytes())?)
 }
 
 fn read_test(path: &Path) -> Result<Vec<evaluate::TestRow>> {

@@ -3,16 +3,16 @@
 //! `tiltcal::ros::args`, the DDS set-up `tiltcal::ros::dds`.
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::log::LogLevel as RosLevel;
-use ros2_client::{MessageTypeName, Node, NodeOptions, ServiceTypeName, rosout};
+use ros2_client::{MessageTypeName, Node, ServiceTypeName};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tiltcal::calfile::CalibrationFile;
 use tiltcal::calibration::Calibration;
 use tiltcal::live::{LiveCorrector, LiveSettings};
-use tiltcal::ros::args::{LogLevel, ParamValue, RosArgs, RosEnv};
+use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
+use tiltcal::ros::node::{Logger, Startup, as_f64, now_stamp};
 
 const NODE: &str = "tiltcal_correct";
 
@@ -112,47 +112,9 @@ fn specs() -> Vec<ParamSpec> {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("{HELP}");
-        return;
-    }
-    let usage = |e: String| -> ! {
-        eprintln!("{NODE}: error: {e}");
-        eprintln!("{NODE}: see {NODE} --help");
-        std::process::exit(2)
-    };
-    let ros = RosArgs::parse(&args, NODE, |p| {
-        std::fs::read_to_string(p).map_err(|e| e.to_string())
-    })
-    .unwrap_or_else(|e| usage(e.to_string()));
-    let env = RosEnv::from_env(|k| std::env::var(k).ok()).unwrap_or_else(|e| usage(e.to_string()));
     let specs = specs();
-    let mut values = Vec::new();
-    for spec in &specs {
-        let v = match ros.params.get(spec.name) {
-            Some(v) => spec.check(v).unwrap_or_else(|e| usage(e)),
-            None => spec.default.clone(),
-        };
-        values.push((spec.name, v));
-    }
-    if let Some(unknown) = ros
-        .params
-        .keys()
-        .find(|k| !specs.iter().any(|s| s.name == k.as_str()))
-    {
-        usage(format!("unknown parameter `{unknown}`"));
-    }
-    let get = |name: &str| {
-        values
-            .iter()
-            .find(|v| v.0 == name)
-            .map(|v| v.1.clone())
-            .unwrap()
-    };
-    let ParamValue::String(path) = get("calibration_file") else {
-        unreachable!()
-    };
+    let startup = Startup::from_process(NODE, HELP, &specs);
+    let path = startup.string("calibration_file");
     if path.is_empty() {
         eprintln!(
             "{NODE}: error: parameter `calibration_file` is required (-p calibration_file:=CAL.yaml)"
@@ -168,40 +130,9 @@ fn main() {
         .build()
         .expect("tokio runtime");
     let local = tokio::task::LocalSet::new();
-    if let Err(e) = local.block_on(&runtime, run(ros, env, values, specs, calibration)) {
+    if let Err(e) = local.block_on(&runtime, run(startup, specs, calibration)) {
         eprintln!("{NODE}: error: {e}");
         std::process::exit(1);
-    }
-}
-
-/// Log to stderr and /rosout, at or above `--log-level`.
-struct Logger {
-    min: LogLevel,
-    name: String,
-}
-
-impl Logger {
-    fn log(&self, node: &Node, level: LogLevel, msg: &str) {
-        if level < self.min {
-            return;
-        }
-        let (tag, ros_level) = match level {
-            LogLevel::Debug => ("DEBUG", RosLevel::Debug),
-            LogLevel::Info => ("INFO", RosLevel::Info),
-            LogLevel::Warn => ("WARN", RosLevel::Warn),
-            LogLevel::Error => ("ERROR", RosLevel::Error),
-            LogLevel::Fatal => ("FATAL", RosLevel::Fatal),
-        };
-        eprintln!("[{tag}] [{}]: {msg}", self.name);
-        rosout!(*node, ros_level, "{}", msg);
-    }
-}
-
-fn as_f64(v: &ParamValue) -> f64 {
-    match v {
-        ParamValue::Double(d) => *d,
-        ParamValue::Integer(i) => *i as f64,
-        _ => f64::NAN,
     }
 }
 
@@ -211,13 +142,6 @@ fn seconds_since_rfc3339(created: &str) -> Option<f64> {
         .duration_since(t)
         .ok()
         .map(|d| d.as_secs_f64())
-}
-
-fn now_stamp() -> Time {
-    let d = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    Time::from_nanos(d.as_nanos() as i64)
 }
 
 /// What the parameter services act on.
@@ -264,39 +188,20 @@ enum LoadOrigin {
 }
 
 async fn run(
-    ros: RosArgs,
-    env: RosEnv,
-    values: Vec<(&'static str, ParamValue)>,
+    startup: Startup,
     specs: Vec<ParamSpec>,
     calibration: Calibration,
 ) -> Result<(), String> {
-    let get = |name: &str| {
-        values
-            .iter()
-            .find(|v| v.0 == name)
-            .map(|v| v.1.clone())
-            .unwrap()
-    };
-    let flag = |name: &str| matches!(get(name), ParamValue::Bool(true));
-    let depth = |name: &str| as_f64(&get(name)) as usize;
-    let context = dds::context(&env)?;
-    let mut options = NodeOptions::new()
-        .enable_rosout(true)
-        .start_parameter_services(false);
-    for (name, value) in &values {
-        options = options.declare_parameter(name, dds::to_ros(value));
-    }
+    let (ros, env) = (&startup.args, &startup.env);
+    let context = dds::context(env)?;
     let mut node = context
-        .new_node(dds::node_name(&ros)?, options)
+        .new_node(dds::node_name(ros)?, startup.node_options())
         .map_err(|e| format!("node: {e}"))?;
-    let logger = Logger {
-        min: ros.log_level,
-        name: ros.fully_qualified_node_name(),
-    };
+    let logger = Logger::new(ros);
     let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
     tokio::task::spawn_local(spinner.spin());
 
-    let mapping = dds::service_mapping(&env);
+    let mapping = dds::service_mapping(env);
     let e = |e: ros2_client::CreateError| e.to_string();
     let topic = |node: &mut Node, n: &str, pkg: &str, ty: &str| -> Result<_, String> {
         node.create_topic(
@@ -311,13 +216,17 @@ async fn run(
         .create_subscription::<Imu>(
             &imu_topic,
             Some(dds::qos(
-                flag("input_reliable"),
-                depth("input_depth"),
+                startup.flag("input_reliable"),
+                startup.number("input_depth") as usize,
                 false,
             )),
         )
         .map_err(e)?;
-    let out_qos = dds::qos(flag("output_reliable"), depth("output_depth"), false);
+    let out_qos = dds::qos(
+        startup.flag("output_reliable"),
+        startup.number("output_depth") as usize,
+        false,
+    );
     let attitude_topic = topic(&mut node, "attitude", "tiltcal_msgs", "Attitude")?;
     let attitude_pub = node
         .create_publisher::<Attitude>(&attitude_topic, Some(out_qos.clone()))
@@ -358,17 +267,13 @@ async fn run(
 
     let started = Instant::now();
     let now = || started.elapsed().as_secs_f64();
-    let ParamValue::String(path) = get("calibration_file") else {
-        unreachable!()
-    };
-    let ParamValue::String(mut frame_id) = get("frame_id") else {
-        unreachable!()
-    };
+    let path = startup.string("calibration_file");
+    let mut frame_id = startup.string("frame_id");
     let mut live = LiveCorrector::new(
         Arc::new(calibration),
         LiveSettings {
-            near_vertical: as_f64(&get("near_vertical_deg")).to_radians(),
-            gravity_tolerance: as_f64(&get("gravity_tolerance")),
+            near_vertical: startup.number("near_vertical_deg").to_radians(),
+            gravity_tolerance: startup.number("gravity_tolerance"),
         },
         now(),
     );

@@ -4,3 +4,4 @@
 pub mod args;
 pub mod dds;
 pub mod msgs;
+pub mod node;

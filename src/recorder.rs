@@ -1,0 +1,296 @@
+//! Recording one turntable station, as a state machine fed with samples and
+//! the time (pure: no clock, no DDS). The paper's procedure is the default:
+//! settle, then 8 s of data averaged per second into 8 samples.
+
+/// Defaults and limits of recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecorderSettings {
+    pub settle_time_s: f64,
+    pub duration_s: f64,
+    pub sample_count: u32,
+    /// Largest 1σ spread (m/s²) of the raw samples on any axis for a static tool.
+    pub static_spread_mps2: f64,
+    /// How long without a sample (s) counts as data no longer arriving.
+    pub no_data_timeout_s: f64,
+}
+
+impl Default for RecorderSettings {
+    fn default() -> Self {
+        Self {
+            settle_time_s: 2.0,
+            duration_s: 8.0,
+            sample_count: 8,
+            static_spread_mps2: 0.05,
+            no_data_timeout_s: 1.0,
+        }
+    }
+}
+
+/// A station request as the service gives it (radians and seconds; 0 = default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StationRequest {
+    pub inclination: f64,
+    pub toolface: f64,
+    pub settle_time_s: f64,
+    pub sample_count: u32,
+    pub duration_s: f64,
+}
+
+/// A checked request with its defaults filled in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StationPlan {
+    pub inclination_deg: f64,
+    pub toolface_deg: f64,
+    pub settle_time_s: f64,
+    pub duration_s: f64,
+    pub sample_count: u32,
+}
+
+pub fn plan(req: &StationRequest, settings: &RecorderSettings) -> Result<StationPlan, String> {
+    for (name, v) in [
+        ("inclination", req.inclination),
+        ("toolface", req.toolface),
+        ("settle_time", req.settle_time_s),
+        ("duration", req.duration_s),
+    ] {
+        if !v.is_finite() {
+            return Err(format!("{name} is {v}, not a finite number"));
+        }
+    }
+    if !(0.0..=std::f64::consts::PI).contains(&req.inclination) {
+        return Err(format!(
+            "inclination {:.6} rad ({:.3}°) is outside [0, 180°]",
+            req.inclination,
+            req.inclination.to_degrees()
+        ));
+    }
+    if req.settle_time_s < 0.0 || req.duration_s < 0.0 {
+        return Err("settle_time and duration must not be negative".into());
+    }
+    let or = |v: f64, d: f64| if v == 0.0 { d } else { v };
+    let sample_count = if req.sample_count == 0 {
+        settings.sample_count
+    } else {
+        req.sample_count
+    };
+    if sample_count > 10_000 {
+        return Err(format!("sample_count {sample_count} exceeds 10000"));
+    }
+    let duration_s = or(req.duration_s, settings.duration_s);
+    if duration_s > 3600.0 || or(req.settle_time_s, settings.settle_time_s) > 3600.0 {
+        return Err("settle_time and duration are limited to an hour each".into());
+    }
+    Ok(StationPlan {
+        inclination_deg: req.inclination.to_degrees(),
+        toolface_deg: crate::attitude::wrap_toolface(req.toolface).to_degrees(),
+        settle_time_s: or(req.settle_time_s, settings.settle_time_s),
+        duration_s,
+        sample_count,
+    })
+}
+
+/// What a finished recording gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recorded {
+    /// One mean per time bin, m/s².
+    pub averaged: Vec<[f64; 3]>,
+    /// 1σ of the raw samples per axis, m/s².
+    pub spread: [f64; 3],
+    pub raw_count: usize,
+}
+
+/// A station being recorded.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub plan: StationPlan,
+    collect_from: f64,
+    collect_until: f64,
+    samples: Vec<(f64, [f64; 3])>,
+    timeout: f64,
+    static_spread: f64,
+}
+
+impl Recording {
+    pub fn start(plan: StationPlan, settings: &RecorderSettings, now: f64) -> Self {
+        let collect_from = now + plan.settle_time_s;
+        Self {
+            plan,
+            collect_from,
+            collect_until: collect_from + plan.duration_s,
+            samples: Vec::new(),
+            timeout: settings.no_data_timeout_s,
+            static_spread: settings.static_spread_mps2,
+        }
+    }
+
+    /// A sample that arrived at `now`.
+    pub fn push(&mut self, now: f64, accel: [f64; 3]) {
+        if now >= self.collect_from
+            && now < self.collect_until
+            && accel.iter().all(|v| v.is_finite())
+        {
+            self.samples.push((now, accel));
+        }
+    }
+
+    /// `None` while recording; then the result or why there is none.
+    pub fn poll(&self, now: f64) -> Option<Result<Recorded, String>> {
+        if now < self.collect_from {
+            return None;
+        }
+        let last = self
+            .samples
+            .last()
+            .map(|s| s.0)
+            .unwrap_or(self.collect_from);
+        if now - last > self.timeout && now < self.collect_until + self.timeout {
+            return Some(Err(if self.samples.is_empty() {
+                format!(
+                    "no data arriving on the IMU topic ({:.1} s without a sample)",
+                    now - last
+                )
+            } else {
+                format!(
+                    "samples stopped arriving mid-station ({:.1} s into the {:.1} s of data)",
+                    last - self.collect_from,
+                    self.plan.duration_s
+                )
+            }));
+        }
+        if now < self.collect_until {
+            return None;
+        }
+        Some(self.finish())
+    }
+
+    fn finish(&self) -> Result<Recorded, String> {
+        let n = self.plan.sample_count as usize;
+        let width = self.plan.duration_s / n as f64;
+        let mut sums = vec![([0.0; 3], 0usize); n];
+        for (t, a) in &self.samples {
+            let k = (((t - self.collect_from) / width) as usize).min(n - 1);
+            for (sum, v) in sums[k].0.iter_mut().zip(a) {
+                *sum += v;
+            }
+            sums[k].1 += 1;
+        }
+        if let Some(k) = sums.iter().position(|s| s.1 == 0) {
+            return Err(format!(
+                "samples stopped arriving mid-station: no sample in second {:.1}..{:.1} of the data",
+                k as f64 * width,
+                (k + 1) as f64 * width
+            ));
+        }
+        let count = self.samples.len() as f64;
+        let mean: [f64; 3] =
+            std::array::from_fn(|i| self.samples.iter().map(|s| s.1[i]).sum::<f64>() / count);
+        let spread: [f64; 3] = std::array::from_fn(|i| {
+            if self.samples.len() < 2 {
+                0.0
+            } else {
+                (self
+                    .samples
+                    .iter()
+                    .map(|s| (s.1[i] - mean[i]).powi(2))
+                    .sum::<f64>()
+                    / (count - 1.0))
+                    .sqrt()
+            }
+        });
+        if let Some(axis) = (0..3).find(|&i| spread[i] > self.static_spread) {
+            return Err(format!(
+                "not static: spread {:.4} m/s² on axis {} exceeds static_spread_mps2 {}",
+                spread[axis],
+                ['x', 'y', 'z'][axis],
+                self.static_spread
+            ));
+        }
+        Ok(Recorded {
+            averaged: sums.iter().map(|(s, c)| s.map(|v| v / *c as f64)).collect(),
+            spread,
+            raw_count: self.samples.len(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn req(i: f64) -> StationRequest {
+        StationRequest {
+            inclination: i,
+            toolface: 0.5,
+            settle_time_s: 0.5,
+            sample_count: 0,
+            duration_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn requests_are_checked_and_defaulted() {
+        let s = RecorderSettings::default();
+        let p = plan(&req(0.1), &s).unwrap();
+        assert_eq!(
+            (p.sample_count, p.duration_s, p.settle_time_s),
+            (8, 8.0, 0.5)
+        );
+        assert!(
+            plan(&req(f64::NAN), &s)
+                .unwrap_err()
+                .contains("not a finite")
+        );
+        assert!(plan(&req(4.0), &s).unwrap_err().contains("outside"));
+        let mut r = req(0.1);
+        r.settle_time_s = -1.0;
+        assert!(plan(&r, &s).unwrap_err().contains("negative"));
+    }
+
+    #[test]
+    fn averages_per_second_and_refuses_what_is_not_a_station() {
+        let s = RecorderSettings::default();
+        let p = plan(&req(0.1), &s).unwrap();
+        let mut rec = Recording::start(p, &s, 0.0);
+        let mut t = 0.0;
+        while t < 9.0 {
+            rec.push(t, [0.1 + if t < 4.5 { 0.0 } else { 1e-3 }, 0.0, -9.8]);
+            if t < 8.4 {
+                assert_eq!(rec.poll(t), None, "still recording at {t}");
+            }
+            t += 0.01;
+        }
+        let out = rec.poll(8.6).unwrap().unwrap();
+        assert_eq!(out.averaged.len(), 8);
+        assert!((out.averaged[0][0] - 0.1).abs() < 1e-12);
+        assert!((out.averaged[7][0] - 0.101).abs() < 1e-12);
+        assert!(out.raw_count > 790);
+        // No data at all.
+        let rec = Recording::start(p, &s, 0.0);
+        assert_eq!(rec.poll(0.6), None);
+        assert!(
+            rec.poll(1.6)
+                .unwrap()
+                .unwrap_err()
+                .contains("no data arriving")
+        );
+        // Data that stops.
+        let mut rec = Recording::start(p, &s, 0.0);
+        for k in 0..100 {
+            rec.push(0.5 + k as f64 * 0.01, [0.0, 0.0, -9.8]);
+        }
+        assert!(
+            rec.poll(3.0)
+                .unwrap()
+                .unwrap_err()
+                .contains("stopped arriving")
+        );
+        // A moving tool.
+        let mut rec = Recording::start(p, &s, 0.0);
+        let mut t = 0.5;
+        while t < 8.6 {
+            rec.push(t, [(t * 7.0).sin(), 0.0, -9.8]);
+            t += 0.01;
+        }
+        assert!(rec.poll(8.6).unwrap().unwrap_err().contains("not static"));
+    }
+}

@@ -1,0 +1,241 @@
+//! A refit from a recording session, with the quality gates it must pass
+//! before it may replace the active calibration. Pure: stations in, a
+//! calibration and a report (or the failed gate) out.
+
+use crate::balance::{POSITION_TOLERANCE_DEG, balance_positions_deg};
+use crate::calibration::{Calibration, Stage};
+use crate::fit::{self, FitOptions};
+use crate::journal::{self, JournalStation};
+use nalgebra::Vector3;
+
+/// Limits a new calibration must meet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefitGates {
+    /// Largest tumble-stage residual RMS of any band, g.
+    pub max_residual_g: f64,
+    /// How much worse than the active calibration the new one may be at the
+    /// session's own balance positions, as a fraction (0.05 = 5%).
+    pub margin: f64,
+}
+
+impl Default for RefitGates {
+    fn default() -> Self {
+        Self {
+            max_residual_g: 2e-4,
+            margin: 0.05,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct RefitResult {
+    pub calibration: Calibration,
+    /// One line per band and the comparison, for the service reply.
+    pub summary: String,
+}
+
+/// RMS attitude error (rad; dI and sin I·dT together) of a calibration at
+/// the stations that sit on a band's balance positions, and their count.
+pub fn balance_position_error(cal: &Calibration, stations: &[JournalStation]) -> (f64, usize) {
+    let bands: Vec<f64> = cal.file.bands.iter().map(|b| b.inclination_deg).collect();
+    let on_position = |s: &JournalStation| {
+        bands.iter().any(|b| (b - s.inclination_deg).abs() < 1e-6)
+            && balance_positions_deg().iter().any(|p| {
+                crate::attitude::angle_difference(s.toolface_deg.to_radians(), p.to_radians())
+                    .to_degrees()
+                    .abs()
+                    <= POSITION_TOLERANCE_DEG
+            })
+    };
+    let (mut sum, mut n) = (0.0, 0usize);
+    for s in stations.iter().filter(|s| on_position(s)) {
+        let reference = crate::attitude::Attitude::from_degrees(s.inclination_deg, s.toolface_deg);
+        for a in &s.samples {
+            let got = cal
+                .correct(
+                    &(Vector3::from(*a) / crate::attitude::STANDARD_GRAVITY),
+                    Stage::Balance,
+                )
+                .attitude;
+            let di = got.inclination - reference.inclination;
+            let dt = crate::attitude::angle_difference(got.toolface, reference.toolface)
+                * reference.inclination.sin();
+            sum += di * di + dt * dt;
+            n += 1;
+        }
+    }
+    ((sum / n.max(1) as f64).sqrt(), n)
+}
+
+pub fn refit(
+    stations: &[JournalStation],
+    active: Option<&Calibration>,
+    gates: &RefitGates,
+    options: &FitOptions,
+) -> Result<RefitResult, String> {
+    if stations.is_empty() {
+        return Err("refused: no stations recorded in this session".into());
+    }
+    let rows = journal::fit_rows(stations);
+    let cal = fit::fit(&rows, options).map_err(|e| format!("refused: the fit failed: {e}"))?;
+    if cal.best_stage() < Stage::Tumble {
+        let why = cal.file.statistics.notes.join("; ");
+        return Err(format!(
+            "gate coverage failed: no band supports the tumble stage ({why})"
+        ));
+    }
+    let mut lines = Vec::new();
+    for band in &cal.file.bands {
+        let stages: Vec<&str> = [
+            Some("efpf"),
+            band.tumble.as_ref().map(|_| "tumble"),
+            band.residual_rms.all_stations_g.map(|_| "balance"),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        if let Some(rms) = band.residual_rms.tumble_g
+            && rms > gates.max_residual_g
+        {
+            return Err(format!(
+                "gate residuals failed: band {:.3}°: tumble residual RMS {rms:.3e} g exceeds max_residual_g {:.3e} g ({:.1}×)",
+                band.inclination_deg,
+                gates.max_residual_g,
+                rms / gates.max_residual_g
+            ));
+        }
+        let mut line = format!(
+            "band {:.3}°: {} stations, residual RMS {}, stages {}",
+            band.inclination_deg,
+            band.stations,
+            band.residual_rms
+                .tumble_g
+                .map(|r| format!("{r:.2e} g"))
+                .unwrap_or_else(|| format!("{:.2e} g (EF+PF)", band.residual_rms.efpf_g)),
+            stages.join("+")
+        );
+        if !band.notes.is_empty() {
+            line.push_str(&format!(" ({})", band.notes.join("; ")));
+        }
+        lines.push(line);
+    }
+    let (new_err, n) = balance_position_error(&cal, stations);
+    match active {
+        Some(old) if n > 0 => {
+            let (old_err, _) = balance_position_error(old, stations);
+            if new_err > old_err * (1.0 + gates.margin) {
+                return Err(format!(
+                    "gate improvement failed: at the session's {n} balance-position samples the new calibration's error is {new_err:.3e} rad RMS against {old_err:.3e} for the active {} ({:+.1}%, margin {:.1}%)",
+                    old.id(),
+                    100.0 * (new_err / old_err - 1.0),
+                    100.0 * gates.margin
+                ));
+            }
+            lines.push(format!(
+                "at {n} balance-position samples: {new_err:.3e} rad RMS, active {} {old_err:.3e}",
+                old.id()
+            ));
+        }
+        Some(_) => lines
+            .push("no balance positions recorded: not compared with the active calibration".into()),
+        None => lines.push(format!(
+            "at {n} balance-position samples: {new_err:.3e} rad RMS (no active calibration)"
+        )),
+    }
+    Ok(RefitResult {
+        summary: format!(
+            "calibration {}: {} stations; {}",
+            cal.id(),
+            stations.len(),
+            lines.join("; ")
+        ),
+        calibration: cal,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::STANDARD_GRAVITY;
+    use crate::experiment::simulate_run;
+    use crate::plan::Plan;
+    use crate::sim::{ErrorModel, Turntable};
+
+    fn session(seed: u64) -> Vec<JournalStation> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+        let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+        let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, seed);
+        let mut stations: Vec<JournalStation> = Vec::new();
+        for s in &run.fit {
+            let a = s.accel_g * STANDARD_GRAVITY;
+            match stations.last_mut() {
+                Some(last) if last.id as usize == s.station => last.samples.push([a.x, a.y, a.z]),
+                _ => stations.push(JournalStation {
+                    id: s.station as u32,
+                    inclination_deg: s.reference.inclination.to_degrees(),
+                    toolface_deg: s.reference.toolface.to_degrees(),
+                    samples: vec![[a.x, a.y, a.z]],
+                    spread: [1e-4; 3],
+                }),
+            }
+        }
+        stations
+    }
+
+    #[test]
+    fn gates_pass_a_good_session_and_name_what_fails() {
+        let stations = session(1);
+        let ok = refit(
+            &stations,
+            None,
+            &RefitGates::default(),
+            &FitOptions::default(),
+        )
+        .unwrap();
+        assert!(
+            ok.summary.contains("band 1.800°") && ok.summary.contains("tumble"),
+            "{}",
+            ok.summary
+        );
+        // Against itself: no worse.
+        let again = refit(
+            &stations,
+            Some(&ok.calibration),
+            &RefitGates::default(),
+            &FitOptions::default(),
+        )
+        .unwrap();
+        assert!(again.summary.contains("active"));
+        // A tight residual limit fails and says by how much.
+        let tight = RefitGates {
+            max_residual_g: 1e-7,
+            ..RefitGates::default()
+        };
+        let e = refit(&stations, None, &tight, &FitOptions::default()).unwrap_err();
+        assert!(
+            e.contains("gate residuals failed") && e.contains("×"),
+            "{e}"
+        );
+        // The improvement gate: asked to beat an equal calibration by 1%, it refuses.
+        let demanding = RefitGates {
+            margin: -0.01,
+            ..RefitGates::default()
+        };
+        let e = refit(
+            &stations,
+            Some(&ok.calibration),
+            &demanding,
+            &FitOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("gate improvement failed") && e.contains("+0.0%"),
+            "{e}"
+        );
+        assert!(
+            refit(&[], None, &RefitGates::default(), &FitOptions::default())
+                .unwrap_err()
+                .contains("no stations")
+        );
+    }
+}
