@@ -4,30 +4,19 @@
 //! Every test takes its own ROS_DOMAIN_ID (110..) so they can run at once,
 //! and stops every process it starts, also when it fails (`Proc` on drop).
 
+mod common;
+
+use common::{Proc, ROOT, calibration, dds_env, offline_csv, start_node, tmp, write_samples};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
-use std::sync::mpsc;
+use std::process::{ChildStdin, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 use tiltcal::attitude::STANDARD_GRAVITY;
 use tiltcal::calfile::CalibrationFile;
 use tiltcal::calibration::Stage;
-use tiltcal::experiment::{fit_rows, simulate_run};
-use tiltcal::fit::{FitOptions, fit};
-use tiltcal::plan::Plan;
-use tiltcal::sim::{ErrorModel, Turntable};
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn tmp(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("ros")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+const NODE: &str = env!("CARGO_BIN_EXE_tiltcal_correct");
 
 /// The venv with cyclonedds: made by the test set-up itself, once.
 fn python() -> PathBuf {
@@ -43,72 +32,6 @@ fn python() -> PathBuf {
         );
     });
     Path::new(ROOT).join(".venv/bin/python")
-}
-
-/// A process of ours, stopped by PID on drop: SIGTERM, then SIGKILL.
-struct Proc {
-    child: Child,
-    name: String,
-}
-
-impl Proc {
-    fn stop(&mut self) -> Option<i32> {
-        if let Ok(Some(status)) = self.child.try_wait() {
-            return status.code();
-        }
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(status)) = self.child.try_wait() {
-                return status.code();
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        eprintln!("{}: no exit after SIGTERM, killing", self.name);
-        let _ = self.child.kill();
-        self.child.wait().ok().and_then(|s| s.code())
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
-
-fn dds_env(cmd: &mut Command, domain: u16, rmw: &str) {
-    cmd.env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .env("RMW_IMPLEMENTATION", rmw)
-        .env("RUST_LOG", "warn,rustdds::rtps::writer=error");
-}
-
-/// Starts the node and waits for its "ready" line; its stderr goes on to ours.
-fn start_node(domain: u16, rmw: &str, ros_args: &[&str]) -> Proc {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tiltcal_correct"));
-    cmd.arg("--ros-args").args(ros_args).current_dir(ROOT);
-    dds_env(&mut cmd, domain, rmw);
-    cmd.stderr(Stdio::piped()).stdout(Stdio::null());
-    let mut child = cmd.spawn().expect("tiltcal_correct starts");
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            eprintln!("  node| {line}");
-            if line.contains("ready:") {
-                let _ = tx.send(());
-            }
-        }
-    });
-    let proc = Proc {
-        child,
-        name: "tiltcal_correct".into(),
-    };
-    rx.recv_timeout(Duration::from_secs(20))
-        .expect("node reports ready");
-    proc
 }
 
 /// The Cyclone DDS peer, driven line by line.
@@ -129,10 +52,7 @@ impl Peer {
         let stdin = child.stdin.take().unwrap();
         let stdout = BufReader::new(child.stdout.take().unwrap());
         Peer {
-            proc: Proc {
-                child,
-                name: "cyclone_peer".into(),
-            },
+            proc: Proc::new(child, "cyclone_peer"),
             stdin,
             stdout,
         }
@@ -156,43 +76,13 @@ impl Drop for Peer {
         let _ = self.stdin.flush();
         let deadline = Instant::now() + Duration::from_secs(3);
         while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.proc.child.try_wait() {
+            if let Ok(Some(_)) = self.proc.child_mut().try_wait() {
                 return;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
         self.proc.stop();
     }
-}
-
-fn plan() -> Plan {
-    let path = format!("{ROOT}/params/paper_plan.yaml");
-    Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
-}
-
-/// A calibration fitted from a seeded simulation, written to `dir/name`,
-/// and the held-out samples of the same run in m/s².
-fn calibration(dir: &Path, name: &str, seed: u64) -> (PathBuf, Vec<[f64; 3]>) {
-    let run = simulate_run(&plan(), &ErrorModel::default(), Turntable::REAL, seed);
-    let cal = fit(
-        &fit_rows(&run.fit),
-        &FitOptions {
-            created: "2026-12-12T00:00:00Z".into(),
-            tool_serial: None,
-        },
-    )
-    .unwrap();
-    let path = dir.join(name);
-    std::fs::write(&path, cal.file.to_yaml()).unwrap();
-    let samples = run
-        .test
-        .iter()
-        .map(|s| {
-            let a = s.accel_g * STANDARD_GRAVITY;
-            [a.x, a.y, a.z]
-        })
-        .collect();
-    (path, samples)
 }
 
 fn index_of(a: &Value) -> usize {
@@ -202,27 +92,8 @@ fn index_of(a: &Value) -> usize {
 /// `tiltcal correct` on the same samples: the offline reference.
 fn offline(dir: &Path, cal: &Path, samples: &[[f64; 3]]) -> Vec<(f64, f64)> {
     let input = dir.join("raw.csv");
-    let mut text = String::from("ax,ay,az\n");
-    for s in samples {
-        text.push_str(&format!("{},{},{}\n", s[0], s[1], s[2]));
-    }
-    std::fs::write(&input, text).unwrap();
-    let output = dir.join("offline.csv");
-    let status = Command::new(env!("CARGO_BIN_EXE_tiltcal"))
-        .args([
-            "correct",
-            "--calibration",
-            cal.to_str().unwrap(),
-            "--input",
-            input.to_str().unwrap(),
-            "--output",
-            output.to_str().unwrap(),
-        ])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    std::fs::read_to_string(output)
-        .unwrap()
+    write_samples(&input, samples);
+    offline_csv(cal, &input, &dir.join("offline.csv"))
         .lines()
         .skip(1)
         .map(|l| {
@@ -262,7 +133,7 @@ fn cyclone_peer_gets_the_offline_values_and_uses_the_services() {
     let cal_arg = format!("calibration_file:={}", cal_path.display());
     let mut args = reliable_input();
     args.extend(["-p", &cal_arg]);
-    let _node = start_node(110, "rmw_cyclonedds_cpp", &args);
+    let _node = start_node(NODE, 110, "rmw_cyclonedds_cpp", &args);
     let mut peer = Peer::start(110);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     stream(&mut peer, "/imu/data_raw", samples, 1000.0, 0);
@@ -353,7 +224,7 @@ fn command_line_names_reach_the_peer() {
         "-r",
         "imu/data_raw:=/stand/imu",
     ]);
-    let _node = start_node(111, "rmw_cyclonedds_cpp", &args);
+    let _node = start_node(NODE, 111, "rmw_cyclonedds_cpp", &args);
     let mut peer = Peer::start(111);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/rig7/attitude"}));
     stream(&mut peer, "/stand/imu", &samples[..50], 500.0, 0);
@@ -394,7 +265,7 @@ fn hot_reload_switches_between_two_samples_and_loses_none() {
     let cal_arg = format!("calibration_file:={}", cal_a.display());
     let mut args = reliable_input();
     args.extend(["-p", &cal_arg]);
-    let _node = start_node(113, "rmw_cyclonedds_cpp", &args);
+    let _node = start_node(NODE, 113, "rmw_cyclonedds_cpp", &args);
     let mut listener = Peer::start(113);
     listener.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     let n = 3000;
@@ -442,7 +313,7 @@ fn invalid_and_shocked_samples() {
     let cal_arg = format!("calibration_file:={}", cal_path.display());
     let mut args = reliable_input();
     args.extend(["-p", &cal_arg]);
-    let _node = start_node(114, "rmw_fastrtps_cpp", &args);
+    let _node = start_node(NODE, 114, "rmw_fastrtps_cpp", &args);
     let mut peer = Peer::start(114);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     peer.call(json!({"cmd": "subscribe_diagnostics"}));
@@ -505,7 +376,7 @@ fn invalid_and_shocked_samples() {
 fn start_up_errors_name_the_file_and_the_key() {
     let dir = tmp("startup");
     let run = |args: &[&str]| {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_tiltcal_correct"));
+        let mut cmd = Command::new(NODE);
         cmd.args(args).current_dir(ROOT);
         dds_env(&mut cmd, 115, "rmw_fastrtps_cpp");
         cmd.output().unwrap()

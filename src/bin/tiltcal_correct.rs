@@ -3,7 +3,7 @@
 //! `tiltcal::ros::args`, the DDS set-up `tiltcal::ros::dds`.
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::{MessageTypeName, Node, ServiceTypeName};
+use ros2_client::{MessageTypeName, Node};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tiltcal::calfile::CalibrationFile;
@@ -254,15 +254,13 @@ async fn run(
     let updated_sub = node
         .create_subscription::<String>(&updated_topic, Some(dds::qos(true, 1, true)))
         .map_err(e)?;
-    let reload = node
-        .create_server::<TriggerRequest, TriggerResponse>(
-            mapping,
-            &dds::name(&ros.resolve("~/reload"))?,
-            &ServiceTypeName::new("std_srvs", "Trigger"),
-            dds::service_qos(),
-            dds::service_qos(),
-        )
-        .map_err(e)?;
+    let reload = dds::server::<TriggerRequest, TriggerResponse>(
+        &mut node,
+        mapping,
+        &ros.resolve("~/reload"),
+        "std_srvs",
+        "Trigger",
+    )?;
     let params = ParameterServices::new(&mut node, &ros.fully_qualified_node_name(), mapping)?;
 
     let started = Instant::now();

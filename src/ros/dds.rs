@@ -414,3 +414,25 @@ pub fn reply<Req: ros2_client::Message + 'static, Resp: ros2_client::Message + '
         eprintln!("tiltcal: cannot send a service reply: {e:?}");
     }
 }
+
+/// A service server with ROS 2's services QoS.
+pub fn server<Req, Resp>(
+    node: &mut Node,
+    mapping: ServiceMapping,
+    absolute_name: &str,
+    package: &str,
+    type_name: &str,
+) -> Result<Server<Req, Resp>, String>
+where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    node.create_server(
+        mapping,
+        &name(absolute_name)?,
+        &ServiceTypeName::new(package, type_name),
+        service_qos(),
+        service_qos(),
+    )
+    .map_err(|e| format!("service {absolute_name}: {e}"))
+}

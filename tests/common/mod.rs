@@ -1,0 +1,217 @@
+//! The harness the ROS integration tests share (`mod common;` in each):
+//! scratch directories, the `Proc` guard, the node's start-up, and the
+//! seeded calibration with its offline reference.
+//!
+//! Every test binary uses a subset of it, hence the `dead_code` allowance.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use tiltcal::attitude::STANDARD_GRAVITY;
+use tiltcal::experiment::{fit_rows, simulate_run};
+use tiltcal::fit::{FitOptions, fit};
+use tiltcal::plan::Plan;
+use tiltcal::sim::{ErrorModel, Turntable};
+
+pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A fresh, empty `<CARGO_TARGET_TMPDIR>/<test binary>/<name>`; the test
+/// binary's crate name (`ros`, `ros_fastdds`, ...) keeps the binaries apart.
+pub fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(env!("CARGO_CRATE_NAME"))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A process of ours, stopped by PID on drop: SIGTERM, then SIGKILL.
+pub struct Proc {
+    child: Child,
+    name: String,
+}
+
+impl Proc {
+    /// Guards a child already spawned; `name` is for the log lines.
+    pub fn new(child: Child, name: impl Into<String>) -> Proc {
+        Proc {
+            child,
+            name: name.into(),
+        }
+    }
+
+    /// Spawns `cmd` and guards it; panics "`name` starts: <error>" if it
+    /// cannot be started.
+    pub fn spawn(cmd: &mut Command, name: &str) -> Proc {
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("{name} starts: {e:?}"));
+        Proc::new(child, name)
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The child itself, e.g. to take its stdio pipes or `try_wait` it.
+    pub fn child_mut(&mut self) -> &mut Child {
+        &mut self.child
+    }
+
+    /// The exit code once it exits by itself within `limit`; else stops it.
+    pub fn wait_or_stop(&mut self, limit: Duration) -> Option<i32> {
+        let deadline = Instant::now() + limit;
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return status.code();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        eprintln!("{}: still running after {limit:?}", self.name);
+        self.stop()
+    }
+
+    /// SIGTERM by PID, up to 5 s for it to exit, then SIGKILL. The exit
+    /// code, or `None` when a signal ended it.
+    pub fn stop(&mut self) -> Option<i32> {
+        if let Ok(Some(status)) = self.child.try_wait() {
+            return status.code();
+        }
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return status.code();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        eprintln!("{}: no exit after SIGTERM, killing", self.name);
+        let _ = self.child.kill();
+        self.child.wait().ok().and_then(|s| s.code())
+    }
+
+    /// SIGKILL by PID (a crash: no clean-up in the child), then waits for it.
+    /// A child that has already exited is only reaped, never signalled.
+    pub fn kill9(&mut self) -> ExitStatus {
+        if let Ok(Some(status)) = self.child.try_wait() {
+            return status;
+        }
+        let _ = self.child.kill();
+        self.child
+            .wait()
+            .unwrap_or_else(|e| panic!("{}: wait after SIGKILL: {e}", self.name))
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// The DDS environment of a process: its domain and RMW, localhost only.
+pub fn dds_env(cmd: &mut Command, domain: u16, rmw: &str) {
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("RMW_IMPLEMENTATION", rmw)
+        .env("RUST_LOG", "warn,rustdds::rtps::writer=error");
+}
+
+/// Starts the node binary `bin` (e.g. `env!("CARGO_BIN_EXE_tiltcal_correct")`)
+/// with `--ros-args ros_args` and waits for its "ready" line; its stderr goes
+/// on to ours.
+pub fn start_node(bin: &str, domain: u16, rmw: &str, ros_args: &[&str]) -> Proc {
+    start_node_ready(bin, domain, rmw, ros_args).0
+}
+
+/// `start_node`, also returning the node's "ready" line.
+pub fn start_node_ready(bin: &str, domain: u16, rmw: &str, ros_args: &[&str]) -> (Proc, String) {
+    let name = Path::new(bin)
+        .file_name()
+        .map_or_else(|| bin.to_string(), |n| n.to_string_lossy().into_owned());
+    let mut cmd = Command::new(bin);
+    cmd.arg("--ros-args").args(ros_args).current_dir(ROOT);
+    dds_env(&mut cmd, domain, rmw);
+    cmd.stderr(Stdio::piped()).stdout(Stdio::null());
+    let mut proc = Proc::spawn(&mut cmd, &name);
+    let stderr = proc.child_mut().stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("  node| {line}");
+            if line.contains("ready:") {
+                let _ = tx.send(line);
+            }
+        }
+    });
+    match rx.recv_timeout(Duration::from_secs(20)) {
+        Ok(line) => (proc, line),
+        Err(_) => {
+            let code = proc.stop();
+            panic!("{name} reported no ready line within 20 s (exit {code:?})");
+        }
+    }
+}
+
+pub fn plan() -> Plan {
+    let path = format!("{ROOT}/params/paper_plan.yaml");
+    Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// A calibration fitted from a seeded simulation, written to `dir/name`,
+/// and the held-out samples of the same run in m/s².
+pub fn calibration(dir: &Path, name: &str, seed: u64) -> (PathBuf, Vec<[f64; 3]>) {
+    let run = simulate_run(&plan(), &ErrorModel::default(), Turntable::REAL, seed);
+    let cal = fit(
+        &fit_rows(&run.fit),
+        &FitOptions {
+            created: "2026-12-12T00:00:00Z".into(),
+            tool_serial: None,
+        },
+    )
+    .unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, cal.file.to_yaml()).unwrap();
+    let samples = run
+        .test
+        .iter()
+        .map(|s| {
+            let a = s.accel_g * STANDARD_GRAVITY;
+            [a.x, a.y, a.z]
+        })
+        .collect();
+    (path, samples)
+}
+
+/// Writes the samples as `ax,ay,az` rows (shortest round-trip floats).
+pub fn write_samples(path: &Path, samples: &[[f64; 3]]) {
+    let mut text = String::from("ax,ay,az\n");
+    for s in samples {
+        text.push_str(&format!("{},{},{}\n", s[0], s[1], s[2]));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// `tiltcal correct --calibration cal --input input --output output`, the
+/// offline reference: asserts it succeeds and returns the CSV it wrote
+/// (header line included; angles in degrees).
+pub fn offline_csv(cal: &Path, input: &Path, output: &Path) -> String {
+    let status = Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(["correct", "--calibration"])
+        .arg(cal)
+        .arg("--input")
+        .arg(input)
+        .arg("--output")
+        .arg(output)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    std::fs::read_to_string(output).unwrap()
+}
