@@ -60,3 +60,24 @@ pub fn test_rows(samples: &[SimSample]) -> Vec<TestRow> {
         })
         .collect()
 }
+
+/// Simulated samples as the recorder would have journaled them, one
+/// station per stand position (m/s²); for tests and demos of the recorder.
+pub fn journal_stations(samples: &[SimSample]) -> Vec<crate::journal::JournalStation> {
+    let mut stations: Vec<crate::journal::JournalStation> = Vec::new();
+    for s in samples {
+        let a = s.accel_g * crate::attitude::STANDARD_GRAVITY;
+        match stations.last_mut() {
+            Some(last) if last.id as usize == s.station => last.samples.push([a.x, a.y, a.z]),
+            _ => stations.push(crate::journal::JournalStation {
+                id: s.station as u32,
+                inclination_deg: s.reference.inclination.to_degrees(),
+                toolface_deg: s.reference.toolface.to_degrees(),
+                samples: vec![[a.x, a.y, a.z]],
+                spread: [1e-4; 3],
+                request: String::new(),
+            }),
+        }
+    }
+    stations
+}

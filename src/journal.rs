@@ -4,13 +4,15 @@
 //! Format: a CSV file, one row per kept (averaged) sample:
 //!
 //! ```text
-//! ax,ay,az,inclination_deg,toolface_deg,station,sample,samples,spread_x,spread_y,spread_z,check
+//! ax,ay,az,inclination_deg,toolface_deg,station,sample,samples,spread_x,spread_y,spread_z,request,check
 //! ```
 //!
 //! `ax,ay,az` m/s² (one averaged sample), the station's reference angles in
 //! degrees, the station id, this row's index within the station and the
 //! station's row count, the spread (1σ, m/s²) of the raw samples per axis,
-//! and `check`, the FNV-1a 32-bit hash (8 hex digits) of the row's text
+//! `request`, a key of the service request that recorded the station (so a
+//! request delivered again, for example after a restart, is answered from the
+//! journal instead of being recorded twice; empty if none), and `check`, the FNV-1a 32-bit hash (8 hex digits) of the row's text
 //! before `,check`. A station's rows are written in one append and synced,
 //! so a crash can only leave a torn tail: a last row without its newline or
 //! with a wrong check, or a station with fewer rows than it says. Reading
@@ -25,8 +27,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
-pub const HEADER: &str =
-    "ax,ay,az,inclination_deg,toolface_deg,station,sample,samples,spread_x,spread_y,spread_z,check";
+pub const HEADER: &str = "ax,ay,az,inclination_deg,toolface_deg,station,sample,samples,spread_x,spread_y,spread_z,request,check";
 
 #[derive(Debug, Error)]
 pub enum JournalError {
@@ -54,6 +55,8 @@ pub struct JournalStation {
     pub samples: Vec<[f64; 3]>,
     /// 1σ of the raw samples per axis, m/s².
     pub spread: [f64; 3],
+    /// Key of the request that recorded it (hex), or empty.
+    pub request: String,
 }
 
 impl JournalStation {
@@ -61,6 +64,14 @@ impl JournalStation {
         let n = self.samples.len().max(1) as f64;
         std::array::from_fn(|k| self.samples.iter().map(|s| s[k]).sum::<f64>() / n)
     }
+}
+
+/// A short stable key for any identity text (FNV-1a, 64 bits, hex).
+pub fn key(text: &str) -> String {
+    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    format!("{h:016x}")
 }
 
 fn fnv1a(text: &str) -> u32 {
@@ -75,7 +86,7 @@ pub fn encode(station: &JournalStation) -> String {
     let n = station.samples.len();
     for (k, s) in station.samples.iter().enumerate() {
         let body = format!(
-            "{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
             s[0],
             s[1],
             s[2],
@@ -86,7 +97,8 @@ pub fn encode(station: &JournalStation) -> String {
             n,
             station.spread[0],
             station.spread[1],
-            station.spread[2]
+            station.spread[2],
+            station.request
         );
         let check = fnv1a(&body);
         out.push_str(&format!("{body},{check:08x}\n"));
@@ -156,6 +168,7 @@ pub fn parse(path: &str, text: &str) -> Result<Recovered, JournalError> {
                             toolface_deg: row.toolface_deg,
                             samples: Vec::new(),
                             spread: row.spread,
+                            request: row.request.clone(),
                         },
                         row.samples,
                     )
@@ -209,6 +222,7 @@ struct Row {
     sample: usize,
     samples: usize,
     spread: [f64; 3],
+    request: String,
 }
 
 fn parse_row(line: &str, complete: bool) -> Result<Row, String> {
@@ -220,8 +234,11 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, String> {
         return Err("check does not match".into());
     }
     let f: Vec<&str> = body.split(',').collect();
-    if f.len() != 11 {
-        return Err(format!("{} columns, expected 12", f.len() + 1));
+    if f.len() != 12 {
+        return Err(format!("{} columns, expected 13", f.len() + 1));
+    }
+    if !f[11].chars().all(|c| c.is_ascii_hexdigit()) {
+        return Err(format!("request key `{}` is not hexadecimal", f[11]));
     }
     let num = |i: usize| {
         f[i].parse::<f64>()
@@ -239,6 +256,7 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, String> {
         sample: int(6)? as usize,
         samples: int(7)? as usize,
         spread: [num(8)?, num(9)?, num(10)?],
+        request: f[11].to_string(),
     })
 }
 
@@ -378,6 +396,7 @@ mod tests {
                 .map(|k| [0.1 + k as f64 * 1e-6, -0.2, -9.8])
                 .collect(),
             spread: [1e-4, 2e-4, 3e-4],
+            request: format!("{id:x}"),
         }
     }
 

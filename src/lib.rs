@@ -24,5 +24,6 @@ pub mod rng;
 pub mod ros;
 pub mod series;
 pub mod sim;
+pub mod stand;
 pub mod stations;
 pub mod tumble;

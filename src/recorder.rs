@@ -164,6 +164,12 @@ impl Recording {
     }
 
     fn finish(&self) -> Result<Recorded, String> {
+        if self.samples.is_empty() {
+            return Err(format!(
+                "no data arriving on the IMU topic (no sample in the {:.3} s of data)",
+                self.plan.duration_s
+            ));
+        }
         let n = self.plan.sample_count as usize;
         let width = self.plan.duration_s / n as f64;
         let mut sums = vec![([0.0; 3], 0usize); n];
@@ -176,7 +182,7 @@ impl Recording {
         }
         if let Some(k) = sums.iter().position(|s| s.1 == 0) {
             return Err(format!(
-                "samples stopped arriving mid-station: no sample in second {:.1}..{:.1} of the data",
+                "samples stopped arriving mid-station: no sample in {:.3}..{:.3} s of the data",
                 k as f64 * width,
                 (k + 1) as f64 * width
             ));

@@ -156,7 +156,6 @@ pub fn refit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::attitude::STANDARD_GRAVITY;
     use crate::experiment::simulate_run;
     use crate::plan::Plan;
     use crate::sim::{ErrorModel, Turntable};
@@ -165,21 +164,7 @@ mod tests {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
         let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
         let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, seed);
-        let mut stations: Vec<JournalStation> = Vec::new();
-        for s in &run.fit {
-            let a = s.accel_g * STANDARD_GRAVITY;
-            match stations.last_mut() {
-                Some(last) if last.id as usize == s.station => last.samples.push([a.x, a.y, a.z]),
-                _ => stations.push(JournalStation {
-                    id: s.station as u32,
-                    inclination_deg: s.reference.inclination.to_degrees(),
-                    toolface_deg: s.reference.toolface.to_degrees(),
-                    samples: vec![[a.x, a.y, a.z]],
-                    spread: [1e-4; 3],
-                }),
-            }
-        }
-        stations
+        crate::experiment::journal_stations(&run.fit)
     }
 
     #[test]

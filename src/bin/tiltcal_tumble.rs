@@ -413,7 +413,7 @@ async fn run(
 
     let started = Instant::now();
     let now = || started.elapsed().as_secs_f64();
-    let mut recording: Option<(RmwRequestId, Recording)> = None;
+    let mut recording: Option<(RmwRequestId, Recording, String)> = None;
     let mut refit_running = false;
     let mut last_refit = String::from("none");
     let mut last_reference: Option<StandReference> = None;
@@ -446,7 +446,7 @@ async fn run(
     loop {
         futures::select! {
             sample = imu_stream.select_next_some() => {
-                if let (Ok((imu, _)), Some((_, rec))) = (sample, recording.as_mut()) {
+                if let (Ok((imu, _)), Some((_, rec, _))) = (sample, recording.as_mut()) {
                     let a = &imu.linear_acceleration;
                     rec.push(now(), [a.x, a.y, a.z]);
                 }
@@ -458,6 +458,24 @@ async fn run(
             }
             request = record_s.select_next_some() => {
                 let Ok((id, req)) = request else { continue };
+                // The same request delivered again (a client's resend, or a
+                // reliable writer's history after our restart): answer it from
+                // the journal, or let the recording under way answer it.
+                let key = journal::key(&format!("{:?}/{}", id.writer_gid, id.sequence_number));
+                if let Some(done) = journal.stations.iter().find(|s| s.request == key) {
+                    dds::reply(&record, id, RecordStationResponse {
+                        success: true,
+                        message: format!("station {} already recorded for this request", done.id),
+                        station_id: done.id,
+                        mean: done.mean(),
+                        spread: done.spread,
+                        count: done.samples.len() as u32,
+                    });
+                    continue;
+                }
+                if recording.as_ref().is_some_and(|(_, _, k)| *k == key) {
+                    continue;
+                }
                 if recording.is_some() {
                     dds::reply(&record, id, refused("refused: another station is being recorded".into()));
                     continue;
@@ -477,14 +495,14 @@ async fn run(
                         if let Some(r) = &last_reference && !r.settled {
                             logger.log(&node, LogLevel::Warn, "the stand reports it has not settled");
                         }
-                        recording = Some((id, Recording::start(plan, &settings.recorder, now())));
+                        recording = Some((id, Recording::start(plan, &settings.recorder, now()), key));
                     }
                     Err(reason) => dds::reply(&record, id, refused(format!("refused: {reason}"))),
                 }
             }
             _ = tick.tick().fuse() => {
-                let Some(result) = recording.as_ref().and_then(|(_, rec)| rec.poll(now())) else { continue };
-                let (id, rec) = recording.take().unwrap();
+                let Some(result) = recording.as_ref().and_then(|(_, rec, _)| rec.poll(now())) else { continue };
+                let (id, rec, key) = recording.take().unwrap();
                 let response = match result {
                     Err(reason) => {
                         logger.log(&node, LogLevel::Warn, &format!("station not recorded: {reason}"));
@@ -497,6 +515,7 @@ async fn run(
                             toolface_deg: rec.plan.toolface_deg,
                             samples: recorded.averaged.clone(),
                             spread: recorded.spread,
+                            request: key,
                         };
                         let mean = station.mean();
                         let station_id = station.id;
@@ -636,7 +655,7 @@ async fn run(
             }
         }
     }
-    if let Some((id, _)) = recording.take() {
+    if let Some((id, _, _)) = recording.take() {
         dds::reply(
             &record,
             id,

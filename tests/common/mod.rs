@@ -6,9 +6,10 @@
 
 #![allow(dead_code)]
 
-use std::io::{BufRead, BufReader};
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tiltcal::attitude::STANDARD_GRAVITY;
@@ -214,4 +215,71 @@ pub fn offline_csv(cal: &Path, input: &Path, output: &Path) -> String {
         .unwrap();
     assert!(status.success());
     std::fs::read_to_string(output).unwrap()
+}
+
+/// The venv with cyclonedds: made by the test set-up itself, once.
+pub fn python() -> PathBuf {
+    static SETUP: std::sync::Once = std::sync::Once::new();
+    SETUP.call_once(|| {
+        let status = Command::new("bash")
+            .arg(format!("{ROOT}/tests/peers/setup_venv.sh"))
+            .status()
+            .expect("bash runs");
+        assert!(
+            status.success(),
+            "tests/peers/setup_venv.sh failed: the Cyclone DDS peer cannot run"
+        );
+    });
+    Path::new(ROOT).join(".venv/bin/python")
+}
+
+/// The Cyclone DDS peer, driven line by line.
+pub struct Peer {
+    pub proc: Proc,
+    pub stdin: ChildStdin,
+    pub stdout: BufReader<ChildStdout>,
+}
+
+impl Peer {
+    pub fn start(domain: u16) -> Peer {
+        let mut cmd = Command::new(python());
+        cmd.arg(format!("{ROOT}/tests/peers/cyclone_peer.py"))
+            .args(["--domain", &domain.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
+        let mut child = cmd.spawn().expect("peer starts");
+        let stdin = child.stdin.take().unwrap();
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        Peer {
+            proc: Proc::new(child, "cyclone_peer"),
+            stdin,
+            stdout,
+        }
+    }
+
+    pub fn call(&mut self, command: Value) -> Value {
+        writeln!(self.stdin, "{command}").unwrap();
+        self.stdin.flush().unwrap();
+        let mut line = String::new();
+        self.stdout.read_line(&mut line).expect("peer answers");
+        let reply: Value =
+            serde_json::from_str(&line).unwrap_or_else(|e| panic!("peer said {line:?}: {e}"));
+        assert_eq!(reply["ok"], json!(true), "peer: {command} -> {reply}");
+        reply
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = writeln!(self.stdin, "{}", json!({"cmd": "quit"}));
+        let _ = self.stdin.flush();
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.proc.child_mut().try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.proc.stop();
+    }
 }

@@ -223,6 +223,47 @@ class TriggerResponseWire(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Resp
 
 
 @dataclass
+class MoveToRequestWire(IdlStruct, typename="tiltcal_msgs::srv::dds_::MoveTo_Request_"):
+    guid: uint64
+    seq: int64
+    inclination: float64
+    toolface: float64
+
+
+@dataclass
+class MoveToResponseWire(IdlStruct, typename="tiltcal_msgs::srv::dds_::MoveTo_Response_"):
+    guid: uint64
+    seq: int64
+    success: bool
+    message: str
+    inclination: float64
+    toolface: float64
+
+
+@dataclass
+class RecordStationRequestWire(IdlStruct, typename="tiltcal_msgs::srv::dds_::RecordStation_Request_"):
+    guid: uint64
+    seq: int64
+    inclination: float64
+    toolface: float64
+    settle_time: float64
+    sample_count: uint32
+    duration: float64
+
+
+@dataclass
+class RecordStationResponseWire(IdlStruct, typename="tiltcal_msgs::srv::dds_::RecordStation_Response_"):
+    guid: uint64
+    seq: int64
+    success: bool
+    message: str
+    station_id: uint32
+    mean: array[float64, 3]
+    spread: array[float64, 3]
+    count: uint32
+
+
+@dataclass
 class GetParametersRequestWire(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
     guid: uint64
     seq: int64
@@ -375,6 +416,7 @@ def attitude_to_dict(a):
         "stage": a.stage,
         "status": a.status,
         "calibration_id": a.calibration_id,
+        "t": time.time(),
     }
 
 
@@ -444,6 +486,7 @@ class ServiceClient:
         self.guid = random.getrandbits(64) or 1
         self.seq = 0
         self.req_cls = req_cls
+        self.settled = False
 
     def _matched(self):
         return (self.writer.get_publication_matched_status().current_count > 0
@@ -458,6 +501,11 @@ class ServiceClient:
                                       self.writer.get_publication_matched_status().current_count,
                                       self.reader.get_subscription_matched_status().current_count))
             time.sleep(0.02)
+        if not self.settled:
+            # The server may not have matched our reply reader yet, even though
+            # we see its writer: give discovery a moment before the first call.
+            time.sleep(0.3)
+            self.settled = True
         self.seq += 1
         seq = self.seq
         req = self.req_cls(guid=self.guid, seq=seq, **fields)
@@ -648,6 +696,25 @@ class Peer:
         return {"ok": True, "attitudes": out, "timed_out": len(out) < count,
                 "matched": col.matched_publications()}
 
+    def cmd_subscribe_imu(self, c):
+        """{"cmd":"subscribe_imu","topic":"/imu/data_raw","reliable":true}: collects raw samples."""
+        dds_topic = topic_dds_name(c.get("topic", "/imu/data_raw"))
+        if dds_topic not in self.collectors:
+            def conv(m):
+                a = m.linear_acceleration
+                return {"sec": m.header.stamp.sec, "nanosec": m.header.stamp.nanosec,
+                        "accel": [a.x, a.y, a.z], "t": time.time()}
+            self.collectors[dds_topic] = Collector(self.ents, dds_topic, Imu_,
+                                                   qos_attitude_reader(bool(c.get("reliable", True))), conv)
+        return {"ok": True}
+
+    def cmd_collect_imu(self, c):
+        """{"cmd":"collect_imu","count":N,"timeout_s":T}: the raw samples received so far."""
+        col = self.collectors.get(topic_dds_name(c.get("topic", "/imu/data_raw")))
+        if col is None:
+            raise ValueError("collect_imu before subscribe_imu")
+        return {"ok": True, "samples": col.collect(int(c.get("count", 0)), float(c.get("timeout_s", 1)))}
+
     def cmd_subscribe_diagnostics(self, c):
         """{"cmd":"subscribe_diagnostics"}: collects /diagnostics in the background."""
         dds_topic = topic_dds_name(c.get("topic", "/diagnostics"))
@@ -678,8 +745,34 @@ class Peer:
         if not service:
             raise ValueError("'service' required")
         cl = self._client(service, "trigger", TriggerRequestWire, TriggerResponseWire)
-        r = cl.call({"structure_needs_at_least_one_member": 0}, float(c.get("timeout_s", 10)))
-        return {"ok": True, "success": bool(r.success), "message": r.message}
+        timeout = float(c.get("timeout_s", 10))
+        resend = float(c.get("resend_s", 1.0))
+        r = cl.call({"structure_needs_at_least_one_member": 0}, timeout, resend_s=resend)
+        return {"ok": True, "success": bool(r.success), "message": r.message, "t_reply": time.time()}
+
+    def cmd_call_move_to(self, c):
+        """{"cmd":"call_move_to","service":"/tiltcal_sim/move_to","inclination":rad,"toolface":rad,"timeout_s":T}
+        The reply comes when the stand has arrived, so the request is not resent."""
+        cl = self._client(c.get("service", "/tiltcal_sim/move_to"), "move_to", MoveToRequestWire, MoveToResponseWire)
+        timeout = float(c.get("timeout_s", 30))
+        r = cl.call({"inclination": float(c["inclination"]), "toolface": float(c["toolface"])}, timeout, resend_s=timeout)
+        return {"ok": True, "success": bool(r.success), "message": r.message,
+                "inclination": r.inclination, "toolface": r.toolface, "t_reply": time.time()}
+
+    def cmd_call_record_station(self, c):
+        """{"cmd":"call_record_station","service":"/tiltcal_tumble/record_station","inclination":rad,
+        "toolface":rad,"settle_time":s,"sample_count":n,"duration":s,"timeout_s":T}
+        Not resent either: a second request would be refused as a concurrent recording."""
+        cl = self._client(c.get("service", "/tiltcal_tumble/record_station"), "record_station",
+                          RecordStationRequestWire, RecordStationResponseWire)
+        timeout = float(c.get("timeout_s", 30))
+        num = lambda x: math.nan if x is None else float(x)  # JSON null stands for NaN
+        fields = {"inclination": num(c["inclination"]), "toolface": num(c["toolface"]),
+                  "settle_time": num(c.get("settle_time", 0.0)), "sample_count": int(c.get("sample_count", 0)),
+                  "duration": num(c.get("duration", 0.0))}
+        r = cl.call(fields, timeout, resend_s=timeout)
+        return {"ok": True, "success": bool(r.success), "message": r.message, "station_id": r.station_id,
+                "mean": list(r.mean), "spread": list(r.spread), "count": r.count}
 
     def cmd_get_parameters(self, c):
         node = ros_name(c.get("node", "/tiltcal_correct"))

@@ -1,0 +1,41 @@
+# Parameters of the tiltcal_tumble node, for `--ros-args --params-file`.
+# Read-only parameters are fixed at start; the others can be set while running.
+tiltcal_tumble:
+  ros__parameters:
+    # Directory of the session journals session-0001.csv, session-0002.csv, ...
+    # The newest session is resumed at start; ~/clear starts the next one and
+    # keeps the old. Default "tiltcal_sessions". Read-only.
+    journal_dir: tiltcal_sessions
+    # Where a successful refit writes the calibration (atomically), and which
+    # file the new calibration is compared against. Default "calibration.yaml".
+    calibration_file: calibration.yaml
+    # Where the replaced calibration is kept, as <id>.yaml. Empty (default):
+    # history/ beside calibration_file.
+    history_dir: ""
+    # Defaults for a station request that gives 0: the paper's procedure is
+    # settle, then 8 s of data averaged per second into 8 samples.
+    # Settle time before collecting, s. Default 2.0, range [0, 3600].
+    settle_time_s: 2.0
+    # Data time per station, s. Default 8.0, range [0.001, 3600].
+    duration_s: 8.0
+    # Averaged samples kept per station. Default 8, range [1, 10000].
+    sample_count: 8
+    # Largest 1σ spread of the raw samples on any axis for the tool to count
+    # as static, m/s². Default 0.05, range [1e-9, 100].
+    static_spread_mps2: 0.05
+    # A station fails when no sample arrives for this long, s. Default 1.0,
+    # range [0.01, 600].
+    no_data_timeout_s: 1.0
+    # Refit gate: largest tumble residual RMS any band may keep, g. Default
+    # 0.0002, range [1e-9, 1].
+    max_residual_g: 0.0002
+    # Refit gate: how much worse than the active calibration the new one may
+    # be at the session's balance positions, as a fraction. Default 0.05,
+    # range [-1, 10].
+    improvement_margin: 0.05
+    # Serial number of the tool, written into the calibration. Default "".
+    tool_serial: ""
+    # Input QoS: false (default) is best effort (sensor data). Read-only.
+    input_reliable: false
+    # Input history depth, samples. Default 50, range [1, 100000]. Read-only.
+    input_depth: 50
