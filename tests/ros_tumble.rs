@@ -453,5 +453,24 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
         }
     }
     eprintln!("20 kills during refits; calibrations seen: {ids:?}");
+    // A calibration directory that cannot be written: the refit fails with the
+    // path and the OS error, and the calibration in place stays as it was.
+    let before = std::fs::read(&cal_path).unwrap();
+    // A fresh client: RustDDS readers take a reliable writer's history on
+    // matching, so the old client's unanswered refit would start again here.
+    drop(peer);
+    let mut peer = Peer::start(132);
+    let _tumble = start_tumble(132, &dir, &cal_path);
+    let set = peer.call(json!({"cmd": "set_parameters", "node": "/tiltcal_tumble", "timeout_s": 20,
+        "parameters": [{"name": "calibration_file", "type": 4, "string": "/proc/tiltcal/cal.yaml"}]}));
+    assert_eq!(set["results"][0]["successful"], json!(true), "{set}");
+    let r = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/refit", "timeout_s": 60, "resend_s": 60}));
+    assert_eq!(r["success"], json!(false), "{r}");
+    let m = r["message"].as_str().unwrap();
+    assert!(
+        m.contains("/proc/tiltcal/cal.yaml") && m.contains("os error"),
+        "{m}"
+    );
+    assert_eq!(std::fs::read(&cal_path).unwrap(), before);
     let _ = Attitude::from_degrees(0.0, 0.0);
 }
