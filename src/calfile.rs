@@ -322,6 +322,38 @@ fn matrix(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
 }
 
 impl CalibrationFile {
+    /// A calibration that changes nothing (identity, no bias, no later
+    /// stages): the corrector's start before a stand has been calibrated.
+    pub fn identity(created: &str, noise_sigma_g: f64) -> Self {
+        CalibrationFile {
+            format_version: FORMAT_VERSION,
+            id: String::new(),
+            created: created.to_string(),
+            input_hash: String::new(),
+            tool_serial: None,
+            noise_sigma_g,
+            balance_variant: crate::fit::DEFAULT_BALANCE_VARIANT,
+            global: GlobalFile {
+                matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                offset_g: [0.0; 3],
+            },
+            tumble: None,
+            bands: vec![],
+            statistics: Statistics {
+                rows: 0,
+                stations: 0,
+                ellipsoid: EllipsoidReport {
+                    stations: 0,
+                    radius_rms_g: 0.0,
+                    condition: 0.0,
+                },
+                planes: vec![],
+                notes: vec!["identity: no calibration fitted yet".into()],
+            },
+        }
+        .with_id()
+    }
+
     /// The id this content should carry.
     pub fn content_id(&self) -> String {
         let mut unnamed = self.clone();

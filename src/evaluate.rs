@@ -25,6 +25,10 @@ pub enum Method {
     Balance(BalanceVariant),
     LinearBaseline,
     Floor,
+    /// What a live topic carried, before (`false`) or after a refit.
+    Live {
+        after: bool,
+    },
 }
 
 impl Method {
@@ -34,6 +38,7 @@ impl Method {
             Method::Balance(v) => format!("balance:{}", v.name()),
             Method::LinearBaseline => "linear12".into(),
             Method::Floor => "floor".into(),
+            Method::Live { after } => if *after { "live:after" } else { "live:before" }.into(),
         }
     }
 }
@@ -173,6 +178,8 @@ pub fn shown_methods(ev: &Evaluation) -> Vec<Method> {
         Method::Balance(BalanceVariant::ThreePoint),
         Method::Balance(BalanceVariant::AllStations),
         Method::LinearBaseline,
+        Method::Live { after: false },
+        Method::Live { after: true },
         Method::Floor,
     ];
     let have = ev.methods();

@@ -206,9 +206,18 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         if let (Some(res), Ok(cells)) = (&residuals, &all) {
             let before: f64 = res.iter().map(|r| r.residual.norm_squared()).sum();
             let left = after(cells, res).powi(2) * res.len() as f64;
-            let dof = (3 * res.len()).saturating_sub(36).max(1) as f64;
-            let f = ((before - left) / 36.0) / (left / dof);
-            if f < BALANCE_SIGNIFICANCE {
+            let dof = (3 * res.len()).saturating_sub(36);
+            let f = ((before - left) / 36.0) / (left / dof.max(1) as f64);
+            if dof < 36 {
+                // With fewer equations to spare than unknowns, the noise level
+                // cannot be told from what the cells leave: no test, no cells.
+                let reason = format!(
+                    "left out: {} stations leave {dof} degrees of freedom, the significance test needs 36 (24 stations)",
+                    res.len()
+                );
+                three = [(); 4].map(|_| Err(reason.clone()));
+                all = Err(reason);
+            } else if f < BALANCE_SIGNIFICANCE {
                 let reason = format!(
                     "not significant: F = {f:.2} < {BALANCE_SIGNIFICANCE} (the cells explain no more than noise)"
                 );

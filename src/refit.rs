@@ -35,9 +35,13 @@ pub struct RefitResult {
 }
 
 /// RMS attitude error (rad; dI and sin I·dT together) of a calibration at
-/// the stations that sit on a band's balance positions, and their count.
-pub fn balance_position_error(cal: &Calibration, stations: &[JournalStation]) -> (f64, usize) {
-    let bands: Vec<f64> = cal.file.bands.iter().map(|b| b.inclination_deg).collect();
+/// the stations that sit on the balance positions of `bands` (degrees), and
+/// their count.
+pub fn balance_position_error(
+    cal: &Calibration,
+    stations: &[JournalStation],
+    bands: &[f64],
+) -> (f64, usize) {
     let on_position = |s: &JournalStation| {
         bands.iter().any(|b| (b - s.inclination_deg).abs() < 1e-6)
             && balance_positions_deg().iter().any(|p| {
@@ -119,10 +123,11 @@ pub fn refit(
         }
         lines.push(line);
     }
-    let (new_err, n) = balance_position_error(&cal, stations);
+    let bands: Vec<f64> = cal.file.bands.iter().map(|b| b.inclination_deg).collect();
+    let (new_err, n) = balance_position_error(&cal, stations, &bands);
     match active {
         Some(old) if n > 0 => {
-            let (old_err, _) = balance_position_error(old, stations);
+            let (old_err, _) = balance_position_error(old, stations, &bands);
             if new_err > old_err * (1.0 + gates.margin) {
                 return Err(format!(
                     "gate improvement failed: at the session's {n} balance-position samples the new calibration's error is {new_err:.3e} rad RMS against {old_err:.3e} for the active {} ({:+.1}%, margin {:.1}%)",

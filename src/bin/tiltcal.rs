@@ -119,7 +119,11 @@ enum Command {
         #[arg(long)]
         output: PathBuf,
     },
-    /// simulate → fit → evaluate → report in one go.
+    /// The whole system on a simulated stand over ROS 2: starts tiltcal_sim,
+    /// tiltcal_tumble and tiltcal_correct on a free DDS domain (127.0.0.1 only),
+    /// measures test positions live, runs the plan, refits, lets the corrector
+    /// hot-reload, measures again and prints Tables 3 and 4 before and after.
+    /// With --offline: simulate → fit → evaluate → report on files, no ROS.
     Demo {
         #[arg(long, default_value = "out/demo")]
         output_dir: PathBuf,
@@ -129,6 +133,51 @@ enum Command {
         seed: u64,
         #[arg(long, value_enum, default_value = "real")]
         turntable: TurntableArg,
+        /// Files only: no nodes, no DDS.
+        #[arg(long)]
+        offline: bool,
+        /// Measure every N-th test position of the plan (live demo).
+        #[arg(long, default_value_t = 3)]
+        stride: usize,
+        /// Exit with status 1 unless the live accuracy after the refit is within
+        /// the bound of the offline evaluation (1.3x the noise floor, 1.1x on an ideal stand).
+        #[arg(long)]
+        check: bool,
+    },
+    /// Drive a stand through a plan over ROS 2: for each station move
+    /// (--move-to), record (--recorder/record_station), at the end refit.
+    /// Stations already in the recorder's journal (--journal) are skipped.
+    Sequence {
+        #[arg(long)]
+        plan: PathBuf,
+        /// The stand's move_to service.
+        #[arg(long, default_value = "/tiltcal_sim/move_to")]
+        move_to: String,
+        /// The recorder node (its record_station and refit services).
+        #[arg(long, default_value = "/tiltcal_tumble")]
+        recorder: String,
+        /// The recorder's journal_dir, to skip stations already recorded.
+        #[arg(long)]
+        journal: Option<PathBuf>,
+        /// Seconds to settle before recording (0: the recorder's default).
+        #[arg(long, default_value_t = 0.0)]
+        settle: f64,
+        /// Seconds of data per station (0: the recorder's default).
+        #[arg(long, default_value_t = 0.0)]
+        duration: f64,
+        /// Attempts per station before it is reported as failed.
+        #[arg(long, default_value_t = 3)]
+        attempts: u32,
+        #[arg(long, default_value_t = 0.0)]
+        min_inclination_deg: f64,
+        #[arg(long, default_value_t = 180.0)]
+        max_inclination_deg: f64,
+        /// Seconds to wait for the stand to arrive.
+        #[arg(long, default_value_t = 60.0)]
+        move_timeout: f64,
+        /// Record only; do not ask for a refit at the end.
+        #[arg(long)]
+        no_refit: bool,
     },
     /// Accuracy over many seeds: RMS of dI and dT per inclination against the noise floor.
     Benchmark {
@@ -378,8 +427,10 @@ fn run(cli: Cli) -> Result<()> {
             plan,
             seed,
             turntable,
+            offline: true,
+            ..
         } => {
-            eprintln!("tiltcal demo: 1/4 simulating the paper's plan (seed {seed})");
+            eprintln!("tiltcal demo: 1/4 simulating the plan (seed {seed})");
             simulate(&plan, seed, turntable, &output_dir)?;
             let (fit_csv, test_csv) = (output_dir.join("fit.csv"), output_dir.join("test.csv"));
             let cal_path = output_dir.join("calibration.yaml");
@@ -395,6 +446,68 @@ fn run(cli: Cli) -> Result<()> {
             let html = tiltcal::report::html(&cal, &ev, &test, &display(&test_csv));
             write_atomic(&report, |w| w.write_all(html.as_bytes()))?;
             println!("report: {}", display(&report));
+        }
+        Command::Demo {
+            output_dir,
+            plan,
+            seed,
+            turntable,
+            offline: false,
+            stride,
+            check,
+        } => {
+            let options = tiltcal::ros::demo::DemoOptions {
+                output_dir,
+                plan: load_plan(&plan)?,
+                seed,
+                turntable: if turntable == TurntableArg::Ideal {
+                    "ideal".into()
+                } else {
+                    "real".into()
+                },
+                bin_dir: std::env::current_exe()?
+                    .parent()
+                    .context("no binary directory")?
+                    .to_path_buf(),
+                stride,
+                per_position: 8,
+                check,
+            };
+            let outcome = tiltcal::ros::demo::run(&options).map_err(anyhow::Error::msg)?;
+            print!("{}", tiltcal::report::text(&outcome.evaluation));
+            println!("report: {}", display(&outcome.report));
+            if check && !outcome.within_bound {
+                bail!("live accuracy after the refit is outside the bound");
+            }
+        }
+        Command::Sequence {
+            plan,
+            move_to,
+            recorder,
+            journal,
+            settle,
+            duration,
+            attempts,
+            min_inclination_deg,
+            max_inclination_deg,
+            move_timeout,
+            no_refit,
+        } => {
+            sequence(Sequence {
+                plan,
+                move_to,
+                recorder,
+                journal,
+                settle,
+                duration,
+                attempts,
+                limits: tiltcal::stand::StandLimits {
+                    min_inclination_deg,
+                    max_inclination_deg,
+                },
+                move_timeout,
+                no_refit,
+            })?;
         }
         Command::Benchmark {
             seeds,
@@ -572,4 +685,110 @@ fn benchmark(plan: &Plan, seeds: u64, turntable: TurntableArg) -> Result<bool> {
         println!("{line}");
     }
     Ok(ok)
+}
+
+struct Sequence {
+    plan: PathBuf,
+    move_to: String,
+    recorder: String,
+    journal: Option<PathBuf>,
+    settle: f64,
+    duration: f64,
+    attempts: u32,
+    limits: tiltcal::stand::StandLimits,
+    move_timeout: f64,
+    no_refit: bool,
+}
+
+fn sequence(args: Sequence) -> Result<()> {
+    use std::time::Duration;
+    use tiltcal::ros::{client, sequence as seq};
+    let plan = load_plan(&args.plan)?;
+    // Every station with the name of its sweep, for the messages.
+    let named: Vec<(String, tiltcal::attitude::Attitude)> = plan
+        .fit
+        .iter()
+        .flat_map(|sweep| {
+            let one = Plan {
+                fit: vec![sweep.clone()],
+                ..plan.clone()
+            };
+            one.fit_stations()
+                .into_iter()
+                .map(move |a| (sweep.name.clone(), a))
+        })
+        .collect();
+    seq::check_plan(&named, &args.limits).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: refused before anything moved: {e}",
+            display(&args.plan)
+        )
+    })?;
+    let done = match &args.journal {
+        Some(dir) => match tiltcal::journal::sessions(dir).last() {
+            Some(&n) => {
+                let path = tiltcal::journal::session_path(dir, n);
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("{}: cannot read", path.display()))?;
+                tiltcal::journal::parse(&path.display().to_string(), &text)?.stations
+            }
+            None => vec![],
+        },
+        None => vec![],
+    };
+    let env = tiltcal::ros::args::RosEnv::from_env(|k| std::env::var(k).ok())
+        .map_err(anyhow::Error::msg)?;
+    let options = seq::SequenceOptions {
+        settle_time_s: args.settle,
+        duration_s: args.duration,
+        sample_count: plan.samples_per_station as u32,
+        attempts: args.attempts,
+        move_timeout: Duration::from_secs_f64(args.move_timeout),
+        limits: args.limits,
+    };
+    let stations: Vec<_> = named.into_iter().map(|(_, a)| a).collect();
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let local = tokio::task::LocalSet::new();
+    local
+        .block_on(&runtime, async {
+            let mut ros =
+                client::RosClient::new(&env, &format!("tiltcal_sequence_{}", std::process::id()))?;
+            let services = client::StandServices::new(&mut ros, &args.move_to, &args.recorder)?;
+            let report = seq::run(&ros, &services, &stations, &done, &options, true).await?;
+            eprintln!(
+                "tiltcal sequence: {} recorded, {} skipped (already in the journal), {} failed",
+                report.recorded,
+                report.skipped,
+                report.failed.len()
+            );
+            for f in &report.failed {
+                eprintln!("  failed: {f}");
+            }
+            if !args.no_refit {
+                let r = services
+                    .refit
+                    .call(
+                        &ros.node,
+                        tiltcal::ros::msgs::TriggerRequest::default(),
+                        Duration::from_secs(300),
+                    )
+                    .await?;
+                println!(
+                    "refit: {} {}",
+                    if r.success { "ok:" } else { "refused:" },
+                    r.message
+                );
+                if !r.success {
+                    return Err(format!("refit refused: {}", r.message));
+                }
+            }
+            if report.failed.is_empty() {
+                Ok(())
+            } else {
+                Err(format!("{} stations failed", report.failed.len()))
+            }
+        })
+        .map_err(anyhow::Error::msg)
 }

@@ -21,7 +21,7 @@ const HELP: &str = "tiltcal_sim: a virtual turntable and accelerometer triad on 
 
 Publishes imu/data_raw (sensor_msgs/Imu) at rate_hz with the simulated
 sensor's errors and noise, turntable/reference (tiltcal_msgs/StandReference,
-encoder-quantised, with a settled flag) at 10 Hz, and the true attitude on
+encoder-quantised, with a settled flag) at 50 Hz, and the true attitude on
 the debug topic ~/debug/truth. ~/move_to (tiltcal_msgs/MoveTo) slews the
 stand and answers once it has arrived and settled.
 
@@ -293,7 +293,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
     let mut pending: Option<(RmwRequestId, f64)> = None;
     let mut imu_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate));
     imu_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
-    let mut ref_tick = tokio::time::interval(Duration::from_millis(100));
+    let mut ref_tick = tokio::time::interval(Duration::from_millis(20));
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| format!("SIGTERM handler: {e}"))?;
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());

@@ -2,6 +2,9 @@
 //! `src/bin/` are thin shells over these and the pure core.
 
 pub mod args;
+pub mod client;
 pub mod dds;
+pub mod demo;
 pub mod msgs;
 pub mod node;
+pub mod sequence;

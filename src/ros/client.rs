@@ -1,0 +1,149 @@
+//! A client side for tiltcal's services and topics, for the `tiltcal`
+//! command line (sequence, demo) and the benchmarks. Must run inside a tokio
+//! `LocalSet` (the node's spinner is spawned there).
+
+use super::args::RosEnv;
+use super::dds;
+use super::msgs::*;
+use ros2_client::{
+    Client, Context, Message, MessageTypeName, Node, NodeName, NodeOptions, ServiceTypeName,
+};
+use std::time::Duration;
+
+/// One participant and node for a tool talking to the stack.
+pub struct RosClient {
+    _context: Context,
+    pub node: Node,
+    pub mapping: ros2_client::ServiceMapping,
+}
+
+/// A typed service client that knows its name.
+pub struct Service<Req: Message, Resp: Message> {
+    pub name: String,
+    client: Client<Req, Resp>,
+    ready: std::cell::Cell<bool>,
+}
+
+impl RosClient {
+    pub fn new(env: &RosEnv, node_name: &str) -> Result<Self, String> {
+        let context = dds::context(env)?;
+        let mut node = context
+            .new_node(
+                NodeName::new("/", node_name).map_err(|e| format!("{e:?}"))?,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| format!("node: {e}"))?;
+        let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
+        tokio::task::spawn_local(spinner.spin());
+        Ok(Self {
+            _context: context,
+            node,
+            mapping: dds::service_mapping(env),
+        })
+    }
+
+    pub fn service<Req, Resp>(
+        &mut self,
+        absolute_name: &str,
+        package: &str,
+        type_name: &str,
+    ) -> Result<Service<Req, Resp>, String>
+    where
+        Req: Message + Clone + 'static,
+        Resp: Message + 'static,
+    {
+        let client = self
+            .node
+            .create_client::<Req, Resp>(
+                self.mapping,
+                &dds::name(absolute_name)?,
+                &ServiceTypeName::new(package, type_name),
+                dds::service_qos(),
+                dds::service_qos(),
+            )
+            .map_err(|e| format!("client {absolute_name}: {e}"))?;
+        Ok(Service {
+            name: absolute_name.to_string(),
+            client,
+            ready: std::cell::Cell::new(false),
+        })
+    }
+
+    pub fn subscribe<M>(
+        &mut self,
+        absolute_name: &str,
+        package: &str,
+        type_name: &str,
+        reliable: bool,
+        depth: usize,
+    ) -> Result<ros2_client::Subscription<M>, String>
+    where
+        M: for<'de> serde::Deserialize<'de> + 'static,
+    {
+        let qos = dds::qos(reliable, depth, false);
+        let topic = self
+            .node
+            .create_topic(
+                &dds::name(absolute_name)?,
+                MessageTypeName::new(package, type_name),
+                &qos,
+            )
+            .map_err(|e| format!("topic {absolute_name}: {e}"))?;
+        self.node
+            .create_subscription::<M>(&topic, Some(qos))
+            .map_err(|e| format!("subscription {absolute_name}: {e}"))
+    }
+}
+
+impl<Req: Message + Clone + 'static, Resp: Message + 'static> Service<Req, Resp> {
+    /// Waits for the server (up to `timeout`), then calls it once. Not
+    /// resent: the services of tiltcal answer when the work is done.
+    pub async fn call(&self, node: &Node, request: Req, timeout: Duration) -> Result<Resp, String> {
+        if !self.ready.get() {
+            tokio::time::timeout(timeout, self.client.wait_for_service(node))
+                .await
+                .map_err(|_| {
+                    format!(
+                        "{}: no server within {:.0} s",
+                        self.name,
+                        timeout.as_secs_f64()
+                    )
+                })?;
+            // The server may not yet have matched our reply reader.
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            self.ready.set(true);
+        }
+        match tokio::time::timeout(timeout, self.client.async_call_service(request)).await {
+            Ok(Ok(r)) => Ok(r),
+            Ok(Err(e)) => Err(format!("{}: {e:?}", self.name)),
+            Err(_) => Err(format!(
+                "{}: no reply within {:.1} s",
+                self.name,
+                timeout.as_secs_f64()
+            )),
+        }
+    }
+}
+
+/// The services a stand sequence uses.
+pub struct StandServices {
+    pub move_to: Service<MoveToRequest, MoveToResponse>,
+    pub record: Service<RecordStationRequest, RecordStationResponse>,
+    pub refit: Service<TriggerRequest, TriggerResponse>,
+}
+
+impl StandServices {
+    pub fn new(client: &mut RosClient, move_to: &str, recorder: &str) -> Result<Self, String> {
+        Ok(Self {
+            move_to: client.service(move_to, "tiltcal_msgs", "MoveTo")?,
+            record: client.service(
+                &format!("{recorder}/record_station"),
+                "tiltcal_msgs",
+                "RecordStation",
+            )?,
+            refit: client.service(&format!("{recorder}/refit"), "std_srvs", "Trigger")?,
+        })
+    }
+}

@@ -1,0 +1,419 @@
+//! The one-command demo over ROS 2: starts tiltcal_sim, tiltcal_tumble and
+//! tiltcal_correct as processes on a free domain on 127.0.0.1, measures test
+//! positions live, runs the plan, refits, lets the corrector hot-reload,
+//! measures again, prints the paper's Tables 3 and 4 before and after, writes
+//! the report, and stops every process it started.
+
+use super::args::{Rmw, RosEnv};
+use super::client::{RosClient, StandServices};
+use super::msgs::*;
+use super::sequence::{self, LiveSample, SequenceOptions};
+use crate::attitude::STANDARD_GRAVITY;
+use crate::calfile::CalibrationFile;
+use crate::evaluate::{Angle, Evaluation, Method, TestRow};
+use crate::plan::Plan;
+use crate::rng::Rng;
+use crate::sim::{ErrorModel, SensorTruth};
+use crate::stand::StandLimits;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub struct DemoOptions {
+    pub output_dir: PathBuf,
+    pub plan: Plan,
+    pub seed: u64,
+    /// "real" or "ideal".
+    pub turntable: String,
+    /// Where the node binaries are.
+    pub bin_dir: PathBuf,
+    /// Every `stride`-th test position is measured.
+    pub stride: usize,
+    pub per_position: usize,
+    /// Fail unless the live accuracy after the refit is within the bound.
+    pub check: bool,
+}
+
+/// A node process of the demo, stopped by its PID when dropped.
+struct NodeProc {
+    child: Child,
+    name: &'static str,
+    log: PathBuf,
+}
+
+impl Drop for NodeProc {
+    fn drop(&mut self) {
+        let pid = self.child.id().to_string();
+        let _ = Command::new("kill").args(["-TERM", &pid]).status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        eprintln!(
+            "tiltcal demo: {} did not stop on SIGTERM, killing it",
+            self.name
+        );
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A domain with no DDS participant on 127.0.0.1: probed by binding the
+/// discovery ports of its first participant indices.
+pub fn free_domain(candidates: impl IntoIterator<Item = u16>) -> Option<u16> {
+    candidates.into_iter().find(|&d| {
+        (0..4)
+            .all(|i| std::net::UdpSocket::bind(("127.0.0.1", 7400 + 250 * d + 10 + 2 * i)).is_ok())
+    })
+}
+
+fn spawn(
+    bin_dir: &Path,
+    name: &'static str,
+    domain: u16,
+    args: &[String],
+    dir: &Path,
+) -> Result<NodeProc, String> {
+    let log = dir.join(format!("{name}.log"));
+    let file = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+    let bin = bin_dir.join(name);
+    let child = Command::new(&bin)
+        .arg("--ros-args")
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("RMW_IMPLEMENTATION")
+        .stdout(Stdio::null())
+        .stderr(file)
+        .spawn()
+        .map_err(|e| {
+            format!(
+                "{}: cannot start: {e} (build it with `cargo build --bins`)",
+                bin.display()
+            )
+        })?;
+    let mut proc = NodeProc { child, name, log };
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let mut text = String::new();
+        let _ = std::fs::File::open(&proc.log).and_then(|mut f| f.read_to_string(&mut text));
+        if text.contains("ready:") {
+            eprintln!(
+                "tiltcal demo: {name} started (pid {}, log {})",
+                proc.child.id(),
+                proc.log.display()
+            );
+            return Ok(proc);
+        }
+        if let Ok(Some(status)) = proc.child.try_wait() {
+            return Err(format!(
+                "{name} exited ({status}) before it was ready:\n{text}"
+            ));
+        }
+        if Instant::now() > deadline {
+            return Err(format!(
+                "{name} not ready within 20 s; its log: {}",
+                proc.log.display()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// What the demo measured.
+pub struct DemoOutcome {
+    pub evaluation: Evaluation,
+    pub report: PathBuf,
+    pub within_bound: bool,
+}
+
+pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
+    let dir = &options.output_dir;
+    let _ = std::fs::remove_dir_all(dir.join("sessions"));
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let domain = match std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse::<u16>().ok()) {
+        Some(d) => free_domain([d]).ok_or_else(|| {
+            format!("ROS_DOMAIN_ID={d} is in use by another DDS participant on this host (another demo?); unset it to pick a free one")
+        })?,
+        None => free_domain(60..100).ok_or("every domain 60..99 has DDS participants on this host: stop another demo first")?,
+    };
+    eprintln!(
+        "tiltcal demo: DDS domain {domain}, on 127.0.0.1 only; output in {}",
+        dir.display()
+    );
+    let cal_path = dir.join("calibration.yaml");
+    let now = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
+    std::fs::write(&cal_path, CalibrationFile::identity(&now, 1e-5).to_yaml())
+        .map_err(|e| format!("{}: {e}", cal_path.display()))?;
+    let p = |s: String| s;
+    let sim = spawn(
+        &options.bin_dir,
+        "tiltcal_sim",
+        domain,
+        &[
+            "-p".into(),
+            p(format!("seed:={}", options.seed)),
+            "-p".into(),
+            p(format!("turntable:={}", options.turntable)),
+            "-p".into(),
+            "rate_hz:=400.0".into(),
+            "-p".into(),
+            "reliable:=true".into(),
+            "-p".into(),
+            "slew_rate_deg_s:=3000.0".into(),
+            "-p".into(),
+            "settle_time_s:=0.02".into(),
+            "-p".into(),
+            p(format!("truth_file:={}", dir.join("truth.yaml").display())),
+        ],
+        dir,
+    )?;
+    let common = |extra: Vec<String>| {
+        let mut v = vec![
+            "-p".to_string(),
+            format!("calibration_file:={}", cal_path.display()),
+            "-p".into(),
+            "input_reliable:=true".into(),
+            "-p".into(),
+            "input_depth:=4000".into(),
+        ];
+        v.extend(extra);
+        v
+    };
+    let tumble = spawn(
+        &options.bin_dir,
+        "tiltcal_tumble",
+        domain,
+        &common(vec![
+            "-p".into(),
+            format!("journal_dir:={}", dir.join("sessions").display()),
+        ]),
+        dir,
+    )?;
+    let correct = spawn(
+        &options.bin_dir,
+        "tiltcal_correct",
+        domain,
+        &common(vec!["-p".into(), "output_depth:=4000".into()]),
+        dir,
+    )?;
+    let env = RosEnv {
+        domain_id: domain,
+        localhost_only: true,
+        rmw: Rmw::FastRtps,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    let local = tokio::task::LocalSet::new();
+    let result = local.block_on(&runtime, drive(options, &env, &cal_path));
+    drop((correct, tumble, sim));
+    eprintln!("tiltcal demo: every process it started is stopped");
+    result
+}
+
+async fn drive(
+    options: &DemoOptions,
+    env: &RosEnv,
+    cal_path: &Path,
+) -> Result<DemoOutcome, String> {
+    let mut client = RosClient::new(env, &format!("tiltcal_demo_{}", std::process::id()))?;
+    let services = StandServices::new(&mut client, "/tiltcal_sim/move_to", "/tiltcal_tumble")?;
+    let attitude =
+        client.subscribe::<Attitude>("/attitude", "tiltcal_msgs", "Attitude", true, 4000)?;
+    let raw = client.subscribe::<Imu>("/imu/data_raw", "sensor_msgs", "Imu", true, 4000)?;
+    let truth = client.subscribe::<StandReference>(
+        "/tiltcal_sim/debug/truth",
+        "tiltcal_msgs",
+        "StandReference",
+        true,
+        10,
+    )?;
+    let timeout = Duration::from_secs(20);
+    let positions: Vec<_> = options
+        .plan
+        .test_stations()
+        .into_iter()
+        .step_by(options.stride.max(1))
+        .collect();
+
+    eprintln!(
+        "tiltcal demo: 1/5 measuring {} test positions live, before calibration",
+        positions.len()
+    );
+    let before = sequence::measure(
+        &client,
+        &services,
+        &attitude,
+        &raw,
+        &truth,
+        &positions,
+        options.per_position,
+        timeout,
+    )
+    .await?;
+
+    let stations = options.plan.fit_stations();
+    eprintln!(
+        "tiltcal demo: 2/5 running the plan: {} stations (move, settle, record)",
+        stations.len()
+    );
+    let seq = SequenceOptions {
+        settle_time_s: 0.02,
+        duration_s: 0.1,
+        sample_count: options.plan.samples_per_station as u32,
+        attempts: 3,
+        move_timeout: timeout,
+        limits: StandLimits::default(),
+    };
+    let named: Vec<(String, _)> = stations.iter().map(|s| ("plan".to_string(), *s)).collect();
+    sequence::check_plan(&named, &seq.limits)?;
+    let report = sequence::run(&client, &services, &stations, &[], &seq, true).await?;
+    if !report.failed.is_empty() {
+        return Err(format!(
+            "{} stations failed: {}",
+            report.failed.len(),
+            report.failed.join("; ")
+        ));
+    }
+
+    eprintln!("tiltcal demo: 3/5 refitting");
+    let asked = Instant::now();
+    let refit = services
+        .refit
+        .call(
+            &client.node,
+            TriggerRequest::default(),
+            Duration::from_secs(120),
+        )
+        .await?;
+    if !refit.success {
+        return Err(format!("refit refused: {}", refit.message));
+    }
+    eprintln!(
+        "tiltcal demo: refit answered in {:.0} ms: {}",
+        asked.elapsed().as_secs_f64() * 1e3,
+        refit.message
+    );
+    let new = CalibrationFile::load(&cal_path.display().to_string()).map_err(|e| e.to_string())?;
+
+    eprintln!(
+        "tiltcal demo: 4/5 waiting for the running corrector to hot-reload {}",
+        new.id()
+    );
+    let reloaded = {
+        use futures::StreamExt;
+        let mut stream = Box::pin(attitude.async_stream());
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            match tokio::time::timeout(Duration::from_secs(1), stream.next()).await {
+                Ok(Some(Ok((a, _)))) if a.calibration_id == new.id() => break true,
+                _ if Instant::now() > deadline => break false,
+                _ => {}
+            }
+        }
+    };
+    if !reloaded {
+        return Err("the corrector did not switch to the new calibration within 10 s".into());
+    }
+    eprintln!("tiltcal demo: 5/5 measuring the test positions live, after calibration");
+    let after = sequence::measure(
+        &client,
+        &services,
+        &attitude,
+        &raw,
+        &truth,
+        &positions,
+        options.per_position,
+        timeout,
+    )
+    .await?;
+    if let Some(s) = after.iter().find(|s| s.calibration_id != new.id()) {
+        return Err(format!(
+            "a sample after the reload carried calibration {}",
+            s.calibration_id
+        ));
+    }
+
+    // The floor: the simulator's own sensor, drawn from the same seed, on the same samples.
+    let mut rng = Rng::new(options.seed);
+    let sensor = SensorTruth::draw(&ErrorModel::default(), &mut rng);
+    let mut ev = Evaluation::default();
+    let add = |ev: &mut Evaluation, samples: &[LiveSample], after: bool| {
+        for s in samples {
+            let incl = s.reference.inclination.to_degrees();
+            ev.add(incl, Method::Live { after }, s.attitude, s.truth);
+            if after {
+                let e = nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY;
+                ev.add(
+                    incl,
+                    Method::Floor,
+                    crate::attitude::Attitude::from_gravity(&sensor.invert(&e)),
+                    s.truth,
+                );
+            }
+        }
+    };
+    add(&mut ev, &before, false);
+    add(&mut ev, &after, true);
+    let bound = if options.turntable == "ideal" {
+        1.1
+    } else {
+        1.3
+    };
+    let mut within = true;
+    for i in ev.inclinations_deg() {
+        let (Some(live), Some(floor)) = (
+            ev.get(i, Method::Live { after: true }),
+            ev.get(i, Method::Floor),
+        ) else {
+            continue;
+        };
+        for angle in [Angle::Inclination, Angle::Toolface] {
+            let (l, f) = match angle {
+                Angle::Inclination => (live.inclination.rms(), floor.inclination.rms()),
+                Angle::Toolface => (live.toolface.rms(), floor.toolface.rms()),
+            };
+            within &= l <= bound * f;
+        }
+    }
+    let rows: Vec<TestRow> = after
+        .iter()
+        .map(|s| TestRow {
+            accel_g: nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY,
+            reference: s.reference,
+            truth: s.truth,
+            floor: Some(crate::attitude::Attitude::from_gravity(
+                &sensor.invert(&(nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY)),
+            )),
+        })
+        .collect();
+    let mut full = crate::evaluate::evaluate(&new, None, &rows);
+    full.merge(&ev);
+    let report_path = options.output_dir.join("report.html");
+    let html = crate::report::html(
+        &new,
+        &full,
+        &rows,
+        "live samples from the simulated stand after the refit",
+    );
+    crate::files::write_atomic(&report_path, |w| {
+        std::io::Write::write_all(w, html.as_bytes())
+    })
+    .map_err(|e| format!("{}: {e}", report_path.display()))?;
+    if options.check && !within {
+        eprintln!(
+            "tiltcal demo: live accuracy after the refit is not within {bound}× the noise floor"
+        );
+    }
+    Ok(DemoOutcome {
+        evaluation: ev,
+        report: report_path,
+        within_bound: within,
+    })
+}
