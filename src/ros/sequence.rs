@@ -44,14 +44,38 @@ pub fn check_plan(stations: &[(String, Attitude)], limits: &StandLimits) -> Resu
     Ok(())
 }
 
-fn in_journal(a: &Attitude, journal: &[JournalStation]) -> bool {
-    journal.iter().any(|s| {
-        (s.inclination_deg - a.inclination.to_degrees()).abs() < SAME_STATION_DEG
-            && angle_difference(s.toolface_deg.to_radians(), a.toolface)
-                .to_degrees()
-                .abs()
-                < SAME_STATION_DEG
-    })
+fn same_station(a: &Attitude, inclination_deg: f64, toolface_deg: f64) -> bool {
+    (inclination_deg - a.inclination.to_degrees()).abs() < SAME_STATION_DEG
+        && angle_difference(toolface_deg.to_radians(), a.toolface)
+            .to_degrees()
+            .abs()
+            < SAME_STATION_DEG
+}
+
+/// The stations still to record: not in the journal, and each position once
+/// (plans repeat some, e.g. a horizontal tool in two rotation sets).
+pub fn to_record<'a>(
+    stations: &'a [Attitude],
+    journal: &[JournalStation],
+) -> (Vec<&'a Attitude>, usize, usize) {
+    let mut todo: Vec<&Attitude> = Vec::new();
+    let (mut in_journal, mut repeated) = (0, 0);
+    for a in stations {
+        if journal
+            .iter()
+            .any(|s| same_station(a, s.inclination_deg, s.toolface_deg))
+        {
+            in_journal += 1;
+        } else if todo
+            .iter()
+            .any(|t| same_station(a, t.inclination.to_degrees(), t.toolface.to_degrees()))
+        {
+            repeated += 1;
+        } else {
+            todo.push(a);
+        }
+    }
+    (todo, in_journal, repeated)
 }
 
 /// What a finished sequence did.
@@ -98,15 +122,14 @@ pub async fn run(
     let mut report = SequenceReport::default();
     let started = Instant::now();
     let mut last_spread = None;
-    let todo: Vec<&Attitude> = stations
-        .iter()
-        .filter(|a| !in_journal(a, journal))
-        .collect();
-    report.skipped = stations.len() - todo.len();
-    if report.skipped > 0 {
+    let (todo, in_journal, repeated) = to_record(stations, journal);
+    report.skipped = in_journal + repeated;
+    if in_journal > 0 {
+        eprintln!("tiltcal sequence: {in_journal} stations already in the journal, skipped");
+    }
+    if repeated > 0 {
         eprintln!(
-            "tiltcal sequence: {} stations already in the journal, skipped",
-            report.skipped
+            "tiltcal sequence: {repeated} stations repeat an earlier one of the plan, recorded once"
         );
     }
     for (k, target) in todo.iter().enumerate() {
