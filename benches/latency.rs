@@ -363,4 +363,187 @@ fn main() {
         );
     }
     println!("largest RSS of tiltcal_correct: {rss_node:.1} MiB (target < 30)");
+    recording_beside(&cal, &samples, seconds);
+    refit_timing();
+}
+
+/// The corrector at 1 kHz alone and with tiltcal_tumble recording stations
+/// beside it on the same IMU topic: what recording costs the corrector.
+fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
+    let dir = std::env::temp_dir().join(format!("tiltcal-bench-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let correct = || {
+        start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
+            "--ros-args",
+            "-p",
+            &format!("calibration_file:={cal}"),
+            "-p",
+            "input_reliable:=true",
+            "-p",
+            &format!("input_depth:={DEPTH}"),
+            "-p",
+            &format!("output_depth:={DEPTH}"),
+            "--log-level",
+            "warn",
+        ]))
+    };
+    let alone = {
+        let proc = correct();
+        run(proc.0.id(), samples, 1000.0, seconds)
+    };
+    std::thread::sleep(Duration::from_secs(1));
+    let proc = correct();
+    let _tumble = start(Command::new(env!("CARGO_BIN_EXE_tiltcal_tumble")).args([
+        "--ros-args".to_string(),
+        "-p".into(),
+        format!("journal_dir:={}", dir.join("sessions").display()),
+        "-p".into(),
+        format!("calibration_file:={}", dir.join("cal.yaml").display()),
+        "-p".into(),
+        "input_reliable:=true".into(),
+        "-p".into(),
+        format!("input_depth:={DEPTH}"),
+    ]));
+    let stop = Arc::new(AtomicBool::new(false));
+    let recorder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            let local = tokio::task::LocalSet::new();
+            local.block_on(&rt, async {
+                let mut client =
+                    tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_recorder").unwrap();
+                let record = client
+                    .service::<RecordStationRequest, RecordStationResponse>(
+                        "/tiltcal_tumble/record_station",
+                        "tiltcal_msgs",
+                        "RecordStation",
+                    )
+                    .unwrap();
+                let mut n = 0;
+                while !stop.load(Ordering::SeqCst) {
+                    let req = RecordStationRequest {
+                        inclination: 0.1,
+                        toolface: n as f64 * 0.1,
+                        settle_time: 0.01,
+                        sample_count: 8,
+                        duration: 0.5,
+                    };
+                    if let Ok(r) = record
+                        .call(&client.node, req, Duration::from_secs(10))
+                        .await
+                        && r.success
+                    {
+                        n += 1;
+                    }
+                }
+                n
+            })
+        })
+    };
+    std::thread::sleep(Duration::from_secs(2));
+    let beside = run(proc.0.id(), samples, 1000.0, seconds);
+    stop.store(true, Ordering::SeqCst);
+    let stations = recorder.join().unwrap();
+    println!(
+        "recording beside the corrector at 1 kHz ({stations} stations recorded meanwhile): p50 {:.0} µs (alone {:.0}), p99 {:.0} µs (alone {:.0}); added p50 {:+.0} µs, p99 {:+.0} µs (one sample period: 1000 µs); lost {}",
+        beside.p50_us,
+        alone.p50_us,
+        beside.p99_us,
+        alone.p99_us,
+        beside.p50_us - alone.p50_us,
+        beside.p99_us - alone.p99_us,
+        beside.sent - beside.received
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A refit of the paper-sized plan, timed from a client: request to reply.
+fn refit_timing() {
+    let dir = std::env::temp_dir().join(format!("tiltcal-refit-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("sessions")).unwrap();
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan =
+        tiltcal::plan::Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = tiltcal::experiment::simulate_run(
+        &plan,
+        &tiltcal::sim::ErrorModel::default(),
+        tiltcal::sim::Turntable::REAL,
+        1,
+    );
+    let stations = tiltcal::experiment::journal_stations(&run.fit);
+    let text: String = std::iter::once(format!("{}\n", tiltcal::journal::HEADER))
+        .chain(stations.iter().map(tiltcal::journal::encode))
+        .collect();
+    std::fs::write(
+        tiltcal::journal::session_path(&dir.join("sessions"), 1),
+        text,
+    )
+    .unwrap();
+    let _tumble = start(Command::new(env!("CARGO_BIN_EXE_tiltcal_tumble")).args([
+        "--ros-args".to_string(),
+        "-p".into(),
+        format!("journal_dir:={}", dir.join("sessions").display()),
+        "-p".into(),
+        format!("calibration_file:={}", dir.join("cal.yaml").display()),
+        "-p".into(),
+        "improvement_margin:=10.0".into(),
+    ]));
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let local = tokio::task::LocalSet::new();
+    let times = local.block_on(&rt, async {
+        let mut client =
+            tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_refit").unwrap();
+        let refit = client
+            .service::<TriggerRequest, TriggerResponse>(
+                "/tiltcal_tumble/refit",
+                "std_srvs",
+                "Trigger",
+            )
+            .unwrap();
+        // The first call also waits for discovery; it is not timed.
+        let first = refit
+            .call(
+                &client.node,
+                TriggerRequest::default(),
+                Duration::from_secs(60),
+            )
+            .await
+            .unwrap();
+        assert!(first.success, "{}", first.message);
+        let mut times = Vec::new();
+        for _ in 0..7 {
+            let t0 = Instant::now();
+            let r = refit
+                .call(
+                    &client.node,
+                    TriggerRequest::default(),
+                    Duration::from_secs(60),
+                )
+                .await
+                .unwrap();
+            assert!(r.success, "{}", r.message);
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        times
+    });
+    let mut sorted = times.clone();
+    sorted.sort_by(f64::total_cmp);
+    println!(
+        "refit of the paper plan ({} stations, {} rows) from a client: median {:.0} ms, max {:.0} ms over {} calls (target <= 200 ms)",
+        stations.len(),
+        run.fit.len(),
+        sorted[sorted.len() / 2],
+        sorted[sorted.len() - 1],
+        sorted.len()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

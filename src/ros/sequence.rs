@@ -178,7 +178,18 @@ pub async fn run(
             }
         }
         if show_progress {
-            eprint!("{}", progress_line(k + 1, todo.len(), started, last_spread));
+            // On a terminal, one line redrawn; in a log, a line every 50 stations.
+            use std::io::IsTerminal;
+            if std::io::stderr().is_terminal() {
+                eprint!("{}", progress_line(k + 1, todo.len(), started, last_spread));
+            } else if (k + 1) % 50 == 0 || k + 1 == todo.len() {
+                eprintln!(
+                    "{}",
+                    progress_line(k + 1, todo.len(), started, last_spread)
+                        .trim_start_matches('\r')
+                        .trim_end()
+                );
+            }
         }
     }
     if show_progress {
