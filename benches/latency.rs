@@ -6,6 +6,7 @@
 //!
 //!     cargo bench --bench latency                 # 30 s per run, 4 runs
 //!     cargo bench --bench latency -- --seconds 5  # a quick look
+//!     cargo bench --bench latency -- --only beside  # or latency, refit
 //!
 //! The same binary is the relay when started with `relay` (it starts itself).
 
@@ -280,6 +281,7 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
 fn start(cmd: &mut Command) -> Proc {
     cmd.env("ROS_DOMAIN_ID", DOMAIN.to_string())
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("RMW_IMPLEMENTATION")
         .stdout(Stdio::null())
         .stderr(Stdio::null());
     let p = Proc(cmd.spawn().expect("start"));
@@ -299,6 +301,13 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
         .unwrap_or(30.0);
+    // `--only latency|beside|refit` runs one part.
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
+    let part = |name: &str| only.as_deref().is_none_or(|o| o == name);
     let root = env!("CARGO_MANIFEST_DIR");
     let cal = format!("{root}/params/example_calibration.yaml");
     let samples: Vec<[f64; 3]> = (0..360)
@@ -309,6 +318,15 @@ fn main() {
             [g.x, g.y, g.z]
         })
         .collect();
+    if part("beside") {
+        recording_beside(&cal, &samples, seconds);
+    }
+    if part("refit") {
+        refit_timing();
+    }
+    if !part("latency") {
+        return;
+    }
     println!("DDS on 127.0.0.1, domain {DOMAIN}, reliable both ways, {seconds} s per run");
     println!(
         "{:<16} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>6} {:>8}",
@@ -363,8 +381,6 @@ fn main() {
         );
     }
     println!("largest RSS of tiltcal_correct: {rss_node:.1} MiB (target < 30)");
-    recording_beside(&cal, &samples, seconds);
-    refit_timing();
 }
 
 /// The corrector at 1 kHz alone and with tiltcal_tumble recording stations
@@ -404,6 +420,9 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
         "input_reliable:=true".into(),
         "-p".into(),
         format!("input_depth:={DEPTH}"),
+        // The feeder's samples sweep attitudes; this is about load, not stations.
+        "-p".into(),
+        "static_spread_mps2:=100.0".into(),
     ]));
     let stop = Arc::new(AtomicBool::new(false));
     let recorder = {

@@ -6,9 +6,9 @@
 format_version: 1
 # First 16 hex digits of the SHA-256 of the content without the id.
 # Published as Attitude.calibration_id.
-id: ceed0c3c30b6c8c5
+id: c55027cd008e0ccb
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-12T17:04:07Z
+created: 2026-12-12T18:10:06Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.
@@ -89,7 +89,7 @@ tumble:
   - 59.994
   - 90.0
   # Per band: its own fit minus the series (same nine numbers),
-  # interpolated linearly in I between bands so each band gets exactly its fit.
+  # interpolated linearly in 1 - cos I between bands so each band gets exactly its fit.
   band_residuals:
   - - 0.000012820762694068054
     - 8.397282609358412e-6
@@ -259,7 +259,8 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  # RMS of |G - G_ref| over the band's stations after each stage, g.
+  stage_rms:
     # After EF+PF.
     efpf_g: 0.00003372411597033956
     # After the tumble correction.
@@ -357,7 +358,7 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  stage_rms:
     efpf_g: 0.000030279885860617733
     tumble_g: 0.000014975194998767254
     three_point_g: null
@@ -450,7 +451,7 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  stage_rms:
     efpf_g: 0.000029587598512344204
     tumble_g: 0.000017905625609557864
     three_point_g: null
@@ -543,7 +544,7 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  stage_rms:
     efpf_g: 0.00003768038897219664
     tumble_g: 0.000018308671965137652
     three_point_g: null
@@ -636,7 +637,7 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  stage_rms:
     efpf_g: 0.00009675519078052283
     tumble_g: 0.000019627293788784567
     three_point_g: null
@@ -729,7 +730,7 @@ bands:
     all_stations:
       matrix: null
       reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
-  residual_rms:
+  stage_rms:
     efpf_g: 0.00009403550571437008
     tumble_g: 0.00002414452874338538
     three_point_g: null
@@ -810,7 +811,7 @@ bands:
     all_stations:
       matrix: null
       reason: stations do not determine the cells (singular)
-  residual_rms:
+  stage_rms:
     efpf_g: 0.000053378258597251796
     tumble_g: 0.0000259935128764346
     three_point_g: null

@@ -1,5 +1,5 @@
 # Station plan of the paper's experiment (Zhang et al., sec. 3), for
-# `tiltcal simulate --plan` and, later, `tiltcal sequence --plan`.
+# `tiltcal simulate --plan`, `tiltcal sequence --plan` and `tiltcal demo`.
 #
 # A station is one stand position (inclination, tool face) held while
 # `samples_per_station` samples are taken. Each sweep visits every

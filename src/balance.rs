@@ -248,7 +248,12 @@ impl BalanceTable {
                 (k - 1, k, (versine - a) / (b - a))
             }
         };
-        let specific = (versine / self.knots[0]).clamp(0.0, 1.0);
+        // A first band at vertical has no fade-in: its cells apply from 0.
+        let specific = if self.knots[0] > 0.0 {
+            (versine / self.knots[0]).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         let w = quadrant_weights_sc(sin_t, cos_t);
         let band = |k: usize| -> Vector3<f64> {
             let Some(cells) = &self.cells[k] else {

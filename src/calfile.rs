@@ -54,7 +54,7 @@ pub struct TumbleFile {
     /// Cross-validation error for each harmonic count tried.
     pub cross_validation: Vec<(usize, f64)>,
     /// Band inclinations (degrees, ascending) and, per band, its own fit
-    /// minus the series, interpolated linearly between bands.
+    /// minus the series, interpolated linearly (in `1 - cos I`) between bands.
     pub band_inclinations_deg: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
 }
@@ -105,7 +105,7 @@ pub struct BandFile {
     pub tumble: Option<BandTumbleFile>,
     pub quadrants: Vec<QuadrantFile>,
     /// RMS of |G - G_ref| over the band's stations after each stage, g.
-    pub residual_rms: StageRms,
+    pub stage_rms: StageRms,
     pub notes: Vec<String>,
 }
 
@@ -216,7 +216,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "band_residuals",
-        "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in I between bands so each band gets exactly its fit.",
+        "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in 1 - cos I between bands so each band gets exactly its fit.",
     ),
     (
         "bands",
@@ -275,7 +275,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "Why the cell is absent (missing positions, not significant, singular); null if present.",
     ),
     (
-        "residual_rms",
+        "stage_rms",
         "RMS of |G - G_ref| over the band's stations after each stage, g.",
     ),
     ("efpf_g", "After EF+PF."),

@@ -9,7 +9,7 @@ use crate::calfile::{
 use crate::calibration::{Calibration, TumbleSeries};
 use crate::efpf::{self, EfPfError};
 use crate::series;
-use crate::stations::{self, FitRow, Station};
+use crate::stations::{self, FitRow};
 use crate::tumble::{self, Correction};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
@@ -236,7 +236,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             .map(|c| c.as_ref().ok().copied())
             .collect::<Option<Vec<_>>>()
             .map(|v| v.try_into().unwrap());
-        let residual_rms = StageRms {
+        let stage_rms = StageRms {
             efpf_g,
             tumble_g: residuals
                 .as_ref()
@@ -306,7 +306,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                 correction: f.correction.to_array(),
             }),
             quadrants,
-            residual_rms,
+            stage_rms,
             notes: band_notes,
         });
     }
@@ -343,11 +343,6 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     }
     .with_id();
     Ok(file.into_calibration("(fitted calibration)")?)
-}
-
-/// Stations of a fit set, for reports.
-pub fn stations_of(rows: &[FitRow]) -> Vec<Station> {
-    stations::group_stations(rows)
 }
 
 /// The obvious alternative a user would fit: `G_ref ≈ W E + c` by least

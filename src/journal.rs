@@ -316,11 +316,7 @@ impl Journal {
         let mut recovered = parse(&path.display().to_string(), &text)?;
         if text.len() != recovered.good_len || !existed || text.is_empty() {
             // Cut the torn tail (or write the header of a new file) and sync.
-            let keep = if recovered.good_len == 0 {
-                0
-            } else {
-                recovered.good_len
-            };
+            let keep = recovered.good_len;
             file.set_len(keep as u64).map_err(io(path))?;
             if keep == 0 {
                 (&file)
@@ -352,10 +348,16 @@ impl Journal {
     /// Appends a station and syncs it to stable storage.
     pub fn append(&mut self, station: JournalStation) -> Result<(), JournalError> {
         let text = encode(&station);
-        (&self.file)
+        let before = self.file.metadata().map_err(io(&self.path))?.len();
+        let written = (&self.file)
             .write_all(text.as_bytes())
-            .map_err(io(&self.path))?;
-        self.file.sync_data().map_err(io(&self.path))?;
+            .and_then(|_| self.file.sync_data());
+        if let Err(e) = written {
+            // Leave no half station behind for the next append to follow.
+            let _ = self.file.set_len(before);
+            let _ = self.file.sync_data();
+            return Err(io(&self.path)(e));
+        }
         self.stations.push(station);
         Ok(())
     }

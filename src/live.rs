@@ -61,6 +61,9 @@ pub struct LiveStats {
     pub last_sample_at: Option<f64>,
     window_start: Option<f64>,
     window_count: u64,
+    /// Since the last health report: what decides its level.
+    window_invalid: u64,
+    window_out_of_range: u64,
     pub rate_hz: f64,
 }
 
@@ -118,10 +121,12 @@ impl LiveCorrector {
         let e = Vector3::from(accel_mps2);
         if !e.iter().all(|v| v.is_finite()) {
             self.stats.invalid += 1;
+            self.stats.window_invalid += 1;
             return Err(InvalidSample::NonFinite);
         }
         if e.norm_squared() == 0.0 {
             self.stats.invalid += 1;
+            self.stats.window_invalid += 1;
             return Err(InvalidSample::Zero);
         }
         let corrected = self
@@ -130,7 +135,10 @@ impl LiveCorrector {
         let status = corrected.status(self.settings.near_vertical, self.settings.gravity_tolerance);
         match status {
             Status::NearVertical => self.stats.near_vertical += 1,
-            Status::GravityOutOfRange => self.stats.out_of_range += 1,
+            Status::GravityOutOfRange => {
+                self.stats.out_of_range += 1;
+                self.stats.window_out_of_range += 1;
+            }
             Status::Ok => {}
         }
         self.stats.corrected += 1;
@@ -145,7 +153,8 @@ impl LiveCorrector {
         })
     }
 
-    /// The health report; also closes the input-rate window.
+    /// The health report; also closes the window since the last one, whose
+    /// counts decide the level (the totals are reported beside them).
     /// `calibration_age_s`: time since the calibration was fitted, if known.
     pub fn health(&mut self, now: f64, calibration_age_s: Option<f64>) -> Health {
         let s = &mut self.stats;
@@ -155,8 +164,12 @@ impl LiveCorrector {
                 s.rate_hz = s.window_count as f64 / span;
             }
         }
+        let (count, invalid, out_of_range) =
+            (s.window_count, s.window_invalid, s.window_out_of_range);
         s.window_start = Some(now);
         s.window_count = 0;
+        s.window_invalid = 0;
+        s.window_out_of_range = 0;
         let since = s.last_sample_at.map(|t| now - t);
         let share = |n: u64| {
             if s.corrected == 0 {
@@ -165,18 +178,17 @@ impl LiveCorrector {
                 n as f64 / s.corrected as f64
             }
         };
+        let valid = count - invalid;
         let (level, message) = match since {
             None => (HealthLevel::Stale, "no input yet".to_string()),
             Some(t) if t > STALE_AFTER_S => (HealthLevel::Stale, format!("no input for {t:.1} s")),
-            Some(_) if s.invalid > 0 && s.corrected == 0 => {
-                (HealthLevel::Error, "every sample invalid".into())
+            Some(_) if invalid > 0 && valid == 0 => {
+                (HealthLevel::Error, "every recent sample invalid".into())
             }
-            Some(_) if s.invalid > 0 || share(s.out_of_range) > 0.01 => (
+            Some(_) if invalid > 0 || (valid > 0 && out_of_range * 100 > valid) => (
                 HealthLevel::Warn,
                 format!(
-                    "{} invalid samples, {:.1}% out of gravity tolerance",
-                    s.invalid,
-                    100.0 * share(s.out_of_range)
+                    "{invalid} invalid and {out_of_range} out-of-tolerance samples of {count} since the last report"
                 ),
             ),
             Some(_) => (HealthLevel::Ok, "correcting".into()),
@@ -272,6 +284,15 @@ mod tests {
         assert_eq!(get("invalid_samples"), "2");
         assert_eq!(get("calibration_id"), cal.id());
         assert_eq!(get("input_rate_hz"), "5.0"); // 5 samples since the report at 0 s
+        // A clean window after the bad one: back to OK, the totals stay.
+        live.correct(tilted, 1.5).unwrap();
+        let h = live.health(2.0, None);
+        assert_eq!(h.level, HealthLevel::Ok, "{}", h.message);
+        assert!(
+            h.values
+                .iter()
+                .any(|v| v.0 == "invalid_samples" && v.1 == "2")
+        );
         assert_eq!(live.health(10.0, None).level, HealthLevel::Stale);
     }
 }

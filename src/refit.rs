@@ -93,12 +93,12 @@ pub fn refit(
         let stages: Vec<&str> = [
             Some("efpf"),
             band.tumble.as_ref().map(|_| "tumble"),
-            band.residual_rms.all_stations_g.map(|_| "balance"),
+            band.stage_rms.all_stations_g.map(|_| "balance"),
         ]
         .into_iter()
         .flatten()
         .collect();
-        if let Some(rms) = band.residual_rms.tumble_g
+        if let Some(rms) = band.stage_rms.tumble_g
             && rms > gates.max_residual_g
         {
             return Err(format!(
@@ -112,10 +112,10 @@ pub fn refit(
             "band {:.3}°: {} stations, residual RMS {}, stages {}",
             band.inclination_deg,
             band.stations,
-            band.residual_rms
+            band.stage_rms
                 .tumble_g
                 .map(|r| format!("{r:.2e} g"))
-                .unwrap_or_else(|| format!("{:.2e} g (EF+PF)", band.residual_rms.efpf_g)),
+                .unwrap_or_else(|| format!("{:.2e} g (EF+PF)", band.stage_rms.efpf_g)),
             stages.join("+")
         );
         if !band.notes.is_empty() {

@@ -153,10 +153,10 @@ pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) 
             vec![
                 format!("{:.3}", b.inclination_deg),
                 b.stations.to_string(),
-                format!("{:.3e}", b.residual_rms.efpf_g),
-                opt(b.residual_rms.tumble_g),
-                opt(b.residual_rms.three_point_g),
-                opt(b.residual_rms.all_stations_g),
+                format!("{:.3e}", b.stage_rms.efpf_g),
+                opt(b.stage_rms.tumble_g),
+                opt(b.stage_rms.three_point_g),
+                opt(b.stage_rms.all_stations_g),
                 b.notes.join("; "),
             ]
         })

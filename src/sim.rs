@@ -214,7 +214,13 @@ impl Turntable {
     /// Where the stand ends up for a commanded attitude: (reading, truth).
     pub fn position(&self, commanded: Attitude, rng: &mut Rng) -> (Attitude, Attitude) {
         match *self {
-            Turntable::Ideal => (commanded, commanded),
+            Turntable::Ideal => {
+                let a = Attitude {
+                    inclination: commanded.inclination,
+                    toolface: crate::attitude::wrap_toolface(commanded.toolface),
+                };
+                (a, a)
+            }
             Turntable::Real {
                 encoder_deg,
                 positioning_sigma_deg,

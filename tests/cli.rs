@@ -322,6 +322,7 @@ fn a_band_that_cannot_support_a_stage_says_so() {
 fn help_lists_every_command() {
     let o = tiltcal(&["--help"]);
     let text = String::from_utf8_lossy(&o.stdout);
+    // Each command has its own line in the list: "  name  description".
     for c in [
         "fit",
         "correct",
@@ -329,8 +330,24 @@ fn help_lists_every_command() {
         "evaluate",
         "report",
         "demo",
+        "sequence",
         "benchmark",
     ] {
-        assert!(text.contains(c), "{c} missing from --help");
+        assert!(
+            text.lines()
+                .any(|l| l.trim_start().starts_with(&format!("{c} "))),
+            "{c} missing from the command list of --help:\n{text}"
+        );
     }
+}
+
+#[test]
+fn the_example_calibration_in_params_loads() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/params/example_calibration.yaml"
+    );
+    let cal = CalibrationFile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cal.best_stage(), Stage::Balance.min(cal.best_stage()));
+    assert!(cal.file.bands.len() >= 6, "fitted from the paper's plan");
 }

@@ -25,6 +25,8 @@ fn launch(script: &str, domain: u16, args: &[&str]) -> Proc {
     cmd.arg(format!("{ROOT}/launch_scripts/{script}"))
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env_remove("RMW_IMPLEMENTATION")
         .env("BIN_DIR", bin_dir())
         .stdout(Stdio::piped());
     let mut proc = Proc::spawn(&mut cmd, script);

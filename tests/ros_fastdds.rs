@@ -73,6 +73,8 @@ fn peer(args: &[&str]) -> BTreeMap<String, String> {
     let started = Instant::now();
     let mut child = Command::new(peer_bin())
         .args(args)
+        // Fast DDS would contact a discovery server named here: stay on loopback.
+        .env_remove("ROS_DISCOVERY_SERVER")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tiltcal::attitude::{Attitude, STANDARD_GRAVITY};
+use tiltcal::attitude::STANDARD_GRAVITY;
 use tiltcal::calfile::CalibrationFile;
 use tiltcal::calibration::{Calibration, Stage};
 use tiltcal::journal;
@@ -325,6 +325,11 @@ fn kill_9_of_the_recorder_loses_no_acknowledged_station() {
     let mut peer = Peer::start(131);
     let mut k = 0usize;
     while kills < 20 || acked.len() < 30 {
+        assert!(
+            kills < 60,
+            "only {} stations acknowledged in {kills} rounds",
+            acked.len()
+        );
         let mut tumble = start_tumble(131, &dir, &cal_path);
         std::thread::sleep(Duration::from_millis(300));
         let before_kill = 1 + (rng.uniform01() * 3.0) as usize;
@@ -472,5 +477,4 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
         "{m}"
     );
     assert_eq!(std::fs::read(&cal_path).unwrap(), before);
-    let _ = Attitude::from_degrees(0.0, 0.0);
 }

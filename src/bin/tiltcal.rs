@@ -134,7 +134,7 @@ enum Command {
         #[arg(long, value_enum, default_value = "real")]
         turntable: TurntableArg,
         /// Files only: no nodes, no DDS.
-        #[arg(long)]
+        #[arg(long, conflicts_with_all = ["check", "stride"])]
         offline: bool,
         /// Measure every N-th test position of the plan (live demo).
         #[arg(long, default_value_t = 3)]
@@ -160,20 +160,20 @@ enum Command {
         #[arg(long)]
         journal: Option<PathBuf>,
         /// Seconds to settle before recording (0: the recorder's default).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, value_parser = seconds)]
         settle: f64,
         /// Seconds of data per station (0: the recorder's default).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, value_parser = seconds)]
         duration: f64,
         /// Attempts per station before it is reported as failed.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
         attempts: u32,
         #[arg(long, default_value_t = 0.0)]
         min_inclination_deg: f64,
         #[arg(long, default_value_t = 180.0)]
         max_inclination_deg: f64,
         /// Seconds to wait for the stand to arrive.
-        #[arg(long, default_value_t = 60.0)]
+        #[arg(long, default_value_t = 60.0, value_parser = seconds)]
         move_timeout: f64,
         /// Record only; do not ask for a refit at the end.
         #[arg(long)]
@@ -191,6 +191,14 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+}
+
+/// A duration in seconds on the command line: finite, not negative, at most a day.
+fn seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=86_400.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{text}` is not a number of seconds in [0, 86400]")),
+    }
 }
 
 fn main() {
@@ -297,8 +305,8 @@ fn print_fit_summary(cal: &Calibration) {
             "  band {:8.3}°: {:3} stations, rms efpf {:.2e} tumble {} {}",
             b.inclination_deg,
             b.stations,
-            b.residual_rms.efpf_g,
-            b.residual_rms
+            b.stage_rms.efpf_g,
+            b.stage_rms
                 .tumble_g
                 .map(|v| format!("{v:.2e}"))
                 .unwrap_or_else(|| "-".into()),

@@ -146,6 +146,8 @@ fn seconds_since_rfc3339(created: &str) -> Option<f64> {
 
 /// What the parameter services act on.
 struct Host<'a> {
+    /// Seconds since start, for the diagnostics.
+    now: f64,
     node: &'a Node,
     specs: &'a [ParamSpec],
     live: &'a mut LiveCorrector,
@@ -174,7 +176,7 @@ impl ParameterHost for Host<'_> {
                     LogLevel::Info,
                     &format!("calibration {} from {path}", cal.id()),
                 );
-                self.live.replace(Arc::new(cal), 0.0);
+                self.live.replace(Arc::new(cal), self.now);
             }
             _ => return Err(format!("`{name}` cannot be changed")),
         }
@@ -289,13 +291,19 @@ async fn run(
 
     let (load_tx, mut load_rx) =
         tokio::sync::mpsc::unbounded_channel::<(LoadOrigin, Result<Calibration, String>)>();
-    let load = |origin: LoadOrigin, path: String| {
-        let tx = load_tx.clone();
-        // Read and validate off the sample loop, so no sample waits for the disk.
-        tokio::task::spawn_blocking(move || {
+    // Read and validate off the sample loop, so no sample waits for the disk;
+    // one worker, so loads finish in the order they were asked for.
+    let (work_tx, work_rx) = std::sync::mpsc::channel::<(LoadOrigin, String)>();
+    std::thread::spawn(move || {
+        for (origin, path) in work_rx {
             let result = CalibrationFile::load(&path).map_err(|e| e.to_string());
-            let _ = tx.send((origin, result));
-        });
+            if load_tx.send((origin, result)).is_err() {
+                break;
+            }
+        }
+    });
+    let load = |origin: LoadOrigin, path: String| {
+        let _ = work_tx.send((origin, path));
     };
     let current_path = |node: &Node| match node.get_parameter("calibration_file") {
         Some(ros2_client::ParameterValue::String(p)) => p,
@@ -402,29 +410,29 @@ async fn run(
                 }
             }
             r = get_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 dds::reply(&params.get, id, host.get(req));
             },
             r = set_s.select_next_some() => if let Ok((id, req)) = r {
-                let mut host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let mut host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 let resp = host.set(req);
                 dds::reply(&params.set, id, resp);
             },
             r = atomic_s.select_next_some() => if let Ok((id, req)) = r {
-                let mut host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let mut host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 let resp = host.set_atomically(req);
                 dds::reply(&params.set_atomically, id, resp);
             },
             r = list_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 dds::reply(&params.list, id, host.list(req));
             },
             r = describe_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 dds::reply(&params.describe, id, host.describe(req));
             },
             r = types_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
+                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
                 dds::reply(&params.types, id, host.types(req));
             },
             _ = diag_tick.tick().fuse() => {

@@ -219,7 +219,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
     };
     let start = Attitude::from_degrees(
         startup.number("start_inclination_deg"),
-        startup.number("start_toolface_deg"),
+        startup.number("start_toolface_deg").rem_euclid(360.0),
     );
     let mut stand_params = (
         startup.number("slew_rate_deg_s"),

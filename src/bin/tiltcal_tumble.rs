@@ -226,8 +226,16 @@ struct RefitJob {
 /// Runs off the sample loop: fit, gates, then the files. Nothing on disk
 /// changes unless every gate passed.
 fn run_refit(job: RefitJob) -> Result<(String, String), String> {
+    // The active calibration is what the new one must not be worse than: a
+    // file that is there but unreadable refuses the refit rather than skip the gate.
     let active = if job.calibration_file.exists() {
-        CalibrationFile::load(&job.calibration_file.display().to_string()).ok()
+        Some(
+            CalibrationFile::load(&job.calibration_file.display().to_string()).map_err(|e| {
+                format!(
+                    "refused: the active calibration cannot be read, so it cannot be compared: {e}"
+                )
+            })?,
+        )
     } else {
         None
     };
@@ -416,6 +424,8 @@ async fn run(
     let mut recording: Option<(RmwRequestId, Recording, String)> = None;
     let mut refit_running = false;
     let mut last_refit = String::from("none");
+    // What last went wrong (a journal write, a refused refit), for diagnostics.
+    let mut problem: Option<String> = None;
     let mut last_reference: Option<StandReference> = None;
     let (refit_tx, mut refit_rx) =
         tokio::sync::mpsc::unbounded_channel::<(RmwRequestId, Result<(String, String), String>)>();
@@ -530,6 +540,7 @@ async fn run(
                                 count: recorded.averaged.len() as u32,
                             },
                             Err(e) => {
+                                problem = Some(format!("journal write failed: {e}"));
                                 logger.log(&node, LogLevel::Error, &format!("journal write failed: {e}"));
                                 refused(format!("not recorded: journal write failed: {e}"))
                             }
@@ -578,8 +589,14 @@ async fn run(
                         }
                         (true, summary)
                     }
-                    Err(reason) => (false, reason),
+                    Err(reason) => {
+                        problem = Some(format!("last refit refused: {reason}"));
+                        (false, reason)
+                    }
                 };
+                if success {
+                    problem = None;
+                }
                 logger.log(&node, if success { LogLevel::Info } else { LogLevel::Warn }, &format!("refit: {message}"));
                 last_refit = message.clone();
                 dds::reply(&refit_srv, id, TriggerResponse { success, message });
@@ -632,9 +649,9 @@ async fn run(
             },
             _ = diag_tick.tick().fuse() => {
                 let status = DiagnosticStatus {
-                    level: level::OK,
+                    level: if problem.is_some() { level::WARN } else { level::OK },
                     name: format!("{}: recording", logger.name),
-                    message: if recording.is_some() { "recording a station".into() } else if refit_running { "refitting".into() } else { "idle".into() },
+                    message: if let Some(p) = &problem { p.clone() } else if recording.is_some() { "recording a station".into() } else if refit_running { "refitting".into() } else { "idle".into() },
                     hardware_id: settings.tool_serial.clone(),
                     values: vec![
                         KeyValue { key: "session".into(), value: session.to_string() },

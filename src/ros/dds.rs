@@ -385,25 +385,6 @@ pub trait ParameterHost {
     }
 }
 
-/// Serves whatever request is waiting on each parameter service, if any
-/// (non-blocking; call it when any of them signals).
-pub fn serve_parameters(host: &mut impl ParameterHost, s: &ParameterServices) {
-    fn each<Req: ros2_client::Message + Clone + 'static, Resp: ros2_client::Message + 'static>(
-        server: &Server<Req, Resp>,
-        mut handle: impl FnMut(Req) -> Resp,
-    ) {
-        while let Ok(Some((id, req))) = server.receive_request() {
-            reply(server, id, handle(req));
-        }
-    }
-    each(&s.get, |r| host.get(r));
-    each(&s.types, |r| host.types(r));
-    each(&s.list, |r| host.list(r));
-    each(&s.describe, |r| host.describe(r));
-    each(&s.set, |r| host.set(r));
-    each(&s.set_atomically, |r| host.set_atomically(r));
-}
-
 /// Sends a reply, logging (not failing) if the transport refuses.
 pub fn reply<Req: ros2_client::Message + 'static, Resp: ros2_client::Message + 'static>(
     server: &Server<Req, Resp>,

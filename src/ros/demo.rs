@@ -12,8 +12,7 @@ use crate::attitude::STANDARD_GRAVITY;
 use crate::calfile::CalibrationFile;
 use crate::evaluate::{Angle, Evaluation, Method, TestRow};
 use crate::plan::Plan;
-use crate::rng::Rng;
-use crate::sim::{ErrorModel, SensorTruth};
+use crate::sim::SensorTruth;
 use crate::stand::StandLimits;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -65,9 +64,11 @@ impl Drop for NodeProc {
 /// A domain with no DDS participant on 127.0.0.1: probed by binding the
 /// discovery ports of its first participant indices.
 pub fn free_domain(candidates: impl IntoIterator<Item = u16>) -> Option<u16> {
-    candidates.into_iter().find(|&d| {
-        (0..4)
-            .all(|i| std::net::UdpSocket::bind(("127.0.0.1", 7400 + 250 * d + 10 + 2 * i)).is_ok())
+    candidates.into_iter().filter(|&d| d <= 232).find(|&d| {
+        (0..4u32).all(|i| {
+            let port = 7400 + 250 * u32::from(d) + 10 + 2 * i;
+            std::net::UdpSocket::bind(("127.0.0.1", port as u16)).is_ok()
+        })
     })
 }
 
@@ -135,8 +136,12 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
     let dir = &options.output_dir;
     let _ = std::fs::remove_dir_all(dir.join("sessions"));
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let domain = match std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse::<u16>().ok()) {
-        Some(d) => free_domain([d]).ok_or_else(|| {
+    let given = std::env::var("ROS_DOMAIN_ID")
+        .ok()
+        .filter(|d| !d.trim().is_empty());
+    let domain = match given.map(|_| RosEnv::from_env(|k| std::env::var(k).ok()).map(|e| e.domain_id)) {
+        Some(Err(e)) => return Err(e.to_string()),
+        Some(Ok(d)) => free_domain([d]).ok_or_else(|| {
             format!("ROS_DOMAIN_ID={d} is in use by another DDS participant on this host (another demo?); unset it to pick a free one")
         })?,
         None => free_domain(60..100).ok_or("every domain 60..99 has DDS participants on this host: stop another demo first")?,
@@ -149,16 +154,15 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
     let now = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
     std::fs::write(&cal_path, CalibrationFile::identity(&now, 1e-5).to_yaml())
         .map_err(|e| format!("{}: {e}", cal_path.display()))?;
-    let p = |s: String| s;
     let sim = spawn(
         &options.bin_dir,
         "tiltcal_sim",
         domain,
         &[
             "-p".into(),
-            p(format!("seed:={}", options.seed)),
+            format!("seed:={}", options.seed),
             "-p".into(),
-            p(format!("turntable:={}", options.turntable)),
+            format!("turntable:={}", options.turntable),
             "-p".into(),
             "rate_hz:=400.0".into(),
             "-p".into(),
@@ -168,7 +172,7 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
             "-p".into(),
             "settle_time_s:=0.02".into(),
             "-p".into(),
-            p(format!("truth_file:={}", dir.join("truth.yaml").display())),
+            format!("truth_file:={}", dir.join("truth.yaml").display()),
         ],
         dir,
     )?;
@@ -211,7 +215,17 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
         .build()
         .map_err(|e| e.to_string())?;
     let local = tokio::task::LocalSet::new();
-    let result = local.block_on(&runtime, drive(options, &env, &cal_path));
+    // Ctrl-C or SIGTERM ends the demo through the same path as an error, so
+    // the nodes' guards stop them.
+    let result = local.block_on(&runtime, async {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .map_err(|e| e.to_string())?;
+        tokio::select! {
+            r = drive(options, &env, &cal_path) => r,
+            _ = tokio::signal::ctrl_c() => Err("interrupted".to_string()),
+            _ = term.recv() => Err("terminated".to_string()),
+        }
+    });
     drop((correct, tumble, sim));
     eprintln!("tiltcal demo: every process it started is stopped");
     result
@@ -340,9 +354,12 @@ async fn drive(
         ));
     }
 
-    // The floor: the simulator's own sensor, drawn from the same seed, on the same samples.
-    let mut rng = Rng::new(options.seed);
-    let sensor = SensorTruth::draw(&ErrorModel::default(), &mut rng);
+    // The floor: the simulator's own sensor (its truth file), on the same samples.
+    let truth_path = options.output_dir.join("truth.yaml");
+    let sensor: SensorTruth = std::fs::read_to_string(&truth_path)
+        .map_err(|e| e.to_string())
+        .and_then(|t| serde_yaml::from_str(&t).map_err(|e| e.to_string()))
+        .map_err(|e| format!("{}: {e}", truth_path.display()))?;
     let mut ev = Evaluation::default();
     let add = |ev: &mut Evaluation, samples: &[LiveSample], after: bool| {
         for s in samples {

@@ -152,8 +152,18 @@ pub async fn run(
                 sample_count: options.sample_count,
                 duration: options.duration_s,
             };
-            let timeout =
-                Duration::from_secs_f64(options.settle_time_s + options.duration_s + 10.0);
+            // 0 means the recorder's default, which we do not know: allow for long ones.
+            let settle = if options.settle_time_s > 0.0 {
+                options.settle_time_s
+            } else {
+                60.0
+            };
+            let data = if options.duration_s > 0.0 {
+                options.duration_s
+            } else {
+                600.0
+            };
+            let timeout = Duration::from_secs_f64(settle + data + 10.0);
             match services.record.call(&client.node, request, timeout).await {
                 Ok(r) if r.success => {
                     last_spread = Some(r.spread.iter().cloned().fold(0.0, f64::max));
