@@ -327,57 +327,78 @@ fn main() {
     if !part("latency") {
         return;
     }
-    println!("DDS on 127.0.0.1, domain {DOMAIN}, reliable both ways, {seconds} s per run");
+    println!(
+        "DDS on 127.0.0.1, domain {DOMAIN}, reliable both ways, {seconds} s per process and rate, in 3 alternating rounds"
+    );
     println!(
         "{:<16} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>6} {:>8}",
         "process", "rate", "sent", "lost", "p50 µs", "p99 µs", "max µs", "CPU", "RSS MiB"
     );
-    let mut p99 = std::collections::HashMap::new();
+    let mut p99: std::collections::HashMap<(&str, u32), Vec<f64>> =
+        std::collections::HashMap::new();
     let mut rss_node: f64 = 0.0;
+    // Rounds alternate relay and node so that both see the same machine; the
+    // medians over rounds are compared (the machine is noisy).
+    let rounds = 3;
+    let per_run = seconds / rounds as f64;
     for rate in [1000.0, 10_000.0] {
-        for which in ["relay", "tiltcal_correct"] {
-            let proc = if which == "relay" {
-                start(Command::new(std::env::current_exe().unwrap()).arg("relay"))
-            } else {
-                start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
-                    "--ros-args",
-                    "-p",
-                    &format!("calibration_file:={cal}"),
-                    "-p",
-                    "input_reliable:=true",
-                    "-p",
-                    &format!("input_depth:={DEPTH}"),
-                    "-p",
-                    &format!("output_depth:={DEPTH}"),
-                    "--log-level",
-                    "warn",
-                ]))
-            };
-            let r = run(proc.0.id(), &samples, rate, seconds);
-            println!(
-                "{:<16} {:>5.0}Hz {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>5.1}% {:>8.1}",
-                which,
-                rate,
-                r.sent,
-                r.sent - r.received,
-                r.p50_us,
-                r.p99_us,
-                r.max_us,
-                100.0 * r.cpu_share,
-                r.rss_mib
-            );
-            p99.insert((which, rate as u32), r.p99_us);
-            if which == "tiltcal_correct" {
-                rss_node = rss_node.max(r.rss_mib);
+        for round in 0..rounds {
+            for which in ["relay", "tiltcal_correct"] {
+                let proc = if which == "relay" {
+                    start(Command::new(std::env::current_exe().unwrap()).arg("relay"))
+                } else {
+                    start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
+                        "--ros-args",
+                        "-p",
+                        &format!("calibration_file:={cal}"),
+                        "-p",
+                        "input_reliable:=true",
+                        "-p",
+                        &format!("input_depth:={DEPTH}"),
+                        "-p",
+                        &format!("output_depth:={DEPTH}"),
+                        "--log-level",
+                        "warn",
+                    ]))
+                };
+                let r = run(proc.0.id(), &samples, rate, per_run);
+                println!(
+                    "{:<16} {:>5.0}Hz {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>5.1}% {:>8.1}  (round {})",
+                    which,
+                    rate,
+                    r.sent,
+                    r.sent - r.received,
+                    r.p50_us,
+                    r.p99_us,
+                    r.max_us,
+                    100.0 * r.cpu_share,
+                    r.rss_mib,
+                    round + 1
+                );
+                p99.entry((which, rate as u32))
+                    .or_insert_with(Vec::new)
+                    .push(r.p99_us);
+                if which == "tiltcal_correct" {
+                    rss_node = rss_node.max(r.rss_mib);
+                }
+                drop(proc);
+                std::thread::sleep(Duration::from_secs(1));
             }
-            drop(proc);
-            std::thread::sleep(Duration::from_secs(1));
         }
     }
+    let median = |v: &Vec<f64>| {
+        let mut v = v.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     for rate in [1000u32, 10_000] {
+        let (node, relay) = (
+            median(&p99[&("tiltcal_correct", rate)]),
+            median(&p99[&("relay", rate)]),
+        );
         println!(
-            "p99 tiltcal_correct / relay at {rate} Hz: {:.2} (target <= 1.2)",
-            p99[&("tiltcal_correct", rate)] / p99[&("relay", rate)]
+            "median p99 over {rounds} rounds at {rate} Hz: tiltcal_correct {node:.0} µs, relay {relay:.0} µs, ratio {:.2} (target <= 1.2)",
+            node / relay
         );
     }
     println!("largest RSS of tiltcal_correct: {rss_node:.1} MiB (target < 30)");

@@ -184,6 +184,90 @@ impl ParameterHost for Host<'_> {
     }
 }
 
+/// Invalid samples are logged at most once a second, with the count since.
+#[derive(Default)]
+struct InvalidLog {
+    last: Option<Instant>,
+    since: u64,
+}
+
+/// Where a corrected sample goes.
+struct Outputs<'a> {
+    attitude: &'a ros2_client::Publisher<Attitude>,
+    corrected: &'a ros2_client::Publisher<Imu>,
+    frame_id: &'a str,
+    logger: &'a Logger,
+    node: &'a Node,
+    invalid: &'a mut InvalidLog,
+}
+
+impl Outputs<'_> {
+    /// Corrects one sample and publishes `attitude` and `imu/data_corrected`.
+    fn sample(&mut self, live: &mut LiveCorrector, imu: Imu, now: f64) {
+        let a = &imu.linear_acceleration;
+        match live.correct([a.x, a.y, a.z], now) {
+            Ok(out) => {
+                let mut header = imu.header.clone();
+                if !self.frame_id.is_empty() {
+                    header.frame_id = self.frame_id.to_string();
+                }
+                let c = &out.corrected;
+                let attitude = Attitude {
+                    header: header.clone(),
+                    inclination: c.attitude.inclination,
+                    toolface: c.attitude.toolface,
+                    gravity: c.gravity_mps2(),
+                    inclination_sigma: out.inclination_sigma,
+                    toolface_sigma: out.toolface_sigma,
+                    band: c.band,
+                    quadrant: c.quadrant,
+                    stage: c.stage as u8,
+                    status: out.status as u8,
+                    calibration_id: live.calibration().id().to_string(),
+                };
+                if let Err(e) = self.attitude.publish(attitude) {
+                    self.logger.log(
+                        self.node,
+                        LogLevel::Warn,
+                        &format!("cannot publish attitude: {e:?}"),
+                    );
+                }
+                let mut corrected = imu;
+                corrected.header = header;
+                corrected.linear_acceleration = Vector3 {
+                    x: out.accel_mps2[0],
+                    y: out.accel_mps2[1],
+                    z: out.accel_mps2[2],
+                };
+                corrected.orientation_covariance[0] = -1.0;
+                let _ = self.corrected.publish(corrected);
+            }
+            Err(reason) => {
+                let log = &mut *self.invalid;
+                log.since += 1;
+                if log
+                    .last
+                    .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+                {
+                    self.logger.log(
+                        self.node,
+                        LogLevel::Warn,
+                        &format!(
+                            "dropped {} invalid sample(s): {} (stamp {}.{:09})",
+                            log.since,
+                            reason.reason(),
+                            imu.header.stamp.sec,
+                            imu.header.stamp.nanosec
+                        ),
+                    );
+                    log.last = Some(Instant::now());
+                    log.since = 0;
+                }
+            }
+        }
+    }
+}
+
 enum LoadOrigin {
     Service(ros2_client::RmwRequestId),
     Announcement(String),
@@ -322,55 +406,19 @@ async fn run(
     let mut list_s = params.list.receive_request_stream();
     let mut describe_s = params.describe.receive_request_stream();
     let mut types_s = params.types.receive_request_stream();
-    let mut last_invalid_log: Option<Instant> = None;
-    let mut invalid_since_log = 0u64;
+    let mut invalid = InvalidLog::default();
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
 
     loop {
         futures::select! {
             sample = imu_stream.select_next_some() => {
                 let Ok((imu, _info)) = sample else { continue };
-                let a = &imu.linear_acceleration;
-                match live.correct([a.x, a.y, a.z], now()) {
-                    Ok(out) => {
-                        let mut header = imu.header.clone();
-                        if !frame_id.is_empty() {
-                            header.frame_id = frame_id.clone();
-                        }
-                        let c = &out.corrected;
-                        let attitude = Attitude {
-                            header: header.clone(),
-                            inclination: c.attitude.inclination,
-                            toolface: c.attitude.toolface,
-                            gravity: c.gravity_mps2(),
-                            inclination_sigma: out.inclination_sigma,
-                            toolface_sigma: out.toolface_sigma,
-                            band: c.band,
-                            quadrant: c.quadrant,
-                            stage: c.stage as u8,
-                            status: out.status as u8,
-                            calibration_id: live.calibration().id().to_string(),
-                        };
-                        if let Err(e) = attitude_pub.publish(attitude) {
-                            logger.log(&node, LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
-                        }
-                        let mut corrected = imu;
-                        corrected.header = header;
-                        corrected.linear_acceleration = Vector3 { x: out.accel_mps2[0], y: out.accel_mps2[1], z: out.accel_mps2[2] };
-                        corrected.orientation_covariance[0] = -1.0;
-                        let _ = corrected_pub.publish(corrected);
-                    }
-                    Err(reason) => {
-                        invalid_since_log += 1;
-                        // At most one line a second, with the count since the last.
-                        if last_invalid_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
-                            logger.log(&node, LogLevel::Warn, &format!(
-                                "dropped {invalid_since_log} invalid sample(s): {} (stamp {}.{:09})",
-                                reason.reason(), imu.header.stamp.sec, imu.header.stamp.nanosec));
-                            last_invalid_log = Some(Instant::now());
-                            invalid_since_log = 0;
-                        }
-                    }
+                let mut out = Outputs { attitude: &attitude_pub, corrected: &corrected_pub, frame_id: &frame_id, logger: &logger, node: &node, invalid: &mut invalid };
+                out.sample(&mut live, imu, now());
+                // Whatever else has queued up is corrected now, without a round
+                // through the select: under load that is most of the input.
+                while let Ok(Some((imu, _))) = imu_sub.take() {
+                    out.sample(&mut live, imu, now());
                 }
             }
             request = reload_stream.select_next_some() => {
