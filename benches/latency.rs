@@ -375,9 +375,7 @@ fn main() {
                     r.rss_mib,
                     round + 1
                 );
-                p99.entry((which, rate as u32))
-                    .or_insert_with(Vec::new)
-                    .push(r.p99_us);
+                p99.entry((which, rate as u32)).or_default().push(r.p99_us);
                 if which == "tiltcal_correct" {
                     rss_node = rss_node.max(r.rss_mib);
                 }
