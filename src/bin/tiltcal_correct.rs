@@ -400,12 +400,7 @@ async fn run(
     let mut imu_stream = Box::pin(imu_sub.async_stream());
     let mut updated_stream = Box::pin(updated_sub.async_stream());
     let mut reload_stream = reload.receive_request_stream();
-    let mut get_s = params.get.receive_request_stream();
-    let mut set_s = params.set.receive_request_stream();
-    let mut atomic_s = params.set_atomically.receive_request_stream();
-    let mut list_s = params.list.receive_request_stream();
-    let mut describe_s = params.describe.receive_request_stream();
-    let mut types_s = params.types.receive_request_stream();
+    let mut param_s = params.requests();
     let mut invalid = InvalidLog::default();
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
 
@@ -457,32 +452,10 @@ async fn run(
                     dds::reply(&reload, id, TriggerResponse { success, message });
                 }
             }
-            r = get_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                dds::reply(&params.get, id, host.get(req));
-            },
-            r = set_s.select_next_some() => if let Ok((id, req)) = r {
+            r = param_s.select_next_some() => {
                 let mut host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                let resp = host.set(req);
-                dds::reply(&params.set, id, resp);
-            },
-            r = atomic_s.select_next_some() => if let Ok((id, req)) = r {
-                let mut host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                let resp = host.set_atomically(req);
-                dds::reply(&params.set_atomically, id, resp);
-            },
-            r = list_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                dds::reply(&params.list, id, host.list(req));
-            },
-            r = describe_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                dds::reply(&params.describe, id, host.describe(req));
-            },
-            r = types_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { now: now(), node: &node, specs: &specs, live: &mut live, frame_id: &mut frame_id, logger: &logger };
-                dds::reply(&params.types, id, host.types(req));
-            },
+                params.serve(&mut host, r);
+            }
             _ = diag_tick.tick().fuse() => {
                 let health = live.health(now(), seconds_since_rfc3339(&live.calibration().file.created));
                 let status = DiagnosticStatus {

@@ -298,12 +298,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
         .map_err(|e| format!("SIGTERM handler: {e}"))?;
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
     let mut move_s = move_srv.receive_request_stream();
-    let mut get_s = params.get.receive_request_stream();
-    let mut set_s = params.set.receive_request_stream();
-    let mut list_s = params.list.receive_request_stream();
-    let mut describe_s = params.describe.receive_request_stream();
-    let mut types_s = params.types.receive_request_stream();
-    let mut atomic_s = params.set_atomically.receive_request_stream();
+    let mut param_s = params.requests();
     let reference = |a: Attitude, settled: bool| StandReference {
         header: Header {
             stamp: now_stamp(),
@@ -361,32 +356,10 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
                     Err(reason) => dds::reply(&move_srv, id, refuse(format!("refused: {reason}"))),
                 }
             }
-            r = get_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                dds::reply(&params.get, id, host.get(req));
-            },
-            r = set_s.select_next_some() => if let Ok((id, req)) = r {
+            r = param_s.select_next_some() => {
                 let mut host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                let resp = host.set(req);
-                dds::reply(&params.set, id, resp);
-            },
-            r = atomic_s.select_next_some() => if let Ok((id, req)) = r {
-                let mut host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                let resp = host.set_atomically(req);
-                dds::reply(&params.set_atomically, id, resp);
-            },
-            r = list_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                dds::reply(&params.list, id, host.list(req));
-            },
-            r = describe_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                dds::reply(&params.describe, id, host.describe(req));
-            },
-            r = types_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
-                dds::reply(&params.types, id, host.types(req));
-            },
+                params.serve(&mut host, r);
+            }
             _ = ctrl_c => {
                 logger.log(&node, LogLevel::Info, "interrupted, leaving DDS");
                 break;

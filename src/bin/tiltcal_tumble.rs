@@ -440,12 +440,7 @@ async fn run(
     let mut record_s = record.receive_request_stream();
     let mut refit_s = refit_srv.receive_request_stream();
     let mut clear_s = clear.receive_request_stream();
-    let mut get_s = params.get.receive_request_stream();
-    let mut set_s = params.set.receive_request_stream();
-    let mut atomic_s = params.set_atomically.receive_request_stream();
-    let mut list_s = params.list.receive_request_stream();
-    let mut describe_s = params.describe.receive_request_stream();
-    let mut types_s = params.types.receive_request_stream();
+    let mut param_s = params.requests();
 
     let refused = |message: String| RecordStationResponse {
         success: false,
@@ -621,32 +616,10 @@ async fn run(
                 logger.log(&node, LogLevel::Info, &response.message);
                 dds::reply(&clear, id, response);
             }
-            r = get_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, settings: &mut settings };
-                dds::reply(&params.get, id, host.get(req));
-            },
-            r = set_s.select_next_some() => if let Ok((id, req)) = r {
+            r = param_s.select_next_some() => {
                 let mut host = Host { node: &node, specs: &specs, settings: &mut settings };
-                let resp = host.set(req);
-                dds::reply(&params.set, id, resp);
-            },
-            r = atomic_s.select_next_some() => if let Ok((id, req)) = r {
-                let mut host = Host { node: &node, specs: &specs, settings: &mut settings };
-                let resp = host.set_atomically(req);
-                dds::reply(&params.set_atomically, id, resp);
-            },
-            r = list_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, settings: &mut settings };
-                dds::reply(&params.list, id, host.list(req));
-            },
-            r = describe_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, settings: &mut settings };
-                dds::reply(&params.describe, id, host.describe(req));
-            },
-            r = types_s.select_next_some() => if let Ok((id, req)) = r {
-                let host = Host { node: &node, specs: &specs, settings: &mut settings };
-                dds::reply(&params.types, id, host.types(req));
-            },
+                params.serve(&mut host, r);
+            }
             _ = diag_tick.tick().fuse() => {
                 let status = DiagnosticStatus {
                     level: if problem.is_some() { level::WARN } else { level::OK },

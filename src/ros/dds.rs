@@ -417,3 +417,60 @@ where
     )
     .map_err(|e| format!("service {absolute_name}: {e}"))
 }
+
+/// One request to any of the parameter services.
+pub enum ParamRequest {
+    Get(RmwRequestId, GetParametersRequest),
+    Set(RmwRequestId, SetParametersRequest),
+    SetAtomically(RmwRequestId, SetParametersRequest),
+    List(RmwRequestId, ListParametersRequest),
+    Describe(RmwRequestId, DescribeParametersRequest),
+    Types(RmwRequestId, GetParameterTypesRequest),
+}
+
+impl ParameterServices {
+    /// The requests of all six services as one stream, for one select arm.
+    pub fn requests(&self) -> impl futures::stream::FusedStream<Item = ParamRequest> + Unpin + '_ {
+        use futures::StreamExt;
+        fn each<'a, Req, Resp>(
+            server: &'a Server<Req, Resp>,
+            wrap: fn(RmwRequestId, Req) -> ParamRequest,
+        ) -> futures::stream::LocalBoxStream<'a, ParamRequest>
+        where
+            Req: ros2_client::Message + Clone + 'static,
+            Resp: ros2_client::Message + 'static,
+        {
+            server
+                .receive_request_stream()
+                .filter_map(move |r| async move { r.ok().map(|(id, req)| wrap(id, req)) })
+                .boxed_local()
+        }
+        futures::stream::select_all([
+            each(&self.get, ParamRequest::Get),
+            each(&self.set, ParamRequest::Set),
+            each(&self.set_atomically, ParamRequest::SetAtomically),
+            each(&self.list, ParamRequest::List),
+            each(&self.describe, ParamRequest::Describe),
+            each(&self.types, ParamRequest::Types),
+        ])
+        .fuse()
+    }
+
+    /// Answers one request with what `host` says.
+    pub fn serve(&self, host: &mut impl ParameterHost, request: ParamRequest) {
+        match request {
+            ParamRequest::Get(id, r) => reply(&self.get, id, host.get(r)),
+            ParamRequest::Set(id, r) => {
+                let resp = host.set(r);
+                reply(&self.set, id, resp)
+            }
+            ParamRequest::SetAtomically(id, r) => {
+                let resp = host.set_atomically(r);
+                reply(&self.set_atomically, id, resp)
+            }
+            ParamRequest::List(id, r) => reply(&self.list, id, host.list(r)),
+            ParamRequest::Describe(id, r) => reply(&self.describe, id, host.describe(r)),
+            ParamRequest::Types(id, r) => reply(&self.types, id, host.types(r)),
+        }
+    }
+}
