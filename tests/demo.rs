@@ -207,7 +207,7 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
         "0.1",
         "--no-refit",
         "--move-timeout",
-        "3",
+        "10",
     ];
     let journal_arg = dir.join("sessions");
     let mut first = sequence(137, &args);

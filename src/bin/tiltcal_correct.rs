@@ -12,7 +12,7 @@ use tiltcal::live::{LiveCorrector, LiveSettings};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Logger, Startup, as_f64, now_stamp};
+use tiltcal::ros::node::{Logger, Startup, as_f64, now_stamp, run_or_exit, start_node};
 
 const NODE: &str = "tiltcal_correct";
 
@@ -125,15 +125,7 @@ fn main() {
         eprintln!("{NODE}: error: {e}");
         std::process::exit(1)
     });
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let local = tokio::task::LocalSet::new();
-    if let Err(e) = local.block_on(&runtime, run(startup, specs, calibration)) {
-        eprintln!("{NODE}: error: {e}");
-        std::process::exit(1);
-    }
+    run_or_exit(NODE, run(startup, specs, calibration));
 }
 
 fn seconds_since_rfc3339(created: &str) -> Option<f64> {
@@ -279,13 +271,7 @@ async fn run(
     calibration: Calibration,
 ) -> Result<(), String> {
     let (ros, env) = (&startup.args, &startup.env);
-    let context = dds::context(env)?;
-    let mut node = context
-        .new_node(dds::node_name(ros)?, startup.node_options())
-        .map_err(|e| format!("node: {e}"))?;
-    let logger = Logger::new(ros);
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
-    tokio::task::spawn_local(spinner.spin());
+    let (_context, mut node, logger) = start_node(&startup)?;
 
     let mapping = dds::service_mapping(env);
     let e = |e: ros2_client::CreateError| e.to_string();

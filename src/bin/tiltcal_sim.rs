@@ -11,7 +11,7 @@ use tiltcal::rng::Rng;
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Logger, Startup, now_stamp};
+use tiltcal::ros::node::{Startup, now_stamp, run_or_exit, start_node};
 use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
 use tiltcal::stand::{Stand, StandLimits};
 
@@ -181,15 +181,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let local = tokio::task::LocalSet::new();
-    if let Err(e) = local.block_on(&runtime, run(startup, specs, turntable)) {
-        eprintln!("{NODE}: error: {e}");
-        std::process::exit(1);
-    }
+    run_or_exit(NODE, run(startup, specs, turntable));
 }
 
 async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> Result<(), String> {
@@ -228,13 +220,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
     let mut stand = Stand::new(turntable, stand_params.0, stand_params.1, limits, start);
     let mut frame_id = startup.string("frame_id");
 
-    let context = dds::context(env)?;
-    let mut node = context
-        .new_node(dds::node_name(ros)?, startup.node_options())
-        .map_err(|e| format!("node: {e}"))?;
-    let logger = Logger::new(ros);
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
-    tokio::task::spawn_local(spinner.spin());
+    let (_context, mut node, logger) = start_node(&startup)?;
     let mapping = dds::service_mapping(env);
     let e = |e: ros2_client::CreateError| e.to_string();
     let rate = startup.number("rate_hz");

@@ -16,7 +16,7 @@ use tiltcal::refit::{self, RefitGates};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Logger, Startup, as_f64, now_stamp};
+use tiltcal::ros::node::{Startup, as_f64, now_stamp, run_or_exit, start_node};
 
 const NODE: &str = "tiltcal_tumble";
 
@@ -159,15 +159,7 @@ fn main() {
             eprintln!("{NODE}: error: {e}");
             std::process::exit(1)
         });
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let local = tokio::task::LocalSet::new();
-    if let Err(e) = local.block_on(&runtime, run(startup, specs, session, journal, warnings)) {
-        eprintln!("{NODE}: error: {e}");
-        std::process::exit(1);
-    }
+    run_or_exit(NODE, run(startup, specs, session, journal, warnings));
 }
 
 /// Settings the parameter services may change.
@@ -296,13 +288,7 @@ async fn run(
     warnings: Vec<String>,
 ) -> Result<(), String> {
     let (ros, env) = (&startup.args, &startup.env);
-    let context = dds::context(env)?;
-    let mut node = context
-        .new_node(dds::node_name(ros)?, startup.node_options())
-        .map_err(|e| format!("node: {e}"))?;
-    let logger = Logger::new(ros);
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
-    tokio::task::spawn_local(spinner.spin());
+    let (_context, mut node, logger) = start_node(&startup)?;
     for w in &warnings {
         logger.log(&node, LogLevel::Warn, &format!("journal: {w}"));
     }

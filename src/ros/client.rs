@@ -102,15 +102,28 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> Service<Req, Resp>
     /// resent: the services of tiltcal answer when the work is done.
     pub async fn call(&self, node: &Node, request: Req, timeout: Duration) -> Result<Resp, String> {
         if !self.ready.get() {
-            tokio::time::timeout(timeout, self.client.wait_for_service(node))
+            // Asked again every half second: ros2-client's wait reads graph
+            // events from a small channel, and under load the one it waits
+            // for can be dropped; a new wait starts from the current matches.
+            let deadline = tokio::time::Instant::now() + timeout;
+            loop {
+                if tokio::time::timeout(
+                    Duration::from_millis(500),
+                    self.client.wait_for_service(node),
+                )
                 .await
-                .map_err(|_| {
-                    format!(
+                .is_ok()
+                {
+                    break;
+                }
+                if tokio::time::Instant::now() >= deadline {
+                    return Err(format!(
                         "{}: no server within {:.0} s",
                         self.name,
                         timeout.as_secs_f64()
-                    )
-                })?;
+                    ));
+                }
+            }
             // The server may not yet have matched our reply reader.
             tokio::time::sleep(Duration::from_millis(300)).await;
             self.ready.set(true);

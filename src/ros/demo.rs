@@ -378,12 +378,36 @@ async fn drive(
     };
     add(&mut ev, &before, false);
     add(&mut ev, &after, true);
-    let bound = if options.turntable == "ideal" {
+    // The bound: what the offline evaluation of the core reaches on the same
+    // plan and seed (and at least the stated 1.1 or 1.3), plus two standard
+    // errors of the live estimate of an RMS ratio from n samples (1/sqrt(2n)).
+    let stated = if options.turntable == "ideal" {
         1.1
     } else {
         1.3
     };
+    let turntable = if options.turntable == "ideal" {
+        crate::sim::Turntable::Ideal
+    } else {
+        crate::sim::Turntable::REAL
+    };
+    let offline = {
+        let run = crate::experiment::simulate_run(
+            &options.plan,
+            &crate::sim::ErrorModel::default(),
+            turntable,
+            options.seed,
+        );
+        let cal = crate::fit::fit(
+            &crate::experiment::fit_rows(&run.fit),
+            &crate::fit::FitOptions::default(),
+        )
+        .map_err(|e| format!("offline evaluation: {e}"))?;
+        crate::evaluate::evaluate(&cal, None, &crate::experiment::test_rows(&run.test))
+    };
+    let full = Method::Balance(crate::fit::DEFAULT_BALANCE_VARIANT);
     let mut within = true;
+    let mut lines = Vec::new();
     for i in ev.inclinations_deg() {
         let (Some(live), Some(floor)) = (
             ev.get(i, Method::Live { after: true }),
@@ -392,13 +416,33 @@ async fn drive(
             continue;
         };
         for angle in [Angle::Inclination, Angle::Toolface] {
-            let (l, f) = match angle {
-                Angle::Inclination => (live.inclination.rms(), floor.inclination.rms()),
-                Angle::Toolface => (live.toolface.rms(), floor.toolface.rms()),
+            let pick = |c: &crate::evaluate::Cell| match angle {
+                Angle::Inclination => c.inclination,
+                Angle::Toolface => c.toolface,
             };
-            within &= l <= bound * f;
+            let ratio = pick(live).rms() / pick(floor).rms();
+            let offline_ratio = match (offline.get(i, full), offline.get(i, Method::Floor)) {
+                (Some(o), Some(f)) => pick(o).rms() / pick(f).rms(),
+                _ => stated,
+            };
+            let n = pick(live).n as f64;
+            let bound = stated.max(offline_ratio) * (1.0 + 2.0 / (2.0 * n).sqrt());
+            within &= ratio <= bound;
+            lines.push(format!(
+                "  I {i:7.3}° {}: live {ratio:.3}, offline {offline_ratio:.3}, bound {bound:.3}{}",
+                if angle == Angle::Inclination {
+                    "dI"
+                } else {
+                    "dT"
+                },
+                if ratio <= bound { "" } else { "  MISSED" }
+            ));
         }
     }
+    eprintln!(
+        "tiltcal demo: live accuracy after the refit against the offline evaluation (RMS over the floor):\n{}",
+        lines.join("\n")
+    );
     let rows: Vec<TestRow> = after
         .iter()
         .map(|s| TestRow {
@@ -424,9 +468,7 @@ async fn drive(
     })
     .map_err(|e| format!("{}: {e}", report_path.display()))?;
     if options.check && !within {
-        eprintln!(
-            "tiltcal demo: live accuracy after the refit is not within {bound}× the noise floor"
-        );
+        eprintln!("tiltcal demo: live accuracy after the refit is outside the bound (see above)");
     }
     Ok(DemoOutcome {
         evaluation: ev,

@@ -94,6 +94,35 @@ impl Startup {
     }
 }
 
+/// The node's participant, the node with its spinner running (inside a
+/// tokio `LocalSet`), and its logger. Keep the context alive as long as the node.
+pub fn start_node(startup: &Startup) -> Result<(ros2_client::Context, Node, Logger), String> {
+    let context = super::dds::context(&startup.env)?;
+    let mut node = context
+        .new_node(
+            super::dds::node_name(&startup.args)?,
+            startup.node_options(),
+        )
+        .map_err(|e| format!("node: {e}"))?;
+    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
+    tokio::task::spawn_local(spinner.spin());
+    Ok((context, node, Logger::new(&startup.args)))
+}
+
+/// Runs a node's main future on a single-threaded runtime and exits the
+/// process with status 1 and the message if it fails.
+pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<(), String>>) {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let local = tokio::task::LocalSet::new();
+    if let Err(e) = local.block_on(&runtime, main) {
+        eprintln!("{node}: error: {e}");
+        std::process::exit(1);
+    }
+}
+
 pub fn as_f64(v: &ParamValue) -> f64 {
     match v {
         ParamValue::Double(d) => *d,
