@@ -139,8 +139,10 @@ enum Command {
         /// Measure every N-th test position of the plan (live demo).
         #[arg(long, default_value_t = 3)]
         stride: usize,
-        /// Exit with status 1 unless the live accuracy after the refit is within
-        /// the bound of the offline evaluation (1.3x the noise floor, 1.1x on an ideal stand).
+        /// Exit with status 1 unless the live accuracy after the refit (RMS over the
+        /// noise floor, per inclination) is as good as the offline evaluation of the
+        /// same plan and seed, and at least 1.3 (1.1 on an ideal stand), allowing two
+        /// standard errors of the live estimate.
         #[arg(long)]
         check: bool,
     },
