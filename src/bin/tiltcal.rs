@@ -480,7 +480,7 @@ fn run(cli: Cli) -> Result<()> {
                     .context("no binary directory")?
                     .to_path_buf(),
                 stride,
-                per_position: 8,
+                per_position: 16,
                 check,
             };
             let outcome = tiltcal::ros::demo::run(&options).map_err(anyhow::Error::msg)?;
