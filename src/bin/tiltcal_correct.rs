@@ -12,7 +12,9 @@ use tiltcal::live::{LiveCorrector, LiveSettings};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Logger, Startup, as_f64, now_stamp, run_or_exit, start_node};
+use tiltcal::ros::node::{
+    Logger, Startup, as_f64, leave, now_stamp, run_or_exit, shutdown_signal, start_node,
+};
 
 const NODE: &str = "tiltcal_correct";
 
@@ -44,13 +46,7 @@ unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_LOCALHOST_ONLY=0).
 Exit codes: 0 clean stop, 1 a start-up error (file, key), 2 a bad command line.";
 
 fn specs() -> Vec<ParamSpec> {
-    let s = |name, default, description, read_only, range| ParamSpec {
-        name,
-        default,
-        description,
-        read_only,
-        range,
-    };
+    let s = ParamSpec::new;
     vec![
         s(
             "calibration_file",
@@ -380,15 +376,13 @@ async fn run(
         _ => path.clone(),
     };
 
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| format!("SIGTERM handler: {e}"))?;
+    let mut shutdown = Box::pin(shutdown_signal()?.fuse());
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut imu_stream = Box::pin(imu_sub.async_stream());
     let mut updated_stream = Box::pin(updated_sub.async_stream());
     let mut reload_stream = reload.receive_request_stream();
     let mut param_s = params.requests();
     let mut invalid = InvalidLog::default();
-    let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
 
     loop {
         futures::select! {
@@ -453,18 +447,12 @@ async fn run(
                 };
                 let _ = diag_pub.publish(DiagnosticArray { header: Header { stamp: now_stamp(), frame_id: String::new() }, status: vec![status] });
             }
-            _ = ctrl_c => {
-                logger.log(&node, LogLevel::Info, "interrupted, leaving DDS");
-                break;
-            }
-            _ = sigterm.recv().fuse() => {
-                logger.log(&node, LogLevel::Info, "terminated, leaving DDS");
+            why = shutdown => {
+                logger.log(&node, LogLevel::Info, &format!("{why}, leaving DDS"));
                 break;
             }
         }
     }
-    node.stop_spinner();
-    // Let the spinner exit and the participant announce its departure.
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    leave(&node).await;
     Ok(())
 }

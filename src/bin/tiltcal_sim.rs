@@ -11,7 +11,7 @@ use tiltcal::rng::Rng;
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Startup, now_stamp, run_or_exit, start_node};
+use tiltcal::ros::node::{Startup, leave, now_stamp, run_or_exit, shutdown_signal, start_node};
 use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
 use tiltcal::stand::{Stand, StandLimits};
 
@@ -33,13 +33,7 @@ start_inclination_deg, start_toolface_deg, noise_mg,
 cross_coupling_ug_per_g2, reliable, frame_id, truth_file.";
 
 fn specs() -> Vec<ParamSpec> {
-    let s = |name, default, description, read_only, range| ParamSpec {
-        name,
-        default,
-        description,
-        read_only,
-        range,
-    };
+    let s = ParamSpec::new;
     let m = ErrorModel::default();
     vec![
         s(
@@ -280,9 +274,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
     let mut imu_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate));
     imu_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
     let mut ref_tick = tokio::time::interval(Duration::from_millis(20));
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| format!("SIGTERM handler: {e}"))?;
-    let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
+    let mut shutdown = Box::pin(shutdown_signal()?.fuse());
     let mut move_s = move_srv.receive_request_stream();
     let mut param_s = params.requests();
     let reference = |a: Attitude, settled: bool| StandReference {
@@ -346,17 +338,12 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
                 let mut host = Host { node: &node, specs: &specs, stand_params: &mut stand_params, frame_id: &mut frame_id };
                 params.serve(&mut host, r);
             }
-            _ = ctrl_c => {
-                logger.log(&node, LogLevel::Info, "interrupted, leaving DDS");
-                break;
-            }
-            _ = sigterm.recv().fuse() => {
-                logger.log(&node, LogLevel::Info, "terminated, leaving DDS");
+            why = shutdown => {
+                logger.log(&node, LogLevel::Info, &format!("{why}, leaving DDS"));
                 break;
             }
         }
     }
-    node.stop_spinner();
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    leave(&node).await;
     Ok(())
 }

@@ -16,7 +16,9 @@ use tiltcal::refit::{self, RefitGates};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
-use tiltcal::ros::node::{Startup, as_f64, now_stamp, run_or_exit, start_node};
+use tiltcal::ros::node::{
+    Startup, as_f64, leave, now_stamp, run_or_exit, shutdown_signal, start_node,
+};
 
 const NODE: &str = "tiltcal_tumble";
 
@@ -45,13 +47,7 @@ DDS stays on 127.0.0.1 unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET.
 Exit codes: 0 clean stop, 1 a start-up error, 2 a bad command line.";
 
 fn specs() -> Vec<ParamSpec> {
-    let s = |name, default, description, read_only, range| ParamSpec {
-        name,
-        default,
-        description,
-        read_only,
-        range,
-    };
+    let s = ParamSpec::new;
     let d = RecorderSettings::default();
     let g = RefitGates::default();
     vec![
@@ -416,9 +412,7 @@ async fn run(
     let (refit_tx, mut refit_rx) =
         tokio::sync::mpsc::unbounded_channel::<(RmwRequestId, Result<(String, String), String>)>();
 
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| format!("SIGTERM handler: {e}"))?;
-    let mut ctrl_c = Box::pin(tokio::signal::ctrl_c().fuse());
+    let mut shutdown = Box::pin(shutdown_signal()?.fuse());
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut imu_stream = Box::pin(imu_sub.async_stream());
@@ -621,12 +615,8 @@ async fn run(
                 };
                 let _ = diag_pub.publish(DiagnosticArray { header: Header { stamp: now_stamp(), frame_id: String::new() }, status: vec![status] });
             }
-            _ = ctrl_c => {
-                logger.log(&node, LogLevel::Info, "interrupted, leaving DDS");
-                break;
-            }
-            _ = sigterm.recv().fuse() => {
-                logger.log(&node, LogLevel::Info, "terminated, leaving DDS");
+            why = shutdown => {
+                logger.log(&node, LogLevel::Info, &format!("{why}, leaving DDS"));
                 break;
             }
         }
@@ -638,7 +628,6 @@ async fn run(
             refused("not recorded: the node is stopping".into()),
         );
     }
-    node.stop_spinner();
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    leave(&node).await;
     Ok(())
 }

@@ -109,6 +109,22 @@ pub struct ParamSpec {
 }
 
 impl ParamSpec {
+    pub fn new(
+        name: &'static str,
+        default: ParamValue,
+        description: &'static str,
+        read_only: bool,
+        range: Option<(f64, f64)>,
+    ) -> Self {
+        Self {
+            name,
+            default,
+            description,
+            read_only,
+            range,
+        }
+    }
+
     /// Checks a value against type and range; integers are accepted for doubles.
     pub fn check(&self, value: &ParamValue) -> Result<ParamValue, String> {
         let value = match (&self.default, value) {

@@ -218,12 +218,10 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
     // Ctrl-C or SIGTERM ends the demo through the same path as an error, so
     // the nodes' guards stop them.
     let result = local.block_on(&runtime, async {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .map_err(|e| e.to_string())?;
+        let shutdown = super::node::shutdown_signal()?;
         tokio::select! {
             r = drive(options, &env, &cal_path) => r,
-            _ = tokio::signal::ctrl_c() => Err("interrupted".to_string()),
-            _ = term.recv() => Err("terminated".to_string()),
+            why = shutdown => Err(why.to_string()),
         }
     });
     drop((correct, tumble, sim));

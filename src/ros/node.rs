@@ -123,6 +123,25 @@ pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<()
     }
 }
 
+/// Resolves on Ctrl-C or SIGTERM, with which of the two it was.
+pub fn shutdown_signal() -> Result<impl std::future::Future<Output = &'static str>, String> {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| format!("SIGTERM handler: {e}"))?;
+    Ok(async move {
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => "interrupted",
+            _ = term.recv() => "terminated",
+        }
+    })
+}
+
+/// Stops the node's spinner and gives the participant a moment to announce
+/// its departure, so peers do not wait out its lease.
+pub async fn leave(node: &Node) {
+    node.stop_spinner();
+    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+}
+
 pub fn as_f64(v: &ParamValue) -> f64 {
     match v {
         ParamValue::Double(d) => *d,
