@@ -312,7 +312,7 @@ fn main() {
     let cal = format!("{root}/params/example_calibration.yaml");
     let samples: Vec<[f64; 3]> = (0..360)
         .map(|k| {
-            let g = tiltcal::attitude::Attitude::from_degrees(3.0 + (k % 7) as f64, k as f64)
+            let g = tiltcal::core::attitude::Attitude::from_degrees(3.0 + (k % 7) as f64, k as f64)
                 .gravity()
                 * 9.80665;
             [g.x, g.y, g.z]
@@ -506,20 +506,20 @@ fn refit_timing() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("sessions")).unwrap();
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan =
-        tiltcal::plan::Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
-    let run = tiltcal::experiment::simulate_run(
+    let plan = tiltcal::io::plan::Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap())
+        .unwrap();
+    let run = tiltcal::sim::experiment::simulate_run(
         &plan,
         &tiltcal::sim::ErrorModel::default(),
         tiltcal::sim::Turntable::REAL,
         1,
     );
-    let stations = tiltcal::experiment::journal_stations(&run.fit);
-    let text: String = std::iter::once(format!("{}\n", tiltcal::journal::HEADER))
-        .chain(stations.iter().map(tiltcal::journal::encode))
+    let stations = tiltcal::sim::experiment::journal_stations(&run.fit);
+    let text: String = std::iter::once(format!("{}\n", tiltcal::io::journal::HEADER))
+        .chain(stations.iter().map(tiltcal::io::journal::encode))
         .collect();
     std::fs::write(
-        tiltcal::journal::session_path(&dir.join("sessions"), 1),
+        tiltcal::io::journal::session_path(&dir.join("sessions"), 1),
         text,
     )
     .unwrap();

@@ -6,10 +6,10 @@
 
 use std::hint::black_box;
 use std::time::Instant;
-use tiltcal::calibration::Stage;
-use tiltcal::experiment::{fit_rows, simulate_run};
-use tiltcal::fit::{FitOptions, fit};
-use tiltcal::plan::Plan;
+use tiltcal::core::calibration::Stage;
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment::{fit_rows, simulate_run};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
@@ -61,6 +61,6 @@ fn main() {
     println!(
         "full refit of {} rows ({} stations): median {mid:.2} ms (min {lo:.2}, max {hi:.2}; 21 runs)",
         rows.len(),
-        cal.file.statistics.stations
+        cal.record.statistics.stations
     );
 }

@@ -1,29 +1,19 @@
 //! tiltcal: live attitude correction for downhole drilling tools.
 //!
-//! The core is pure math: nalgebra and f64 in, results and reports out.
-//! Files, DDS and clocks live in the binaries.
+//! The folders are the layers, and imports run one way
+//! (`app` → `ros` → `eval`/`sim`/`io` → `core`); see ARCHITECTURE.md.
+//!
+//! - [`core`]: pure math: nalgebra and f64 in, results and reports out.
+//! - [`io`]: files: the calibration file, CSV, the journal, plans, atomic writes.
+//! - [`sim`]: the simulated sensor and stand, seeded experiments.
+//! - [`eval`]: evaluation against truth, reports, the benchmark's bounds.
+//! - [`ros`]: ROS 2 adapters and the nodes (feature `ros`).
+//! - [`app`]: the demo and the benchmark, what the `tiltcal` CLI runs.
 
-pub mod attitude;
-pub mod balance;
-pub mod calfile;
-pub mod calibration;
-pub mod csvio;
-pub mod efpf;
-pub mod evaluate;
-pub mod experiment;
-pub mod files;
-pub mod fit;
-pub mod journal;
-pub mod live;
-pub mod lm;
-pub mod plan;
-pub mod recorder;
-pub mod refit;
-pub mod report;
-pub mod rng;
+pub mod app;
+pub mod core;
+pub mod eval;
+pub mod io;
+#[cfg(feature = "ros")]
 pub mod ros;
-pub mod series;
 pub mod sim;
-pub mod stand;
-pub mod stations;
-pub mod tumble;

@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::Stage;
-use tiltcal::csvio;
+use tiltcal::core::calibration::Stage;
+use tiltcal::io::calfile;
+use tiltcal::io::csvio;
 
 fn tiltcal(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tiltcal"))
@@ -48,7 +48,7 @@ fn calibrated(name: &str) -> PathBuf {
 #[test]
 fn fit_then_correct_matches_the_library_row_for_row() {
     let d = calibrated("contract");
-    let cal = CalibrationFile::load(s(&d.join("cal.yaml"))).unwrap();
+    let cal = calfile::load(s(&d.join("cal.yaml"))).unwrap();
     for (stage, name) in [
         (Stage::Raw, "raw"),
         (Stage::EfPf, "efpf"),
@@ -144,9 +144,9 @@ fn fit_accepts_rows_in_any_order_with_extra_columns() {
         s(&d.join("cal2.yaml")),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let a = CalibrationFile::load(s(&d.join("cal.yaml"))).unwrap();
-    let b = CalibrationFile::load(s(&d.join("cal2.yaml"))).unwrap();
-    assert_eq!(a.file.bands.len(), b.file.bands.len());
+    let a = calfile::load(s(&d.join("cal.yaml"))).unwrap();
+    let b = calfile::load(s(&d.join("cal2.yaml"))).unwrap();
+    assert_eq!(a.record.bands.len(), b.record.bands.len());
     let sample = nalgebra::Vector3::new(0.02, -0.03, -0.999);
     let (x, y) = (
         a.correct(&sample, Stage::Balance),
@@ -229,7 +229,7 @@ fn bad_calibration_files_name_the_key() {
         .to_string();
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
-            good.replace("format_version: 1", "format_version: 7"),
+            good.replace("format_version: 2", "format_version: 7"),
             vec!["format_version", "version 7"],
         ),
         (
@@ -243,17 +243,19 @@ fn bad_calibration_files_name_the_key() {
         (
             {
                 // A non-finite number, with the id recomputed so only the number is wrong.
-                let mut f: CalibrationFile = serde_yaml::from_str(&good).unwrap();
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
                 f.global.offset_g[1] = f64::NAN;
-                f.with_id().to_yaml()
+                calfile::to_yaml(&f.with_id())
             },
             vec!["global.offset_g", "not a finite number"],
         ),
         (
             {
-                let mut f: CalibrationFile = serde_yaml::from_str(&good).unwrap();
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
                 f.global.matrix[2] = f.global.matrix[1];
-                f.with_id().to_yaml()
+                calfile::to_yaml(&f.with_id())
             },
             vec!["global.matrix", "singular"],
         ),
@@ -307,9 +309,9 @@ fn a_band_that_cannot_support_a_stage_says_so() {
         e.contains("10.008") && e.contains("tumble left out") && e.contains("2 quadrants"),
         "{e}"
     );
-    let c = CalibrationFile::load(s(&cal)).unwrap();
+    let c = calfile::load(s(&cal)).unwrap();
     let band = c
-        .file
+        .record
         .bands
         .iter()
         .find(|b| (b.inclination_deg - 10.008).abs() < 1e-9)
@@ -347,7 +349,7 @@ fn the_example_calibration_in_params_loads() {
         env!("CARGO_MANIFEST_DIR"),
         "/params/example_calibration.yaml"
     );
-    let cal = CalibrationFile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(cal.best_stage(), Stage::Balance.min(cal.best_stage()));
-    assert!(cal.file.bands.len() >= 6, "fitted from the paper's plan");
+    assert!(cal.record.bands.len() >= 6, "fitted from the paper's plan");
 }

@@ -1,16 +1,16 @@
 //! The live correction has no step at band or quadrant edges, a defined
 //! result at vertical, and survives its own file format unchanged.
 
-use tiltcal::attitude::{Attitude, angle_difference};
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::{Stage, Status};
-use tiltcal::experiment::{fit_rows, simulate_run};
-use tiltcal::fit::{FitOptions, fit};
-use tiltcal::plan::Plan;
-use tiltcal::rng::Rng;
+use tiltcal::core::attitude::{Attitude, angle_difference};
+use tiltcal::core::calibration::{Stage, Status};
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::io::calfile;
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment::{fit_rows, simulate_run};
+use tiltcal::sim::rng::Rng;
 use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
 
-fn setup() -> (tiltcal::calibration::Calibration, SensorTruth) {
+fn setup() -> (tiltcal::core::calibration::Calibration, SensorTruth) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
     let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
     // Strong cross-coupling so that every band has balance cells to blend.
@@ -110,10 +110,10 @@ fn vertical_is_defined_and_flagged() {
 #[test]
 fn the_file_round_trip_changes_nothing() {
     let (cal, _) = setup();
-    let text = cal.file.to_yaml();
-    let back = CalibrationFile::from_yaml("mem.yaml", &text).unwrap();
+    let text = calfile::to_yaml(&cal.record);
+    let back = calfile::from_yaml("mem.yaml", &text).unwrap();
     assert_eq!(back.id(), cal.id());
-    assert_eq!(back.file.to_yaml(), text);
+    assert_eq!(calfile::to_yaml(&back.record), text);
     let mut rng = Rng::new(2);
     for _ in 0..1000 {
         let e = nalgebra::Vector3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0));
@@ -121,4 +121,41 @@ fn the_file_round_trip_changes_nothing() {
             assert_eq!(cal.correct(&e, stage), back.correct(&e, stage));
         }
     }
+}
+
+#[test]
+fn a_format_1_file_still_loads_and_its_id_still_guards_it() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/format1_calibration.yaml"
+    );
+    let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cal.record.format_version, 1);
+    assert_eq!(cal.id(), "c55027cd008e0ccb");
+    // Its id is format 1's (serde_yaml text), so an edit is still refused.
+    let text = std::fs::read_to_string(path).unwrap();
+    let edited = text.replacen("rows: 4352", "rows: 4353", 1);
+    assert_ne!(edited, text);
+    let e = calfile::from_yaml(path, &edited).unwrap_err().to_string();
+    assert!(e.contains("key `id`"), "{e}");
+}
+
+#[test]
+fn the_id_hashes_the_content_not_the_text() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/params/example_calibration.yaml"
+    );
+    let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cal.record.format_version, 2);
+    // Another writer's layout of the same content (JSON is YAML, keys in
+    // another order, numbers as JSON writes them) carries the same id.
+    let mut tree: serde_json::Value = serde_json::to_value(&cal.record).unwrap();
+    let map = tree.as_object_mut().unwrap();
+    let mut entries: Vec<_> = std::mem::take(map).into_iter().collect();
+    entries.reverse();
+    map.extend(entries);
+    let json = serde_json::to_string_pretty(&tree).unwrap();
+    let back = calfile::from_yaml("json.yaml", &json).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(back.id(), cal.id());
 }

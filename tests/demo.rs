@@ -9,7 +9,7 @@ use common::{Proc, ROOT, dds_env, start_node, tmp};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
-use tiltcal::journal;
+use tiltcal::io::journal;
 
 const TILTCAL: &str = env!("CARGO_BIN_EXE_tiltcal");
 const SIM: &str = env!("CARGO_BIN_EXE_tiltcal_sim");
@@ -63,12 +63,10 @@ fn the_demo_calibrates_over_ros_and_the_live_attitude_meets_the_bound() {
     }
     assert!(dir.join("report.html").exists() && dir.join("calibration.yaml").exists());
     // The calibration in use was fitted from the session, with every stage.
-    let cal =
-        tiltcal::calfile::CalibrationFile::load(dir.join("calibration.yaml").to_str().unwrap())
-            .unwrap();
-    assert!(cal.best_stage() >= tiltcal::calibration::Stage::Tumble);
+    let cal = tiltcal::io::calfile::load(dir.join("calibration.yaml").to_str().unwrap()).unwrap();
+    assert!(cal.best_stage() >= tiltcal::core::calibration::Stage::Tumble);
     assert_eq!(
-        cal.file.bands.len(),
+        cal.record.bands.len(),
         4,
         "three tumbles and the horizontal rotation"
     );
@@ -148,7 +146,7 @@ fn bad_plans_are_refused_before_anything_moves() {
     );
 }
 
-fn journal_stations(dir: &Path) -> Vec<journal::JournalStation> {
+fn journal_stations(dir: &Path) -> Vec<tiltcal::core::recorder::RecordedStation> {
     let n = *journal::sessions(dir).last().expect("a session");
     journal::parse(
         "journal",
@@ -231,7 +229,7 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
     assert!(o.status.success(), "{}", stderr(&o));
     // Plan positions found in the journal are skipped (a position the plan
     // repeats counts each time).
-    let plan = tiltcal::plan::Plan::from_yaml(
+    let plan = tiltcal::io::plan::Plan::from_yaml(
         "p",
         &std::fs::read_to_string(format!("{ROOT}/params/short_plan.yaml")).unwrap(),
     )

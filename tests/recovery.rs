@@ -1,12 +1,13 @@
 //! Seeded simulations calibrated back to their truth: each stage within its
 //! bound, and the stage before it shown to fail that same bound.
 
-use tiltcal::balance::BalanceVariant;
-use tiltcal::calibration::Stage;
-use tiltcal::evaluate::{Evaluation, Method, evaluate};
-use tiltcal::experiment::{fit_rows, simulate_run, test_rows};
-use tiltcal::fit::{FitOptions, LinearBaseline, fit};
-use tiltcal::plan::Plan;
+use tiltcal::core::balance::BalanceVariant;
+use tiltcal::core::calibration::Stage;
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::eval::baseline::LinearBaseline;
+use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 fn plan() -> Plan {

@@ -12,9 +12,9 @@ use std::io::{BufRead, Write};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
-use tiltcal::attitude::STANDARD_GRAVITY;
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::Stage;
+use tiltcal::core::attitude::STANDARD_GRAVITY;
+use tiltcal::core::calibration::Stage;
+use tiltcal::io::calfile;
 
 const NODE: &str = env!("CARGO_BIN_EXE_tiltcal_correct");
 
@@ -62,7 +62,7 @@ fn cyclone_peer_gets_the_offline_values_and_uses_the_services() {
     let dir = tmp("cyclone");
     let (cal_path, samples) = calibration(&dir, "cal.yaml", 11);
     let samples = &samples[..400];
-    let cal = CalibrationFile::load(cal_path.to_str().unwrap()).unwrap();
+    let cal = calfile::load(cal_path.to_str().unwrap()).unwrap();
     let cal_arg = format!("calibration_file:={}", cal_path.display());
     let mut args = reliable_input();
     args.extend(["-p", &cal_arg]);
@@ -192,8 +192,8 @@ fn hot_reload_switches_between_two_samples_and_loses_none() {
     let dir = tmp("reload");
     let (cal_a, samples) = calibration(&dir, "active.yaml", 13);
     let (cal_b, _) = calibration(&dir, "next.yaml", 14);
-    let id_a = CalibrationFile::load(cal_a.to_str().unwrap()).unwrap();
-    let id_b = CalibrationFile::load(cal_b.to_str().unwrap()).unwrap();
+    let id_a = calfile::load(cal_a.to_str().unwrap()).unwrap();
+    let id_b = calfile::load(cal_b.to_str().unwrap()).unwrap();
     assert_ne!(id_a.id(), id_b.id());
     let cal_arg = format!("calibration_file:={}", cal_a.display());
     let mut args = reliable_input();

@@ -18,9 +18,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use tiltcal::attitude::STANDARD_GRAVITY;
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::Stage;
+use tiltcal::core::attitude::STANDARD_GRAVITY;
+use tiltcal::core::calibration::Stage;
+use tiltcal::io::calfile;
 
 const RMW: &str = "rmw_fastrtps_cpp";
 
@@ -205,7 +205,7 @@ fn fastdds_peer_gets_the_offline_values_and_uses_the_services() {
     let dir = tmp("stream");
     let (cal_path, samples) = calibration(&dir, "cal.yaml", 21);
     let samples = &samples[..300];
-    let cal = CalibrationFile::load(cal_path.to_str().unwrap()).unwrap();
+    let cal = calfile::load(cal_path.to_str().unwrap()).unwrap();
     let input = dir.join("samples.csv");
     write_samples(&input, samples);
     let reference = offline(&cal_path, &input, &dir.join("offline.csv"));

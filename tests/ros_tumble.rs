@@ -10,11 +10,11 @@ use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tiltcal::attitude::STANDARD_GRAVITY;
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::{Calibration, Stage};
-use tiltcal::journal;
-use tiltcal::rng::Rng;
+use tiltcal::core::attitude::STANDARD_GRAVITY;
+use tiltcal::core::calibration::{Calibration, Stage};
+use tiltcal::io::calfile;
+use tiltcal::io::journal;
+use tiltcal::sim::rng::Rng;
 
 const SIM: &str = env!("CARGO_BIN_EXE_tiltcal_sim");
 const TUMBLE: &str = env!("CARGO_BIN_EXE_tiltcal_tumble");
@@ -109,7 +109,7 @@ fn stamp(v: &Value) -> (u64, u64) {
 fn record_refit_and_the_running_corrector_picks_it_up() {
     let dir = tmp("chain");
     let (cal_path, _) = calibration(&dir, "cal.yaml", 21);
-    let old = CalibrationFile::load(cal_path.to_str().unwrap()).unwrap();
+    let old = calfile::load(cal_path.to_str().unwrap()).unwrap();
     let _sim = start_sim(130, 5);
     let _tumble = start_tumble(130, &dir, &cal_path);
     let cal_arg = format!("calibration_file:={}", cal_path.display());
@@ -177,9 +177,9 @@ fn record_refit_and_the_running_corrector_picks_it_up() {
     let delay = first_new["t"].as_f64().unwrap() - t_reply;
     assert!(delay < 1.0, "switched {delay:.3} s after the refit reply");
     // Every raw sample in the window has its attitude, corrected by one calibration wholly.
-    let new = CalibrationFile::load(dir.join("cal.yaml").to_str().unwrap()).unwrap();
+    let new = calfile::load(dir.join("cal.yaml").to_str().unwrap()).unwrap();
     assert_eq!(new.id(), new_id);
-    let kept = CalibrationFile::load(
+    let kept = calfile::load(
         dir.join("history")
             .join(format!("{}.yaml", old.id()))
             .to_str()
@@ -304,7 +304,7 @@ fn bad_requests_are_refused_with_the_reason() {
 }
 
 /// The recorder's session journal, read as a user would, without the node.
-fn journal_stations(dir: &Path) -> Vec<journal::JournalStation> {
+fn journal_stations(dir: &Path) -> Vec<tiltcal::core::recorder::RecordedStation> {
     let sessions = dir.join("sessions");
     let n = *journal::sessions(&sessions).last().expect("a session");
     let path = journal::session_path(&sessions, n);
@@ -398,20 +398,20 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
     let dir = tmp("killwrite");
     let (cal_path, _) = calibration(&dir, "cal.yaml", 24);
     // A session journal made offline from a simulated run of the short plan.
-    let run = tiltcal::experiment::simulate_run(
+    let run = tiltcal::sim::experiment::simulate_run(
         &common::plan(),
         &tiltcal::sim::ErrorModel::default(),
         tiltcal::sim::Turntable::Ideal,
         8,
     );
-    let stations = tiltcal::experiment::journal_stations(&run.fit);
+    let stations = tiltcal::sim::experiment::journal_stations(&run.fit);
     let text: String = std::iter::once(format!("{}\n", journal::HEADER))
         .chain(stations.iter().map(journal::encode))
         .collect();
     std::fs::create_dir_all(dir.join("sessions")).unwrap();
     std::fs::write(journal::session_path(&dir.join("sessions"), 1), text).unwrap();
     let mut ids = vec![
-        CalibrationFile::load(cal_path.to_str().unwrap())
+        calfile::load(cal_path.to_str().unwrap())
             .unwrap()
             .id()
             .to_string(),
@@ -425,7 +425,7 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
     let took = t0.elapsed();
     assert_eq!(r["success"], json!(true), "{r}");
     ids.push(
-        CalibrationFile::load(cal_path.to_str().unwrap())
+        calfile::load(cal_path.to_str().unwrap())
             .unwrap()
             .id()
             .to_string(),
@@ -442,7 +442,7 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
         tumble.kill9();
         let mut line = String::new();
         std::io::BufRead::read_line(&mut peer.stdout, &mut line).unwrap();
-        let cal = CalibrationFile::load(cal_path.to_str().unwrap())
+        let cal = calfile::load(cal_path.to_str().unwrap())
             .unwrap_or_else(|e| panic!("round {round}: the calibration on disk is not whole: {e}"));
         if !ids.contains(&cal.id().to_string()) {
             ids.push(cal.id().to_string());

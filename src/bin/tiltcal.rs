@@ -4,15 +4,16 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use tiltcal::attitude::STANDARD_GRAVITY;
-use tiltcal::balance::BalanceVariant;
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::{Calibration, Stage};
-use tiltcal::csvio;
-use tiltcal::evaluate::{self, Evaluation, Method};
-use tiltcal::experiment;
-use tiltcal::fit::{self, FitOptions, LinearBaseline};
-use tiltcal::plan::Plan;
+use tiltcal::core::attitude::STANDARD_GRAVITY;
+use tiltcal::core::balance::BalanceVariant;
+use tiltcal::core::calibration::{Calibration, Stage};
+use tiltcal::core::fit::{self, FitOptions};
+use tiltcal::eval::baseline::LinearBaseline;
+use tiltcal::eval::evaluate::{self, Evaluation, Method};
+use tiltcal::io::calfile;
+use tiltcal::io::csvio;
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment;
 use tiltcal::sim::{ErrorModel, Turntable};
 
 #[derive(Parser)]
@@ -224,7 +225,7 @@ fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<()> {
-    tiltcal::files::write_atomic(path, write)
+    tiltcal::io::files::write_atomic(path, write)
         .with_context(|| format!("{}: cannot write", display(path)))
 }
 
@@ -235,7 +236,7 @@ fn load_plan(path: &Path) -> Result<Plan> {
 }
 
 fn load_calibration(path: &Path) -> Result<Calibration> {
-    Ok(CalibrationFile::load(&display(path))?)
+    Ok(calfile::load(&display(path))?)
 }
 
 fn now() -> String {
@@ -243,23 +244,23 @@ fn now() -> String {
 }
 
 /// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
-fn read_fit(path: &Path) -> Result<Vec<tiltcal::stations::FitRow>> {
+fn read_fit(path: &Path) -> Result<Vec<tiltcal::core::stations::FitRow>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", display(path)))?;
-    if tiltcal::journal::is_journal(&text) {
-        let recovered = tiltcal::journal::parse(&display(path), &text)?;
+    if tiltcal::io::journal::is_journal(&text) {
+        let recovered = tiltcal::io::journal::parse(&display(path), &text)?;
         for w in &recovered.warnings {
             eprintln!("tiltcal: warning: {w}");
         }
         if recovered.stations.is_empty() {
             bail!("{}: the journal holds no complete station", display(path));
         }
-        return Ok(tiltcal::journal::fit_rows(&recovered.stations));
+        return Ok(tiltcal::core::recorder::fit_rows(&recovered.stations));
     }
     Ok(csvio::read_fit_rows(&display(path), text.as_bytes())?)
 }
 
-fn read_test(path: &Path) -> Result<Vec<evaluate::TestRow>> {
+fn read_test(path: &Path) -> Result<Vec<tiltcal::core::stations::TestRow>> {
     Ok(csvio::read_test_rows(&display(path), open(path)?)?)
 }
 
@@ -278,7 +279,7 @@ fn do_fit(input: &Path, output: &Path, tool_serial: Option<String>) -> Result<Ca
         },
     )
     .with_context(|| format!("{}: fit failed", display(input)))?;
-    let yaml = cal.file.to_yaml();
+    let yaml = calfile::to_yaml(&cal.record);
     write_atomic(output, |w| w.write_all(yaml.as_bytes()))?;
     print_fit_summary(&cal);
     eprintln!(
@@ -290,7 +291,7 @@ fn do_fit(input: &Path, output: &Path, tool_serial: Option<String>) -> Result<Ca
 }
 
 fn print_fit_summary(cal: &Calibration) {
-    let f = &cal.file;
+    let f = &cal.record;
     eprintln!(
         "  {} stations, noise {:.3e} g, EF radius rms {:.3e} g, {} plane sets, tumble harmonics {}",
         f.statistics.stations,
@@ -322,8 +323,8 @@ fn print_fit_summary(cal: &Calibration) {
 
 fn evaluation(
     cal: &Calibration,
-    test: &[evaluate::TestRow],
-    fit_rows: Option<&[tiltcal::stations::FitRow]>,
+    test: &[tiltcal::core::stations::TestRow],
+    fit_rows: Option<&[tiltcal::core::stations::FitRow]>,
 ) -> Evaluation {
     let baseline = fit_rows.and_then(LinearBaseline::fit);
     evaluate::evaluate(cal, baseline.as_ref(), test)
@@ -416,7 +417,7 @@ fn run(cli: Cli) -> Result<()> {
             let test = read_test(&input)?;
             let fit_rows = fit.as_deref().map(read_fit).transpose()?;
             let ev = evaluation(&cal, &test, fit_rows.as_deref());
-            print!("{}", tiltcal::report::text(&ev));
+            print!("{}", tiltcal::eval::report::text(&ev));
         }
         Command::Report {
             calibration,
@@ -428,7 +429,7 @@ fn run(cli: Cli) -> Result<()> {
             let test = read_test(&input)?;
             let fit_rows = fit.as_deref().map(read_fit).transpose()?;
             let ev = evaluation(&cal, &test, fit_rows.as_deref());
-            let html = tiltcal::report::html(&cal, &ev, &test, &display(&input));
+            let html = tiltcal::eval::report::html(&cal, &ev, &test, &display(&input));
             write_atomic(&output, |w| w.write_all(html.as_bytes()))?;
             eprintln!("tiltcal: report written to {}", display(&output));
         }
@@ -450,10 +451,10 @@ fn run(cli: Cli) -> Result<()> {
             let test = read_test(&test_csv)?;
             let fit_rows = read_fit(&fit_csv)?;
             let ev = evaluation(&cal, &test, Some(&fit_rows));
-            print!("{}", tiltcal::report::text(&ev));
+            print!("{}", tiltcal::eval::report::text(&ev));
             eprintln!("tiltcal demo: 4/4 writing the report");
             let report = output_dir.join("report.html");
-            let html = tiltcal::report::html(&cal, &ev, &test, &display(&test_csv));
+            let html = tiltcal::eval::report::html(&cal, &ev, &test, &display(&test_csv));
             write_atomic(&report, |w| w.write_all(html.as_bytes()))?;
             println!("report: {}", display(&report));
         }
@@ -466,7 +467,7 @@ fn run(cli: Cli) -> Result<()> {
             stride,
             check,
         } => {
-            let options = tiltcal::ros::demo::DemoOptions {
+            let options = tiltcal::app::demo::DemoOptions {
                 output_dir,
                 plan: load_plan(&plan)?,
                 seed,
@@ -483,8 +484,8 @@ fn run(cli: Cli) -> Result<()> {
                 per_position: 16,
                 check,
             };
-            let outcome = tiltcal::ros::demo::run(&options).map_err(anyhow::Error::msg)?;
-            print!("{}", tiltcal::report::text(&outcome.evaluation));
+            let outcome = tiltcal::app::demo::run(&options).map_err(anyhow::Error::msg)?;
+            print!("{}", tiltcal::eval::report::text(&outcome.evaluation));
             println!("report: {}", display(&outcome.report));
             if check && !outcome.within_bound {
                 bail!("live accuracy after the refit is outside the bound");
@@ -511,7 +512,7 @@ fn run(cli: Cli) -> Result<()> {
                 settle,
                 duration,
                 attempts,
-                limits: tiltcal::stand::StandLimits {
+                limits: tiltcal::sim::stand::StandLimits {
                     min_inclination_deg,
                     max_inclination_deg,
                 },
@@ -637,7 +638,7 @@ fn benchmark(plan: &Plan, seeds: u64, turntable: TurntableArg) -> Result<bool> {
         );
     }
     eprintln!();
-    print!("{}", tiltcal::report::text(&total));
+    print!("{}", tiltcal::eval::report::text(&total));
     let full = Method::Balance(fit::DEFAULT_BALANCE_VARIANT);
     let chain = [
         Method::Stage(Stage::Raw),
@@ -705,7 +706,7 @@ struct Sequence {
     settle: f64,
     duration: f64,
     attempts: u32,
-    limits: tiltcal::stand::StandLimits,
+    limits: tiltcal::sim::stand::StandLimits,
     move_timeout: f64,
     no_refit: bool,
 }
@@ -715,7 +716,7 @@ fn sequence(args: Sequence) -> Result<()> {
     use tiltcal::ros::{client, sequence as seq};
     let plan = load_plan(&args.plan)?;
     // Every station with the name of its sweep, for the messages.
-    let named: Vec<(String, tiltcal::attitude::Attitude)> = plan
+    let named: Vec<(String, tiltcal::core::attitude::Attitude)> = plan
         .fit
         .iter()
         .flat_map(|sweep| {
@@ -735,12 +736,12 @@ fn sequence(args: Sequence) -> Result<()> {
         )
     })?;
     let done = match &args.journal {
-        Some(dir) => match tiltcal::journal::sessions(dir).last() {
+        Some(dir) => match tiltcal::io::journal::sessions(dir).last() {
             Some(&n) => {
-                let path = tiltcal::journal::session_path(dir, n);
+                let path = tiltcal::io::journal::session_path(dir, n);
                 let text = std::fs::read_to_string(&path)
                     .with_context(|| format!("{}: cannot read", path.display()))?;
-                tiltcal::journal::parse(&path.display().to_string(), &text)?.stations
+                tiltcal::io::journal::parse(&path.display().to_string(), &text)?.stations
             }
             None => vec![],
         },

@@ -1,14 +1,14 @@
 //! `tiltcal_correct`: corrects every raw IMU sample live and publishes the
-//! attitude. A thin adapter: the math is `tiltcal::live`, the command line
+//! attitude. A thin adapter: the math is `tiltcal::core::live`, the command line
 //! `tiltcal::ros::args`, the DDS set-up `tiltcal::ros::dds`.
 
 use futures::{FutureExt, StreamExt};
 use ros2_client::{MessageTypeName, Node};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::calibration::Calibration;
-use tiltcal::live::{LiveCorrector, LiveSettings};
+use tiltcal::core::calibration::Calibration;
+use tiltcal::core::live::{LiveCorrector, LiveSettings};
+use tiltcal::io::calfile;
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
@@ -117,7 +117,7 @@ fn main() {
         );
         std::process::exit(1);
     }
-    let calibration = CalibrationFile::load(&path).unwrap_or_else(|e| {
+    let calibration = calfile::load(&path).unwrap_or_else(|e| {
         eprintln!("{NODE}: error: {e}");
         std::process::exit(1)
     });
@@ -158,7 +158,7 @@ impl ParameterHost for Host<'_> {
             ("near_vertical_deg", v) => self.live.settings.near_vertical = as_f64(v).to_radians(),
             ("frame_id", ParamValue::String(s)) => *self.frame_id = s.clone(),
             ("calibration_file", ParamValue::String(path)) => {
-                let cal = CalibrationFile::load(path).map_err(|e| e.to_string())?;
+                let cal = calfile::load(path).map_err(|e| e.to_string())?;
                 self.logger.log(
                     self.node,
                     LogLevel::Info,
@@ -362,7 +362,7 @@ async fn run(
     let (work_tx, work_rx) = std::sync::mpsc::channel::<(LoadOrigin, String)>();
     std::thread::spawn(move || {
         for (origin, path) in work_rx {
-            let result = CalibrationFile::load(&path).map_err(|e| e.to_string());
+            let result = calfile::load(&path).map_err(|e| e.to_string());
             if load_tx.send((origin, result)).is_err() {
                 break;
             }
@@ -437,12 +437,12 @@ async fn run(
                 params.serve(&mut host, r);
             }
             _ = diag_tick.tick().fuse() => {
-                let health = live.health(now(), seconds_since_rfc3339(&live.calibration().file.created));
+                let health = live.health(now(), seconds_since_rfc3339(&live.calibration().record.created));
                 let status = DiagnosticStatus {
                     level: health.level as u8,
                     name: format!("{}: attitude correction", logger.name),
                     message: health.message,
-                    hardware_id: live.calibration().file.tool_serial.clone().unwrap_or_default(),
+                    hardware_id: live.calibration().record.tool_serial.clone().unwrap_or_default(),
                     values: health.values.into_iter().map(|(key, value)| KeyValue { key, value }).collect(),
                 };
                 let _ = diag_pub.publish(DiagnosticArray { header: Header { stamp: now_stamp(), frame_id: String::new() }, status: vec![status] });

@@ -6,14 +6,14 @@
 use futures::{FutureExt, StreamExt};
 use ros2_client::{MessageTypeName, Node, RmwRequestId};
 use std::time::{Duration, Instant};
-use tiltcal::attitude::{Attitude, STANDARD_GRAVITY};
-use tiltcal::rng::Rng;
+use tiltcal::core::attitude::{Attitude, STANDARD_GRAVITY};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
 use tiltcal::ros::node::{Startup, leave, now_stamp, run_or_exit, shutdown_signal, start_node};
+use tiltcal::sim::rng::Rng;
+use tiltcal::sim::stand::{Stand, StandLimits};
 use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
-use tiltcal::stand::{Stand, StandLimits};
 
 const NODE: &str = "tiltcal_sim";
 
@@ -194,7 +194,7 @@ async fn run(startup: Startup, specs: Vec<ParamSpec>, turntable: Turntable) -> R
             "# Ground truth of tiltcal_sim (seed {seed}): for scoring only, never for fitting.\n{}",
             serde_yaml::to_string(&sensor).map_err(|e| e.to_string())?
         );
-        tiltcal::files::write_atomic(std::path::Path::new(&truth_file), |w| {
+        tiltcal::io::files::write_atomic(std::path::Path::new(&truth_file), |w| {
             std::io::Write::write_all(w, text.as_bytes())
         })
         .map_err(|e| format!("{truth_file}: {e}"))?;

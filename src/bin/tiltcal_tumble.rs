@@ -1,18 +1,20 @@
 //! `tiltcal_tumble`: records turntable stations into a journal that survives
 //! a crash, and refits the calibration on a service call. A thin adapter:
-//! recording is `tiltcal::recorder`, the journal `tiltcal::journal`, the refit
-//! and its gates `tiltcal::refit`.
+//! recording is `tiltcal::core::recorder`, the journal `tiltcal::io::journal`, the refit
+//! and its gates `tiltcal::core::refit`.
 
 use futures::{FutureExt, StreamExt};
 use ros2_client::{MessageTypeName, Node, RmwRequestId};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tiltcal::calfile::CalibrationFile;
-use tiltcal::evaluate::{TestRow, evaluate};
-use tiltcal::fit::FitOptions;
-use tiltcal::journal::{self, Journal, JournalStation};
-use tiltcal::recorder::{self, RecorderSettings, Recording, StationRequest};
-use tiltcal::refit::{self, RefitGates};
+use tiltcal::core::fit::FitOptions;
+use tiltcal::core::recorder::RecordedStation;
+use tiltcal::core::recorder::{self, RecorderSettings, Recording, StationRequest};
+use tiltcal::core::refit::{self, RefitGates};
+use tiltcal::core::stations::TestRow;
+use tiltcal::eval::evaluate::evaluate;
+use tiltcal::io::calfile;
+use tiltcal::io::journal::{self, Journal};
 use tiltcal::ros::args::{LogLevel, ParamValue};
 use tiltcal::ros::dds::{self, ParamSpec, ParameterHost, ParameterServices};
 use tiltcal::ros::msgs::*;
@@ -204,7 +206,7 @@ impl ParameterHost for Host<'_> {
 
 /// What a refit job needs, cloned off the loop.
 struct RefitJob {
-    stations: Vec<JournalStation>,
+    stations: Vec<RecordedStation>,
     gates: RefitGates,
     calibration_file: PathBuf,
     history_dir: PathBuf,
@@ -218,7 +220,7 @@ fn run_refit(job: RefitJob) -> Result<(String, String), String> {
     // file that is there but unreadable refuses the refit rather than skip the gate.
     let active = if job.calibration_file.exists() {
         Some(
-            CalibrationFile::load(&job.calibration_file.display().to_string()).map_err(|e| {
+            calfile::load(&job.calibration_file.display().to_string()).map_err(|e| {
                 format!(
                     "refused: the active calibration cannot be read, so it cannot be compared: {e}"
                 )
@@ -233,7 +235,7 @@ fn run_refit(job: RefitJob) -> Result<(String, String), String> {
         |p: &Path, e: std::io::Error| format!("refit not installed: {}: {e}", p.display());
     // The report first, beside the calibration: scored against the session's references.
     let report_path = job.calibration_file.with_extension("report.html");
-    let rows: Vec<TestRow> = journal::fit_rows(&job.stations)
+    let rows: Vec<TestRow> = recorder::fit_rows(&job.stations)
         .iter()
         .map(|r| TestRow {
             accel_g: r.accel_g,
@@ -243,7 +245,7 @@ fn run_refit(job: RefitJob) -> Result<(String, String), String> {
         })
         .collect();
     let ev = evaluate(cal, None, &rows);
-    let html = tiltcal::report::html(
+    let html = tiltcal::eval::report::html(
         cal,
         &ev,
         &rows,
@@ -252,16 +254,16 @@ fn run_refit(job: RefitJob) -> Result<(String, String), String> {
     if let Some(old) = &active {
         std::fs::create_dir_all(&job.history_dir).map_err(|e| write_err(&job.history_dir, e))?;
         let kept = job.history_dir.join(format!("{}.yaml", old.id()));
-        let text = old.file.to_yaml();
-        tiltcal::files::write_atomic(&kept, |w| std::io::Write::write_all(w, text.as_bytes()))
+        let text = calfile::to_yaml(&old.record);
+        tiltcal::io::files::write_atomic(&kept, |w| std::io::Write::write_all(w, text.as_bytes()))
             .map_err(|e| write_err(&kept, e))?;
     }
-    let yaml = cal.file.to_yaml();
-    tiltcal::files::write_atomic(&job.calibration_file, |w| {
+    let yaml = calfile::to_yaml(&cal.record);
+    tiltcal::io::files::write_atomic(&job.calibration_file, |w| {
         std::io::Write::write_all(w, yaml.as_bytes())
     })
     .map_err(|e| write_err(&job.calibration_file, e))?;
-    tiltcal::files::write_atomic(&report_path, |w| {
+    tiltcal::io::files::write_atomic(&report_path, |w| {
         std::io::Write::write_all(w, html.as_bytes())
     })
     .map_err(|e| write_err(&report_path, e))?;
@@ -494,7 +496,7 @@ async fn run(
                         refused(format!("not recorded: {reason}"))
                     }
                     Ok(recorded) => {
-                        let station = JournalStation {
+                        let station = RecordedStation {
                             id: journal.next_id(),
                             inclination_deg: rec.plan.inclination_deg,
                             toolface_deg: rec.plan.toolface_deg,

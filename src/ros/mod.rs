@@ -4,7 +4,6 @@
 pub mod args;
 pub mod client;
 pub mod dds;
-pub mod demo;
 pub mod msgs;
 pub mod node;
 pub mod sequence;

@@ -4,9 +4,9 @@
 
 use super::client::{RosClient, StandServices};
 use super::msgs::*;
-use crate::attitude::{Attitude, angle_difference};
-use crate::journal::JournalStation;
-use crate::stand::StandLimits;
+use crate::core::attitude::{Attitude, angle_difference};
+use crate::core::recorder::RecordedStation;
+use crate::sim::stand::StandLimits;
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
@@ -56,7 +56,7 @@ fn same_station(a: &Attitude, inclination_deg: f64, toolface_deg: f64) -> bool {
 /// (plans repeat some, e.g. a horizontal tool in two rotation sets).
 pub fn to_record<'a>(
     stations: &'a [Attitude],
-    journal: &[JournalStation],
+    journal: &[RecordedStation],
 ) -> (Vec<&'a Attitude>, usize, usize) {
     let mut todo: Vec<&Attitude> = Vec::new();
     let (mut in_journal, mut repeated) = (0, 0);
@@ -115,7 +115,7 @@ pub async fn run(
     client: &RosClient,
     services: &StandServices,
     stations: &[Attitude],
-    journal: &[JournalStation],
+    journal: &[RecordedStation],
     options: &SequenceOptions,
     show_progress: bool,
 ) -> Result<SequenceReport, String> {
@@ -228,7 +228,7 @@ pub async fn measure(
     attitude: &ros2_client::Subscription<super::msgs::Attitude>,
     raw: &ros2_client::Subscription<Imu>,
     truth: &ros2_client::Subscription<StandReference>,
-    positions: &[crate::attitude::Attitude],
+    positions: &[crate::core::attitude::Attitude],
     per_position: usize,
     move_timeout: Duration,
 ) -> Result<Vec<LiveSample>, String> {

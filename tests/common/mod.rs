@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use tiltcal::attitude::STANDARD_GRAVITY;
-use tiltcal::experiment::{fit_rows, simulate_run};
-use tiltcal::fit::{FitOptions, fit};
-use tiltcal::plan::Plan;
+use tiltcal::core::attitude::STANDARD_GRAVITY;
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment::{fit_rows, simulate_run};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -179,7 +179,7 @@ pub fn calibration(dir: &Path, name: &str, seed: u64) -> (PathBuf, Vec<[f64; 3]>
     )
     .unwrap();
     let path = dir.join(name);
-    std::fs::write(&path, cal.file.to_yaml()).unwrap();
+    std::fs::write(&path, tiltcal::io::calfile::to_yaml(&cal.record)).unwrap();
     let samples = run
         .test
         .iter()

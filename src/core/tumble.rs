@@ -25,7 +25,7 @@
 //! `G = Ĝ + L Ĝxy + m` (the update of S and b, eq. 8), with `L` 3×2 and `m`
 //! 3: linear in Ĝ, so it stays defined at vertical.
 
-use crate::lm::{self, Model, Observation, SolverReport};
+use crate::core::lm::{self, Model, Observation, SolverReport};
 use nalgebra::{DVector, Matrix2, Matrix3x2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -220,7 +220,7 @@ pub fn fit_tumble(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::attitude::Attitude;
+    use crate::core::attitude::Attitude;
 
     fn check_gradient(model: &impl Model<f64>, p: [f64; 3]) {
         let p = DVector::from_vec(p.to_vec());

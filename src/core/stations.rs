@@ -6,7 +6,7 @@
 //! lie on one circle about that axis (a rotation set, for PF); stations of one
 //! inclination that go round in tool face are a tumble (a band).
 
-use crate::attitude::Attitude;
+use crate::core::attitude::Attitude;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
@@ -24,6 +24,16 @@ pub const MIN_TUMBLE_INCLINATION_DEG: f64 = 0.5;
 pub struct FitRow {
     pub accel_g: Vector3<f64>,
     pub reference: Attitude,
+}
+
+/// A held-out sample with its truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TestRow {
+    pub accel_g: Vector3<f64>,
+    pub reference: Attitude,
+    pub truth: Attitude,
+    /// The exact sensor model on this sample, where known (simulation).
+    pub floor: Option<Attitude>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -1,7 +1,7 @@
 //! Station plans: which attitudes a stand visits, for the fit set and for
 //! the held-out test set.
 
-use crate::attitude::Attitude;
+use crate::core::attitude::Attitude;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 

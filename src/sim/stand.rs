@@ -2,9 +2,9 @@
 //! rate, settles, and reads back what its encoders say. Pure: the caller
 //! passes the time; the randomness (positioning error) is a seeded `Rng`.
 
-use crate::attitude::{Attitude, angle_difference, wrap_toolface};
-use crate::rng::Rng;
+use crate::core::attitude::{Attitude, angle_difference, wrap_toolface};
 use crate::sim::Turntable;
+use crate::sim::rng::Rng;
 
 /// What the stand can reach.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,9 +2,10 @@
 //! inclination for each stage (like the paper's Fig. 7). Builds a string;
 //! the caller writes it.
 
-use crate::attitude::angle_difference;
-use crate::calibration::{Calibration, Stage};
-use crate::evaluate::{Angle, Evaluation, TestRow, render_text, table_mean_sigma, table_ratios};
+use crate::core::attitude::angle_difference;
+use crate::core::calibration::{Calibration, Stage};
+use crate::core::stations::TestRow;
+use crate::eval::evaluate::{Angle, Evaluation, render_text, table_mean_sigma, table_ratios};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
@@ -117,7 +118,7 @@ fn curves(cal: &Calibration, rows: &[TestRow]) -> Curves {
 }
 
 pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) -> String {
-    let f = &cal.file;
+    let f = &cal.record;
     let mut s = String::from(
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>tiltcal report</title><style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right;font-size:12px}h2{margin-top:2em}.plots{display:flex;flex-wrap:wrap;gap:8px}</style></head><body>",
     );

@@ -2,9 +2,9 @@
 //! ignored. Accelerations are m/s² in files and g inside.
 //! Parsing works on any reader, so it is tested without files.
 
-use crate::attitude::{Attitude, STANDARD_GRAVITY, wrap_toolface};
-use crate::evaluate::TestRow;
-use crate::stations::FitRow;
+use crate::core::attitude::{Attitude, STANDARD_GRAVITY, wrap_toolface};
+use crate::core::stations::FitRow;
+use crate::core::stations::TestRow;
 use nalgebra::Vector3;
 use std::io::Read;
 use thiserror::Error;

@@ -1,10 +1,10 @@
 //! A seeded simulated calibration run: fit set and test set from a plan.
 
-use crate::evaluate::TestRow;
-use crate::plan::Plan;
-use crate::rng::Rng;
+use crate::core::stations::FitRow;
+use crate::core::stations::TestRow;
+use crate::io::plan::Plan;
+use crate::sim::rng::Rng;
 use crate::sim::{self, ErrorModel, SensorTruth, SimSample, Turntable};
-use crate::stations::FitRow;
 
 /// Everything one seed produces.
 #[derive(Debug, Clone)]
@@ -63,13 +63,13 @@ pub fn test_rows(samples: &[SimSample]) -> Vec<TestRow> {
 
 /// Simulated samples as the recorder would have journaled them, one
 /// station per stand position (m/s²); for tests and demos of the recorder.
-pub fn journal_stations(samples: &[SimSample]) -> Vec<crate::journal::JournalStation> {
-    let mut stations: Vec<crate::journal::JournalStation> = Vec::new();
+pub fn journal_stations(samples: &[SimSample]) -> Vec<crate::core::recorder::RecordedStation> {
+    let mut stations: Vec<crate::core::recorder::RecordedStation> = Vec::new();
     for s in samples {
-        let a = s.accel_g * crate::attitude::STANDARD_GRAVITY;
+        let a = s.accel_g * crate::core::attitude::STANDARD_GRAVITY;
         match stations.last_mut() {
             Some(last) if last.id as usize == s.station => last.samples.push([a.x, a.y, a.z]),
-            _ => stations.push(crate::journal::JournalStation {
+            _ => stations.push(crate::core::recorder::RecordedStation {
                 id: s.station as u32,
                 inclination_deg: s.reference.inclination.to_degrees(),
                 toolface_deg: s.reference.toolface.to_degrees(),

@@ -9,7 +9,7 @@
 //! that axis; the rotation that maps the fitted normals onto the tool axes
 //! (Wahba's problem, solved by SVD) is the misalignment.
 
-use crate::stations::{RotationSet, Station};
+use crate::core::stations::{RotationSet, Station};
 use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;

@@ -20,9 +20,7 @@
 //! anywhere else is an error naming the line. `tiltcal fit` reads journals
 //! (it recognises the `check` column).
 
-use crate::attitude::{Attitude, STANDARD_GRAVITY};
-use crate::stations::FitRow;
-use nalgebra::Vector3;
+use crate::core::recorder::RecordedStation;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -44,28 +42,6 @@ pub enum JournalError {
     },
 }
 
-/// One recorded station.
-#[derive(Debug, Clone, PartialEq)]
-pub struct JournalStation {
-    pub id: u32,
-    /// Reference angles, degrees, as requested.
-    pub inclination_deg: f64,
-    pub toolface_deg: f64,
-    /// Averaged samples, m/s².
-    pub samples: Vec<[f64; 3]>,
-    /// 1σ of the raw samples per axis, m/s².
-    pub spread: [f64; 3],
-    /// Key of the request that recorded it (hex), or empty.
-    pub request: String,
-}
-
-impl JournalStation {
-    pub fn mean(&self) -> [f64; 3] {
-        let n = self.samples.len().max(1) as f64;
-        std::array::from_fn(|k| self.samples.iter().map(|s| s[k]).sum::<f64>() / n)
-    }
-}
-
 /// A short stable key for any identity text (FNV-1a, 64 bits, hex).
 pub fn key(text: &str) -> String {
     let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
@@ -81,7 +57,7 @@ fn fnv1a(text: &str) -> u32 {
 }
 
 /// The rows of one station, each with its newline.
-pub fn encode(station: &JournalStation) -> String {
+pub fn encode(station: &RecordedStation) -> String {
     let mut out = String::new();
     let n = station.samples.len();
     for (k, s) in station.samples.iter().enumerate() {
@@ -109,7 +85,7 @@ pub fn encode(station: &JournalStation) -> String {
 /// What reading a journal found.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Recovered {
-    pub stations: Vec<JournalStation>,
+    pub stations: Vec<RecordedStation>,
     /// Byte length of the good part (everything before a torn tail).
     pub good_len: usize,
     /// What was dropped, for the log.
@@ -138,7 +114,7 @@ pub fn parse(path: &str, text: &str) -> Result<Recovered, JournalError> {
     }
     let mut offset = header_end + 1;
     out.good_len = offset;
-    let mut pending: Option<(JournalStation, usize)> = None; // station, rows expected
+    let mut pending: Option<(RecordedStation, usize)> = None; // station, rows expected
     let mut line_no = 1;
     let mut committed_len = offset;
     while offset < text.len() {
@@ -162,7 +138,7 @@ pub fn parse(path: &str, text: &str) -> Result<Recovered, JournalError> {
             Ok(row) => {
                 let (station, expected) = pending.get_or_insert_with(|| {
                     (
-                        JournalStation {
+                        RecordedStation {
                             id: row.station,
                             inclination_deg: row.inclination_deg,
                             toolface_deg: row.toolface_deg,
@@ -260,20 +236,6 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, String> {
     })
 }
 
-/// Fit rows from journal stations.
-pub fn fit_rows(stations: &[JournalStation]) -> Vec<FitRow> {
-    stations
-        .iter()
-        .flat_map(|s| {
-            let reference = Attitude::from_degrees(s.inclination_deg, s.toolface_deg);
-            s.samples.iter().map(move |a| FitRow {
-                accel_g: Vector3::from(*a) / STANDARD_GRAVITY,
-                reference,
-            })
-        })
-        .collect()
-}
-
 /// Whether a file's first line is the journal header.
 pub fn is_journal(text: &str) -> bool {
     text.lines().next() == Some(HEADER)
@@ -283,7 +245,7 @@ pub fn is_journal(text: &str) -> bool {
 pub struct Journal {
     path: PathBuf,
     file: std::fs::File,
-    pub stations: Vec<JournalStation>,
+    pub stations: Vec<RecordedStation>,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> JournalError + '_ {
@@ -346,7 +308,7 @@ impl Journal {
     }
 
     /// Appends a station and syncs it to stable storage.
-    pub fn append(&mut self, station: JournalStation) -> Result<(), JournalError> {
+    pub fn append(&mut self, station: RecordedStation) -> Result<(), JournalError> {
         let text = encode(&station);
         let before = self.file.metadata().map_err(io(&self.path))?.len();
         let written = (&self.file)
@@ -389,8 +351,8 @@ pub fn session_path(dir: &Path, n: u32) -> PathBuf {
 mod tests {
     use super::*;
 
-    fn station(id: u32) -> JournalStation {
-        JournalStation {
+    fn station(id: u32) -> RecordedStation {
+        RecordedStation {
             id,
             inclination_deg: 3.006,
             toolface_deg: 15.0 + id as f64,
@@ -455,7 +417,7 @@ mod tests {
         assert!(w.is_empty());
         assert_eq!(j.stations, vec![station(0), station(1)]);
         assert_eq!(sessions(&dir), vec![1]);
-        let rows = fit_rows(&j.stations);
+        let rows = crate::core::recorder::fit_rows(&j.stations);
         assert_eq!(rows.len(), 16);
         std::fs::remove_dir_all(&dir).unwrap();
     }

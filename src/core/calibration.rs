@@ -5,13 +5,14 @@
 //! balance cells blended at `(I₀, T₀)`. Every step is continuous in the
 //! sample, so no band or quadrant edge makes a step.
 
-use crate::attitude::{Attitude, STANDARD_GRAVITY};
-use crate::balance::{BalanceTable, BalanceVariant};
-use crate::calfile::CalibrationFile;
-use crate::efpf::Global;
-use crate::series;
-use crate::tumble::Correction;
-use nalgebra::Vector3;
+use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
+use crate::core::balance::{BalanceTable, BalanceVariant};
+use crate::core::efpf::Global;
+use crate::core::record::{CalibrationRecord, TumbleRecord};
+use crate::core::series;
+use crate::core::series::MAX_HARMONICS;
+use crate::core::tumble::Correction;
+use nalgebra::{Matrix3, Vector3};
 
 /// How far the correction goes. The numbers are those of `Attitude.stage`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -125,6 +126,18 @@ impl TumbleSeries {
         Correction::from_array(&values)
     }
 
+    pub fn from_record(t: &TumbleRecord) -> Self {
+        Self::new(
+            t.harmonics,
+            std::array::from_fn(|q| t.coefficients[q].clone()),
+            t.band_inclinations_deg
+                .iter()
+                .map(|d| d.to_radians())
+                .collect(),
+            t.band_residuals.clone(),
+        )
+    }
+
     pub fn new(
         harmonics: usize,
         coefficients: [Vec<f64>; 9],
@@ -151,7 +164,7 @@ impl TumbleSeries {
 /// A validated calibration with its lookup tables built.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
-    pub file: CalibrationFile,
+    pub record: CalibrationRecord,
     pub global: Global,
     pub tumble: Option<TumbleSeries>,
     pub balance: [BalanceTable; 2],
@@ -161,15 +174,15 @@ pub struct Calibration {
 
 impl Calibration {
     pub fn id(&self) -> &str {
-        &self.file.id
+        &self.record.id
     }
 
     pub fn noise_g(&self) -> f64 {
-        self.file.noise_sigma_g
+        self.record.noise_sigma_g
     }
 
     pub fn default_variant(&self) -> BalanceVariant {
-        self.file.balance_variant
+        self.record.balance_variant
     }
 
     fn table(&self, variant: BalanceVariant) -> &BalanceTable {
@@ -204,7 +217,7 @@ impl Calibration {
     ) -> Corrected {
         if stage == Stage::Raw {
             let attitude = Attitude::from_gravity(e);
-            let quadrant = crate::balance::quadrant_from_signs(e.y, e.x) as u8;
+            let quadrant = crate::core::balance::quadrant_from_signs(e.y, e.x) as u8;
             return self.finish(
                 *e,
                 attitude,
@@ -222,7 +235,7 @@ impl Calibration {
             (1.0, 0.0)
         };
         let versine = 1.0 - cos_i;
-        let quadrant = crate::balance::quadrant_from_signs(first.y, first.x) as u8;
+        let quadrant = crate::core::balance::quadrant_from_signs(first.y, first.x) as u8;
         let Some(tumble) = self.tumble.as_ref().filter(|_| stage >= Stage::Tumble) else {
             return self.finish(
                 first,
@@ -281,14 +294,184 @@ impl Calibration {
     }
 }
 
+/// A record that cannot be a calibration: the key and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("key `{key}`: {reason}")]
+pub struct InvalidRecord {
+    pub key: String,
+    pub reason: String,
+}
+
+fn invalid(key: &str, reason: impl Into<String>) -> InvalidRecord {
+    InvalidRecord {
+        key: key.into(),
+        reason: reason.into(),
+    }
+}
+
+fn finite(key: &str, values: &[f64]) -> Result<(), InvalidRecord> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(invalid(
+            key,
+            format!("element {i} is {}, not a finite number", values[i]),
+        )),
+        None => Ok(()),
+    }
+}
+
+fn matrix(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| rows[r][c])
+}
+
+/// The four quadrant cells of one band.
+type Cells = [Matrix3<f64>; 4];
+
+fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
+    finite("noise_sigma_g", &[record.noise_sigma_g])?;
+    if record.noise_sigma_g <= 0.0 {
+        return Err(invalid("noise_sigma_g", "must be positive"));
+    }
+    finite("global.matrix", &record.global.matrix.concat())?;
+    finite("global.offset_g", &record.global.offset_g)?;
+    let m = matrix(&record.global.matrix);
+    let det = m.determinant();
+    if det.abs() < 0.5 || det.abs() > 2.0 {
+        return Err(invalid(
+            "global.matrix",
+            format!("determinant {det} is singular or far from a scale near 1"),
+        ));
+    }
+    Ok(Global {
+        matrix: m,
+        offset: Vector3::from(record.global.offset_g),
+    })
+}
+
+fn tumble_of(t: &TumbleRecord) -> Result<TumbleSeries, InvalidRecord> {
+    if t.harmonics > MAX_HARMONICS {
+        return Err(invalid(
+            "tumble.harmonics",
+            format!("{} exceeds {MAX_HARMONICS}", t.harmonics),
+        ));
+    }
+    if t.coefficients.len() != 9 {
+        return Err(invalid(
+            "tumble.coefficients",
+            format!("has {} series, needs 9", t.coefficients.len()),
+        ));
+    }
+    for (q, c) in t.coefficients.iter().enumerate() {
+        let key = format!("tumble.coefficients[{q}]");
+        if c.len() != 1 + 2 * t.harmonics {
+            return Err(invalid(
+                &key,
+                format!("has {} terms, needs {}", c.len(), 1 + 2 * t.harmonics),
+            ));
+        }
+        finite(&key, c)?;
+    }
+    if t.band_residuals.len() != t.band_inclinations_deg.len() {
+        return Err(invalid(
+            "tumble.band_residuals",
+            format!(
+                "has {} entries for {} band inclinations",
+                t.band_residuals.len(),
+                t.band_inclinations_deg.len()
+            ),
+        ));
+    }
+    finite("tumble.band_inclinations_deg", &t.band_inclinations_deg)?;
+    if t.band_inclinations_deg.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(invalid("tumble.band_inclinations_deg", "must be ascending"));
+    }
+    for (b, r) in t.band_residuals.iter().enumerate() {
+        finite(&format!("tumble.band_residuals[{b}]"), r)?;
+    }
+    Ok(TumbleSeries::from_record(t))
+}
+
+/// One balance table per variant; a band's balance is used only when all
+/// four of its cells exist.
+fn balance_of(record: &CalibrationRecord) -> Result<[BalanceTable; 2], InvalidRecord> {
+    let mut last = f64::NEG_INFINITY;
+    let mut tables: [(Vec<f64>, Vec<Option<Cells>>); 2] = Default::default();
+    for (b, band) in record.bands.iter().enumerate() {
+        let key = format!("bands[{b}]");
+        finite(&format!("{key}.inclination_deg"), &[band.inclination_deg])?;
+        if band.inclination_deg <= last || !(0.0..=180.0).contains(&band.inclination_deg) {
+            return Err(invalid(
+                &format!("{key}.inclination_deg"),
+                "bands must be in ascending inclination within [0, 180]",
+            ));
+        }
+        last = band.inclination_deg;
+        if band.quadrants.len() != 4 {
+            return Err(invalid(
+                &format!("{key}.quadrants"),
+                format!("has {}, needs 4", band.quadrants.len()),
+            ));
+        }
+        for variant in BalanceVariant::ALL {
+            let mut cells = Vec::new();
+            for (q, quadrant) in band.quadrants.iter().enumerate() {
+                let cell = match variant {
+                    BalanceVariant::ThreePoint => &quadrant.three_point,
+                    BalanceVariant::AllStations => &quadrant.all_stations,
+                };
+                let ckey = format!("{key}.quadrants[{q}].{}.matrix", variant.name());
+                if let Some(mx) = &cell.matrix {
+                    finite(&ckey, &mx.concat())?;
+                    if mx.concat().iter().any(|v| v.abs() > 0.1) {
+                        return Err(invalid(
+                            &ckey,
+                            "entries above 0.1: not a residual correction",
+                        ));
+                    }
+                    cells.push(matrix(mx));
+                }
+            }
+            let (inclinations, table) = &mut tables[variant as usize];
+            inclinations.push(band.inclination_deg.to_radians());
+            table.push(Cells::try_from(cells).ok());
+        }
+    }
+    Ok(tables.map(|(i, c)| BalanceTable::new(i, c)))
+}
+
+impl Calibration {
+    /// Validates a record and builds its lookup tables. The id is the file's
+    /// business (`io::calfile`); this checks that the numbers make a calibration.
+    pub fn from_record(record: CalibrationRecord) -> Result<Self, InvalidRecord> {
+        let global = global_of(&record)?;
+        let tumble = record.tumble.as_ref().map(tumble_of).transpose()?;
+        let balance = balance_of(&record)?;
+        let band_edges = record
+            .bands
+            .windows(2)
+            .map(|w| {
+                1.0 - ((w[0].inclination_deg + w[1].inclination_deg) / 2.0)
+                    .to_radians()
+                    .cos()
+            })
+            .collect();
+        Ok(Calibration {
+            record,
+            global,
+            tumble,
+            balance,
+            band_edges,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::balance::quadrant_of;
+    use crate::core::balance::quadrant_of;
 
     #[test]
     fn quadrant_from_signs_matches_the_tool_face() {
-        let mut rng = crate::rng::Rng::new(9);
+        let mut rng = crate::sim::rng::Rng::new(9);
         let mut cases: Vec<Vector3<f64>> = (0..2000)
             .map(|_| Vector3::new(rng.symmetric(1.0), rng.symmetric(1.0), -1.0))
             .collect();
@@ -306,7 +489,7 @@ mod tests {
         for g in cases {
             let t = Attitude::from_gravity(&g).toolface.to_degrees();
             assert_eq!(
-                crate::balance::quadrant_from_signs(g.y, g.x),
+                crate::core::balance::quadrant_from_signs(g.y, g.x),
                 quadrant_of(t),
                 "{g:?} at {t}"
             );

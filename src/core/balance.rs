@@ -23,6 +23,9 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// The variant the evaluation measured better (see README, Accuracy).
+pub const DEFAULT_BALANCE_VARIANT: BalanceVariant = BalanceVariant::AllStations;
+
 /// How far (degrees) a station may be from a balance position and count.
 pub const POSITION_TOLERANCE_DEG: f64 = 0.1;
 
@@ -129,7 +132,7 @@ pub fn three_point_cell(quadrant: usize, residuals: &[Residual]) -> Result<Matri
     let mut missing = Vec::new();
     for (col, &p) in positions.iter().enumerate() {
         match residuals.iter().find(|r| {
-            crate::attitude::angle_difference(r.toolface_deg.to_radians(), p.to_radians())
+            crate::core::attitude::angle_difference(r.toolface_deg.to_radians(), p.to_radians())
                 .to_degrees()
                 .abs()
                 <= POSITION_TOLERANCE_DEG
@@ -279,7 +282,7 @@ impl BalanceTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::attitude::Attitude;
+    use crate::core::attitude::Attitude;
 
     #[test]
     fn weights_are_continuous_and_exact_at_balance_points() {

@@ -1,22 +1,12 @@
 //! Accuracy against truth (the paper's Tables 3 and 4), per inclination and
 //! per stage, beside the noise floor and the 12-parameter linear baseline.
 
-use crate::attitude::{Attitude, angle_difference};
-use crate::balance::BalanceVariant;
-use crate::calibration::{Calibration, Stage};
-use crate::fit::LinearBaseline;
-use nalgebra::Vector3;
+use crate::core::attitude::{Attitude, angle_difference};
+use crate::core::balance::BalanceVariant;
+use crate::core::calibration::{Calibration, Stage};
+use crate::core::stations::TestRow;
+use crate::eval::baseline::LinearBaseline;
 use std::collections::BTreeMap;
-
-/// A held-out sample with its truth.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TestRow {
-    pub accel_g: Vector3<f64>,
-    pub reference: Attitude,
-    pub truth: Attitude,
-    /// The exact sensor model on this sample, where known (simulation).
-    pub floor: Option<Attitude>,
-}
 
 /// The ways of turning a sample into an attitude that are compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

@@ -1,16 +1,15 @@
 //! The calibration pipeline: rows in, a validated calibration file out.
 
-use crate::attitude::Attitude;
-use crate::balance::{self, BalanceVariant, Residual, quadrant_of};
-use crate::calfile::{
-    self, BandFile, BandTumbleFile, CalibrationFile, CellFile, GlobalFile, QuadrantFile, StageRms,
-    Statistics, TumbleFile,
+use crate::core::balance::{self, BalanceVariant, Residual, quadrant_of};
+use crate::core::calibration::{Calibration, InvalidRecord, TumbleSeries};
+use crate::core::efpf::{self, EfPfError};
+use crate::core::record::{
+    self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
+    QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
-use crate::calibration::{Calibration, TumbleSeries};
-use crate::efpf::{self, EfPfError};
-use crate::series;
-use crate::stations::{self, FitRow};
-use crate::tumble::{self, Correction};
+use crate::core::series;
+use crate::core::stations::{self, FitRow};
+use crate::core::tumble::{self, Correction};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
@@ -18,8 +17,7 @@ use thiserror::Error;
 /// 0.1% point of F(36, 180), so noise alone passes about once in a thousand.
 pub const BALANCE_SIGNIFICANCE: f64 = 2.0;
 
-/// The variant the evaluation measured better (see README, Accuracy).
-pub const DEFAULT_BALANCE_VARIANT: BalanceVariant = BalanceVariant::AllStations;
+pub use crate::core::balance::DEFAULT_BALANCE_VARIANT;
 
 #[derive(Debug, Error)]
 pub enum FitError {
@@ -28,7 +26,7 @@ pub enum FitError {
     #[error(transparent)]
     Global(#[from] EfPfError),
     #[error("the fitted calibration failed validation: {0}")]
-    Invalid(#[from] calfile::CalibrationFileError),
+    Invalid(#[from] InvalidRecord),
 }
 
 /// What the caller supplies that the math cannot know.
@@ -152,7 +150,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                         std::array::from_fn(|q| own[q] - series::evaluate(&c[q], f.0))
                     })
                     .collect();
-                Some(TumbleFile {
+                Some(TumbleRecord {
                     harmonics,
                     coefficients: c,
                     cross_validation: cv,
@@ -166,7 +164,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             }
         }
     };
-    let live_series = series.as_ref().map(TumbleFile::to_series);
+    let live_series = series.as_ref().map(TumbleSeries::from_record);
 
     // Balance cells and per-stage residuals per band.
     let mut bands = Vec::new();
@@ -268,7 +266,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                     .copied()
                     .filter(|p| {
                         t.stations.iter().any(|&i| {
-                            crate::attitude::angle_difference(
+                            crate::core::attitude::angle_difference(
                                 stations[i].reference.toolface,
                                 p.to_radians(),
                             )
@@ -279,16 +277,16 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                     })
                     .collect();
                 let cell = |r: Result<&Matrix3<f64>, &String>| match r {
-                    Ok(m) => CellFile {
+                    Ok(m) => CellRecord {
                         matrix: Some(rows_of(m)),
                         reason: None,
                     },
-                    Err(e) => CellFile {
+                    Err(e) => CellRecord {
                         matrix: None,
                         reason: Some(e.clone()),
                     },
                 };
-                QuadrantFile {
+                QuadrantRecord {
                     stations: quadrant_counts[q],
                     balance_positions_deg: positions,
                     three_point: cell(three[q].as_ref()),
@@ -296,10 +294,10 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                 }
             })
             .collect();
-        bands.push(BandFile {
+        bands.push(BandRecord {
             inclination_deg: t.inclination.to_degrees(),
             stations: t.stations.len(),
-            tumble: fit.map(|f| BandTumbleFile {
+            tumble: fit.map(|f| BandTumbleRecord {
                 x: f.axes[0].clone(),
                 y: f.axes[1].clone(),
                 z: f.axes[2].clone(),
@@ -311,11 +309,11 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         });
     }
 
-    let file = CalibrationFile {
-        format_version: calfile::FORMAT_VERSION,
+    let file = CalibrationRecord {
+        format_version: record::FORMAT_VERSION,
         id: String::new(),
         created: options.created.clone(),
-        input_hash: calfile::input_hash(rows.iter().flat_map(|r| {
+        input_hash: record::input_hash(rows.iter().flat_map(|r| {
             [
                 r.accel_g.x,
                 r.accel_g.y,
@@ -327,7 +325,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         tool_serial: options.tool_serial.clone(),
         noise_sigma_g: noise,
         balance_variant: DEFAULT_BALANCE_VARIANT,
-        global: GlobalFile {
+        global: GlobalRecord {
             matrix: rows_of(&global.matrix),
             offset_g: global.offset.into(),
         },
@@ -342,44 +340,5 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         },
     }
     .with_id();
-    Ok(file.into_calibration("(fitted calibration)")?)
-}
-
-/// The obvious alternative a user would fit: `G_ref ≈ W E + c` by least
-/// squares over every station, 12 parameters, with the stand's references.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LinearBaseline {
-    pub matrix: Matrix3<f64>,
-    pub offset: Vector3<f64>,
-}
-
-impl LinearBaseline {
-    pub fn fit(rows: &[FitRow]) -> Option<Self> {
-        let stations = stations::group_stations(rows);
-        if stations.len() < 4 {
-            return None;
-        }
-        let a = nalgebra::DMatrix::from_fn(stations.len(), 4, |r, c| {
-            if c < 3 { stations[r].mean_g[c] } else { 1.0 }
-        });
-        let svd = a.svd(true, true);
-        let mut w = Matrix3::zeros();
-        let mut offset = Vector3::zeros();
-        for axis in 0..3 {
-            let b = nalgebra::DVector::from_iterator(
-                stations.len(),
-                stations.iter().map(|s| s.reference.gravity()[axis]),
-            );
-            let x = svd.solve(&b, 1e-14).ok()?;
-            for c in 0..3 {
-                w[(axis, c)] = x[c];
-            }
-            offset[axis] = x[3];
-        }
-        Some(Self { matrix: w, offset })
-    }
-
-    pub fn apply(&self, e: &Vector3<f64>) -> Attitude {
-        Attitude::from_gravity(&(self.matrix * e + self.offset))
-    }
+    Ok(Calibration::from_record(file)?)
 }

@@ -2,10 +2,10 @@
 //! before it may replace the active calibration. Pure: stations in, a
 //! calibration and a report (or the failed gate) out.
 
-use crate::balance::{POSITION_TOLERANCE_DEG, balance_positions_deg};
-use crate::calibration::{Calibration, Stage};
-use crate::fit::{self, FitOptions};
-use crate::journal::{self, JournalStation};
+use crate::core::balance::{POSITION_TOLERANCE_DEG, balance_positions_deg};
+use crate::core::calibration::{Calibration, Stage};
+use crate::core::fit::{self, FitOptions};
+use crate::core::recorder::{self, RecordedStation};
 use nalgebra::Vector3;
 
 /// Limits a new calibration must meet.
@@ -39,13 +39,13 @@ pub struct RefitResult {
 /// their count.
 pub fn balance_position_error(
     cal: &Calibration,
-    stations: &[JournalStation],
+    stations: &[RecordedStation],
     bands: &[f64],
 ) -> (f64, usize) {
-    let on_position = |s: &JournalStation| {
+    let on_position = |s: &RecordedStation| {
         bands.iter().any(|b| (b - s.inclination_deg).abs() < 1e-6)
             && balance_positions_deg().iter().any(|p| {
-                crate::attitude::angle_difference(s.toolface_deg.to_radians(), p.to_radians())
+                crate::core::attitude::angle_difference(s.toolface_deg.to_radians(), p.to_radians())
                     .to_degrees()
                     .abs()
                     <= POSITION_TOLERANCE_DEG
@@ -53,16 +53,17 @@ pub fn balance_position_error(
     };
     let (mut sum, mut n) = (0.0, 0usize);
     for s in stations.iter().filter(|s| on_position(s)) {
-        let reference = crate::attitude::Attitude::from_degrees(s.inclination_deg, s.toolface_deg);
+        let reference =
+            crate::core::attitude::Attitude::from_degrees(s.inclination_deg, s.toolface_deg);
         for a in &s.samples {
             let got = cal
                 .correct(
-                    &(Vector3::from(*a) / crate::attitude::STANDARD_GRAVITY),
+                    &(Vector3::from(*a) / crate::core::attitude::STANDARD_GRAVITY),
                     Stage::Balance,
                 )
                 .attitude;
             let di = got.inclination - reference.inclination;
-            let dt = crate::attitude::angle_difference(got.toolface, reference.toolface)
+            let dt = crate::core::attitude::angle_difference(got.toolface, reference.toolface)
                 * reference.inclination.sin();
             sum += di * di + dt * dt;
             n += 1;
@@ -72,7 +73,7 @@ pub fn balance_position_error(
 }
 
 pub fn refit(
-    stations: &[JournalStation],
+    stations: &[RecordedStation],
     active: Option<&Calibration>,
     gates: &RefitGates,
     options: &FitOptions,
@@ -80,16 +81,16 @@ pub fn refit(
     if stations.is_empty() {
         return Err("refused: no stations recorded in this session".into());
     }
-    let rows = journal::fit_rows(stations);
+    let rows = recorder::fit_rows(stations);
     let cal = fit::fit(&rows, options).map_err(|e| format!("refused: the fit failed: {e}"))?;
     if cal.best_stage() < Stage::Tumble {
-        let why = cal.file.statistics.notes.join("; ");
+        let why = cal.record.statistics.notes.join("; ");
         return Err(format!(
             "gate coverage failed: no band supports the tumble stage ({why})"
         ));
     }
     let mut lines = Vec::new();
-    for band in &cal.file.bands {
+    for band in &cal.record.bands {
         let stages: Vec<&str> = [
             Some("efpf"),
             band.tumble.as_ref().map(|_| "tumble"),
@@ -123,7 +124,7 @@ pub fn refit(
         }
         lines.push(line);
     }
-    let bands: Vec<f64> = cal.file.bands.iter().map(|b| b.inclination_deg).collect();
+    let bands: Vec<f64> = cal.record.bands.iter().map(|b| b.inclination_deg).collect();
     let (new_err, n) = balance_position_error(&cal, stations, &bands);
     match active {
         Some(old) if n > 0 => {
@@ -161,15 +162,15 @@ pub fn refit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::simulate_run;
-    use crate::plan::Plan;
+    use crate::io::plan::Plan;
+    use crate::sim::experiment::simulate_run;
     use crate::sim::{ErrorModel, Turntable};
 
-    fn session(seed: u64) -> Vec<JournalStation> {
+    fn session(seed: u64) -> Vec<RecordedStation> {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
         let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
         let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, seed);
-        crate::experiment::journal_stations(&run.fit)
+        crate::sim::experiment::journal_stations(&run.fit)
     }
 
     #[test]

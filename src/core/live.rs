@@ -1,8 +1,8 @@
 //! The live corrector: one sample in, one corrected attitude out, with the
 //! counters its health report is made of. Pure: the caller passes the time.
 
-use crate::attitude::STANDARD_GRAVITY;
-use crate::calibration::{Calibration, Corrected, Stage, Status};
+use crate::core::attitude::STANDARD_GRAVITY;
+use crate::core::calibration::{Calibration, Corrected, Stage, Status};
 use nalgebra::Vector3;
 use std::sync::Arc;
 
@@ -239,9 +239,9 @@ impl LiveCorrector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::{fit_rows, simulate_run};
-    use crate::fit::{FitOptions, fit};
-    use crate::plan::Plan;
+    use crate::core::fit::{FitOptions, fit};
+    use crate::io::plan::Plan;
+    use crate::sim::experiment::{fit_rows, simulate_run};
     use crate::sim::{ErrorModel, Turntable};
 
     fn calibration() -> Arc<Calibration> {

@@ -27,8 +27,8 @@
 //! navigation-grade quartz-flex sensor in a tool housing (cross-coupling
 //! ±20 µg/g², load drift ±100 µg and ±200 ppm over 0..90°).
 
-use crate::attitude::Attitude;
-use crate::rng::Rng;
+use crate::core::attitude::Attitude;
+use crate::sim::rng::Rng;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -217,7 +217,7 @@ impl Turntable {
             Turntable::Ideal => {
                 let a = Attitude {
                     inclination: commanded.inclination,
-                    toolface: crate::attitude::wrap_toolface(commanded.toolface),
+                    toolface: crate::core::attitude::wrap_toolface(commanded.toolface),
                 };
                 (a, a)
             }
@@ -232,7 +232,7 @@ impl Turntable {
                 );
                 let reading = Attitude {
                     inclination: reading.inclination,
-                    toolface: crate::attitude::wrap_toolface(reading.toolface),
+                    toolface: crate::core::attitude::wrap_toolface(reading.toolface),
                 };
                 let sigma = positioning_sigma_deg.to_radians();
                 let moved = Attitude {

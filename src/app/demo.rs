@@ -4,16 +4,18 @@
 //! measures again, prints the paper's Tables 3 and 4 before and after, writes
 //! the report, and stops every process it started.
 
-use super::args::{Rmw, RosEnv};
-use super::client::{RosClient, StandServices};
-use super::msgs::*;
-use super::sequence::{self, LiveSample, SequenceOptions};
-use crate::attitude::STANDARD_GRAVITY;
-use crate::calfile::CalibrationFile;
-use crate::evaluate::{Angle, Evaluation, Method, TestRow};
-use crate::plan::Plan;
+use crate::core::attitude::STANDARD_GRAVITY;
+use crate::core::record::CalibrationRecord;
+use crate::core::stations::TestRow;
+use crate::eval::evaluate::{Angle, Evaluation, Method};
+use crate::io::calfile;
+use crate::io::plan::Plan;
+use crate::ros::args::{Rmw, RosEnv};
+use crate::ros::client::{RosClient, StandServices};
+use crate::ros::msgs::*;
+use crate::ros::sequence::{self, LiveSample, SequenceOptions};
 use crate::sim::SensorTruth;
-use crate::stand::StandLimits;
+use crate::sim::stand::StandLimits;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -152,8 +154,11 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
     );
     let cal_path = dir.join("calibration.yaml");
     let now = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
-    std::fs::write(&cal_path, CalibrationFile::identity(&now, 1e-5).to_yaml())
-        .map_err(|e| format!("{}: {e}", cal_path.display()))?;
+    std::fs::write(
+        &cal_path,
+        calfile::to_yaml(&CalibrationRecord::identity(&now, 1e-5)),
+    )
+    .map_err(|e| format!("{}: {e}", cal_path.display()))?;
     let sim = spawn(
         &options.bin_dir,
         "tiltcal_sim",
@@ -218,7 +223,7 @@ pub fn run(options: &DemoOptions) -> Result<DemoOutcome, String> {
     // Ctrl-C or SIGTERM ends the demo through the same path as an error, so
     // the nodes' guards stop them.
     let result = local.block_on(&runtime, async {
-        let shutdown = super::node::shutdown_signal()?;
+        let shutdown = crate::ros::node::shutdown_signal()?;
         tokio::select! {
             r = drive(options, &env, &cal_path) => r,
             why = shutdown => Err(why.to_string()),
@@ -312,7 +317,7 @@ async fn drive(
         asked.elapsed().as_secs_f64() * 1e3,
         refit.message
     );
-    let new = CalibrationFile::load(&cal_path.display().to_string()).map_err(|e| e.to_string())?;
+    let new = calfile::load(&cal_path.display().to_string()).map_err(|e| e.to_string())?;
 
     eprintln!(
         "tiltcal demo: 4/5 waiting for the running corrector to hot-reload {}",
@@ -368,7 +373,7 @@ async fn drive(
                 ev.add(
                     incl,
                     Method::Floor,
-                    crate::attitude::Attitude::from_gravity(&sensor.invert(&e)),
+                    crate::core::attitude::Attitude::from_gravity(&sensor.invert(&e)),
                     s.truth,
                 );
             }
@@ -390,20 +395,20 @@ async fn drive(
         crate::sim::Turntable::REAL
     };
     let offline = {
-        let run = crate::experiment::simulate_run(
+        let run = crate::sim::experiment::simulate_run(
             &options.plan,
             &crate::sim::ErrorModel::default(),
             turntable,
             options.seed,
         );
-        let cal = crate::fit::fit(
-            &crate::experiment::fit_rows(&run.fit),
-            &crate::fit::FitOptions::default(),
+        let cal = crate::core::fit::fit(
+            &crate::sim::experiment::fit_rows(&run.fit),
+            &crate::core::fit::FitOptions::default(),
         )
         .map_err(|e| format!("offline evaluation: {e}"))?;
-        crate::evaluate::evaluate(&cal, None, &crate::experiment::test_rows(&run.test))
+        crate::eval::evaluate::evaluate(&cal, None, &crate::sim::experiment::test_rows(&run.test))
     };
-    let full = Method::Balance(crate::fit::DEFAULT_BALANCE_VARIANT);
+    let full = Method::Balance(crate::core::fit::DEFAULT_BALANCE_VARIANT);
     let mut within = true;
     let mut lines = Vec::new();
     for i in ev.inclinations_deg() {
@@ -414,7 +419,7 @@ async fn drive(
             continue;
         };
         for angle in [Angle::Inclination, Angle::Toolface] {
-            let pick = |c: &crate::evaluate::Cell| match angle {
+            let pick = |c: &crate::eval::evaluate::Cell| match angle {
                 Angle::Inclination => c.inclination,
                 Angle::Toolface => c.toolface,
             };
@@ -447,21 +452,21 @@ async fn drive(
             accel_g: nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY,
             reference: s.reference,
             truth: s.truth,
-            floor: Some(crate::attitude::Attitude::from_gravity(
+            floor: Some(crate::core::attitude::Attitude::from_gravity(
                 &sensor.invert(&(nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY)),
             )),
         })
         .collect();
-    let mut full = crate::evaluate::evaluate(&new, None, &rows);
+    let mut full = crate::eval::evaluate::evaluate(&new, None, &rows);
     full.merge(&ev);
     let report_path = options.output_dir.join("report.html");
-    let html = crate::report::html(
+    let html = crate::eval::report::html(
         &new,
         &full,
         &rows,
         "live samples from the simulated stand after the refit",
     );
-    crate::files::write_atomic(&report_path, |w| {
+    crate::io::files::write_atomic(&report_path, |w| {
         std::io::Write::write_all(w, html.as_bytes())
     })
     .map_err(|e| format!("{}: {e}", report_path.display()))?;

@@ -2,6 +2,46 @@
 //! the time (pure: no clock, no DDS). The paper's procedure is the default:
 //! settle, then 8 s of data averaged per second into 8 samples.
 
+use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
+use crate::core::stations::FitRow;
+use nalgebra::Vector3;
+
+/// One recorded station, as the journal keeps it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedStation {
+    pub id: u32,
+    /// Reference angles, degrees, as requested.
+    pub inclination_deg: f64,
+    pub toolface_deg: f64,
+    /// Averaged samples, m/s².
+    pub samples: Vec<[f64; 3]>,
+    /// 1σ of the raw samples per axis, m/s².
+    pub spread: [f64; 3],
+    /// Key of the request that recorded it (hex), or empty.
+    pub request: String,
+}
+
+impl RecordedStation {
+    pub fn mean(&self) -> [f64; 3] {
+        let n = self.samples.len().max(1) as f64;
+        std::array::from_fn(|k| self.samples.iter().map(|s| s[k]).sum::<f64>() / n)
+    }
+}
+
+/// Fit rows from recorded stations.
+pub fn fit_rows(stations: &[RecordedStation]) -> Vec<FitRow> {
+    stations
+        .iter()
+        .flat_map(|s| {
+            let reference = Attitude::from_degrees(s.inclination_deg, s.toolface_deg);
+            s.samples.iter().map(move |a| FitRow {
+                accel_g: Vector3::from(*a) / STANDARD_GRAVITY,
+                reference,
+            })
+        })
+        .collect()
+}
+
 /// Defaults and limits of recording.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecorderSettings {
@@ -82,7 +122,7 @@ pub fn plan(req: &StationRequest, settings: &RecorderSettings) -> Result<Station
     }
     Ok(StationPlan {
         inclination_deg: req.inclination.to_degrees(),
-        toolface_deg: crate::attitude::wrap_toolface(req.toolface).to_degrees(),
+        toolface_deg: crate::core::attitude::wrap_toolface(req.toolface).to_degrees(),
         settle_time_s: or(req.settle_time_s, settings.settle_time_s),
         duration_s,
         sample_count,

@@ -1,0 +1,256 @@
+//! The calibration's whole content, as the fit makes it and the file stores
+//! it: every number, with the reports and notes that explain it. The file
+//! format around it (comments, versions, loading) is `io::calfile`; the
+//! lookup tables built from it are `core::calibration`.
+//!
+//! The `id` is a hash of the content's canonical encoding (see
+//! [`canonical_encoding`]), never of a serialiser's text, so that the same
+//! content has the same id whatever library writes it.
+
+use crate::core::balance::{BalanceVariant, DEFAULT_BALANCE_VARIANT};
+use crate::core::efpf::{EllipsoidReport, PlaneReport};
+use crate::core::tumble::AxisFit;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+/// The content's version. 2: the id hashes the canonical encoding.
+/// 1: the id hashed serde_yaml 0.9's text of the content (still read).
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The version before, which this tiltcal still loads.
+pub const LEGACY_FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GlobalRecord {
+    /// `Ĝ = matrix · (E - offset_g)`, rows.
+    pub matrix: [[f64; 3]; 3],
+    pub offset_g: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TumbleRecord {
+    pub harmonics: usize,
+    /// Nine series (L row-major, then m), each `[a0, a1, b1, a2, b2, ...]`.
+    pub coefficients: Vec<Vec<f64>>,
+    /// Cross-validation error for each harmonic count tried.
+    pub cross_validation: Vec<(usize, f64)>,
+    /// Band inclinations (degrees, ascending) and, per band, its own fit
+    /// minus the series, interpolated linearly (in `1 - cos I`) between bands.
+    pub band_inclinations_deg: Vec<f64>,
+    pub band_residuals: Vec<[f64; 9]>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandTumbleRecord {
+    pub x: AxisFit,
+    pub y: AxisFit,
+    pub z: AxisFit,
+    /// This band's own correction (L row-major, then m).
+    pub correction: [f64; 9],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellRecord {
+    /// `dS`, rows; absent when the cell could not be fitted.
+    pub matrix: Option<[[f64; 3]; 3]>,
+    /// Why the cell is absent.
+    pub reason: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadrantRecord {
+    pub stations: usize,
+    pub balance_positions_deg: Vec<f64>,
+    pub three_point: CellRecord,
+    pub all_stations: CellRecord,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageRms {
+    pub efpf_g: f64,
+    pub tumble_g: Option<f64>,
+    pub three_point_g: Option<f64>,
+    pub all_stations_g: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandRecord {
+    pub inclination_deg: f64,
+    pub stations: usize,
+    /// Absent when the band could not be fitted; see `notes`.
+    pub tumble: Option<BandTumbleRecord>,
+    pub quadrants: Vec<QuadrantRecord>,
+    /// RMS of |G - G_ref| over the band's stations after each stage, g.
+    pub stage_rms: StageRms,
+    pub notes: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Statistics {
+    pub rows: usize,
+    pub stations: usize,
+    pub ellipsoid: EllipsoidReport,
+    pub planes: Vec<PlaneReport>,
+    pub notes: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationRecord {
+    pub format_version: u32,
+    pub id: String,
+    pub created: String,
+    pub input_hash: String,
+    pub tool_serial: Option<String>,
+    pub noise_sigma_g: f64,
+    pub balance_variant: BalanceVariant,
+    pub global: GlobalRecord,
+    pub tumble: Option<TumbleRecord>,
+    pub bands: Vec<BandRecord>,
+    pub statistics: Statistics,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Hash of fit input rows, order included.
+pub fn input_hash(values: impl Iterator<Item = f64>) -> String {
+    let mut h = Sha256::new();
+    for v in values {
+        h.update(v.to_le_bytes());
+    }
+    hex(&h.finalize())
+}
+
+/// The canonical encoding of a content tree: what the id hashes and what a
+/// signature signs. Each value is a tag byte and its payload:
+///
+/// - null `n`; true `t`; false `f`;
+/// - a number `d` and its value as an IEEE 754 binary64, little-endian
+///   (integers too: every integer of a calibration is exact in an f64);
+/// - a string `s`, its length in bytes as a u64 little-endian, its UTF-8;
+/// - a sequence `l`, its length as a u64 little-endian, then each item;
+/// - a mapping `m`, its length as a u64 little-endian, then each entry as
+///   its key (a string, encoded as above) and its value, in ascending
+///   byte order of the keys.
+///
+/// So the encoding depends on the content alone: not on the order of keys,
+/// the layout or the number formatting of any YAML writer.
+pub fn canonical_encoding(value: &serde_yaml::Value) -> Vec<u8> {
+    let mut out = Vec::new();
+    encode_into(value, &mut out);
+    out
+}
+
+fn encode_into(value: &serde_yaml::Value, out: &mut Vec<u8>) {
+    use serde_yaml::Value;
+    let len = |out: &mut Vec<u8>, n: usize| out.extend_from_slice(&(n as u64).to_le_bytes());
+    match value {
+        Value::Null => out.push(b'n'),
+        Value::Bool(b) => out.push(if *b { b't' } else { b'f' }),
+        Value::Number(n) => {
+            out.push(b'd');
+            out.extend_from_slice(&n.as_f64().unwrap_or(f64::NAN).to_le_bytes());
+        }
+        Value::String(s) => {
+            out.push(b's');
+            len(out, s.len());
+            out.extend_from_slice(s.as_bytes());
+        }
+        Value::Sequence(items) => {
+            out.push(b'l');
+            len(out, items.len());
+            for item in items {
+                encode_into(item, out);
+            }
+        }
+        Value::Mapping(map) => {
+            let mut entries: Vec<(String, &Value)> = map
+                .iter()
+                .map(|(k, v)| (k.as_str().map(str::to_string).unwrap_or_default(), v))
+                .collect();
+            entries.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
+            out.push(b'm');
+            len(out, entries.len());
+            for (k, v) in entries {
+                encode_into(&Value::String(k), out);
+                encode_into(v, out);
+            }
+        }
+        Value::Tagged(t) => encode_into(&t.value, out),
+    }
+}
+
+impl CalibrationRecord {
+    /// A calibration that changes nothing (identity, no bias, no later
+    /// stages): the corrector's start before a stand has been calibrated.
+    pub fn identity(created: &str, noise_sigma_g: f64) -> Self {
+        CalibrationRecord {
+            format_version: FORMAT_VERSION,
+            id: String::new(),
+            created: created.to_string(),
+            input_hash: String::new(),
+            tool_serial: None,
+            noise_sigma_g,
+            balance_variant: DEFAULT_BALANCE_VARIANT,
+            global: GlobalRecord {
+                matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                offset_g: [0.0; 3],
+            },
+            tumble: None,
+            bands: vec![],
+            statistics: Statistics {
+                rows: 0,
+                stations: 0,
+                ellipsoid: EllipsoidReport {
+                    stations: 0,
+                    radius_rms_g: 0.0,
+                    condition: 0.0,
+                },
+                planes: vec![],
+                notes: vec!["identity: no calibration fitted yet".into()],
+            },
+        }
+        .with_id()
+    }
+
+    /// The canonical encoding of everything but the id.
+    pub fn canonical_content(&self) -> Vec<u8> {
+        let mut tree = serde_yaml::to_value(self).expect("a calibration serialises");
+        if let serde_yaml::Value::Mapping(map) = &mut tree {
+            map.remove("id");
+        }
+        canonical_encoding(&tree)
+    }
+
+    /// The id this content should carry, by the rule of its format version.
+    pub fn content_id(&self) -> String {
+        if self.format_version == LEGACY_FORMAT_VERSION {
+            return self.legacy_id();
+        }
+        hex(&Sha256::digest(self.canonical_content()))[..16].to_string()
+    }
+
+    /// Format 1's id: the hash of serde_yaml 0.9's text of the content with
+    /// an empty id. Kept only to load the files written before format 2.
+    fn legacy_id(&self) -> String {
+        let mut unnamed = self.clone();
+        unnamed.id = String::new();
+        let text = serde_yaml::to_string(&unnamed).expect("a calibration serialises");
+        hex(&Sha256::digest(text.as_bytes()))[..16].to_string()
+    }
+
+    pub fn with_id(mut self) -> Self {
+        self.id = self.content_id();
+        self
+    }
+}

@@ -1,0 +1,265 @@
+//! The calibration file: a versioned YAML document around a
+//! [`CalibrationRecord`], with a comment on every key.
+//!
+//! Loading validates everything once, at the edge, and names the file, the
+//! key and the reason on any error. The `id` is a hash of the content's
+//! canonical encoding (`core::record`), so two files with the same id hold
+//! the same calibration and an edited or damaged file is noticed. Files of
+//! format 1, whose id hashed serde_yaml's text, still load.
+
+use crate::core::calibration::{Calibration, InvalidRecord};
+use crate::core::record::{CalibrationRecord, FORMAT_VERSION, LEGACY_FORMAT_VERSION};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum CalibrationFileError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Syntax { path: String, message: String },
+    #[error("{path}: key `{key}`: {reason}")]
+    Invalid {
+        path: String,
+        key: String,
+        reason: String,
+    },
+}
+
+const HEADER: &str = "# tiltcal calibration (format 2). Written by `tiltcal fit`; read by
+# `tiltcal correct` and the tiltcal_correct node. Do not edit by hand: the id
+# is a hash of the content and a changed file is refused. Accelerations in g
+# (1 g = 9.80665 m/s²), angles in degrees unless a key says otherwise.
+";
+
+/// What each key means: unit, range, default. Shown once per key.
+const KEY_DOCS: &[(&str, &str)] = &[
+    (
+        "format_version",
+        "Schema version of this file; this tiltcal reads 2 and 1.",
+    ),
+    (
+        "id",
+        "First 16 hex digits of the SHA-256 of the canonical encoding of the content\nwithout the id (README, the calibration file). Published as Attitude.calibration_id.",
+    ),
+    ("created", "When the fit ran, RFC 3339 UTC."),
+    (
+        "input_hash",
+        "SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).",
+    ),
+    (
+        "tool_serial",
+        "Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.",
+    ),
+    (
+        "noise_sigma_g",
+        "Per-sample noise 1σ (g), pooled from the spread within stations;\nused for the sigmas of the live attitude. > 0.",
+    ),
+    (
+        "balance_variant",
+        "Balance cells used by default: three_point (the paper, eq. 11) or\nall_stations (every station of the band; measured better, the default).",
+    ),
+    (
+        "global",
+        "EF+PF: reference-free global calibration, Ĝ = matrix · (E - offset_g).",
+    ),
+    (
+        "matrix",
+        "3×3, rows; scale, non-orthogonality (EF) and misalignment (PF). Determinant near 1.",
+    ),
+    (
+        "offset_g",
+        "Sensor bias as seen at the output (g), the ellipsoid centre.",
+    ),
+    (
+        "tumble",
+        "Tumble correction across inclination, G = Ĝ + L·Ĝxy + m; null if no tumble was fitted.",
+    ),
+    (
+        "harmonics",
+        "Sine/cosine harmonics of I in each series (0..3), chosen by cross-validation.",
+    ),
+    (
+        "coefficients",
+        "Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each\n[a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI.",
+    ),
+    (
+        "cross_validation",
+        "[harmonics, leave-one-inclination-out error] for each count tried.",
+    ),
+    (
+        "band_inclinations_deg",
+        "Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.",
+    ),
+    (
+        "band_residuals",
+        "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in 1 - cos I between bands so each band gets exactly its fit.",
+    ),
+    (
+        "bands",
+        "One entry per tumble inclination found in the fit data, ascending.",
+    ),
+    (
+        "inclination_deg",
+        "The band's reference inclination, degrees, [0, 180].",
+    ),
+    ("stations", "Stations (distinct stand positions) used."),
+    (
+        "x",
+        "Eq. 4 for the x axis: params [β (g), K, δ (rad)] of β + sin I·K·cos(θ + δ),\nwith the solver's report (termination, iterations, residual_rms in g).",
+    ),
+    (
+        "y",
+        "Eq. 4 for the y axis: [β, K, δ] of β + sin I·K·sin(θ + δ).",
+    ),
+    (
+        "z",
+        "z axis: [β, Kc, Ks] of β - cos I + sin I·(Kc cos θ + Ks sin θ).",
+    ),
+    ("params", "Fitted parameters, see the axis."),
+    ("report", "How the Levenberg-Marquardt fit ended."),
+    (
+        "termination",
+        "converged, cost_stalled, max_iterations or singular.",
+    ),
+    ("iterations", "Gauss-Newton / LM iterations taken."),
+    (
+        "residual_rms",
+        "RMS of the unweighted residuals at the solution, g.",
+    ),
+    (
+        "correction",
+        "This band's own correction (L row-major, then m).",
+    ),
+    (
+        "quadrants",
+        "Four tool-face quadrants, [0°, 90°), [90°, 180°), ...",
+    ),
+    (
+        "balance_positions_deg",
+        "Balance positions (n - 0.5)·30° found among the stations (within 0.1°).",
+    ),
+    (
+        "three_point",
+        "Paper eq. 11 cell: dS = dÊ·G⁻¹ from the quadrant's three balance positions.",
+    ),
+    (
+        "all_stations",
+        "Cell fitted with the band's other cells from every station (blended as applied),\nshrunk by 1 - 1/F.",
+    ),
+    (
+        "reason",
+        "Why the cell is absent (missing positions, not significant, singular); null if present.",
+    ),
+    (
+        "stage_rms",
+        "RMS of |G - G_ref| over the band's stations after each stage, g.",
+    ),
+    ("efpf_g", "After EF+PF."),
+    ("tumble_g", "After the tumble correction."),
+    (
+        "three_point_g",
+        "After balance with three-point cells (null if not used).",
+    ),
+    (
+        "all_stations_g",
+        "After balance with all-station cells (null if not used).",
+    ),
+    ("notes", "What was left out and why."),
+    ("statistics", "Fit statistics."),
+    ("rows", "Input rows."),
+    (
+        "ellipsoid",
+        "EF: stations used, RMS of |Ĝ| - 1 (g), condition number of the fit.",
+    ),
+    (
+        "planes",
+        "PF: one entry per rotation set: tool axis, level of the reference component\nalong it, stations, fitted normal, RMS distance from the plane (g).",
+    ),
+];
+
+/// The file text: the YAML with each key explained once, where it first
+/// appears. Comments do not enter the id (it hashes the content alone).
+pub fn to_yaml(record: &CalibrationRecord) -> String {
+    let plain = serde_yaml::to_string(record).expect("calibration serialises");
+    let mut out = String::from(HEADER);
+    let mut explained = std::collections::HashSet::new();
+    for line in plain.lines() {
+        let body = line.trim_start();
+        let indent = line.len() - body.len();
+        let key = body
+            .trim_start_matches("- ")
+            .split(':')
+            .next()
+            .unwrap_or("");
+        if body.contains(':')
+            && !key.contains(' ')
+            && explained.insert(key.to_string())
+            && let Some((_, text)) = KEY_DOCS.iter().find(|(k, _)| *k == key)
+        {
+            let pad = " ".repeat(indent + if body.starts_with("- ") { 2 } else { 0 });
+            for l in text.lines() {
+                out.push_str(&format!("{pad}# {l}\n"));
+            }
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+fn invalid(path: &str, e: InvalidRecord) -> CalibrationFileError {
+    CalibrationFileError::Invalid {
+        path: path.into(),
+        key: e.key,
+        reason: e.reason,
+    }
+}
+
+/// Parses, checks the version and the id, and validates. `path` is for messages.
+pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileError> {
+    let version: Option<u32> = serde_yaml::from_str::<serde_yaml::Value>(text)
+        .ok()
+        .and_then(|v| v.get("format_version").and_then(|v| v.as_u64()))
+        .map(|v| v as u32);
+    if let Some(v) = version.filter(|&v| v != FORMAT_VERSION && v != LEGACY_FORMAT_VERSION) {
+        return Err(invalid(
+            path,
+            InvalidRecord {
+                key: "format_version".into(),
+                reason: format!(
+                    "version {v} is not supported (this tiltcal reads {FORMAT_VERSION} and {LEGACY_FORMAT_VERSION})"
+                ),
+            },
+        ));
+    }
+    let record: CalibrationRecord =
+        serde_yaml::from_str(text).map_err(|e| CalibrationFileError::Syntax {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+    let expected = record.content_id();
+    if record.id != expected {
+        return Err(invalid(
+            path,
+            InvalidRecord {
+                key: "id".into(),
+                reason: format!(
+                    "`{}` does not match the content (expected `{expected}`): the file was edited or damaged",
+                    record.id
+                ),
+            },
+        ));
+    }
+    Calibration::from_record(record).map_err(|e| invalid(path, e))
+}
+
+pub fn load(path: &str) -> Result<Calibration, CalibrationFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
+        path: path.into(),
+        source,
+    })?;
+    from_yaml(path, &text)
+}
