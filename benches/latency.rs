@@ -12,10 +12,11 @@
 
 use futures::StreamExt;
 use ros2_client::{MessageTypeName, Node, NodeOptions, Publisher, Subscription};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tiltcal::app::process::Proc;
 use tiltcal::ros::args::RosEnv;
 use tiltcal::ros::dds;
 use tiltcal::ros::msgs::*;
@@ -82,25 +83,6 @@ fn relay() {
             }
         }
     });
-}
-
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.0.id().to_string()])
-            .status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 /// CPU seconds (user + system) and RSS (KiB) of a process, from /proc.
@@ -284,7 +266,7 @@ fn start(cmd: &mut Command) -> Proc {
         .env_remove("RMW_IMPLEMENTATION")
         .stdout(Stdio::null())
         .stderr(Stdio::null());
-    let p = Proc(cmd.spawn().expect("start"));
+    let p = Proc::spawn(cmd, "node").expect("start");
     std::thread::sleep(Duration::from_millis(500));
     p
 }
@@ -361,7 +343,7 @@ fn main() {
                         "warn",
                     ]))
                 };
-                let r = run(proc.0.id(), &samples, rate, per_run);
+                let r = run(proc.pid(), &samples, rate, per_run);
                 println!(
                     "{:<16} {:>5.0}Hz {:>8} {:>8} {:>9.0} {:>9.0} {:>9.0} {:>5.1}% {:>8.1}  (round {})",
                     which,
@@ -425,7 +407,7 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
     };
     let alone = {
         let proc = correct();
-        run(proc.0.id(), samples, 1000.0, seconds)
+        run(proc.pid(), samples, 1000.0, seconds)
     };
     std::thread::sleep(Duration::from_secs(1));
     let proc = correct();
@@ -484,7 +466,7 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
         })
     };
     std::thread::sleep(Duration::from_secs(2));
-    let beside = run(proc.0.id(), samples, 1000.0, seconds);
+    let beside = run(proc.pid(), samples, 1000.0, seconds);
     stop.store(true, Ordering::SeqCst);
     let stations = recorder.join().unwrap();
     println!(

@@ -212,7 +212,8 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
     first
         .args(["--journal", journal_arg.to_str().unwrap()])
         .stderr(Stdio::null());
-    let mut first = Proc::spawn(&mut first, "tiltcal sequence");
+    let mut first = Proc::spawn(&mut first, "tiltcal sequence")
+        .unwrap_or_else(|e| panic!("tiltcal sequence starts: {e:?}"));
     std::thread::sleep(Duration::from_secs(4));
     first.stop();
     // A station under way when the sequence stopped still completes in the recorder.
@@ -254,7 +255,8 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
     // Now the stand goes silent mid-sequence.
     let o = {
         let mut cmd = sequence(137, &args);
-        let mut child = Proc::spawn(cmd.stderr(Stdio::piped()), "tiltcal sequence");
+        let mut child = Proc::spawn(cmd.stderr(Stdio::piped()), "tiltcal sequence")
+            .unwrap_or_else(|e| panic!("tiltcal sequence starts: {e:?}"));
         std::thread::sleep(Duration::from_secs(2));
         drop(sim);
         let code = child.wait_or_stop(Duration::from_secs(30));

@@ -29,7 +29,8 @@ fn launch(script: &str, domain: u16, args: &[&str]) -> Proc {
         .env_remove("RMW_IMPLEMENTATION")
         .env("BIN_DIR", bin_dir())
         .stdout(Stdio::piped());
-    let mut proc = Proc::spawn(&mut cmd, script);
+    let mut proc =
+        Proc::spawn(&mut cmd, script).unwrap_or_else(|e| panic!("{script} starts: {e:?}"));
     let stdout = proc.child_mut().stdout.take().unwrap();
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {

@@ -351,7 +351,7 @@ fn kill_9_of_the_recorder_loses_no_acknowledged_station() {
         std::io::Write::write_all(&mut peer.stdin, format!("{request}\n").as_bytes()).unwrap();
         std::io::Write::flush(&mut peer.stdin).unwrap();
         std::thread::sleep(Duration::from_millis((rng.uniform01() * 200.0) as u64));
-        tumble.kill9();
+        tumble.kill9().expect("killed");
         kills += 1;
         let mut line = String::new();
         std::io::BufRead::read_line(&mut peer.stdout, &mut line).unwrap();
@@ -439,7 +439,7 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
         std::io::Write::flush(&mut peer.stdin).unwrap();
         let delay = took.mul_f64(1.2 * rng.uniform01());
         std::thread::sleep(delay);
-        tumble.kill9();
+        tumble.kill9().expect("killed");
         let mut line = String::new();
         std::io::BufRead::read_line(&mut peer.stdout, &mut line).unwrap();
         let cal = calfile::load(cal_path.to_str().unwrap())

@@ -1,5 +1,73 @@
-//! What the `tiltcal` command runs: the demo (offline, and live over ROS 2
-//! with the `ros` feature) and the accuracy benchmark.
+//! What the `tiltcal` command runs: the offline commands on files, the
+//! accuracy benchmark, the demo (offline, and live over ROS 2 with the `ros`
+//! feature) and the stand sequence (`ros`). The binary only calls
+//! [`cli::main`].
 
+pub mod benchmark;
+pub mod cli;
 #[cfg(feature = "ros")]
 pub mod demo;
+pub mod offline;
+pub mod process;
+#[cfg(feature = "ros")]
+pub mod stand;
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Why a command failed; every message names the file or the step.
+#[derive(Debug, Error)]
+pub enum AppError {
+    #[error("{}: cannot read: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: cannot create: {source}", path.display())]
+    Create {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Csv(#[from] crate::io::csvio::CsvError),
+    #[error(transparent)]
+    Calibration(#[from] crate::io::calfile::CalibrationFileError),
+    #[error(transparent)]
+    Plan(#[from] crate::io::plan::PlanError),
+    #[error(transparent)]
+    Journal(#[from] crate::io::journal::JournalError),
+    #[error("{}: the journal holds no complete station", path.display())]
+    EmptyJournal { path: PathBuf },
+    #[error("{input}: fit failed: {source}")]
+    Fit {
+        input: String,
+        source: crate::core::fit::FitError,
+    },
+    #[error("the simulated sensor's truth: {0}")]
+    Truth(serde_yaml::Error),
+    /// A check the command was asked to make did not pass.
+    #[error("{0}")]
+    Check(String),
+    #[error("`tiltcal {0}` needs ROS 2: build tiltcal with its default feature `ros`")]
+    NeedsRos(&'static str),
+    #[cfg(feature = "ros")]
+    #[error(transparent)]
+    Demo(#[from] demo::DemoError),
+    #[cfg(feature = "ros")]
+    #[error(transparent)]
+    Stand(#[from] stand::StandRunError),
+}
+
+impl AppError {
+    pub fn read(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> AppError + '_ {
+        move |source| AppError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}

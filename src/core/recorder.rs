@@ -42,6 +42,42 @@ pub fn fit_rows(stations: &[RecordedStation]) -> Vec<FitRow> {
         .collect()
 }
 
+/// Why a station request is refused before recording.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RequestError {
+    #[error("{name} is {value}, not a finite number")]
+    NotFinite { name: &'static str, value: f64 },
+    #[error("inclination {rad:.6} rad ({:.3}°) is outside [0, 180°]", rad.to_degrees())]
+    Inclination { rad: f64 },
+    #[error("settle_time and duration must not be negative")]
+    Negative,
+    #[error("sample_count {0} exceeds 10000")]
+    TooManySamples(u32),
+    #[error("settle_time and duration are limited to an hour each")]
+    TooLong,
+}
+
+/// Why a station was not recorded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecordError {
+    #[error("no data arriving on the IMU topic ({silent_s:.1} s without a sample)")]
+    NoData { silent_s: f64 },
+    #[error("no data arriving on the IMU topic (no sample in the {duration_s:.3} s of data)")]
+    NoSample { duration_s: f64 },
+    #[error(
+        "samples stopped arriving mid-station ({into_s:.1} s into the {duration_s:.1} s of data)"
+    )]
+    Stopped { into_s: f64, duration_s: f64 },
+    #[error(
+        "samples stopped arriving mid-station: no sample in {from_s:.3}..{to_s:.3} s of the data"
+    )]
+    Gap { from_s: f64, to_s: f64 },
+    #[error(
+        "not static: spread {spread:.4} m/s² on axis {axis} exceeds static_spread_mps2 {limit}"
+    )]
+    NotStatic { spread: f64, axis: char, limit: f64 },
+}
+
 /// Defaults and limits of recording.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecorderSettings {
@@ -86,7 +122,10 @@ pub struct StationPlan {
     pub sample_count: u32,
 }
 
-pub fn plan(req: &StationRequest, settings: &RecorderSettings) -> Result<StationPlan, String> {
+pub fn plan(
+    req: &StationRequest,
+    settings: &RecorderSettings,
+) -> Result<StationPlan, RequestError> {
     for (name, v) in [
         ("inclination", req.inclination),
         ("toolface", req.toolface),
@@ -94,18 +133,16 @@ pub fn plan(req: &StationRequest, settings: &RecorderSettings) -> Result<Station
         ("duration", req.duration_s),
     ] {
         if !v.is_finite() {
-            return Err(format!("{name} is {v}, not a finite number"));
+            return Err(RequestError::NotFinite { name, value: v });
         }
     }
     if !(0.0..=std::f64::consts::PI).contains(&req.inclination) {
-        return Err(format!(
-            "inclination {:.6} rad ({:.3}°) is outside [0, 180°]",
-            req.inclination,
-            req.inclination.to_degrees()
-        ));
+        return Err(RequestError::Inclination {
+            rad: req.inclination,
+        });
     }
     if req.settle_time_s < 0.0 || req.duration_s < 0.0 {
-        return Err("settle_time and duration must not be negative".into());
+        return Err(RequestError::Negative);
     }
     let or = |v: f64, d: f64| if v == 0.0 { d } else { v };
     let sample_count = if req.sample_count == 0 {
@@ -114,11 +151,11 @@ pub fn plan(req: &StationRequest, settings: &RecorderSettings) -> Result<Station
         req.sample_count
     };
     if sample_count > 10_000 {
-        return Err(format!("sample_count {sample_count} exceeds 10000"));
+        return Err(RequestError::TooManySamples(sample_count));
     }
     let duration_s = or(req.duration_s, settings.duration_s);
     if duration_s > 3600.0 || or(req.settle_time_s, settings.settle_time_s) > 3600.0 {
-        return Err("settle_time and duration are limited to an hour each".into());
+        return Err(RequestError::TooLong);
     }
     Ok(StationPlan {
         inclination_deg: req.inclination.to_degrees(),
@@ -174,7 +211,7 @@ impl Recording {
     }
 
     /// `None` while recording; then the result or why there is none.
-    pub fn poll(&self, now: f64) -> Option<Result<Recorded, String>> {
+    pub fn poll(&self, now: f64) -> Option<Result<Recorded, RecordError>> {
         if now < self.collect_from {
             return None;
         }
@@ -185,16 +222,14 @@ impl Recording {
             .unwrap_or(self.collect_from);
         if now - last > self.timeout && now < self.collect_until + self.timeout {
             return Some(Err(if self.samples.is_empty() {
-                format!(
-                    "no data arriving on the IMU topic ({:.1} s without a sample)",
-                    now - last
-                )
+                RecordError::NoData {
+                    silent_s: now - last,
+                }
             } else {
-                format!(
-                    "samples stopped arriving mid-station ({:.1} s into the {:.1} s of data)",
-                    last - self.collect_from,
-                    self.plan.duration_s
-                )
+                RecordError::Stopped {
+                    into_s: last - self.collect_from,
+                    duration_s: self.plan.duration_s,
+                }
             }));
         }
         if now < self.collect_until {
@@ -203,12 +238,11 @@ impl Recording {
         Some(self.finish())
     }
 
-    fn finish(&self) -> Result<Recorded, String> {
+    fn finish(&self) -> Result<Recorded, RecordError> {
         if self.samples.is_empty() {
-            return Err(format!(
-                "no data arriving on the IMU topic (no sample in the {:.3} s of data)",
-                self.plan.duration_s
-            ));
+            return Err(RecordError::NoSample {
+                duration_s: self.plan.duration_s,
+            });
         }
         let n = self.plan.sample_count as usize;
         let width = self.plan.duration_s / n as f64;
@@ -221,11 +255,10 @@ impl Recording {
             sums[k].1 += 1;
         }
         if let Some(k) = sums.iter().position(|s| s.1 == 0) {
-            return Err(format!(
-                "samples stopped arriving mid-station: no sample in {:.3}..{:.3} s of the data",
-                k as f64 * width,
-                (k + 1) as f64 * width
-            ));
+            return Err(RecordError::Gap {
+                from_s: k as f64 * width,
+                to_s: (k + 1) as f64 * width,
+            });
         }
         let count = self.samples.len() as f64;
         let mean: [f64; 3] =
@@ -244,12 +277,11 @@ impl Recording {
             }
         });
         if let Some(axis) = (0..3).find(|&i| spread[i] > self.static_spread) {
-            return Err(format!(
-                "not static: spread {:.4} m/s² on axis {} exceeds static_spread_mps2 {}",
-                spread[axis],
-                ['x', 'y', 'z'][axis],
-                self.static_spread
-            ));
+            return Err(RecordError::NotStatic {
+                spread: spread[axis],
+                axis: ['x', 'y', 'z'][axis],
+                limit: self.static_spread,
+            });
         }
         Ok(Recorded {
             averaged: sums.iter().map(|(s, c)| s.map(|v| v / *c as f64)).collect(),
@@ -284,12 +316,18 @@ mod tests {
         assert!(
             plan(&req(f64::NAN), &s)
                 .unwrap_err()
+                .to_string()
                 .contains("not a finite")
         );
-        assert!(plan(&req(4.0), &s).unwrap_err().contains("outside"));
+        assert!(
+            plan(&req(4.0), &s)
+                .unwrap_err()
+                .to_string()
+                .contains("outside")
+        );
         let mut r = req(0.1);
         r.settle_time_s = -1.0;
-        assert!(plan(&r, &s).unwrap_err().contains("negative"));
+        assert!(plan(&r, &s).unwrap_err().to_string().contains("negative"));
     }
 
     #[test]
@@ -317,6 +355,7 @@ mod tests {
             rec.poll(1.6)
                 .unwrap()
                 .unwrap_err()
+                .to_string()
                 .contains("no data arriving")
         );
         // Data that stops.
@@ -328,6 +367,7 @@ mod tests {
             rec.poll(3.0)
                 .unwrap()
                 .unwrap_err()
+                .to_string()
                 .contains("stopped arriving")
         );
         // A moving tool.
@@ -337,6 +377,12 @@ mod tests {
             rec.push(t, [(t * 7.0).sin(), 0.0, -9.8]);
             t += 0.01;
         }
-        assert!(rec.poll(8.6).unwrap().unwrap_err().contains("not static"));
+        assert!(
+            rec.poll(8.6)
+                .unwrap()
+                .unwrap_err()
+                .to_string()
+                .contains("not static")
+        );
     }
 }

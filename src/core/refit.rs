@@ -7,6 +7,40 @@ use crate::core::calibration::{Calibration, Stage};
 use crate::core::fit::{self, FitOptions};
 use crate::core::recorder::{self, RecordedStation};
 use nalgebra::Vector3;
+use thiserror::Error;
+
+/// Why a refit may not replace the active calibration: a gate that failed,
+/// and by how much.
+#[derive(Debug, Error)]
+pub enum RefitError {
+    #[error("refused: no stations recorded in this session")]
+    NoStations,
+    #[error("refused: the fit failed: {0}")]
+    Fit(#[from] fit::FitError),
+    #[error("gate coverage failed: no band supports the tumble stage ({notes})")]
+    Coverage { notes: String },
+    #[error(
+        "gate residuals failed: band {band_deg:.3}°: tumble residual RMS {rms_g:.3e} g exceeds max_residual_g {max_g:.3e} g ({:.1}×)",
+        rms_g / max_g
+    )]
+    Residuals {
+        band_deg: f64,
+        rms_g: f64,
+        max_g: f64,
+    },
+    #[error(
+        "gate improvement failed: at the session's {samples} balance-position samples the new calibration's error is {new_rad:.3e} rad RMS against {old_rad:.3e} for the active {active} ({:+.1}%, margin {:.1}%)",
+        100.0 * (new_rad / old_rad - 1.0),
+        100.0 * margin
+    )]
+    Improvement {
+        samples: usize,
+        new_rad: f64,
+        old_rad: f64,
+        active: String,
+        margin: f64,
+    },
+}
 
 /// Limits a new calibration must meet.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,17 +111,16 @@ pub fn refit(
     active: Option<&Calibration>,
     gates: &RefitGates,
     options: &FitOptions,
-) -> Result<RefitResult, String> {
+) -> Result<RefitResult, RefitError> {
     if stations.is_empty() {
-        return Err("refused: no stations recorded in this session".into());
+        return Err(RefitError::NoStations);
     }
     let rows = recorder::fit_rows(stations);
-    let cal = fit::fit(&rows, options).map_err(|e| format!("refused: the fit failed: {e}"))?;
+    let cal = fit::fit(&rows, options)?;
     if cal.best_stage() < Stage::Tumble {
-        let why = cal.record.statistics.notes.join("; ");
-        return Err(format!(
-            "gate coverage failed: no band supports the tumble stage ({why})"
-        ));
+        return Err(RefitError::Coverage {
+            notes: cal.record.statistics.notes.join("; "),
+        });
     }
     let mut lines = Vec::new();
     for band in &cal.record.bands {
@@ -102,12 +135,11 @@ pub fn refit(
         if let Some(rms) = band.stage_rms.tumble_g
             && rms > gates.max_residual_g
         {
-            return Err(format!(
-                "gate residuals failed: band {:.3}°: tumble residual RMS {rms:.3e} g exceeds max_residual_g {:.3e} g ({:.1}×)",
-                band.inclination_deg,
-                gates.max_residual_g,
-                rms / gates.max_residual_g
-            ));
+            return Err(RefitError::Residuals {
+                band_deg: band.inclination_deg,
+                rms_g: rms,
+                max_g: gates.max_residual_g,
+            });
         }
         let mut line = format!(
             "band {:.3}°: {} stations, residual RMS {}, stages {}",
@@ -130,12 +162,13 @@ pub fn refit(
         Some(old) if n > 0 => {
             let (old_err, _) = balance_position_error(old, stations, &bands);
             if new_err > old_err * (1.0 + gates.margin) {
-                return Err(format!(
-                    "gate improvement failed: at the session's {n} balance-position samples the new calibration's error is {new_err:.3e} rad RMS against {old_err:.3e} for the active {} ({:+.1}%, margin {:.1}%)",
-                    old.id(),
-                    100.0 * (new_err / old_err - 1.0),
-                    100.0 * gates.margin
-                ));
+                return Err(RefitError::Improvement {
+                    samples: n,
+                    new_rad: new_err,
+                    old_rad: old_err,
+                    active: old.id().to_string(),
+                    margin: gates.margin,
+                });
             }
             lines.push(format!(
                 "at {n} balance-position samples: {new_err:.3e} rad RMS, active {} {old_err:.3e}",
@@ -202,7 +235,9 @@ mod tests {
             max_residual_g: 1e-7,
             ..RefitGates::default()
         };
-        let e = refit(&stations, None, &tight, &FitOptions::default()).unwrap_err();
+        let e = refit(&stations, None, &tight, &FitOptions::default())
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("gate residuals failed") && e.contains("×"),
             "{e}"
@@ -218,7 +253,8 @@ mod tests {
             &demanding,
             &FitOptions::default(),
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("gate improvement failed") && e.contains("+0.0%"),
             "{e}"
@@ -226,6 +262,7 @@ mod tests {
         assert!(
             refit(&[], None, &RefitGates::default(), &FitOptions::default())
                 .unwrap_err()
+                .to_string()
                 .contains("no stations")
         );
     }

@@ -347,6 +347,21 @@ pub fn session_path(dir: &Path, n: u32) -> PathBuf {
     dir.join(format!("session-{n:04}.csv"))
 }
 
+/// The number of the newest session in `dir`, or 1 when there is none.
+pub fn newest_session(dir: &Path) -> u32 {
+    sessions(dir).last().copied().unwrap_or(1)
+}
+
+/// The stations of the newest session in `dir` (none when there is no session).
+pub fn read_newest(dir: &Path) -> Result<Recovered, JournalError> {
+    let Some(&n) = sessions(dir).last() else {
+        return Ok(Recovered::default());
+    };
+    let path = session_path(dir, n);
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    parse(&path.display().to_string(), &text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

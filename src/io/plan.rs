@@ -128,6 +128,18 @@ impl Plan {
         stations(&self.fit)
     }
 
+    /// Every fit station with the name of its sweep, for messages.
+    pub fn named_fit_stations(&self) -> Vec<(String, Attitude)> {
+        self.fit
+            .iter()
+            .flat_map(|sweep| {
+                stations(std::slice::from_ref(sweep))
+                    .into_iter()
+                    .map(move |a| (sweep.name.clone(), a))
+            })
+            .collect()
+    }
+
     pub fn test_stations(&self) -> Vec<Attitude> {
         stations(&self.test)
     }

@@ -4,11 +4,26 @@
 
 use super::args::RosEnv;
 use super::dds;
+use super::dds::DdsError;
 use super::msgs::*;
 use ros2_client::{
     Client, Context, Message, MessageTypeName, Node, NodeName, NodeOptions, ServiceTypeName,
 };
 use std::time::Duration;
+use thiserror::Error;
+
+/// What can go wrong talking to the stack.
+#[derive(Debug, Error)]
+pub enum ClientError {
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error("{service}: no server within {seconds:.0} s")]
+    NoServer { service: String, seconds: f64 },
+    #[error("{service}: no reply within {seconds:.1} s")]
+    NoReply { service: String, seconds: f64 },
+    #[error("{service}: {reason}")]
+    Call { service: String, reason: String },
+}
 
 /// One participant and node for a tool talking to the stack.
 pub struct RosClient {
@@ -25,17 +40,23 @@ pub struct Service<Req: Message, Resp: Message> {
 }
 
 impl RosClient {
-    pub fn new(env: &RosEnv, node_name: &str) -> Result<Self, String> {
+    pub fn new(env: &RosEnv, node_name: &str) -> Result<Self, ClientError> {
         let context = dds::context(env)?;
         let mut node = context
             .new_node(
-                NodeName::new("/", node_name).map_err(|e| format!("{e:?}"))?,
+                NodeName::new("/", node_name).map_err(|e| DdsError::Name {
+                    name: node_name.into(),
+                    reason: format!("{e:?}"),
+                })?,
                 NodeOptions::new()
                     .enable_rosout(false)
                     .start_parameter_services(false),
             )
-            .map_err(|e| format!("node: {e}"))?;
-        let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
+            .map_err(|e| DdsError::Node(e.to_string()))?;
+        let spinner = node.spinner().map_err(|e| DdsError::Spinner {
+            what: "spinner",
+            reason: format!("{e:?}"),
+        })?;
         tokio::task::spawn_local(spinner.spin());
         Ok(Self {
             _context: context,
@@ -49,7 +70,7 @@ impl RosClient {
         absolute_name: &str,
         package: &str,
         type_name: &str,
-    ) -> Result<Service<Req, Resp>, String>
+    ) -> Result<Service<Req, Resp>, ClientError>
     where
         Req: Message + Clone + 'static,
         Resp: Message + 'static,
@@ -63,7 +84,10 @@ impl RosClient {
                 dds::service_qos(),
                 dds::service_qos(),
             )
-            .map_err(|e| format!("client {absolute_name}: {e}"))?;
+            .map_err(|source| DdsError::Create {
+                what: format!("client {absolute_name}"),
+                source,
+            })?;
         Ok(Service {
             name: absolute_name.to_string(),
             client,
@@ -78,7 +102,7 @@ impl RosClient {
         type_name: &str,
         reliable: bool,
         depth: usize,
-    ) -> Result<ros2_client::Subscription<M>, String>
+    ) -> Result<ros2_client::Subscription<M>, ClientError>
     where
         M: for<'de> serde::Deserialize<'de> + 'static,
     {
@@ -90,17 +114,29 @@ impl RosClient {
                 MessageTypeName::new(package, type_name),
                 &qos,
             )
-            .map_err(|e| format!("topic {absolute_name}: {e}"))?;
-        self.node
+            .map_err(|source| DdsError::Create {
+                what: format!("topic {absolute_name}"),
+                source,
+            })?;
+        Ok(self
+            .node
             .create_subscription::<M>(&topic, Some(qos))
-            .map_err(|e| format!("subscription {absolute_name}: {e}"))
+            .map_err(|source| DdsError::Create {
+                what: format!("subscription {absolute_name}"),
+                source,
+            })?)
     }
 }
 
 impl<Req: Message + Clone + 'static, Resp: Message + 'static> Service<Req, Resp> {
     /// Waits for the server (up to `timeout`), then calls it once. Not
     /// resent: the services of tiltcal answer when the work is done.
-    pub async fn call(&self, node: &Node, request: Req, timeout: Duration) -> Result<Resp, String> {
+    pub async fn call(
+        &self,
+        node: &Node,
+        request: Req,
+        timeout: Duration,
+    ) -> Result<Resp, ClientError> {
         if !self.ready.get() {
             // Asked again every half second: ros2-client's wait reads graph
             // events from a small channel, and under load the one it waits
@@ -117,11 +153,10 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> Service<Req, Resp>
                     break;
                 }
                 if tokio::time::Instant::now() >= deadline {
-                    return Err(format!(
-                        "{}: no server within {:.0} s",
-                        self.name,
-                        timeout.as_secs_f64()
-                    ));
+                    return Err(ClientError::NoServer {
+                        service: self.name.clone(),
+                        seconds: timeout.as_secs_f64(),
+                    });
                 }
             }
             // The server may not yet have matched our reply reader.
@@ -130,12 +165,14 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> Service<Req, Resp>
         }
         match tokio::time::timeout(timeout, self.client.async_call_service(request)).await {
             Ok(Ok(r)) => Ok(r),
-            Ok(Err(e)) => Err(format!("{}: {e:?}", self.name)),
-            Err(_) => Err(format!(
-                "{}: no reply within {:.1} s",
-                self.name,
-                timeout.as_secs_f64()
-            )),
+            Ok(Err(e)) => Err(ClientError::Call {
+                service: self.name.clone(),
+                reason: format!("{e:?}"),
+            }),
+            Err(_) => Err(ClientError::NoReply {
+                service: self.name.clone(),
+                seconds: timeout.as_secs_f64(),
+            }),
         }
     }
 }
@@ -148,7 +185,7 @@ pub struct StandServices {
 }
 
 impl StandServices {
-    pub fn new(client: &mut RosClient, move_to: &str, recorder: &str) -> Result<Self, String> {
+    pub fn new(client: &mut RosClient, move_to: &str, recorder: &str) -> Result<Self, ClientError> {
         Ok(Self {
             move_to: client.service(move_to, "tiltcal_msgs", "MoveTo")?,
             record: client.service(

@@ -1,9 +1,12 @@
-//! ROS 2 adapters: command line, message types, DDS set-up. The nodes in
-//! `src/bin/` are thin shells over these and the pure core.
+//! ROS 2 adapters (feature `ros`): the command line and environment, message
+//! types, typed parameters, DDS set-up, the node skeleton, clients, the stand
+//! sequence, and the nodes under [`nodes`].
 
 pub mod args;
 pub mod client;
 pub mod dds;
 pub mod msgs;
 pub mod node;
+pub mod nodes;
+pub mod params;
 pub mod sequence;

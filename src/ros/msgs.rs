@@ -106,6 +106,15 @@ message!(
     MoveToResponse { success: bool, message: String, inclination: f64, toolface: f64 }
 );
 
+/// ROS 2 (package, type) names of the interfaces above, for topics and servers.
+pub const IMU: (&str, &str) = ("sensor_msgs", "Imu");
+pub const ATTITUDE: (&str, &str) = ("tiltcal_msgs", "Attitude");
+pub const STAND_REFERENCE: (&str, &str) = ("tiltcal_msgs", "StandReference");
+pub const STRING: (&str, &str) = ("std_msgs", "String");
+pub const TRIGGER: (&str, &str) = ("std_srvs", "Trigger");
+pub const RECORD_STATION: (&str, &str) = ("tiltcal_msgs", "RecordStation");
+pub const MOVE_TO: (&str, &str) = ("tiltcal_msgs", "MoveTo");
+
 /// DiagnosticStatus levels.
 pub mod level {
     pub const OK: u8 = 0;

@@ -1,117 +1,122 @@
-//! What every tiltcal node does the same way: start-up from the command line
-//! and environment, logging to stderr and /rosout, stamps.
+//! The skeleton every tiltcal node runs on, written once: start-up from the
+//! command line and environment into typed settings, the participant and
+//! node, topics and servers under resolved names, logging to stderr and
+//! /rosout, and the three arms each loop shares: shutdown, parameter
+//! services and the 1 Hz diagnostics.
 
-use super::args::{LogLevel, ParamValue, RosArgs, RosEnv};
-use super::dds::ParamSpec;
-use super::msgs::Time;
+use super::args::{ArgsError, LogLevel, RosArgs, RosEnv};
+use super::dds::{self, DdsError, ParameterServices};
+use super::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use super::params::{
+    self, Configurable, NodeParams, ParamAnswer, ParamCall, ParamError, ParamTable,
+};
+use futures::{FutureExt, StreamExt};
 use ros2_client::log::LogLevel as RosLevel;
-use ros2_client::{Node, rosout};
+use ros2_client::{
+    Message, MessageTypeName, Node, Publisher, QosProfile, RmwRequestId, Server, ServiceMapping,
+    Subscription, rosout,
+};
+use std::time::{Duration, Instant};
+use thiserror::Error;
 
-/// The resolved start-up of a node: names, DDS environment and the value of
-/// every declared parameter.
-pub struct Startup {
+/// Why a node could not start or had to stop.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error(transparent)]
+    Dds(#[from] DdsError),
+    #[error("SIGTERM handler: {0}")]
+    Signal(std::io::Error),
+    /// A start-up error of the node's own (a file, a key).
+    #[error("{0}")]
+    Start(String),
+}
+
+impl NodeError {
+    /// ROS 2 tools' exit codes: 2 for a bad command line, 1 for the rest.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            NodeError::Args(_) | NodeError::Param(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// What `--help` says beyond the parameter table.
+pub struct NodeHelp {
+    pub name: &'static str,
+    /// What the node does and which names it uses.
+    pub summary: &'static str,
+}
+
+impl NodeHelp {
+    pub fn text<S: NodeParams>(&self, table: &ParamTable<S>) -> String {
+        let pad = " ".repeat(self.name.len() + 8);
+        format!(
+            "{}\n\nUsage: {} --ros-args [-p name:=value]... [--params-file FILE]\n{pad}[-r from:=to]... [-r __ns:=/ns] [-r __node:=name]\n{pad}[--log-level debug|info|warn|error|fatal]\n\n{}\
+             (see params/{}.yaml, every key commented)\n\n\
+             Environment: ROS_DOMAIN_ID; RMW_IMPLEMENTATION (rmw_fastrtps_cpp, the default,\n\
+             or rmw_cyclonedds_cpp) picks the service wire format; DDS stays on 127.0.0.1\n\
+             unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (or ROS_LOCALHOST_ONLY=0).\n\
+             Exit codes: 0 clean stop, 1 a start-up error (file, key), 2 a bad command line.",
+            self.summary,
+            self.name,
+            table.help(),
+            self.name
+        )
+    }
+}
+
+/// The resolved start-up of a node: names, DDS environment, settings.
+pub struct Startup<S> {
     pub args: RosArgs,
     pub env: RosEnv,
-    pub values: Vec<(&'static str, ParamValue)>,
+    pub settings: S,
 }
 
-impl Startup {
-    /// Parses the process's arguments and environment; on a bad command line
-    /// prints the reason and exits with status 2, as ROS 2 tools do.
-    pub fn from_process(node: &str, help: &str, specs: &[ParamSpec]) -> Startup {
+impl<S: NodeParams> Startup<S> {
+    /// From arguments (without the program name), an environment and a file
+    /// reader: pure, so the command line is tested without a process.
+    pub fn parse(
+        node: &str,
+        args: &[String],
+        env: impl Fn(&str) -> Option<String>,
+        read: impl Fn(&str) -> Result<String, String>,
+        table: &ParamTable<S>,
+    ) -> Result<Self, NodeError> {
+        let args = RosArgs::parse(args, node, read)?;
+        let env = RosEnv::from_env(env)?;
+        let settings = table.settings(&args.params)?;
+        Ok(Self {
+            args,
+            env,
+            settings,
+        })
+    }
+
+    /// The process's own; `--help` prints the help and exits 0, a bad
+    /// command line prints the reason and exits 2, as ROS 2 tools do.
+    pub fn from_process(help: &NodeHelp, table: &ParamTable<S>) -> Self {
         let args: Vec<String> = std::env::args().skip(1).collect();
         if args.iter().any(|a| a == "--help" || a == "-h") {
-            println!("{help}");
+            println!("{}", help.text(table));
             std::process::exit(0);
         }
-        let usage = |e: String| -> ! {
-            eprintln!("{node}: error: {e}");
-            eprintln!("{node}: see {node} --help");
-            std::process::exit(2)
-        };
-        let ros = RosArgs::parse(&args, node, |p| {
-            std::fs::read_to_string(p).map_err(|e| e.to_string())
+        let read = |p: &str| std::fs::read_to_string(p).map_err(|e| e.to_string());
+        Self::parse(help.name, &args, |k| std::env::var(k).ok(), read, table).unwrap_or_else(|e| {
+            eprintln!("{}: error: {e}", help.name);
+            eprintln!("{}: see {} --help", help.name, help.name);
+            std::process::exit(e.exit_code())
         })
-        .unwrap_or_else(|e| usage(e.to_string()));
-        let env =
-            RosEnv::from_env(|k| std::env::var(k).ok()).unwrap_or_else(|e| usage(e.to_string()));
-        if let Some(unknown) = ros
-            .params
-            .keys()
-            .find(|k| !specs.iter().any(|s| s.name == k.as_str()))
-        {
-            usage(format!("unknown parameter `{unknown}`"));
-        }
-        let mut values = Vec::new();
-        for spec in specs {
-            let v = match ros.params.get(spec.name) {
-                Some(v) => spec.check(v).unwrap_or_else(|e| usage(e)),
-                None => spec.default.clone(),
-            };
-            values.push((spec.name, v));
-        }
-        Startup {
-            args: ros,
-            env,
-            values,
-        }
-    }
-
-    pub fn get(&self, name: &str) -> &ParamValue {
-        &self
-            .values
-            .iter()
-            .find(|v| v.0 == name)
-            .expect("declared parameter")
-            .1
-    }
-
-    pub fn string(&self, name: &str) -> String {
-        match self.get(name) {
-            ParamValue::String(s) => s.clone(),
-            other => panic!("{name} is a {}", other.type_name()),
-        }
-    }
-
-    pub fn number(&self, name: &str) -> f64 {
-        as_f64(self.get(name))
-    }
-
-    pub fn flag(&self, name: &str) -> bool {
-        matches!(self.get(name), ParamValue::Bool(true))
-    }
-
-    /// Node options with every parameter declared and our own parameter
-    /// services (ros2-client's serve only the Fast DDS mapping).
-    pub fn node_options(&self) -> ros2_client::NodeOptions {
-        let mut options = ros2_client::NodeOptions::new()
-            .enable_rosout(true)
-            .start_parameter_services(false);
-        for (name, value) in &self.values {
-            options = options.declare_parameter(name, super::dds::to_ros(value));
-        }
-        options
     }
 }
 
-/// The node's participant, the node with its spinner running (inside a
-/// tokio `LocalSet`), and its logger. Keep the context alive as long as the node.
-pub fn start_node(startup: &Startup) -> Result<(ros2_client::Context, Node, Logger), String> {
-    let context = super::dds::context(&startup.env)?;
-    let mut node = context
-        .new_node(
-            super::dds::node_name(&startup.args)?,
-            startup.node_options(),
-        )
-        .map_err(|e| format!("node: {e}"))?;
-    let spinner = node.spinner().map_err(|e| format!("spinner: {e}"))?;
-    tokio::task::spawn_local(spinner.spin());
-    Ok((context, node, Logger::new(&startup.args)))
-}
-
-/// Runs a node's main future on a single-threaded runtime and exits the
-/// process with status 1 and the message if it fails.
-pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<(), String>>) {
+/// Runs a node's main future on a single-threaded runtime inside a
+/// `LocalSet`, and exits the process with the error's code if it fails.
+pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<(), NodeError>>) {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -119,35 +124,19 @@ pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<()
     let local = tokio::task::LocalSet::new();
     if let Err(e) = local.block_on(&runtime, main) {
         eprintln!("{node}: error: {e}");
-        std::process::exit(1);
+        std::process::exit(e.exit_code());
     }
 }
 
 /// Resolves on Ctrl-C or SIGTERM, with which of the two it was.
-pub fn shutdown_signal() -> Result<impl std::future::Future<Output = &'static str>, String> {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| format!("SIGTERM handler: {e}"))?;
+pub fn shutdown_signal() -> std::io::Result<impl std::future::Future<Output = &'static str>> {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
     Ok(async move {
         tokio::select! {
             _ = tokio::signal::ctrl_c() => "interrupted",
             _ = term.recv() => "terminated",
         }
     })
-}
-
-/// Stops the node's spinner and gives the participant a moment to announce
-/// its departure, so peers do not wait out its lease.
-pub async fn leave(node: &Node) {
-    node.stop_spinner();
-    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-}
-
-pub fn as_f64(v: &ParamValue) -> f64 {
-    match v {
-        ParamValue::Double(d) => *d,
-        ParamValue::Integer(i) => *i as f64,
-        _ => f64::NAN,
-    }
 }
 
 /// Wall-clock time as a message stamp.
@@ -158,22 +147,220 @@ pub fn now_stamp() -> Time {
     Time::from_nanos(d.as_nanos() as i64)
 }
 
-/// Logs to stderr and /rosout, at or above `--log-level`.
-pub struct Logger {
-    pub min: LogLevel,
+/// A running node: its participant, names, logger, parameter services and
+/// diagnostics publisher. Keep it alive as long as the node.
+pub struct NodeBase {
+    _context: ros2_client::Context,
+    pub node: Node,
+    pub args: RosArgs,
+    pub mapping: ServiceMapping,
+    /// Fully qualified node name, for logs and diagnostics.
     pub name: String,
+    min_level: LogLevel,
+    params: ParameterServices,
+    diagnostics: Publisher<DiagnosticArray>,
+    started: Instant,
 }
 
-impl Logger {
-    pub fn new(args: &RosArgs) -> Self {
-        Self {
-            min: args.log_level,
-            name: args.fully_qualified_node_name(),
+/// One of the arms every node's loop shares.
+pub enum BaseEvent {
+    /// Ctrl-C or SIGTERM, with which.
+    Stop(&'static str),
+    Param(RmwRequestId, ParamCall),
+    /// Time to publish the node's status.
+    Diagnostics,
+}
+
+/// The shared arms' sources, borrowed from the node.
+pub struct BaseEvents<'a> {
+    shutdown: futures::future::Fuse<futures::future::LocalBoxFuture<'static, &'static str>>,
+    params: futures::stream::Fuse<futures::stream::LocalBoxStream<'a, (RmwRequestId, ParamCall)>>,
+    tick: tokio::time::Interval,
+}
+
+impl BaseEvents<'_> {
+    pub async fn next(&mut self) -> BaseEvent {
+        futures::select! {
+            why = &mut self.shutdown => BaseEvent::Stop(why),
+            (id, call) = self.params.select_next_some() => BaseEvent::Param(id, call),
+            _ = self.tick.tick().fuse() => BaseEvent::Diagnostics,
         }
     }
+}
 
-    pub fn log(&self, node: &Node, level: LogLevel, msg: &str) {
-        if level < self.min {
+impl NodeBase {
+    /// The participant and the node with every parameter declared and its
+    /// spinner running (inside a tokio `LocalSet`), and our own parameter
+    /// services (ros2-client's serve only the Fast DDS mapping).
+    pub fn start<S: NodeParams>(
+        startup: &Startup<S>,
+        table: &ParamTable<S>,
+    ) -> Result<Self, NodeError> {
+        let context = dds::context(&startup.env)?;
+        let mut options = ros2_client::NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(false);
+        for (name, value) in table.values(&startup.settings) {
+            options = options.declare_parameter(name, params::to_ros(&value));
+        }
+        let mut node = context
+            .new_node(dds::node_name(&startup.args)?, options)
+            .map_err(|e| DdsError::Node(e.to_string()))?;
+        let spinner = node.spinner().map_err(|e| DdsError::Spinner {
+            what: "spinner",
+            reason: format!("{e:?}"),
+        })?;
+        tokio::task::spawn_local(spinner.spin());
+        let name = startup.args.fully_qualified_node_name();
+        let mapping = dds::service_mapping(&startup.env);
+        let params = ParameterServices::new(&mut node, &name, mapping)?;
+        Ok(Self {
+            _context: context,
+            diagnostics: Self::diagnostics_publisher(&mut node)?,
+            node,
+            args: startup.args.clone(),
+            mapping,
+            name,
+            min_level: startup.args.log_level,
+            params,
+            started: Instant::now(),
+        })
+    }
+
+    fn diagnostics_publisher(node: &mut Node) -> Result<Publisher<DiagnosticArray>, NodeError> {
+        let topic = node
+            .create_topic(
+                &dds::name("/diagnostics")?,
+                MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
+                &dds::qos(true, 10, false),
+            )
+            .map_err(|source| DdsError::Create {
+                what: "topic /diagnostics".into(),
+                source,
+            })?;
+        Ok(node
+            .create_publisher(&topic, None)
+            .map_err(|source| DdsError::Create {
+                what: "publisher /diagnostics".into(),
+                source,
+            })?)
+    }
+
+    /// Seconds since the node started: the clock the pure parts are given.
+    pub fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    fn topic(
+        &mut self,
+        name: &str,
+        pkg: &str,
+        ty: &str,
+        qos: &QosProfile,
+    ) -> Result<(String, ros2_client::dds::rustdds::Topic), NodeError> {
+        let resolved = self.args.resolve(name);
+        let topic = self
+            .node
+            .create_topic(&dds::name(&resolved)?, MessageTypeName::new(pkg, ty), qos)
+            .map_err(|source| DdsError::Create {
+                what: format!("topic {resolved}"),
+                source,
+            })?;
+        Ok((resolved, topic))
+    }
+
+    /// A subscription to `name` (resolved against namespace and remaps).
+    pub fn subscription<M: Message + 'static>(
+        &mut self,
+        name: &str,
+        (pkg, ty): (&str, &str),
+        qos: QosProfile,
+    ) -> Result<Subscription<M>, NodeError> {
+        let (resolved, topic) = self.topic(name, pkg, ty, &qos)?;
+        Ok(self
+            .node
+            .create_subscription(&topic, Some(qos))
+            .map_err(|source| DdsError::Create {
+                what: format!("subscription {resolved}"),
+                source,
+            })?)
+    }
+
+    /// A publisher on `name` (resolved against namespace and remaps).
+    pub fn publisher<M: Message + 'static>(
+        &mut self,
+        name: &str,
+        (pkg, ty): (&str, &str),
+        qos: QosProfile,
+    ) -> Result<Publisher<M>, NodeError> {
+        let (resolved, topic) = self.topic(name, pkg, ty, &qos)?;
+        Ok(self
+            .node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|source| DdsError::Create {
+                what: format!("publisher {resolved}"),
+                source,
+            })?)
+    }
+
+    /// A server for `name` (`~/` names are private to the node).
+    pub fn server<Req, Resp>(
+        &mut self,
+        name: &str,
+        (pkg, ty): (&str, &str),
+    ) -> Result<Server<Req, Resp>, NodeError>
+    where
+        Req: Message + Clone + 'static,
+        Resp: Message + 'static,
+    {
+        let resolved = self.args.resolve(name);
+        Ok(dds::server(
+            &mut self.node,
+            self.mapping,
+            &resolved,
+            pkg,
+            ty,
+        )?)
+    }
+
+    /// The shared arms: shutdown, parameter requests, the diagnostics tick.
+    pub fn events(&self) -> Result<BaseEvents<'_>, NodeError> {
+        let shutdown = shutdown_signal().map_err(NodeError::Signal)?;
+        Ok(BaseEvents {
+            shutdown: shutdown.boxed_local().fuse(),
+            params: self.params.requests().fuse(),
+            tick: tokio::time::interval(Duration::from_secs(1)),
+        })
+    }
+
+    /// Answers a parameter call from `host`, and keeps ros2-client's own
+    /// store (and so /parameter_events) in step with what took effect.
+    pub fn serve_params<C: Configurable>(&self, host: &mut C, id: RmwRequestId, call: ParamCall) {
+        let asked: Vec<String> = match &call {
+            ParamCall::Set(r) | ParamCall::SetAtomically(r) => {
+                r.parameter.iter().map(|p| p.name.clone()).collect()
+            }
+            _ => vec![],
+        };
+        let answer = params::answer(host, call);
+        let took: Vec<bool> = match &answer {
+            ParamAnswer::Set(r) => r.results.iter().map(|r| r.successful).collect(),
+            ParamAnswer::SetAtomically(r) => vec![r.result.successful; asked.len()],
+            _ => vec![],
+        };
+        for (name, _) in asked.iter().zip(took).filter(|(_, ok)| *ok) {
+            if let Some(p) = host.table().get(name) {
+                let _ = self
+                    .node
+                    .set_parameter(name, params::to_ros(&p.value(host.settings())));
+            }
+        }
+        self.params.send(id, answer);
+    }
+
+    /// Logs to stderr and /rosout, at or above `--log-level`.
+    pub fn log(&self, level: LogLevel, msg: &str) {
+        if level < self.min_level {
             return;
         }
         let (tag, ros_level) = match level {
@@ -184,6 +371,48 @@ impl Logger {
             LogLevel::Fatal => ("FATAL", RosLevel::Fatal),
         };
         eprintln!("[{tag}] [{}]: {msg}", self.name);
-        rosout!(*node, ros_level, "{}", msg);
+        rosout!(self.node, ros_level, "{}", msg);
     }
+
+    /// Publishes one status on /diagnostics, named after the node.
+    pub fn publish_status(&self, status: Status) {
+        let status = DiagnosticStatus {
+            level: status.level,
+            name: format!("{}: {}", self.name, status.what),
+            message: status.message,
+            hardware_id: status.hardware_id,
+            values: status
+                .values
+                .into_iter()
+                .map(|(key, value)| KeyValue { key, value })
+                .collect(),
+        };
+        let _ = self.diagnostics.publish(DiagnosticArray {
+            header: Header {
+                stamp: now_stamp(),
+                frame_id: String::new(),
+            },
+            status: vec![status],
+        });
+    }
+
+    /// Stops the spinner and gives the participant a moment to announce its
+    /// departure, so peers do not wait out its lease.
+    pub async fn leave(self, why: &str) {
+        self.log(LogLevel::Info, &format!("{why}, leaving DDS"));
+        self.node.stop_spinner();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// A node's health, as the pure parts report it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Status {
+    /// diagnostic_msgs level: 0 OK, 1 WARN, 2 ERROR, 3 STALE.
+    pub level: u8,
+    /// What the status is about ("attitude correction", "recording", ...).
+    pub what: &'static str,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<(String, String)>,
 }

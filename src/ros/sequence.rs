@@ -2,13 +2,39 @@
 //! end refit; and the live measurement of test positions from the attitude
 //! topic. Drives any stand that offers `move_to`.
 
-use super::client::{RosClient, StandServices};
+use super::client::{ClientError, RosClient, StandServices};
 use super::msgs::*;
 use crate::core::attitude::{Attitude, angle_difference};
 use crate::core::recorder::RecordedStation;
-use crate::sim::stand::StandLimits;
+use crate::sim::stand::{StandError, StandLimits};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Why a sequence or a measurement stopped.
+#[derive(Debug, Error)]
+pub enum SequenceError {
+    #[error("the plan has no stations")]
+    EmptyPlan,
+    #[error(
+        "station {index} (sweep `{sweep}`, I {inclination_deg:.3}° T {toolface_deg:.3}°): {source}"
+    )]
+    Unreachable {
+        index: usize,
+        sweep: String,
+        inclination_deg: f64,
+        toolface_deg: f64,
+        source: StandError,
+    },
+    #[error(
+        "the stand stopped answering: {0}; everything recorded so far is in the recorder's journal"
+    )]
+    StandSilent(ClientError),
+    #[error(transparent)]
+    Client(#[from] ClientError),
+    #[error("test position {index}: {reason}")]
+    Position { index: usize, reason: String },
+}
 
 /// How a sequence records.
 #[derive(Debug, Clone)]
@@ -26,19 +52,23 @@ pub struct SequenceOptions {
 const SAME_STATION_DEG: f64 = 0.01;
 
 /// Refuses a plan before anything moves: every station must be reachable.
-pub fn check_plan(stations: &[(String, Attitude)], limits: &StandLimits) -> Result<(), String> {
+pub fn check_plan(
+    stations: &[(String, Attitude)],
+    limits: &StandLimits,
+) -> Result<(), SequenceError> {
     if stations.is_empty() {
-        return Err("the plan has no stations".into());
+        return Err(SequenceError::EmptyPlan);
     }
-    for (k, (sweep, a)) in stations.iter().enumerate() {
+    for (index, (sweep, a)) in stations.iter().enumerate() {
+        let (inclination_deg, toolface_deg) = (a.inclination.to_degrees(), a.toolface.to_degrees());
         limits
-            .check(a.inclination.to_degrees(), a.toolface.to_degrees())
-            .map_err(|e| {
-                format!(
-                    "station {k} (sweep `{sweep}`, I {:.3}° T {:.3}°): {e}",
-                    a.inclination.to_degrees(),
-                    a.toolface.to_degrees()
-                )
+            .check(inclination_deg, toolface_deg)
+            .map_err(|source| SequenceError::Unreachable {
+                index,
+                sweep: sweep.clone(),
+                inclination_deg,
+                toolface_deg,
+                source,
             })?;
     }
     Ok(())
@@ -110,6 +140,69 @@ fn progress_line(done: usize, total: usize, started: Instant, last_spread: Optio
     )
 }
 
+/// One station: move, record at the stand's reading, retry. `Err` only
+/// when the stand stops answering; a station that fails is `Ok(Err(why))`.
+async fn record_station(
+    client: &RosClient,
+    services: &StandServices,
+    target: &Attitude,
+    options: &SequenceOptions,
+) -> Result<Result<f64, String>, SequenceError> {
+    let mut outcome = Err(String::new());
+    for attempt in 1..=options.attempts {
+        let moved = services
+            .move_to
+            .call(
+                &client.node,
+                MoveToRequest {
+                    inclination: target.inclination,
+                    toolface: target.toolface,
+                },
+                options.move_timeout,
+            )
+            .await
+            .map_err(SequenceError::StandSilent)?;
+        if !moved.success {
+            outcome = Err(format!("move refused: {}", moved.message));
+            continue;
+        }
+        // The station's reference is what the stand's encoders read.
+        let request = RecordStationRequest {
+            inclination: moved.inclination,
+            toolface: moved.toolface,
+            settle_time: options.settle_time_s,
+            sample_count: options.sample_count,
+            duration: options.duration_s,
+        };
+        // 0 means the recorder's default, which we do not know: allow for long ones.
+        let or = |v: f64, long: f64| if v > 0.0 { v } else { long };
+        let timeout = Duration::from_secs_f64(
+            or(options.settle_time_s, 60.0) + or(options.duration_s, 600.0) + 10.0,
+        );
+        match services.record.call(&client.node, request, timeout).await {
+            Ok(r) if r.success => return Ok(Ok(r.spread.iter().cloned().fold(0.0, f64::max))),
+            Ok(r) => outcome = Err(format!("attempt {attempt}: {}", r.message)),
+            Err(e) => outcome = Err(format!("attempt {attempt}: {e}")),
+        }
+    }
+    Ok(outcome)
+}
+
+/// On a terminal, one line redrawn; in a log, a line every 50 stations.
+fn show(done: usize, total: usize, started: Instant, last_spread: Option<f64>) {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprint!("{}", progress_line(done, total, started, last_spread));
+    } else if done.is_multiple_of(50) || done == total {
+        eprintln!(
+            "{}",
+            progress_line(done, total, started, last_spread)
+                .trim_start_matches('\r')
+                .trim_end()
+        );
+    }
+}
+
 /// Moves, records and retries; stops at a stand that no longer answers.
 pub async fn run(
     client: &RosClient,
@@ -118,7 +211,7 @@ pub async fn run(
     journal: &[RecordedStation],
     options: &SequenceOptions,
     show_progress: bool,
-) -> Result<SequenceReport, String> {
+) -> Result<SequenceReport, SequenceError> {
     let mut report = SequenceReport::default();
     let started = Instant::now();
     let mut last_spread = None;
@@ -133,49 +226,11 @@ pub async fn run(
         );
     }
     for (k, target) in todo.iter().enumerate() {
-        let mut outcome = Err(String::new());
-        for attempt in 1..=options.attempts {
-            let moved = services
-                .move_to
-                .call(&client.node, MoveToRequest { inclination: target.inclination, toolface: target.toolface }, options.move_timeout)
-                .await
-                .map_err(|e| format!("the stand stopped answering: {e}; everything recorded so far is in the recorder's journal"))?;
-            if !moved.success {
-                outcome = Err(format!("move refused: {}", moved.message));
-                continue;
+        match record_station(client, services, target, options).await? {
+            Ok(spread) => {
+                last_spread = Some(spread);
+                report.recorded += 1;
             }
-            // The station's reference is what the stand's encoders read.
-            let request = RecordStationRequest {
-                inclination: moved.inclination,
-                toolface: moved.toolface,
-                settle_time: options.settle_time_s,
-                sample_count: options.sample_count,
-                duration: options.duration_s,
-            };
-            // 0 means the recorder's default, which we do not know: allow for long ones.
-            let settle = if options.settle_time_s > 0.0 {
-                options.settle_time_s
-            } else {
-                60.0
-            };
-            let data = if options.duration_s > 0.0 {
-                options.duration_s
-            } else {
-                600.0
-            };
-            let timeout = Duration::from_secs_f64(settle + data + 10.0);
-            match services.record.call(&client.node, request, timeout).await {
-                Ok(r) if r.success => {
-                    last_spread = Some(r.spread.iter().cloned().fold(0.0, f64::max));
-                    outcome = Ok(());
-                    break;
-                }
-                Ok(r) => outcome = Err(format!("attempt {attempt}: {}", r.message)),
-                Err(e) => outcome = Err(format!("attempt {attempt}: {e}")),
-            }
-        }
-        match outcome {
-            Ok(()) => report.recorded += 1,
             Err(e) => {
                 let m = format!(
                     "station I {:.3}° T {:.3}° failed after {} attempts: {e}",
@@ -188,18 +243,7 @@ pub async fn run(
             }
         }
         if show_progress {
-            // On a terminal, one line redrawn; in a log, a line every 50 stations.
-            use std::io::IsTerminal;
-            if std::io::stderr().is_terminal() {
-                eprint!("{}", progress_line(k + 1, todo.len(), started, last_spread));
-            } else if (k + 1) % 50 == 0 || k + 1 == todo.len() {
-                eprintln!(
-                    "{}",
-                    progress_line(k + 1, todo.len(), started, last_spread)
-                        .trim_start_matches('\r')
-                        .trim_end()
-                );
-            }
+            show(k + 1, todo.len(), started, last_spread);
         }
     }
     if show_progress {
@@ -218,106 +262,138 @@ pub struct LiveSample {
     pub raw_mps2: [f64; 3],
 }
 
+type Stream<'a, M> = std::pin::Pin<
+    Box<dyn futures::Stream<Item = ros2_client::ReadResult<(M, ros2_client::MessageInfo)>> + 'a>,
+>;
+
+/// Drops whatever a stream has queued.
+async fn drain<M>(stream: &mut Stream<'_, M>) {
+    while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(1), stream.next()).await {}
+}
+
+/// The truth of a position: settled, and where the encoders say (the
+/// positioning error is far below 0.05°).
+async fn settled_truth(
+    truths: &mut Stream<'_, StandReference>,
+    reference: Attitude,
+    index: usize,
+) -> Result<Attitude, SequenceError> {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        match tokio::time::timeout(Duration::from_secs(2), truths.next()).await {
+            Ok(Some(Ok((t, _))))
+                if t.settled
+                    && (t.inclination - reference.inclination).abs().to_degrees() < 0.05
+                    && (t.inclination.sin() * angle_difference(t.toolface, reference.toolface))
+                        .abs()
+                        .to_degrees()
+                        < 0.05 =>
+            {
+                return Ok(Attitude {
+                    inclination: t.inclination,
+                    toolface: t.toolface,
+                });
+            }
+            _ if Instant::now() > deadline => {
+                return Err(SequenceError::Position {
+                    index,
+                    reason: "no settled truth from the simulator".into(),
+                });
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The live sources of a measurement.
+pub struct LiveTopics<'a> {
+    pub attitude: &'a ros2_client::Subscription<super::msgs::Attitude>,
+    pub raw: &'a ros2_client::Subscription<Imu>,
+    pub truth: &'a ros2_client::Subscription<StandReference>,
+}
+
 /// Moves through test positions and collects `per_position` attitudes at
 /// each, paired with the stand's true attitude from the simulator's debug
 /// topic (a real stand has none: this is for the simulator only).
-#[allow(clippy::too_many_arguments)]
 pub async fn measure(
     client: &RosClient,
     services: &StandServices,
-    attitude: &ros2_client::Subscription<super::msgs::Attitude>,
-    raw: &ros2_client::Subscription<Imu>,
-    truth: &ros2_client::Subscription<StandReference>,
-    positions: &[crate::core::attitude::Attitude],
+    topics: &LiveTopics<'_>,
+    positions: &[Attitude],
     per_position: usize,
     move_timeout: Duration,
-) -> Result<Vec<LiveSample>, String> {
-    let mut att = Box::pin(attitude.async_stream());
-    let mut raws = Box::pin(raw.async_stream());
-    let mut truths = Box::pin(truth.async_stream());
+) -> Result<Vec<LiveSample>, SequenceError> {
+    let mut att: Stream<'_, super::msgs::Attitude> = Box::pin(topics.attitude.async_stream());
+    let mut raws: Stream<'_, Imu> = Box::pin(topics.raw.async_stream());
+    let mut truths: Stream<'_, StandReference> = Box::pin(topics.truth.async_stream());
     let mut out = Vec::new();
-    for (k, p) in positions.iter().enumerate() {
+    for (index, p) in positions.iter().enumerate() {
+        let request = MoveToRequest {
+            inclination: p.inclination,
+            toolface: p.toolface,
+        };
         let moved = services
             .move_to
-            .call(
-                &client.node,
-                MoveToRequest {
-                    inclination: p.inclination,
-                    toolface: p.toolface,
-                },
-                move_timeout,
-            )
+            .call(&client.node, request, move_timeout)
             .await?;
         if !moved.success {
-            return Err(format!("test position {k}: {}", moved.message));
+            let reason = moved.message;
+            return Err(SequenceError::Position { index, reason });
         }
         let reference = Attitude {
             inclination: moved.inclination,
             toolface: moved.toolface,
         };
         // Drop what arrived during the move, then wait for a settled truth.
-        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(1), att.next()).await {}
-        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(1), raws.next()).await {}
-        while let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(1), truths.next()).await
-        {
+        drain(&mut att).await;
+        drain(&mut raws).await;
+        drain(&mut truths).await;
+        let truth = settled_truth(&mut truths, reference, index).await?;
+        let pairs = collect(&mut att, &mut raws, per_position).await;
+        if pairs.len() < per_position {
+            let reason = format!("{} of {per_position} attitudes arrived", pairs.len());
+            return Err(SequenceError::Position { index, reason });
         }
-        // The truth of this position: settled, and where the encoders say (the
-        // positioning error is far below 0.05°).
-        let deadline = Instant::now() + Duration::from_secs(5);
-        let truth = loop {
-            match tokio::time::timeout(Duration::from_secs(2), truths.next()).await {
-                Ok(Some(Ok((t, _))))
-                    if t.settled
-                        && (t.inclination - reference.inclination).abs().to_degrees() < 0.05
-                        && (t.inclination.sin()
-                            * angle_difference(t.toolface, reference.toolface))
-                        .abs()
-                        .to_degrees()
-                            < 0.05 =>
-                {
-                    break Attitude {
-                        inclination: t.inclination,
-                        toolface: t.toolface,
-                    };
-                }
-                _ if Instant::now() > deadline => {
-                    return Err(format!(
-                        "test position {k}: no settled truth from the simulator"
-                    ));
-                }
-                _ => {}
-            }
-        };
-        // Attitudes and raw samples, paired by stamp.
-        let mut by_stamp: std::collections::HashMap<(i32, u32), [f64; 3]> = Default::default();
-        let mut got = 0;
-        let until = Instant::now() + Duration::from_secs(10);
-        while got < per_position && Instant::now() < until {
-            tokio::select! {
-                Some(Ok((r, _))) = raws.next() => {
-                    let a = r.linear_acceleration;
-                    by_stamp.insert((r.header.stamp.sec, r.header.stamp.nanosec), [a.x, a.y, a.z]);
-                }
-                Some(Ok((a, _))) = att.next() => {
-                    // Skip samples stamped before the truth was read.
-                    if let Some(raw) = by_stamp.remove(&(a.header.stamp.sec, a.header.stamp.nanosec)) {
-                        out.push(LiveSample {
-                            reference,
-                            truth,
-                            attitude: Attitude { inclination: a.inclination, toolface: a.toolface },
-                            calibration_id: a.calibration_id.clone(),
-                            raw_mps2: raw,
-                        });
-                        got += 1;
-                    }
-                }
-            }
-        }
-        if got < per_position {
-            return Err(format!(
-                "test position {k}: {got} of {per_position} attitudes arrived"
-            ));
-        }
+        out.extend(
+            pairs
+                .into_iter()
+                .map(|(attitude, raw_mps2, calibration_id)| LiveSample {
+                    reference,
+                    truth,
+                    attitude,
+                    calibration_id,
+                    raw_mps2,
+                }),
+        );
     }
     Ok(out)
+}
+
+/// Attitudes and raw samples, paired by stamp, until `wanted` pairs or 10 s:
+/// each attitude, its raw sample (m/s²) and its calibration id.
+async fn collect(
+    att: &mut Stream<'_, super::msgs::Attitude>,
+    raws: &mut Stream<'_, Imu>,
+    wanted: usize,
+) -> Vec<(Attitude, [f64; 3], String)> {
+    let mut by_stamp: std::collections::HashMap<(i32, u32), [f64; 3]> = Default::default();
+    let mut ids = Vec::new();
+    let until = Instant::now() + Duration::from_secs(10);
+    while ids.len() < wanted && Instant::now() < until {
+        tokio::select! {
+            Some(Ok((r, _))) = raws.next() => {
+                let a = r.linear_acceleration;
+                by_stamp.insert((r.header.stamp.sec, r.header.stamp.nanosec), [a.x, a.y, a.z]);
+            }
+            Some(Ok((a, _))) = att.next() => {
+                // Skip samples stamped before the truth was read.
+                if let Some(raw) = by_stamp.remove(&(a.header.stamp.sec, a.header.stamp.nanosec)) {
+                    let got = Attitude { inclination: a.inclination, toolface: a.toolface };
+                    ids.push((got, raw, a.calibration_id.clone()));
+                }
+            }
+            _ = tokio::time::sleep(Duration::from_millis(200)) => {}
+        }
+    }
+    ids
 }

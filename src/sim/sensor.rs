@@ -172,6 +172,12 @@ impl SensorTruth {
         s * (g + b) + self.second_order_terms(g)
     }
 
+    /// One noisy sample for true gravity `g` (in g): the output plus
+    /// independent noise on each axis.
+    pub fn sample(&self, g: &Vector3<f64>, rng: &mut Rng) -> Vector3<f64> {
+        self.output(g) + Vector3::from_fn(|_, _| self.noise_g * rng.normal())
+    }
+
     /// The exact inverse of `output`: the best any calibration can do with a
     /// noisy sample, which is what defines the noise floor.
     pub fn invert(&self, e: &Vector3<f64>) -> Vector3<f64> {
@@ -271,10 +277,8 @@ pub fn simulate(
     let mut out = Vec::with_capacity(stations.len() * samples_per_station);
     for (station, &commanded) in stations.iter().enumerate() {
         let (reference, truth) = turntable.position(commanded, rng);
-        let clean = sensor.output(&truth.gravity());
         for _ in 0..samples_per_station {
-            let noise = Vector3::from_fn(|_, _| sensor.noise_g * rng.normal());
-            let accel_g = clean + noise;
+            let accel_g = sensor.sample(&truth.gravity(), rng);
             out.push(SimSample {
                 station,
                 accel_g,

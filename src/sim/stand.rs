@@ -6,6 +6,23 @@ use crate::core::attitude::{Attitude, angle_difference, wrap_toolface};
 use crate::sim::Turntable;
 use crate::sim::rng::Rng;
 
+/// Why the stand refuses a move.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StandError {
+    #[error("target angles must be finite")]
+    NotFinite,
+    #[error(
+        "inclination {inclination_deg:.3}° is outside the stand's range [{min_deg}, {max_deg}]°"
+    )]
+    OutOfRange {
+        inclination_deg: f64,
+        min_deg: f64,
+        max_deg: f64,
+    },
+    #[error("the stand is still moving")]
+    Moving,
+}
+
 /// What the stand can reach.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StandLimits {
@@ -23,15 +40,16 @@ impl Default for StandLimits {
 }
 
 impl StandLimits {
-    pub fn check(&self, inclination_deg: f64, toolface_deg: f64) -> Result<(), String> {
+    pub fn check(&self, inclination_deg: f64, toolface_deg: f64) -> Result<(), StandError> {
         if !inclination_deg.is_finite() || !toolface_deg.is_finite() {
-            return Err("target angles must be finite".into());
+            return Err(StandError::NotFinite);
         }
         if !(self.min_inclination_deg..=self.max_inclination_deg).contains(&inclination_deg) {
-            return Err(format!(
-                "inclination {inclination_deg:.3}° is outside the stand's range [{}, {}]°",
-                self.min_inclination_deg, self.max_inclination_deg
-            ));
+            return Err(StandError::OutOfRange {
+                inclination_deg,
+                min_deg: self.min_inclination_deg,
+                max_deg: self.max_inclination_deg,
+            });
         }
         Ok(())
     }
@@ -84,13 +102,18 @@ impl Stand {
     }
 
     /// Starts a move; returns when the stand will have arrived and settled.
-    pub fn command(&mut self, target: Attitude, now: f64, rng: &mut Rng) -> Result<f64, String> {
+    pub fn command(
+        &mut self,
+        target: Attitude,
+        now: f64,
+        rng: &mut Rng,
+    ) -> Result<f64, StandError> {
         self.limits.check(
             target.inclination.to_degrees(),
             target.toolface.to_degrees(),
         )?;
         if self.moving(now) {
-            return Err("the stand is still moving".into());
+            return Err(StandError::Moving);
         }
         let from = self.true_attitude(now);
         let (reading, truth) = self.turntable.position(target, rng);
@@ -182,7 +205,8 @@ mod tests {
         assert!((truth.inclination - reading.inclination).abs() < 1e-4);
         let e = stand
             .command(Attitude::from_degrees(181.0, 0.0), 3.0, &mut rng)
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("outside"), "{e}");
     }
 }

@@ -9,7 +9,7 @@
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
+use std::process::{ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tiltcal::core::attitude::STANDARD_GRAVITY;
@@ -31,91 +31,7 @@ pub fn tmp(name: &str) -> PathBuf {
     d
 }
 
-/// A process of ours, stopped by PID on drop: SIGTERM, then SIGKILL.
-pub struct Proc {
-    child: Child,
-    name: String,
-}
-
-impl Proc {
-    /// Guards a child already spawned; `name` is for the log lines.
-    pub fn new(child: Child, name: impl Into<String>) -> Proc {
-        Proc {
-            child,
-            name: name.into(),
-        }
-    }
-
-    /// Spawns `cmd` and guards it; panics "`name` starts: <error>" if it
-    /// cannot be started.
-    pub fn spawn(cmd: &mut Command, name: &str) -> Proc {
-        let child = cmd
-            .spawn()
-            .unwrap_or_else(|e| panic!("{name} starts: {e:?}"));
-        Proc::new(child, name)
-    }
-
-    pub fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    /// The child itself, e.g. to take its stdio pipes or `try_wait` it.
-    pub fn child_mut(&mut self) -> &mut Child {
-        &mut self.child
-    }
-
-    /// The exit code once it exits by itself within `limit`; else stops it.
-    pub fn wait_or_stop(&mut self, limit: Duration) -> Option<i32> {
-        let deadline = Instant::now() + limit;
-        while Instant::now() < deadline {
-            if let Ok(Some(status)) = self.child.try_wait() {
-                return status.code();
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        eprintln!("{}: still running after {limit:?}", self.name);
-        self.stop()
-    }
-
-    /// SIGTERM by PID, up to 5 s for it to exit, then SIGKILL. The exit
-    /// code, or `None` when a signal ended it.
-    pub fn stop(&mut self) -> Option<i32> {
-        if let Ok(Some(status)) = self.child.try_wait() {
-            return status.code();
-        }
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            if let Ok(Some(status)) = self.child.try_wait() {
-                return status.code();
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        eprintln!("{}: no exit after SIGTERM, killing", self.name);
-        let _ = self.child.kill();
-        self.child.wait().ok().and_then(|s| s.code())
-    }
-
-    /// SIGKILL by PID (a crash: no clean-up in the child), then waits for it.
-    /// A child that has already exited is only reaped, never signalled.
-    pub fn kill9(&mut self) -> ExitStatus {
-        if let Ok(Some(status)) = self.child.try_wait() {
-            return status;
-        }
-        let _ = self.child.kill();
-        self.child
-            .wait()
-            .unwrap_or_else(|e| panic!("{}: wait after SIGKILL: {e}", self.name))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
+pub use tiltcal::app::process::Proc;
 
 /// The DDS environment of a process: its domain and RMW, localhost only.
 pub fn dds_env(cmd: &mut Command, domain: u16, rmw: &str) {
@@ -141,7 +57,7 @@ pub fn start_node_ready(bin: &str, domain: u16, rmw: &str, ros_args: &[&str]) ->
     cmd.arg("--ros-args").args(ros_args).current_dir(ROOT);
     dds_env(&mut cmd, domain, rmw);
     cmd.stderr(Stdio::piped()).stdout(Stdio::null());
-    let mut proc = Proc::spawn(&mut cmd, &name);
+    let mut proc = Proc::spawn(&mut cmd, &name).unwrap_or_else(|e| panic!("{name} starts: {e:?}"));
     let stderr = proc.child_mut().stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {

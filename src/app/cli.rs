@@ -1,0 +1,370 @@
+//! The `tiltcal` command line: its arguments (clap) and what each command runs.
+
+use super::AppError;
+use super::offline;
+use crate::core::balance::BalanceVariant;
+use crate::core::calibration::Stage;
+use crate::sim::Turntable;
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "tiltcal",
+    version,
+    about = "Tilt attitude calibration for downhole tools: fit, correct, simulate, evaluate, report"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StageArg {
+    Raw,
+    Efpf,
+    Tumble,
+    Balance,
+}
+
+impl StageArg {
+    fn stage(self) -> Stage {
+        match self {
+            StageArg::Raw => Stage::Raw,
+            StageArg::Efpf => Stage::EfPf,
+            StageArg::Tumble => Stage::Tumble,
+            StageArg::Balance => Stage::Balance,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum VariantArg {
+    ThreePoint,
+    AllStations,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum TurntableArg {
+    /// References are the true attitude.
+    Ideal,
+    /// Whole 0.018° encoder counts read back, 0.001° positioning error per station.
+    Real,
+}
+
+impl TurntableArg {
+    fn turntable(self) -> Turntable {
+        match self {
+            TurntableArg::Ideal => Turntable::Ideal,
+            TurntableArg::Real => Turntable::REAL,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fit a calibration from rows of ax,ay,az (m/s²) and inclination_deg,toolface_deg,
+    /// or from a tiltcal_tumble journal. Stations, rotation sets and tumble
+    /// inclinations are found from the reference angles.
+    Fit {
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        output: PathBuf,
+        /// Serial number of the tool, recorded in the calibration.
+        #[arg(long)]
+        tool_serial: Option<String>,
+    },
+    /// Correct rows of ax,ay,az (m/s²); writes one row per input row, in order.
+    Correct {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        output: PathBuf,
+        /// How far the correction goes (default: the full pipeline).
+        #[arg(long, value_enum, default_value = "balance")]
+        stage: StageArg,
+        /// Balance variant (default: the one the calibration names).
+        #[arg(long, value_enum)]
+        balance_variant: Option<VariantArg>,
+    },
+    /// Simulate a stand: writes DIR/fit.csv, DIR/test.csv (with truth and noise floor) and DIR/truth.yaml.
+    Simulate {
+        #[arg(long, default_value = "params/paper_plan.yaml")]
+        plan: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_enum, default_value = "real")]
+        turntable: TurntableArg,
+        #[arg(long)]
+        output_dir: PathBuf,
+    },
+    /// The paper's Tables 3 and 4 for each stage on a test set with truth,
+    /// beside the noise floor and, with --fit, the 12-parameter linear baseline.
+    Evaluate {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[arg(long)]
+        input: PathBuf,
+        /// The fit set, to fit the linear baseline for comparison.
+        #[arg(long)]
+        fit: Option<PathBuf>,
+    },
+    /// Write the HTML report (tables and SVG plots) for a calibration and a test set.
+    Report {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        fit: Option<PathBuf>,
+        #[arg(long)]
+        output: PathBuf,
+    },
+    /// The whole system on a simulated stand over ROS 2: starts tiltcal_sim,
+    /// tiltcal_tumble and tiltcal_correct on a free DDS domain (127.0.0.1 only),
+    /// measures test positions live, runs the plan, refits, lets the corrector
+    /// hot-reload, measures again and prints Tables 3 and 4 before and after.
+    /// With --offline: simulate → fit → evaluate → report on files, no ROS.
+    Demo {
+        #[arg(long, default_value = "out/demo")]
+        output_dir: PathBuf,
+        #[arg(long, default_value = "params/paper_plan.yaml")]
+        plan: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_enum, default_value = "real")]
+        turntable: TurntableArg,
+        /// Files only: no nodes, no DDS.
+        #[arg(long, conflicts_with_all = ["check", "stride"])]
+        offline: bool,
+        /// Measure every N-th test position of the plan (live demo).
+        #[arg(long, default_value_t = 3)]
+        stride: usize,
+        /// Exit with status 1 unless the live accuracy after the refit (RMS over the
+        /// noise floor, per inclination) is as good as the offline evaluation of the
+        /// same plan and seed, and at least 1.3 (1.1 on an ideal stand), allowing two
+        /// standard errors of the live estimate.
+        #[arg(long)]
+        check: bool,
+    },
+    /// Drive a stand through a plan over ROS 2: for each station move
+    /// (--move-to), record (--recorder/record_station), at the end refit.
+    /// Stations already in the recorder's journal (--journal) are skipped.
+    Sequence(SequenceCli),
+    /// Accuracy over many seeds: RMS of dI and dT per inclination against the noise floor.
+    Benchmark {
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        #[arg(long, default_value = "params/paper_plan.yaml")]
+        plan: PathBuf,
+        #[arg(long, value_enum, default_value = "real")]
+        turntable: TurntableArg,
+        /// Exit with status 1 when a stated bound is missed.
+        #[arg(long)]
+        check: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct SequenceCli {
+    #[arg(long)]
+    plan: PathBuf,
+    /// The stand's move_to service.
+    #[arg(long, default_value = "/tiltcal_sim/move_to")]
+    move_to: String,
+    /// The recorder node (its record_station and refit services).
+    #[arg(long, default_value = "/tiltcal_tumble")]
+    recorder: String,
+    /// The recorder's journal_dir, to skip stations already recorded.
+    #[arg(long)]
+    journal: Option<PathBuf>,
+    /// Seconds to settle before recording (0: the recorder's default).
+    #[arg(long, default_value_t = 0.0, value_parser = seconds)]
+    settle: f64,
+    /// Seconds of data per station (0: the recorder's default).
+    #[arg(long, default_value_t = 0.0, value_parser = seconds)]
+    duration: f64,
+    /// Attempts per station before it is reported as failed.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    attempts: u32,
+    #[arg(long, default_value_t = 0.0)]
+    min_inclination_deg: f64,
+    #[arg(long, default_value_t = 180.0)]
+    max_inclination_deg: f64,
+    /// Seconds to wait for the stand to arrive.
+    #[arg(long, default_value_t = 60.0, value_parser = seconds)]
+    move_timeout: f64,
+    /// Record only; do not ask for a refit at the end.
+    #[arg(long)]
+    no_refit: bool,
+}
+
+/// A duration in seconds on the command line: finite, not negative, at most a day.
+fn seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=86_400.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{text}` is not a number of seconds in [0, 86400]")),
+    }
+}
+
+/// Parses the process's arguments, runs the command, and returns the exit
+/// status: 0, 1 for a failed command, 2 for a bad command line (clap's).
+pub fn main() -> i32 {
+    match run(Cli::parse()) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("tiltcal: error: {e}");
+            1
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<(), AppError> {
+    match cli.command {
+        Command::Fit {
+            input,
+            output,
+            tool_serial,
+        } => offline::fit(&input, &output, tool_serial).map(|_| ()),
+        Command::Correct {
+            calibration,
+            input,
+            output,
+            stage,
+            balance_variant,
+        } => {
+            let variant = balance_variant.map(|v| match v {
+                VariantArg::ThreePoint => BalanceVariant::ThreePoint,
+                VariantArg::AllStations => BalanceVariant::AllStations,
+            });
+            offline::correct(&calibration, &input, &output, stage.stage(), variant)
+        }
+        Command::Simulate {
+            plan,
+            seed,
+            turntable,
+            output_dir,
+        } => offline::simulate(&plan, seed, turntable.turntable(), &output_dir),
+        Command::Evaluate {
+            calibration,
+            input,
+            fit,
+        } => offline::evaluate(&calibration, &input, fit.as_deref()),
+        Command::Report {
+            calibration,
+            input,
+            fit,
+            output,
+        } => offline::report(&calibration, &input, fit.as_deref(), &output),
+        Command::Demo {
+            output_dir,
+            plan,
+            seed,
+            turntable,
+            offline: true,
+            ..
+        } => offline::demo(&plan, seed, turntable.turntable(), &output_dir),
+        Command::Demo {
+            output_dir,
+            plan,
+            seed,
+            turntable,
+            stride,
+            check,
+            ..
+        } => live_demo(output_dir, plan, seed, turntable, stride, check),
+        Command::Sequence(args) => sequence(args),
+        Command::Benchmark {
+            seeds,
+            plan,
+            turntable,
+            check,
+        } => {
+            let plan = offline::load_plan(&plan)?;
+            let ok = super::benchmark::run(&plan, seeds, turntable.turntable())?;
+            if check && !ok {
+                return Err(AppError::Check("a bound was missed (see above)".into()));
+            }
+            Ok(())
+        }
+    }
+}
+
+#[cfg(feature = "ros")]
+fn live_demo(
+    output_dir: PathBuf,
+    plan: PathBuf,
+    seed: u64,
+    turntable: TurntableArg,
+    stride: usize,
+    check: bool,
+) -> Result<(), AppError> {
+    let exe = std::env::current_exe().map_err(|source| AppError::Read {
+        path: "the tiltcal binary".into(),
+        source,
+    })?;
+    let options = super::demo::DemoOptions {
+        output_dir,
+        plan: offline::load_plan(&plan)?,
+        seed,
+        turntable: if turntable == TurntableArg::Ideal {
+            "ideal".into()
+        } else {
+            "real".into()
+        },
+        bin_dir: exe.parent().map(PathBuf::from).unwrap_or_default(),
+        stride,
+        per_position: 16,
+        check,
+    };
+    let outcome = super::demo::run(&options)?;
+    print!("{}", crate::eval::report::text(&outcome.evaluation));
+    println!("report: {}", outcome.report.display());
+    if check && !outcome.within_bound {
+        return Err(AppError::Check(
+            "live accuracy after the refit is outside the bound".into(),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "ros"))]
+fn live_demo(
+    _: PathBuf,
+    _: PathBuf,
+    _: u64,
+    _: TurntableArg,
+    _: usize,
+    _: bool,
+) -> Result<(), AppError> {
+    Err(AppError::NeedsRos("demo (without --offline)"))
+}
+
+#[cfg(feature = "ros")]
+fn sequence(a: SequenceCli) -> Result<(), AppError> {
+    let args = super::stand::SequenceArgs {
+        plan: offline::load_plan(&a.plan)?,
+        plan_path: a.plan.display().to_string(),
+        move_to: a.move_to,
+        recorder: a.recorder,
+        journal: a.journal,
+        settle: a.settle,
+        duration: a.duration,
+        attempts: a.attempts,
+        limits: crate::sim::stand::StandLimits {
+            min_inclination_deg: a.min_inclination_deg,
+            max_inclination_deg: a.max_inclination_deg,
+        },
+        move_timeout: a.move_timeout,
+        no_refit: a.no_refit,
+    };
+    Ok(super::stand::run(args)?)
+}
+
+#[cfg(not(feature = "ros"))]
+fn sequence(_: SequenceCli) -> Result<(), AppError> {
+    Err(AppError::NeedsRos("sequence"))
+}

@@ -1,0 +1,311 @@
+//! The offline commands on files: fit, correct, simulate, evaluate, report,
+//! and the offline demo that chains them.
+
+use super::AppError;
+use crate::core::attitude::STANDARD_GRAVITY;
+use crate::core::balance::BalanceVariant;
+use crate::core::calibration::{Calibration, Stage};
+use crate::core::fit::{self, FitOptions};
+use crate::core::stations::{FitRow, TestRow};
+use crate::eval::baseline::LinearBaseline;
+use crate::eval::evaluate::{self, Evaluation};
+use crate::io::plan::Plan;
+use crate::io::{calfile, csvio, journal};
+use crate::sim::{ErrorModel, Turntable, experiment};
+use std::io::Write;
+use std::path::Path;
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// Writes through a temporary file in the same directory and renames it, so
+/// a failure leaves no partial output behind.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), AppError> {
+    crate::io::files::write_atomic(path, write).map_err(|source| AppError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+pub fn load_plan(path: &Path) -> Result<Plan, AppError> {
+    let text = std::fs::read_to_string(path).map_err(AppError::read(path))?;
+    Ok(Plan::from_yaml(&display(path), &text)?)
+}
+
+pub fn load_calibration(path: &Path) -> Result<Calibration, AppError> {
+    Ok(calfile::load(&display(path))?)
+}
+
+pub fn now() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
+}
+
+/// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
+pub fn read_fit(path: &Path) -> Result<Vec<FitRow>, AppError> {
+    let text = std::fs::read_to_string(path).map_err(AppError::read(path))?;
+    if journal::is_journal(&text) {
+        let recovered = journal::parse(&display(path), &text)?;
+        for w in &recovered.warnings {
+            eprintln!("tiltcal: warning: {w}");
+        }
+        if recovered.stations.is_empty() {
+            return Err(AppError::EmptyJournal {
+                path: path.to_path_buf(),
+            });
+        }
+        return Ok(crate::core::recorder::fit_rows(&recovered.stations));
+    }
+    Ok(csvio::read_fit_rows(&display(path), text.as_bytes())?)
+}
+
+pub fn read_test(path: &Path) -> Result<Vec<TestRow>, AppError> {
+    let file = std::fs::File::open(path).map_err(AppError::read(path))?;
+    Ok(csvio::read_test_rows(&display(path), file)?)
+}
+
+/// `tiltcal fit`: rows in, the calibration file out, a summary on stderr.
+pub fn fit(
+    input: &Path,
+    output: &Path,
+    tool_serial: Option<String>,
+) -> Result<Calibration, AppError> {
+    let rows = read_fit(input)?;
+    eprintln!(
+        "tiltcal: fitting {} rows from {}",
+        rows.len(),
+        display(input)
+    );
+    let options = FitOptions {
+        created: now(),
+        tool_serial,
+    };
+    let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
+        input: display(input),
+        source,
+    })?;
+    let yaml = calfile::to_yaml(&cal.record);
+    write_atomic(output, |w| w.write_all(yaml.as_bytes()))?;
+    eprint!("{}", fit_summary(&cal));
+    eprintln!(
+        "tiltcal: calibration {} written to {}",
+        cal.id(),
+        display(output)
+    );
+    Ok(cal)
+}
+
+fn fit_summary(cal: &Calibration) -> String {
+    let f = &cal.record;
+    let mut out = format!(
+        "  {} stations, noise {:.3e} g, EF radius rms {:.3e} g, {} plane sets, tumble harmonics {}\n",
+        f.statistics.stations,
+        f.noise_sigma_g,
+        f.statistics.ellipsoid.radius_rms_g,
+        f.statistics.planes.len(),
+        f.tumble
+            .as_ref()
+            .map(|t| t.harmonics.to_string())
+            .unwrap_or_else(|| "-".into())
+    );
+    for b in &f.bands {
+        out += &format!(
+            "  band {:8.3}°: {:3} stations, rms efpf {:.2e} tumble {} {}\n",
+            b.inclination_deg,
+            b.stations,
+            b.stage_rms.efpf_g,
+            b.stage_rms
+                .tumble_g
+                .map(|v| format!("{v:.2e}"))
+                .unwrap_or_else(|| "-".into()),
+            b.notes.join("; ")
+        );
+    }
+    for n in &f.statistics.notes {
+        out += &format!("  note: {n}\n");
+    }
+    out
+}
+
+/// `tiltcal correct`: one output row per input row, in order.
+pub fn correct(
+    calibration: &Path,
+    input: &Path,
+    output: &Path,
+    stage: Stage,
+    variant: Option<BalanceVariant>,
+) -> Result<(), AppError> {
+    let cal = load_calibration(calibration)?;
+    let file = std::fs::File::open(input).map_err(AppError::read(input))?;
+    let samples = csvio::read_accel_rows(&display(input), file)?;
+    let variant = variant.unwrap_or_else(|| cal.default_variant());
+    let corrected: Vec<_> = samples
+        .iter()
+        .map(|e| cal.correct_with(e, stage, variant))
+        .collect();
+    let short = corrected.iter().filter(|c| c.stage < stage).count();
+    if short > 0 {
+        eprintln!(
+            "tiltcal: warning: {short} of {} rows corrected only to a lower stage (the calibration lacks `{}` there; see the `stage` column)",
+            corrected.len(),
+            stage.name()
+        );
+    }
+    let header = [
+        "inclination_deg",
+        "toolface_deg",
+        "gravity_mps2",
+        "band",
+        "quadrant",
+        "stage",
+    ];
+    write_atomic(output, |w| {
+        csvio::write_rows(
+            w,
+            &header,
+            corrected.iter().map(|c| {
+                vec![
+                    c.attitude.inclination.to_degrees(),
+                    c.attitude.toolface.to_degrees(),
+                    c.gravity_mps2(),
+                    c.band as f64,
+                    c.quadrant as f64,
+                    c.stage as u8 as f64,
+                ]
+            }),
+        )
+    })?;
+    eprintln!(
+        "tiltcal: {} rows corrected to {}",
+        corrected.len(),
+        display(output)
+    );
+    Ok(())
+}
+
+/// Every method of the evaluation on `test`; with fit rows, the linear baseline too.
+pub fn evaluation(cal: &Calibration, test: &[TestRow], fit_rows: Option<&[FitRow]>) -> Evaluation {
+    let baseline = fit_rows.and_then(LinearBaseline::fit);
+    evaluate::evaluate(cal, baseline.as_ref(), test)
+}
+
+/// `tiltcal evaluate`: the tables on stdout.
+pub fn evaluate(calibration: &Path, input: &Path, fit: Option<&Path>) -> Result<(), AppError> {
+    let cal = load_calibration(calibration)?;
+    let test = read_test(input)?;
+    let fit_rows = fit.map(read_fit).transpose()?;
+    print!(
+        "{}",
+        crate::eval::report::text(&evaluation(&cal, &test, fit_rows.as_deref()))
+    );
+    Ok(())
+}
+
+/// `tiltcal report`: the HTML page.
+pub fn report(
+    calibration: &Path,
+    input: &Path,
+    fit: Option<&Path>,
+    output: &Path,
+) -> Result<(), AppError> {
+    let cal = load_calibration(calibration)?;
+    let test = read_test(input)?;
+    let fit_rows = fit.map(read_fit).transpose()?;
+    let ev = evaluation(&cal, &test, fit_rows.as_deref());
+    let html = crate::eval::report::html(&cal, &ev, &test, &display(input));
+    write_atomic(output, |w| w.write_all(html.as_bytes()))?;
+    eprintln!("tiltcal: report written to {}", display(output));
+    Ok(())
+}
+
+fn mps2(v: f64) -> f64 {
+    v * STANDARD_GRAVITY
+}
+
+/// `tiltcal simulate`: DIR/fit.csv, DIR/test.csv and DIR/truth.yaml.
+pub fn simulate(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<(), AppError> {
+    let plan_data = load_plan(plan)?;
+    std::fs::create_dir_all(dir).map_err(|source| AppError::Create {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let run = experiment::simulate_run(&plan_data, &ErrorModel::default(), turntable, seed);
+    write_atomic(&dir.join("fit.csv"), |w| {
+        csvio::write_rows(
+            w,
+            &["ax", "ay", "az", "inclination_deg", "toolface_deg"],
+            run.fit.iter().map(|s| {
+                let (a, r) = (s.accel_g, s.reference);
+                let (i, t) = (r.inclination.to_degrees(), r.toolface.to_degrees());
+                vec![mps2(a.x), mps2(a.y), mps2(a.z), i, t]
+            }),
+        )
+    })?;
+    let header = [
+        "ax",
+        "ay",
+        "az",
+        "inclination_deg",
+        "toolface_deg",
+        "true_inclination_deg",
+        "true_toolface_deg",
+        "floor_inclination_deg",
+        "floor_toolface_deg",
+    ];
+    write_atomic(&dir.join("test.csv"), |w| {
+        csvio::write_rows(
+            w,
+            &header,
+            run.test.iter().map(|s| {
+                let mut row = vec![mps2(s.accel_g.x), mps2(s.accel_g.y), mps2(s.accel_g.z)];
+                for a in [s.reference, s.truth, s.floor] {
+                    row.extend([a.inclination.to_degrees(), a.toolface.to_degrees()]);
+                }
+                row
+            }),
+        )
+    })?;
+    let sensor = serde_yaml::to_string(&run.sensor).map_err(AppError::Truth)?;
+    let truth = format!(
+        "# Ground truth of the simulated sensor: for scoring only, never for fitting.\nseed: {seed}\nturntable: {}\nsensor:\n{}",
+        match turntable {
+            Turntable::Ideal => "ideal",
+            Turntable::Real { .. } => "real (0.018 deg counts, 0.001 deg positioning)",
+        },
+        sensor
+            .lines()
+            .map(|l| format!("  {l}\n"))
+            .collect::<String>()
+    );
+    write_atomic(&dir.join("truth.yaml"), |w| w.write_all(truth.as_bytes()))?;
+    eprintln!(
+        "tiltcal: simulated {} fit rows and {} test rows into {}",
+        run.fit.len(),
+        run.test.len(),
+        display(dir)
+    );
+    Ok(())
+}
+
+/// `tiltcal demo --offline`: simulate, fit, evaluate, report, on files.
+pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<(), AppError> {
+    eprintln!("tiltcal demo: 1/4 simulating the plan (seed {seed})");
+    simulate(plan, seed, turntable, dir)?;
+    let (fit_csv, test_csv) = (dir.join("fit.csv"), dir.join("test.csv"));
+    eprintln!("tiltcal demo: 2/4 fitting");
+    let cal = fit(&fit_csv, &dir.join("calibration.yaml"), None)?;
+    eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");
+    let test = read_test(&test_csv)?;
+    let fit_rows = read_fit(&fit_csv)?;
+    let ev = evaluation(&cal, &test, Some(&fit_rows));
+    print!("{}", crate::eval::report::text(&ev));
+    eprintln!("tiltcal demo: 4/4 writing the report");
+    let report = dir.join("report.html");
+    let html = crate::eval::report::html(&cal, &ev, &test, &display(&test_csv));
+    write_atomic(&report, |w| w.write_all(html.as_bytes()))?;
+    println!("report: {}", display(&report));
+    Ok(())
+}

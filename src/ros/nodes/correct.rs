@@ -1,0 +1,559 @@
+//! `tiltcal_correct`: corrects every raw IMU sample live and publishes the
+//! attitude. [`Corrector`] is the node without DDS (samples, reloads,
+//! parameters, health), so tests drive it directly; [`run`] wires it to
+//! topics and services, in the manner of imu_tools' `imu_filter_ros.cpp`.
+
+use crate::core::calibration::Calibration;
+use crate::core::live::{LiveCorrector, LiveSettings};
+use crate::io::calfile::{self, CalibrationFileError};
+use crate::ros::args::LogLevel;
+use crate::ros::dds;
+use crate::ros::msgs::*;
+use crate::ros::node::{BaseEvent, NodeBase, NodeError, NodeHelp, Startup, Status, run_or_exit};
+use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable};
+use futures::{FutureExt, StreamExt};
+use ros2_client::RmwRequestId;
+use std::sync::Arc;
+
+pub const HELP: NodeHelp = NodeHelp {
+    name: "tiltcal_correct",
+    summary: "tiltcal_correct: live tilt attitude correction on ROS 2.
+
+Subscribes to imu/data_raw (sensor_msgs/Imu), corrects each sample with the
+calibration file, publishes attitude (tiltcal_msgs/Attitude) and
+imu/data_corrected (sensor_msgs/Imu); ~/reload (std_srvs/Trigger) and
+calibration/updated (std_msgs/String, transient local) reload the file;
+/diagnostics at 1 Hz.",
+};
+
+/// The node's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrectSettings {
+    pub calibration_file: String,
+    pub frame_id: String,
+    pub gravity_tolerance: f64,
+    pub near_vertical_deg: f64,
+    pub input_reliable: bool,
+    pub input_depth: usize,
+    pub output_reliable: bool,
+    pub output_depth: usize,
+}
+
+impl Default for CorrectSettings {
+    fn default() -> Self {
+        let live = LiveSettings::default();
+        Self {
+            calibration_file: String::new(),
+            frame_id: String::new(),
+            gravity_tolerance: live.gravity_tolerance,
+            near_vertical_deg: live.near_vertical.to_degrees(),
+            input_reliable: false,
+            input_depth: 5,
+            output_reliable: true,
+            output_depth: 10,
+        }
+    }
+}
+
+impl NodeParams for CorrectSettings {
+    fn table() -> Vec<Param<Self>> {
+        type S = CorrectSettings;
+        vec![
+            Param::new(
+                "calibration_file",
+                "Path of the calibration YAML (required).",
+                |s: &mut S| &mut s.calibration_file,
+            ),
+            Param::new(
+                "frame_id",
+                "frame_id of the outputs; empty keeps the input's.",
+                |s: &mut S| &mut s.frame_id,
+            ),
+            Param::new(
+                "gravity_tolerance",
+                "Relative deviation of |g| from 1 g before status 2.",
+                |s: &mut S| &mut s.gravity_tolerance,
+            )
+            .range(1e-4, 1.0),
+            Param::new(
+                "near_vertical_deg",
+                "Inclination (deg) below which tool face is flagged unreliable.",
+                |s: &mut S| &mut s.near_vertical_deg,
+            )
+            .range(0.0, 20.0),
+            Param::new(
+                "input_reliable",
+                "Reliable input QoS; false is best effort (sensor data).",
+                |s: &mut S| &mut s.input_reliable,
+            )
+            .read_only(),
+            Param::new("input_depth", "Input history depth.", |s: &mut S| {
+                &mut s.input_depth
+            })
+            .range(1.0, 100_000.0)
+            .read_only(),
+            Param::new("output_reliable", "Reliable output QoS.", |s: &mut S| {
+                &mut s.output_reliable
+            })
+            .read_only(),
+            Param::new("output_depth", "Output history depth.", |s: &mut S| {
+                &mut s.output_depth
+            })
+            .range(1.0, 100_000.0)
+            .read_only(),
+        ]
+    }
+}
+
+impl CorrectSettings {
+    pub fn live(&self) -> LiveSettings {
+        LiveSettings {
+            near_vertical: self.near_vertical_deg.to_radians(),
+            gravity_tolerance: self.gravity_tolerance,
+        }
+    }
+}
+
+/// Who asked for a calibration load, so that its result goes back to them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoadOrigin<Id> {
+    Service(Id),
+    Announcement(String),
+}
+
+/// What one sample gave.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SampleOutcome {
+    Published(Box<(Attitude, Imu)>),
+    /// Not corrected; the text is set when it is time to log (at most once a
+    /// second, with the count since the last log).
+    Invalid(Option<String>),
+}
+
+/// The corrector node without DDS: pure but for the file loads that a
+/// parameter change asks for.
+pub struct Corrector {
+    table: ParamTable<CorrectSettings>,
+    settings: CorrectSettings,
+    pub live: LiveCorrector,
+    /// The node's clock, set by the caller before each event.
+    now: f64,
+    invalid_logged_at: Option<f64>,
+    invalid_since: u64,
+    /// Log lines for the node to write, drained after each event.
+    log: Vec<(LogLevel, String)>,
+}
+
+fn seconds_since_rfc3339(created: &str) -> Option<f64> {
+    let t = humantime::parse_rfc3339(created).ok()?;
+    std::time::SystemTime::now()
+        .duration_since(t)
+        .ok()
+        .map(|d| d.as_secs_f64())
+}
+
+impl Corrector {
+    pub fn new(settings: CorrectSettings, calibration: Calibration, now: f64) -> Self {
+        Self {
+            live: LiveCorrector::new(Arc::new(calibration), settings.live(), now),
+            table: ParamTable::default(),
+            settings,
+            now,
+            invalid_logged_at: None,
+            invalid_since: 0,
+            log: Vec::new(),
+        }
+    }
+
+    pub fn set_time(&mut self, now: f64) {
+        self.now = now;
+    }
+
+    pub fn drain_log(&mut self) -> Vec<(LogLevel, String)> {
+        std::mem::take(&mut self.log)
+    }
+
+    /// Corrects one sample into the two output messages.
+    pub fn sample(&mut self, imu: Imu) -> SampleOutcome {
+        let a = &imu.linear_acceleration;
+        let out = match self.live.correct([a.x, a.y, a.z], self.now) {
+            Ok(out) => out,
+            Err(reason) => {
+                self.invalid_since += 1;
+                if self.invalid_logged_at.is_some_and(|t| self.now - t < 1.0) {
+                    return SampleOutcome::Invalid(None);
+                }
+                let text = format!(
+                    "dropped {} invalid sample(s): {} (stamp {}.{:09})",
+                    self.invalid_since,
+                    reason.reason(),
+                    imu.header.stamp.sec,
+                    imu.header.stamp.nanosec
+                );
+                self.invalid_logged_at = Some(self.now);
+                self.invalid_since = 0;
+                return SampleOutcome::Invalid(Some(text));
+            }
+        };
+        let mut header = imu.header.clone();
+        if !self.settings.frame_id.is_empty() {
+            header.frame_id = self.settings.frame_id.clone();
+        }
+        let c = &out.corrected;
+        let attitude = Attitude {
+            header: header.clone(),
+            inclination: c.attitude.inclination,
+            toolface: c.attitude.toolface,
+            gravity: c.gravity_mps2(),
+            inclination_sigma: out.inclination_sigma,
+            toolface_sigma: out.toolface_sigma,
+            band: c.band,
+            quadrant: c.quadrant,
+            stage: c.stage as u8,
+            status: out.status as u8,
+            calibration_id: self.live.calibration().id().to_string(),
+        };
+        let mut corrected = imu;
+        corrected.header = header;
+        corrected.linear_acceleration = Vector3 {
+            x: out.accel_mps2[0],
+            y: out.accel_mps2[1],
+            z: out.accel_mps2[2],
+        };
+        corrected.orientation_covariance[0] = -1.0;
+        SampleOutcome::Published(Box::new((attitude, corrected)))
+    }
+
+    /// The file a reload reads: the current `calibration_file`.
+    pub fn calibration_file(&self) -> &str {
+        &self.settings.calibration_file
+    }
+
+    /// A load has finished: swap on success (between two samples), keep the
+    /// old on failure. Returns the reply for a service caller.
+    pub fn loaded<Id>(
+        &mut self,
+        origin: LoadOrigin<Id>,
+        result: Result<Calibration, CalibrationFileError>,
+    ) -> Option<(Id, TriggerResponse)> {
+        let (success, message) = match result {
+            Ok(cal) => {
+                let old = self.live.calibration().id().to_string();
+                let new = cal.id().to_string();
+                if let LoadOrigin::Announcement(announced) = &origin
+                    && *announced != new
+                {
+                    self.log.push((
+                        LogLevel::Warn,
+                        format!("announced calibration {announced}, but the file holds {new}"),
+                    ));
+                }
+                self.live.replace(Arc::new(cal), self.now);
+                let m = format!("calibration {new} active (was {old})");
+                self.log.push((LogLevel::Info, m.clone()));
+                (true, m)
+            }
+            Err(e) => {
+                let m = format!(
+                    "reload refused, calibration {} stays active: {e}",
+                    self.live.calibration().id()
+                );
+                self.log.push((LogLevel::Error, m.clone()));
+                (false, m)
+            }
+        };
+        match origin {
+            LoadOrigin::Service(id) => Some((id, TriggerResponse { success, message })),
+            LoadOrigin::Announcement(_) => None,
+        }
+    }
+
+    pub fn health(&mut self) -> Status {
+        let cal = self.live.calibration().clone();
+        let health = self
+            .live
+            .health(self.now, seconds_since_rfc3339(&cal.record.created));
+        Status {
+            level: health.level as u8,
+            what: "attitude correction",
+            message: health.message,
+            hardware_id: cal.record.tool_serial.clone().unwrap_or_default(),
+            values: health.values,
+        }
+    }
+}
+
+impl Configurable for Corrector {
+    type Settings = CorrectSettings;
+
+    fn table(&self) -> &ParamTable<CorrectSettings> {
+        &self.table
+    }
+
+    fn settings(&self) -> &CorrectSettings {
+        &self.settings
+    }
+
+    fn apply(&mut self, changed: &[String], proposed: CorrectSettings) -> Result<(), ParamError> {
+        // A new file is loaded and validated before anything changes.
+        let calibration = if changed.iter().any(|c| c == "calibration_file") {
+            let path = &proposed.calibration_file;
+            let cal =
+                calfile::load(path).map_err(|e| ParamError::refused("calibration_file", e))?;
+            self.log.push((
+                LogLevel::Info,
+                format!("calibration {} from {path}", cal.id()),
+            ));
+            Some(cal)
+        } else {
+            None
+        };
+        if let Some(cal) = calibration {
+            self.live.replace(Arc::new(cal), self.now);
+        }
+        self.live.settings = proposed.live();
+        self.settings = proposed;
+        Ok(())
+    }
+}
+
+/// The process: settings from the command line, the calibration, the loop.
+pub fn main() {
+    let table = ParamTable::<CorrectSettings>::default();
+    let startup = Startup::from_process(&HELP, &table);
+    let path = &startup.settings.calibration_file;
+    if path.is_empty() {
+        eprintln!(
+            "{}: error: parameter `calibration_file` is required (-p calibration_file:=CAL.yaml)",
+            HELP.name
+        );
+        std::process::exit(1);
+    }
+    let calibration = calfile::load(path).unwrap_or_else(|e| {
+        eprintln!("{}: error: {e}", HELP.name);
+        std::process::exit(1)
+    });
+    run_or_exit(HELP.name, run(startup, table, calibration));
+}
+
+type Loaded = (
+    LoadOrigin<RmwRequestId>,
+    Result<Calibration, CalibrationFileError>,
+);
+
+/// Reads and validates calibrations off the sample loop, so no sample waits
+/// for the disk; one worker, so loads finish in the order they were asked for.
+fn load_worker() -> (
+    std::sync::mpsc::Sender<(LoadOrigin<RmwRequestId>, String)>,
+    tokio::sync::mpsc::UnboundedReceiver<Loaded>,
+) {
+    let (done_tx, done_rx) = tokio::sync::mpsc::unbounded_channel::<Loaded>();
+    let (work_tx, work_rx) = std::sync::mpsc::channel::<(LoadOrigin<RmwRequestId>, String)>();
+    std::thread::spawn(move || {
+        for (origin, path) in work_rx {
+            if done_tx.send((origin, calfile::load(&path))).is_err() {
+                break;
+            }
+        }
+    });
+    (work_tx, done_rx)
+}
+
+async fn run(
+    startup: Startup<CorrectSettings>,
+    table: ParamTable<CorrectSettings>,
+    calibration: Calibration,
+) -> Result<(), NodeError> {
+    let mut base = NodeBase::start(&startup, &table)?;
+    let s = &startup.settings;
+    let imu_sub = base.subscription::<Imu>(
+        "imu/data_raw",
+        IMU,
+        dds::qos(s.input_reliable, s.input_depth, false),
+    )?;
+    let out_qos = dds::qos(s.output_reliable, s.output_depth, false);
+    let attitude_pub = base.publisher::<Attitude>("attitude", ATTITUDE, out_qos.clone())?;
+    let corrected_pub = base.publisher::<Imu>("imu/data_corrected", IMU, out_qos)?;
+    let updated_sub =
+        base.subscription::<String>("calibration/updated", STRING, dds::qos(true, 1, true))?;
+    let reload = base.server::<TriggerRequest, TriggerResponse>("~/reload", TRIGGER)?;
+
+    let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
+    base.log(
+        LogLevel::Info,
+        &format!(
+            "ready: {} -> {}, calibration {} from {}, services under the {:?} mapping",
+            base.args.resolve("imu/data_raw"),
+            base.args.resolve("attitude"),
+            corrector.live.calibration().id(),
+            corrector.calibration_file(),
+            base.mapping
+        ),
+    );
+    let (load_tx, mut load_rx) = load_worker();
+    let mut events = base.events()?;
+    let mut imu_stream = Box::pin(imu_sub.async_stream());
+    let mut updated_stream = Box::pin(updated_sub.async_stream());
+    let mut reload_stream = reload.receive_request_stream();
+    let publish = |out: SampleOutcome, base: &NodeBase| match out {
+        SampleOutcome::Published(messages) => {
+            let (attitude, corrected) = *messages;
+            if let Err(e) = attitude_pub.publish(attitude) {
+                base.log(LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
+            }
+            let _ = corrected_pub.publish(corrected);
+        }
+        SampleOutcome::Invalid(Some(text)) => base.log(LogLevel::Warn, &text),
+        SampleOutcome::Invalid(None) => {}
+    };
+    let why = loop {
+        corrector.set_time(base.now());
+        futures::select! {
+            sample = imu_stream.select_next_some() => {
+                let Ok((imu, _info)) = sample else { continue };
+                publish(corrector.sample(imu), &base);
+                // Whatever else has queued up is corrected now, without a round
+                // through the select: under load that is most of the input.
+                while let Ok(Some((imu, _))) = imu_sub.take() {
+                    corrector.set_time(base.now());
+                    publish(corrector.sample(imu), &base);
+                }
+            }
+            request = reload_stream.select_next_some() => {
+                if let Ok((id, _)) = request {
+                    let _ = load_tx.send((LoadOrigin::Service(id), corrector.calibration_file().to_string()));
+                }
+            }
+            announcement = updated_stream.select_next_some() => {
+                if let Ok((id, _)) = announcement {
+                    base.log(LogLevel::Info, &format!("calibration/updated announces {id}"));
+                    let _ = load_tx.send((LoadOrigin::Announcement(id), corrector.calibration_file().to_string()));
+                }
+            }
+            loaded = load_rx.recv().fuse() => {
+                let Some((origin, result)) = loaded else { continue };
+                if let Some((id, response)) = corrector.loaded(origin, result) {
+                    dds::reply(&reload, id, response);
+                }
+            }
+            event = events.next().fuse() => match event {
+                BaseEvent::Stop(why) => break why,
+                BaseEvent::Param(id, call) => base.serve_params(&mut corrector, id, call),
+                BaseEvent::Diagnostics => base.publish_status(corrector.health()),
+            },
+        }
+        for (level, line) in corrector.drain_log() {
+            base.log(level, &line);
+        }
+    };
+    drop(events);
+    base.leave(why).await;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::record::CalibrationRecord;
+
+    fn identity(noise: f64) -> Calibration {
+        Calibration::from_record(CalibrationRecord::identity("2026-01-01T00:00:00Z", noise))
+            .unwrap()
+    }
+
+    fn imu(a: [f64; 3]) -> Imu {
+        let mut m = Imu::default();
+        m.header.frame_id = "imu_link".into();
+        m.linear_acceleration = Vector3 {
+            x: a[0],
+            y: a[1],
+            z: a[2],
+        };
+        m
+    }
+
+    #[test]
+    fn samples_become_both_messages_and_invalid_ones_are_logged_once_a_second() {
+        let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
+        let SampleOutcome::Published(m) = c.sample(imu([0.0, 0.0, -9.80665])) else {
+            panic!()
+        };
+        let (att, corrected) = *m;
+        assert_eq!(att.header.frame_id, "imu_link");
+        assert!(att.inclination.abs() < 1e-12 && att.status == 1);
+        assert_eq!(corrected.orientation_covariance[0], -1.0);
+        assert!(
+            matches!(c.sample(imu([f64::NAN, 0.0, 0.0])), SampleOutcome::Invalid(Some(t)) if t.contains("dropped 1"))
+        );
+        c.set_time(0.5);
+        assert_eq!(c.sample(imu([0.0; 3])), SampleOutcome::Invalid(None));
+        c.set_time(1.2);
+        assert!(
+            matches!(c.sample(imu([0.0; 3])), SampleOutcome::Invalid(Some(t)) if t.contains("dropped 2"))
+        );
+    }
+
+    #[test]
+    fn loads_swap_on_success_and_keep_the_old_on_failure() {
+        let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
+        let old = c.live.calibration().id().to_string();
+        let bad = calfile::from_yaml("bad.yaml", "format_version: 2\nid: x\n");
+        let (id, reply) = c.loaded(LoadOrigin::Service(7u32), bad).unwrap();
+        assert_eq!(id, 7);
+        assert!(!reply.success && reply.message.contains("bad.yaml"));
+        assert_eq!(c.live.calibration().id(), old);
+        let new = identity(2e-5);
+        let new_id = new.id().to_string();
+        assert!(
+            c.loaded(LoadOrigin::<u32>::Announcement("other".into()), Ok(new))
+                .is_none()
+        );
+        assert_eq!(c.live.calibration().id(), new_id);
+        let log = c.drain_log();
+        assert!(
+            log.iter()
+                .any(|(l, t)| *l == LogLevel::Warn && t.contains("announced calibration other"))
+        );
+    }
+
+    #[test]
+    fn a_parameter_change_takes_effect_only_when_the_file_loads() {
+        use crate::ros::params::{ParamAnswer, ParamCall, answer};
+        use ros2_client::ParameterValue;
+        use ros2_client::parameters::raw;
+        let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
+        let set = |params: Vec<(&str, ParameterValue)>| {
+            ParamCall::SetAtomically(ros2_client::rcl_interfaces::SetParametersRequest {
+                parameter: params
+                    .into_iter()
+                    .map(|(n, v)| raw::Parameter {
+                        name: n.into(),
+                        value: v.into(),
+                    })
+                    .collect(),
+            })
+        };
+        let ParamAnswer::SetAtomically(r) = answer(
+            &mut c,
+            set(vec![
+                ("gravity_tolerance", ParameterValue::Double(0.0123)),
+                (
+                    "calibration_file",
+                    ParameterValue::String("/nonexistent.yaml".into()),
+                ),
+            ]),
+        ) else {
+            panic!()
+        };
+        assert!(!r.result.successful && r.result.reason.contains("/nonexistent.yaml"));
+        assert_eq!(c.live.settings.gravity_tolerance, 0.05);
+        let ParamAnswer::SetAtomically(r) = answer(
+            &mut c,
+            set(vec![("near_vertical_deg", ParameterValue::Double(2.0))]),
+        ) else {
+            panic!()
+        };
+        assert!(r.result.successful);
+        assert!((c.live.settings.near_vertical - 2f64.to_radians()).abs() < 1e-15);
+    }
+}
