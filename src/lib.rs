@@ -10,6 +10,8 @@
 //! - [`ros`]: ROS 2 adapters and the nodes (feature `ros`).
 //! - [`app`]: the demo and the benchmark, what the `tiltcal` CLI runs.
 
+#![deny(clippy::too_many_lines)]
+
 pub mod app;
 pub mod core;
 pub mod eval;

@@ -202,11 +202,16 @@ struct SequenceCli {
     no_refit: bool,
 }
 
+/// A command-line duration that is not one.
+#[derive(Debug, thiserror::Error)]
+#[error("`{0}` is not a number of seconds in [0, 86400]")]
+struct NotSeconds(String);
+
 /// A duration in seconds on the command line: finite, not negative, at most a day.
-fn seconds(text: &str) -> Result<f64, String> {
+fn seconds(text: &str) -> Result<f64, NotSeconds> {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && (0.0..=86_400.0).contains(&v) => Ok(v),
-        _ => Err(format!("`{text}` is not a number of seconds in [0, 86400]")),
+        _ => Err(NotSeconds(text.into())),
     }
 }
 

@@ -124,8 +124,34 @@ pub struct Residual {
     pub residual: Vector3<f64>,
 }
 
+/// Why a band or a quadrant has no balance cell.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CellError {
+    #[error("no tumble correction")]
+    NoTumble,
+    #[error("balance positions missing: {}", .0.join(", "))]
+    MissingPositions(Vec<String>),
+    #[error("balance positions give a singular gravity matrix")]
+    SingularGravity,
+    #[error("quadrant {quadrant} has {stations} stations, needs 3")]
+    SparseQuadrant { quadrant: usize, stations: usize },
+    #[error("stations do not determine the cells (singular)")]
+    Undetermined,
+    #[error("{0}")]
+    Solve(&'static str),
+    #[error(
+        "left out: {stations} stations leave {dof} degrees of freedom, the significance test needs 36 (24 stations)"
+    )]
+    TooFewStations { stations: usize, dof: usize },
+    #[error("not significant: F = {f:.2} < {threshold} (the cells explain no more than noise)")]
+    NotSignificant { f: f64, threshold: f64 },
+}
+
 /// Paper eq. 11 for one quadrant: finds its three balance points.
-pub fn three_point_cell(quadrant: usize, residuals: &[Residual]) -> Result<Matrix3<f64>, String> {
+pub fn three_point_cell(
+    quadrant: usize,
+    residuals: &[Residual],
+) -> Result<Matrix3<f64>, CellError> {
     let positions = &balance_positions_deg()[3 * quadrant..3 * quadrant + 3];
     let mut g = Matrix3::zeros();
     let mut de = Matrix3::zeros();
@@ -145,25 +171,25 @@ pub fn three_point_cell(quadrant: usize, residuals: &[Residual]) -> Result<Matri
         }
     }
     if !missing.is_empty() {
-        return Err(format!("balance positions missing: {}", missing.join(", ")));
+        return Err(CellError::MissingPositions(missing));
     }
     g.try_inverse()
         .map(|g_inv| de * g_inv)
-        .ok_or_else(|| "balance positions give a singular gravity matrix".to_string())
+        .ok_or(CellError::SingularGravity)
 }
 
 /// All four cells of a band fitted together from every station, with the
 /// blending of the live correction in the design.
-pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], String> {
+pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], CellError> {
     let mut per_quadrant = [0usize; 4];
     for r in residuals {
         per_quadrant[quadrant_of(r.toolface_deg)] += 1;
     }
     if let Some(q) = per_quadrant.iter().position(|&n| n < 3) {
-        return Err(format!(
-            "quadrant {q} has {} stations, needs 3",
-            per_quadrant[q]
-        ));
+        return Err(CellError::SparseQuadrant {
+            quadrant: q,
+            stations: per_quadrant[q],
+        });
     }
     // Unknowns: 4 cells × 9 entries; each station gives 3 equations.
     let rows = 3 * residuals.len();
@@ -185,9 +211,9 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], St
     let svd = a.svd(true, true);
     let max = svd.singular_values.max();
     if svd.singular_values.min() <= max * 1e-12 {
-        return Err("stations do not determine the cells (singular)".into());
+        return Err(CellError::Undetermined);
     }
-    let x = svd.solve(&b, 0.0).map_err(|e| e.to_string())?;
+    let x = svd.solve(&b, 0.0).map_err(CellError::Solve)?;
     Ok(std::array::from_fn(|q| {
         Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col])
     }))
@@ -328,11 +354,12 @@ mod tests {
             .copied()
             .filter(|r| r.toolface_deg < 40.0)
             .collect();
-        let err = three_point_cell(0, &sparse).unwrap_err();
+        let err = three_point_cell(0, &sparse).unwrap_err().to_string();
         assert!(err.contains("75°"), "{err}");
         assert!(
             all_station_cells(&sparse)
                 .unwrap_err()
+                .to_string()
                 .contains("quadrant 1")
         );
     }

@@ -471,9 +471,14 @@ mod tests {
 
     #[test]
     fn quadrant_from_signs_matches_the_tool_face() {
-        let mut rng = crate::sim::rng::Rng::new(9);
-        let mut cases: Vec<Vector3<f64>> = (0..2000)
-            .map(|_| Vector3::new(rng.symmetric(1.0), rng.symmetric(1.0), -1.0))
+        // A grid off the axes (an irrational step never lands on zero).
+        let step = std::f64::consts::SQRT_2 / 40.0;
+        let mut cases: Vec<Vector3<f64>> = (-28..=28)
+            .flat_map(|i| {
+                (-28..=28).map(move |j| {
+                    Vector3::new(i as f64 * step + 1e-3, j as f64 * step - 1e-3, -1.0)
+                })
+            })
             .collect();
         for (x, y) in [
             (1.0, 0.0),

@@ -1,15 +1,20 @@
-//! The calibration pipeline: rows in, a validated calibration file out.
+//! The calibration pipeline: rows in, a validated calibration out, as a
+//! chain of stages, each starting from the one before: EF+PF
+//! ([`global_stage`]), the tumble fit per band ([`tumble_stage`]), the series
+//! across inclination ([`series_stage`]), the balance cells per band
+//! ([`balance_stage`]), and the record that holds them all.
 
-use crate::core::balance::{self, BalanceVariant, Residual, quadrant_of};
+use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_of};
 use crate::core::calibration::{Calibration, InvalidRecord, TumbleSeries};
-use crate::core::efpf::{self, EfPfError};
+use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
+use crate::core::lm::Termination;
 use crate::core::record::{
     self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
     QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
 use crate::core::series;
-use crate::core::stations::{self, FitRow};
-use crate::core::tumble::{self, Correction};
+use crate::core::stations::{self, FitRow, Station, Tumble};
+use crate::core::tumble::{self, Correction, TumbleFit};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
@@ -51,10 +56,21 @@ fn tumble_at(series: &TumbleSeries, g: &Vector3<f64>) -> Correction {
     series.at(-g.z / n, g.x.hypot(g.y) / n)
 }
 
-pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
-    if rows.is_empty() {
-        return Err(FitError::NoRows);
-    }
+/// Stage 1, EF+PF: the reference-free global calibration of the stations.
+pub struct GlobalStage {
+    pub stations: Vec<Station>,
+    pub global: Global,
+    pub ellipsoid: EllipsoidReport,
+    pub planes: Vec<PlaneReport>,
+    /// Per-sample noise (g).
+    pub noise: f64,
+    /// Each station's mean after EF+PF, and its reference gravity.
+    pub corrected: Vec<Vector3<f64>>,
+    pub references: Vec<Vector3<f64>>,
+    pub notes: Vec<String>,
+}
+
+pub fn global_stage(rows: &[FitRow]) -> Result<GlobalStage, FitError> {
     let mut notes = Vec::new();
     let stations = stations::group_stations(rows);
     let sets = stations::rotation_sets(&stations);
@@ -67,278 +83,420 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             ellipsoid.radius_rms_g.max(1e-9)
         }
     };
-    let corrected: Vec<Vector3<f64>> = stations.iter().map(|s| global.apply(&s.mean_g)).collect();
-    let references: Vec<Vector3<f64>> = stations.iter().map(|s| s.reference.gravity()).collect();
-    let tumbles = stations::tumbles(&stations);
-    if tumbles.is_empty() {
-        notes.push(format!(
+    let corrected = stations.iter().map(|s| global.apply(&s.mean_g)).collect();
+    let references = stations.iter().map(|s| s.reference.gravity()).collect();
+    Ok(GlobalStage {
+        stations,
+        global,
+        ellipsoid,
+        planes,
+        noise,
+        corrected,
+        references,
+        notes,
+    })
+}
+
+/// One band after the tumble stage.
+pub struct BandFit {
+    pub tumble: Tumble,
+    /// Stations per tool-face quadrant.
+    pub quadrants: [usize; 4],
+    /// Absent where the band cannot support the stage; see `notes`.
+    pub fit: Option<TumbleFit>,
+    pub notes: Vec<String>,
+}
+
+/// Why a band's tumble fit is not used.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum BandError {
+    #[error(
+        "tumble left out: stations in {covered} quadrants, needs at least 3 (per quadrant: {quadrants:?})"
+    )]
+    Quadrants {
+        covered: usize,
+        quadrants: [usize; 4],
+    },
+    #[error("tumble left out: singular scale matrix")]
+    SingularScale,
+    #[error(
+        "tumble left out: the {axis} axis fit did not converge ({termination:?} after {iterations} iterations)"
+    )]
+    NotConverged {
+        axis: &'static str,
+        termination: Termination,
+        iterations: usize,
+    },
+}
+
+/// A band's tumble fit, or why it is not used.
+fn tumble_band(
+    g: &GlobalStage,
+    t: &Tumble,
+    quadrants: &[usize; 4],
+) -> Result<TumbleFit, BandError> {
+    let covered = quadrants.iter().filter(|&&n| n > 0).count();
+    if covered < 3 {
+        return Err(BandError::Quadrants {
+            covered,
+            quadrants: *quadrants,
+        });
+    }
+    let corrected: Vec<_> = t.stations.iter().map(|&i| g.corrected[i]).collect();
+    let toolfaces: Vec<_> = t
+        .stations
+        .iter()
+        .map(|&i| g.stations[i].reference.toolface)
+        .collect();
+    let sigmas: Vec<_> = t
+        .stations
+        .iter()
+        .map(|&i| g.noise / (g.stations[i].count as f64).sqrt())
+        .collect();
+    let fit = tumble::fit_tumble(t.inclination, &corrected, &toolfaces, &sigmas)
+        .ok_or(BandError::SingularScale)?;
+    converged(&fit)?;
+    Ok(fit)
+}
+
+/// A band's fit is used only where every axis's solver converged (or its
+/// cost stopped falling): one that ran out of iterations or went singular is
+/// refused with the reason.
+fn converged(fit: &TumbleFit) -> Result<(), BandError> {
+    for (axis, a) in ["x", "y", "z"].into_iter().zip(&fit.axes) {
+        let r = &a.report;
+        if matches!(
+            r.termination,
+            Termination::MaxIterations | Termination::Singular
+        ) {
+            return Err(BandError::NotConverged {
+                axis,
+                termination: r.termination,
+                iterations: r.iterations,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Stage 2, the tumble fit (eq. 4) of every band.
+pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
+    stations::tumbles(&g.stations)
+        .into_iter()
+        .map(|t| {
+            let mut quadrants = [0usize; 4];
+            for &i in &t.stations {
+                quadrants[quadrant_of(g.stations[i].reference.toolface.to_degrees())] += 1;
+            }
+            let (fit, notes) = match tumble_band(g, &t, &quadrants) {
+                Ok(fit) => (Some(fit), vec![]),
+                Err(why) => (None, vec![why.to_string()]),
+            };
+            BandFit {
+                tumble: t,
+                quadrants,
+                fit,
+                notes,
+            }
+        })
+        .collect()
+}
+
+/// Stage 3, across inclination (Fig. 5): the bands' corrections as sine and
+/// cosine series of I, with what the series leaves at each band.
+pub fn series_stage(bands: &[BandFit], notes: &mut Vec<String>) -> Option<TumbleRecord> {
+    let fitted: Vec<(f64, usize, [f64; 9])> = bands
+        .iter()
+        .filter_map(|b| {
+            let f = b.fit.as_ref()?;
+            Some((
+                b.tumble.inclination,
+                b.tumble.stations.len(),
+                f.correction.to_array(),
+            ))
+        })
+        .collect();
+    if fitted.is_empty() {
+        return None;
+    }
+    let incl: Vec<f64> = fitted.iter().map(|f| f.0).collect();
+    let columns: Vec<Vec<f64>> = (0..9)
+        .map(|q| fitted.iter().map(|f| f.2[q]).collect())
+        .collect();
+    // L multiplies Ĝxy (∝ sin I), so its error counts in proportion.
+    let weights: Vec<Vec<f64>> = (0..9)
+        .map(|q| {
+            fitted
+                .iter()
+                .map(|f| f.1 as f64 * if q < 6 { f.0.sin().powi(2) } else { 1.0 })
+                .collect()
+        })
+        .collect();
+    let (harmonics, cv) =
+        series::choose_harmonics(&incl, &columns, &weights, series::MAX_HARMONICS);
+    let Some(coefficients) = (0..9)
+        .map(|q| series::fit(&incl, &columns[q], &weights[q], harmonics))
+        .collect::<Option<Vec<Vec<f64>>>>()
+    else {
+        notes.push("tumble series left out: singular fit across inclination".into());
+        return None;
+    };
+    let band_residuals = fitted
+        .iter()
+        .map(|f| std::array::from_fn(|q| f.2[q] - series::evaluate(&coefficients[q], f.0)))
+        .collect();
+    Some(TumbleRecord {
+        harmonics,
+        coefficients,
+        cross_validation: cv,
+        band_inclinations_deg: incl.iter().map(|i| i.to_degrees()).collect(),
+        band_residuals,
+    })
+}
+
+/// RMS of what `cells`, blended as the live correction blends them, leave.
+fn after_cells(cells: &[Matrix3<f64>; 4], res: &[Residual]) -> f64 {
+    rms(res.iter().map(|r| {
+        let w = balance::quadrant_weights(r.toolface_deg);
+        let ds: Matrix3<f64> = cells.iter().zip(w).map(|(c, w)| c * w).sum();
+        let g = r.gravity + r.residual;
+        (g - ds * g - r.gravity).norm()
+    }))
+}
+
+type Cells = (
+    [Result<Matrix3<f64>, CellError>; 4],
+    Result<[Matrix3<f64>; 4], CellError>,
+);
+
+/// Both variants' cells of one band, through the significance gate.
+///
+/// Gate (an F test): the cells' 36 numbers must explain more of the residual
+/// than the same number of noise directions would. The noise level comes
+/// from what the cells leave, so it includes what sample noise alone does
+/// not: a stand's positioning error per station.
+fn gated_cells(res: &[Residual]) -> Cells {
+    let three: [_; 4] = std::array::from_fn(|q| balance::three_point_cell(q, res));
+    let all = match balance::all_station_cells(res) {
+        Ok(cells) => cells,
+        Err(e) => return (three, Err(e)),
+    };
+    let before: f64 = res.iter().map(|r| r.residual.norm_squared()).sum();
+    let left = after_cells(&all, res).powi(2) * res.len() as f64;
+    let dof = (3 * res.len()).saturating_sub(36);
+    let f = ((before - left) / 36.0) / (left / dof.max(1) as f64);
+    let refused = if dof < 36 {
+        // With fewer equations to spare than unknowns, the noise level
+        // cannot be told from what the cells leave: no test, no cells.
+        CellError::TooFewStations {
+            stations: res.len(),
+            dof,
+        }
+    } else if f < BALANCE_SIGNIFICANCE {
+        CellError::NotSignificant {
+            f,
+            threshold: BALANCE_SIGNIFICANCE,
+        }
+    } else {
+        // Positive-part James-Stein shrinkage: the all-stations cells are
+        // scaled by 1 - 1/F, so that cells fitted mostly to noise (a stand's
+        // positioning error) add less of it back.
+        let keep = 1.0 - 1.0 / f;
+        return (three, Ok(all.map(|c| c * keep)));
+    };
+    ([(); 4].map(|_| Err(refused.clone())), Err(refused))
+}
+
+fn cell_record(r: Result<&Matrix3<f64>, &CellError>) -> CellRecord {
+    match r {
+        Ok(m) => CellRecord {
+            matrix: Some(rows_of(m)),
+            reason: None,
+        },
+        Err(e) => CellRecord {
+            matrix: None,
+            reason: Some(e.to_string()),
+        },
+    }
+}
+
+fn quadrant_records(g: &GlobalStage, band: &BandFit, cells: &Cells) -> Vec<QuadrantRecord> {
+    let (three, all) = cells;
+    (0..4)
+        .map(|q| {
+            let positions = balance::balance_positions_deg()[3 * q..3 * q + 3]
+                .iter()
+                .copied()
+                .filter(|p| {
+                    band.tumble.stations.iter().any(|&i| {
+                        crate::core::attitude::angle_difference(
+                            g.stations[i].reference.toolface,
+                            p.to_radians(),
+                        )
+                        .to_degrees()
+                        .abs()
+                            <= balance::POSITION_TOLERANCE_DEG
+                    })
+                })
+                .collect();
+            QuadrantRecord {
+                stations: band.quadrants[q],
+                balance_positions_deg: positions,
+                three_point: cell_record(three[q].as_ref()),
+                all_stations: cell_record(all.as_ref().map(|a| &a[q])),
+            }
+        })
+        .collect()
+}
+
+/// Stage 4, the equiangular balance cells of one band, and its record.
+pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSeries>) -> BandRecord {
+    let t = &band.tumble;
+    let efpf_g = rms(t
+        .stations
+        .iter()
+        .map(|&i| (g.corrected[i] - g.references[i]).norm()));
+    let residuals: Option<Vec<Residual>> = series.map(|s| {
+        t.stations
+            .iter()
+            .map(|&i| Residual {
+                toolface_deg: g.stations[i].reference.toolface.to_degrees(),
+                gravity: g.references[i],
+                residual: tumble_at(s, &g.corrected[i]).apply(&g.corrected[i]) - g.references[i],
+            })
+            .collect()
+    });
+    let cells: Cells = match &residuals {
+        Some(res) => gated_cells(res),
+        None => (
+            [(); 4].map(|_| Err(CellError::NoTumble)),
+            Err(CellError::NoTumble),
+        ),
+    };
+    let three_ok: Option<[Matrix3<f64>; 4]> = cells
+        .0
+        .iter()
+        .map(|c| c.as_ref().ok().copied())
+        .collect::<Option<Vec<_>>>()
+        .map(|v| v.try_into().expect("four cells"));
+    let res = residuals.as_deref();
+    let stage_rms = StageRms {
+        efpf_g,
+        tumble_g: res.map(|r| rms(r.iter().map(|r| r.residual.norm()))),
+        three_point_g: res.zip(three_ok.as_ref()).map(|(r, c)| after_cells(c, r)),
+        all_stations_g: res
+            .zip(cells.1.as_ref().ok())
+            .map(|(r, c)| after_cells(c, r)),
+    };
+    let mut notes = band.notes.clone();
+    for (variant, missing) in [
+        (
+            BalanceVariant::ThreePoint,
+            cells.0.iter().any(|c| c.is_err()),
+        ),
+        (BalanceVariant::AllStations, cells.1.is_err()),
+    ] {
+        if missing && residuals.is_some() {
+            notes.push(format!(
+                "balance ({}) left out for this band",
+                variant.name()
+            ));
+        }
+    }
+    BandRecord {
+        inclination_deg: t.inclination.to_degrees(),
+        stations: t.stations.len(),
+        tumble: band.fit.as_ref().map(|f| BandTumbleRecord {
+            x: f.axes[0].clone(),
+            y: f.axes[1].clone(),
+            z: f.axes[2].clone(),
+            correction: f.correction.to_array(),
+        }),
+        quadrants: quadrant_records(g, &band, &cells),
+        stage_rms,
+        notes,
+    }
+}
+
+pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
+    if rows.is_empty() {
+        return Err(FitError::NoRows);
+    }
+    let mut g = global_stage(rows)?;
+    let bands = tumble_stage(&g);
+    if bands.is_empty() {
+        g.notes.push(format!(
             "tumble and balance stages left out: no inclination has {} or more tool faces",
             stations::MIN_TUMBLE_TOOLFACES
         ));
     }
-
-    // Tumble fit per band.
-    let mut band_fits = Vec::new();
-    for t in &tumbles {
-        let mut band_notes = Vec::new();
-        let mut quadrants = [0usize; 4];
-        for &i in &t.stations {
-            quadrants[quadrant_of(stations[i].reference.toolface.to_degrees())] += 1;
-        }
-        let covered = quadrants.iter().filter(|&&n| n > 0).count();
-        let fit = if covered < 3 {
-            band_notes.push(format!(
-                "tumble left out: stations in {covered} quadrants, needs at least 3 (per quadrant: {quadrants:?})"
-            ));
-            None
-        } else {
-            let g: Vec<_> = t.stations.iter().map(|&i| corrected[i]).collect();
-            let tf: Vec<_> = t
-                .stations
-                .iter()
-                .map(|&i| stations[i].reference.toolface)
-                .collect();
-            let sig: Vec<_> = t
-                .stations
-                .iter()
-                .map(|&i| noise / (stations[i].count as f64).sqrt())
-                .collect();
-            let fit = tumble::fit_tumble(t.inclination, &g, &tf, &sig);
-            if fit.is_none() {
-                band_notes.push("tumble left out: singular scale matrix".into());
-            }
-            fit
-        };
-        band_fits.push((t, quadrants, fit, band_notes));
-    }
-
-    // Across inclination (Fig. 5).
-    let fitted: Vec<(f64, usize, Correction)> = band_fits
-        .iter()
-        .filter_map(|(t, _, f, _)| {
-            f.as_ref()
-                .map(|f| (t.inclination, t.stations.len(), f.correction))
-        })
+    let series = series_stage(&bands, &mut g.notes);
+    let live = series.as_ref().map(TumbleSeries::from_record);
+    let band_records = bands
+        .into_iter()
+        .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
-    let series = if fitted.is_empty() {
-        None
-    } else {
-        let incl: Vec<f64> = fitted.iter().map(|f| f.0).collect();
-        let columns: Vec<Vec<f64>> = (0..9)
-            .map(|q| fitted.iter().map(|f| f.2.to_array()[q]).collect())
-            .collect();
-        // L multiplies Ĝxy (∝ sin I), so its error counts in proportion.
-        let weights: Vec<Vec<f64>> = (0..9)
-            .map(|q| {
-                fitted
-                    .iter()
-                    .map(|f| f.1 as f64 * if q < 6 { f.0.sin().powi(2) } else { 1.0 })
-                    .collect()
-            })
-            .collect();
-        let (harmonics, cv) =
-            series::choose_harmonics(&incl, &columns, &weights, series::MAX_HARMONICS);
-        let coefficients: Option<Vec<Vec<f64>>> = (0..9)
-            .map(|q| series::fit(&incl, &columns[q], &weights[q], harmonics))
-            .collect();
-        match coefficients {
-            Some(c) => {
-                let band_residuals = fitted
-                    .iter()
-                    .map(|f| {
-                        let own = f.2.to_array();
-                        std::array::from_fn(|q| own[q] - series::evaluate(&c[q], f.0))
-                    })
-                    .collect();
-                Some(TumbleRecord {
-                    harmonics,
-                    coefficients: c,
-                    cross_validation: cv,
-                    band_inclinations_deg: incl.iter().map(|i| i.to_degrees()).collect(),
-                    band_residuals,
-                })
-            }
-            None => {
-                notes.push("tumble series left out: singular fit across inclination".into());
-                None
-            }
-        }
-    };
-    let live_series = series.as_ref().map(TumbleSeries::from_record);
-
-    // Balance cells and per-stage residuals per band.
-    let mut bands = Vec::new();
-    for (t, quadrant_counts, fit, mut band_notes) in band_fits {
-        let efpf_g = rms(t
-            .stations
-            .iter()
-            .map(|&i| (corrected[i] - references[i]).norm()));
-        let residuals: Option<Vec<Residual>> = live_series.as_ref().map(|s| {
-            t.stations
-                .iter()
-                .map(|&i| Residual {
-                    toolface_deg: stations[i].reference.toolface.to_degrees(),
-                    gravity: references[i],
-                    residual: tumble_at(s, &corrected[i]).apply(&corrected[i]) - references[i],
-                })
-                .collect()
-        });
-        let mut three = [(); 4].map(|_| Err("no tumble correction".to_string()));
-        let mut all: Result<[Matrix3<f64>; 4], String> = Err("no tumble correction".into());
-        if let Some(res) = &residuals {
-            three = std::array::from_fn(|q| balance::three_point_cell(q, res));
-            all = balance::all_station_cells(res);
-        }
-        let after = |cells: &[Matrix3<f64>; 4], res: &[Residual]| {
-            rms(res.iter().map(|r| {
-                let w = balance::quadrant_weights(r.toolface_deg);
-                let ds: Matrix3<f64> = cells.iter().zip(w).map(|(c, w)| c * w).sum();
-                let g = r.gravity + r.residual;
-                (g - ds * g - r.gravity).norm()
-            }))
-        };
-        // Gate (an F test): the cells' 36 numbers must explain more of the
-        // residual than the same number of noise directions would. The noise
-        // level comes from what the cells leave, so it includes what sample
-        // noise alone does not: a stand's positioning error per station.
-        if let (Some(res), Ok(cells)) = (&residuals, &all) {
-            let before: f64 = res.iter().map(|r| r.residual.norm_squared()).sum();
-            let left = after(cells, res).powi(2) * res.len() as f64;
-            let dof = (3 * res.len()).saturating_sub(36);
-            let f = ((before - left) / 36.0) / (left / dof.max(1) as f64);
-            if dof < 36 {
-                // With fewer equations to spare than unknowns, the noise level
-                // cannot be told from what the cells leave: no test, no cells.
-                let reason = format!(
-                    "left out: {} stations leave {dof} degrees of freedom, the significance test needs 36 (24 stations)",
-                    res.len()
-                );
-                three = [(); 4].map(|_| Err(reason.clone()));
-                all = Err(reason);
-            } else if f < BALANCE_SIGNIFICANCE {
-                let reason = format!(
-                    "not significant: F = {f:.2} < {BALANCE_SIGNIFICANCE} (the cells explain no more than noise)"
-                );
-                three = [(); 4].map(|_| Err(reason.clone()));
-                all = Err(reason);
-            } else {
-                // Positive-part James-Stein shrinkage: the all-stations cells
-                // are scaled by 1 - 1/F, so that cells fitted mostly to noise
-                // (a stand's positioning error) add less of it back.
-                let keep = 1.0 - 1.0 / f;
-                all = Ok(cells.map(|c| c * keep));
-            }
-        }
-        let three_ok: Option<[Matrix3<f64>; 4]> = three
-            .iter()
-            .map(|c| c.as_ref().ok().copied())
-            .collect::<Option<Vec<_>>>()
-            .map(|v| v.try_into().unwrap());
-        let stage_rms = StageRms {
-            efpf_g,
-            tumble_g: residuals
-                .as_ref()
-                .map(|r| rms(r.iter().map(|r| r.residual.norm()))),
-            three_point_g: residuals
-                .as_ref()
-                .zip(three_ok.as_ref())
-                .map(|(r, c)| after(c, r)),
-            all_stations_g: residuals
-                .as_ref()
-                .zip(all.as_ref().ok())
-                .map(|(r, c)| after(c, r)),
-        };
-        for (variant, missing) in [
-            (BalanceVariant::ThreePoint, three.iter().any(|c| c.is_err())),
-            (BalanceVariant::AllStations, all.is_err()),
-        ] {
-            if missing && residuals.is_some() {
-                band_notes.push(format!(
-                    "balance ({}) left out for this band",
-                    variant.name()
-                ));
-            }
-        }
-        let quadrants = (0..4)
-            .map(|q| {
-                let positions = balance::balance_positions_deg()[3 * q..3 * q + 3]
-                    .iter()
-                    .copied()
-                    .filter(|p| {
-                        t.stations.iter().any(|&i| {
-                            crate::core::attitude::angle_difference(
-                                stations[i].reference.toolface,
-                                p.to_radians(),
-                            )
-                            .to_degrees()
-                            .abs()
-                                <= balance::POSITION_TOLERANCE_DEG
-                        })
-                    })
-                    .collect();
-                let cell = |r: Result<&Matrix3<f64>, &String>| match r {
-                    Ok(m) => CellRecord {
-                        matrix: Some(rows_of(m)),
-                        reason: None,
-                    },
-                    Err(e) => CellRecord {
-                        matrix: None,
-                        reason: Some(e.clone()),
-                    },
-                };
-                QuadrantRecord {
-                    stations: quadrant_counts[q],
-                    balance_positions_deg: positions,
-                    three_point: cell(three[q].as_ref()),
-                    all_stations: cell(all.as_ref().map(|a| &a[q])),
-                }
-            })
-            .collect();
-        bands.push(BandRecord {
-            inclination_deg: t.inclination.to_degrees(),
-            stations: t.stations.len(),
-            tumble: fit.map(|f| BandTumbleRecord {
-                x: f.axes[0].clone(),
-                y: f.axes[1].clone(),
-                z: f.axes[2].clone(),
-                correction: f.correction.to_array(),
-            }),
-            quadrants,
-            stage_rms,
-            notes: band_notes,
-        });
-    }
-
-    let file = CalibrationRecord {
+    let record = CalibrationRecord {
         format_version: record::FORMAT_VERSION,
         id: String::new(),
         created: options.created.clone(),
         input_hash: record::input_hash(rows.iter().flat_map(|r| {
-            [
-                r.accel_g.x,
-                r.accel_g.y,
-                r.accel_g.z,
-                r.reference.inclination,
-                r.reference.toolface,
-            ]
+            let (a, i, t) = (r.accel_g, r.reference.inclination, r.reference.toolface);
+            [a.x, a.y, a.z, i, t]
         })),
         tool_serial: options.tool_serial.clone(),
-        noise_sigma_g: noise,
+        noise_sigma_g: g.noise,
         balance_variant: DEFAULT_BALANCE_VARIANT,
         global: GlobalRecord {
-            matrix: rows_of(&global.matrix),
-            offset_g: global.offset.into(),
+            matrix: rows_of(&g.global.matrix),
+            offset_g: g.global.offset.into(),
         },
         tumble: series,
-        bands,
+        bands: band_records,
         statistics: Statistics {
             rows: rows.len(),
-            stations: stations.len(),
-            ellipsoid,
-            planes,
-            notes,
+            stations: g.stations.len(),
+            ellipsoid: g.ellipsoid,
+            planes: g.planes,
+            notes: g.notes,
         },
     }
     .with_id();
-    Ok(Calibration::from_record(file)?)
+    Ok(Calibration::from_record(record)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::lm::SolverReport;
+    use crate::core::tumble::AxisFit;
+
+    #[test]
+    fn a_band_whose_solver_did_not_converge_is_refused_with_the_reason() {
+        let axis = |termination| AxisFit {
+            params: [0.0, 1.0, 0.0],
+            report: SolverReport {
+                termination,
+                iterations: 100,
+                residual_rms: 1e-5,
+            },
+        };
+        let fit = |y| TumbleFit {
+            axes: [
+                axis(Termination::Converged),
+                axis(y),
+                axis(Termination::CostStalled),
+            ],
+            correction: Correction::from_array(&[0.0; 9]),
+        };
+        assert!(converged(&fit(Termination::Converged)).is_ok());
+        let e = converged(&fit(Termination::MaxIterations))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("y axis") && e.contains("MaxIterations after 100"),
+            "{e}"
+        );
+        assert!(converged(&fit(Termination::Singular)).is_err());
+    }
 }

@@ -117,23 +117,9 @@ fn curves(cal: &Calibration, rows: &[TestRow]) -> Curves {
     out
 }
 
-pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) -> String {
+/// The bands and what each stage left there.
+fn bands_section(cal: &Calibration) -> String {
     let f = &cal.record;
-    let mut s = String::from(
-        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>tiltcal report</title><style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right;font-size:12px}h2{margin-top:2em}.plots{display:flex;flex-wrap:wrap;gap:8px}</style></head><body>",
-    );
-    let _ = write!(
-        s,
-        "<h1>tiltcal report</h1><p>Calibration <b>{}</b>, created {}, {} rows in {} stations, noise σ {:.3e} g per sample, balance variant <b>{}</b>. Test data: {}.</p>",
-        escape(&f.id),
-        escape(&f.created),
-        f.statistics.rows,
-        f.statistics.stations,
-        f.noise_sigma_g,
-        f.balance_variant.name(),
-        escape(source)
-    );
-    s.push_str("<h2>Bands</h2>");
     let header: Vec<String> = [
         "I (deg)",
         "stations",
@@ -162,20 +148,18 @@ pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) 
             ]
         })
         .collect();
+    let mut s = String::from("<h2>Bands</h2>");
     s.push_str(&html_table(&header, &bands));
     for note in &f.statistics.notes {
         let _ = write!(s, "<p>Note: {}</p>", escape(note));
     }
-    for (angle, name) in [(Angle::Inclination, "dI"), (Angle::Toolface, "dT")] {
-        let (h, r) = table_mean_sigma(ev, angle);
-        let _ = write!(s, "<h2>{name}: mean ± 1σ (degrees) against truth</h2>");
-        s.push_str(&html_table(&h, &r));
-        if let Some((h, r)) = table_ratios(ev, angle) {
-            let _ = write!(s, "<h2>{name}: RMS over the noise floor</h2>");
-            s.push_str(&html_table(&h, &r));
-        }
-    }
-    s.push_str("<h2>Error against tool face (station means, degrees)</h2>");
+    s
+}
+
+/// One plot per inclination and angle: each stage's station-mean error
+/// against tool face.
+fn curves_section(cal: &Calibration, rows: &[TestRow]) -> String {
+    let mut s = String::from("<h2>Error against tool face (station means, degrees)</h2>");
     let c = curves(cal, rows);
     let mut incls: Vec<i64> = c.keys().map(|k| k.0).collect();
     incls.dedup();
@@ -185,29 +169,53 @@ pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) 
             let series: Vec<(&str, Vec<(f64, f64)>)> = STAGES
                 .iter()
                 .filter_map(|(stage, _)| {
-                    c.get(&(ik, *stage)).map(|m| {
-                        (
-                            stage.name(),
-                            m.iter()
-                                .map(|(tk, v)| {
-                                    let n = v.2 as f64;
-                                    (
-                                        *tk as f64 / 1000.0,
-                                        if pick == 0 { v.0 / n } else { v.1 / n },
-                                    )
-                                })
-                                .collect(),
-                        )
-                    })
+                    let m = c.get(&(ik, *stage))?;
+                    let points = m
+                        .iter()
+                        .map(|(tk, v)| {
+                            let n = v.2 as f64;
+                            let y = if pick == 0 { v.0 / n } else { v.1 / n };
+                            (*tk as f64 / 1000.0, y)
+                        })
+                        .collect();
+                    Some((stage.name(), points))
                 })
                 .collect();
-            s.push_str(&svg_plot(
-                &format!("{label} at I = {:.3}°", ik as f64 / 1000.0),
-                &series,
-            ));
+            let title = format!("{label} at I = {:.3}°", ik as f64 / 1000.0);
+            s.push_str(&svg_plot(&title, &series));
         }
         s.push_str("</div>");
     }
+    s
+}
+
+pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) -> String {
+    let f = &cal.record;
+    let mut s = String::from(
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>tiltcal report</title><style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right;font-size:12px}h2{margin-top:2em}.plots{display:flex;flex-wrap:wrap;gap:8px}</style></head><body>",
+    );
+    let _ = write!(
+        s,
+        "<h1>tiltcal report</h1><p>Calibration <b>{}</b>, created {}, {} rows in {} stations, noise σ {:.3e} g per sample, balance variant <b>{}</b>. Test data: {}.</p>",
+        escape(&f.id),
+        escape(&f.created),
+        f.statistics.rows,
+        f.statistics.stations,
+        f.noise_sigma_g,
+        f.balance_variant.name(),
+        escape(source)
+    );
+    s.push_str(&bands_section(cal));
+    for (angle, name) in [(Angle::Inclination, "dI"), (Angle::Toolface, "dT")] {
+        let (h, r) = table_mean_sigma(ev, angle);
+        let _ = write!(s, "<h2>{name}: mean ± 1σ (degrees) against truth</h2>");
+        s.push_str(&html_table(&h, &r));
+        if let Some((h, r)) = table_ratios(ev, angle) {
+            let _ = write!(s, "<h2>{name}: RMS over the noise floor</h2>");
+            s.push_str(&html_table(&h, &r));
+        }
+    }
+    s.push_str(&curves_section(cal, rows));
     s.push_str("</body></html>\n");
     s
 }

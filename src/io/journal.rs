@@ -134,48 +134,21 @@ pub fn parse(path: &str, text: &str) -> Result<Recovered, JournalError> {
                 ));
                 break;
             }
-            Err(reason) => return Err(corrupt(line_no, reason)),
-            Ok(row) => {
-                let (station, expected) = pending.get_or_insert_with(|| {
-                    (
-                        RecordedStation {
-                            id: row.station,
-                            inclination_deg: row.inclination_deg,
-                            toolface_deg: row.toolface_deg,
-                            samples: Vec::new(),
-                            spread: row.spread,
-                            request: row.request.clone(),
-                        },
-                        row.samples,
-                    )
-                });
-                if row.station != station.id
-                    || row.sample != station.samples.len()
-                    || row.samples != *expected
-                {
-                    if is_last {
-                        out.warnings.push(format!(
-                            "{path}:{line_no}: torn last row dropped (out of sequence)"
-                        ));
-                        break;
-                    }
-                    return Err(corrupt(
-                        line_no,
-                        format!(
-                            "row {} of station {} where row {} of station {} was due",
-                            row.sample,
-                            row.station,
-                            station.samples.len(),
-                            station.id
-                        ),
-                    ));
-                }
-                station.samples.push(row.accel);
-                if station.samples.len() == *expected {
-                    out.stations.push(pending.take().unwrap().0);
+            Err(reason) => return Err(corrupt(line_no, reason.to_string())),
+            Ok(row) => match take_row(&mut pending, row) {
+                Ok(Some(station)) => {
+                    out.stations.push(station);
                     committed_len = end;
                 }
-            }
+                Ok(None) => {}
+                Err(_) if is_last => {
+                    out.warnings.push(format!(
+                        "{path}:{line_no}: torn last row dropped (out of sequence)"
+                    ));
+                    break;
+                }
+                Err(e) => return Err(corrupt(line_no, e.to_string())),
+            },
         }
         offset = end;
     }
@@ -190,6 +163,41 @@ pub fn parse(path: &str, text: &str) -> Result<Recovered, JournalError> {
     Ok(out)
 }
 
+/// Adds a row to the station it continues (or starts); returns the station
+/// once it has all its rows.
+fn take_row(
+    pending: &mut Option<(RecordedStation, usize)>,
+    row: Row,
+) -> Result<Option<RecordedStation>, RowError> {
+    let (station, expected) = pending.get_or_insert_with(|| {
+        (
+            RecordedStation {
+                id: row.station,
+                inclination_deg: row.inclination_deg,
+                toolface_deg: row.toolface_deg,
+                samples: Vec::new(),
+                spread: row.spread,
+                request: row.request.clone(),
+            },
+            row.samples,
+        )
+    });
+    if row.station != station.id || row.sample != station.samples.len() || row.samples != *expected
+    {
+        return Err(RowError::Sequence {
+            sample: row.sample,
+            station: row.station,
+            due: station.samples.len(),
+            due_station: station.id,
+        });
+    }
+    station.samples.push(row.accel);
+    if station.samples.len() == *expected {
+        return Ok(pending.take().map(|p| p.0));
+    }
+    Ok(None)
+}
+
 struct Row {
     accel: [f64; 3],
     inclination_deg: f64,
@@ -201,28 +209,54 @@ struct Row {
     request: String,
 }
 
-fn parse_row(line: &str, complete: bool) -> Result<Row, String> {
+/// What is wrong with one journal row.
+#[derive(Debug, Clone, PartialEq, Error)]
+enum RowError {
+    #[error("no newline")]
+    NoNewline,
+    #[error("no check column")]
+    NoCheck,
+    #[error("check does not match")]
+    Check,
+    #[error("{0} columns, expected 13")]
+    Columns(usize),
+    #[error("request key `{0}` is not hexadecimal")]
+    RequestKey(String),
+    #[error("`{0}` is not a number")]
+    Number(String),
+    #[error("`{0}` is not a count")]
+    Count(String),
+    #[error("row {sample} of station {station} where row {due} of station {due_station} was due")]
+    Sequence {
+        sample: usize,
+        station: u32,
+        due: usize,
+        due_station: u32,
+    },
+}
+
+fn parse_row(line: &str, complete: bool) -> Result<Row, RowError> {
     if !complete {
-        return Err("no newline".into());
+        return Err(RowError::NoNewline);
     }
-    let (body, check) = line.rsplit_once(',').ok_or("no check column")?;
+    let (body, check) = line.rsplit_once(',').ok_or(RowError::NoCheck)?;
     if check.len() != 8 || u32::from_str_radix(check, 16).ok() != Some(fnv1a(body)) {
-        return Err("check does not match".into());
+        return Err(RowError::Check);
     }
     let f: Vec<&str> = body.split(',').collect();
     if f.len() != 12 {
-        return Err(format!("{} columns, expected 13", f.len() + 1));
+        return Err(RowError::Columns(f.len() + 1));
     }
     if !f[11].chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(format!("request key `{}` is not hexadecimal", f[11]));
+        return Err(RowError::RequestKey(f[11].into()));
     }
     let num = |i: usize| {
         f[i].parse::<f64>()
-            .map_err(|_| format!("`{}` is not a number", f[i]))
+            .map_err(|_| RowError::Number(f[i].into()))
     };
     let int = |i: usize| {
         f[i].parse::<u64>()
-            .map_err(|_| format!("`{}` is not a count", f[i]))
+            .map_err(|_| RowError::Count(f[i].into()))
     };
     Ok(Row {
         accel: [num(0)?, num(1)?, num(2)?],

@@ -20,6 +20,28 @@ pub enum PlanError {
     },
 }
 
+/// What is wrong with a list or range of angles, under its key.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{key}: {problem}")]
+pub struct AnglesError {
+    pub key: &'static str,
+    pub problem: AnglesProblem,
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum AnglesProblem {
+    #[error("empty list")]
+    Empty,
+    #[error("{0} is not a finite angle")]
+    NotFinite(f64),
+    #[error("from, to and step must be finite")]
+    RangeNotFinite,
+    #[error("needs step > 0 and to >= from")]
+    BadStep,
+    #[error("more than 100000 angles")]
+    TooMany,
+}
+
 /// A list of angles, or an inclusive range `{from, to, step}`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(untagged)]
@@ -39,20 +61,21 @@ impl Angles {
         }
     }
 
-    fn check(&self, key: &str) -> Result<(), String> {
+    fn check(&self, key: &'static str) -> Result<(), AnglesError> {
+        let error = |problem| Err(AnglesError { key, problem });
         match self {
-            Angles::List(v) if v.is_empty() => Err(format!("{key}: empty list")),
+            Angles::List(v) if v.is_empty() => error(AnglesProblem::Empty),
             Angles::List(v) => match v.iter().find(|x| !x.is_finite()) {
-                Some(x) => Err(format!("{key}: {x} is not a finite angle")),
+                Some(x) => error(AnglesProblem::NotFinite(*x)),
                 None => Ok(()),
             },
             Angles::Range { from, to, step } => {
                 if !(from.is_finite() && to.is_finite() && step.is_finite()) {
-                    Err(format!("{key}: from, to and step must be finite"))
+                    error(AnglesProblem::RangeNotFinite)
                 } else if *step <= 0.0 || to < from {
-                    Err(format!("{key}: needs step > 0 and to >= from"))
+                    error(AnglesProblem::BadStep)
                 } else if (to - from) / step > 100_000.0 {
-                    Err(format!("{key}: more than 100000 angles"))
+                    error(AnglesProblem::TooMany)
                 } else {
                     Ok(())
                 }
@@ -110,7 +133,7 @@ impl Plan {
                     .inclinations_deg
                     .check("inclinations_deg")
                     .and_then(|_| sweep.toolfaces_deg.check("toolfaces_deg"))
-                    .map_err(|reason| invalid(key.clone(), reason))?;
+                    .map_err(|reason| invalid(key.clone(), reason.to_string()))?;
                 if let Some(i) = sweep
                     .inclinations_deg
                     .values()

@@ -29,6 +29,30 @@ pub enum ArgsError {
     },
 }
 
+/// Why a YAML value is not a parameter value.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ValueError {
+    #[error("number out of range")]
+    OutOfRange,
+    #[error("mixed array")]
+    Mixed,
+    #[error("nested arrays are not parameters")]
+    Nested,
+    #[error("empty value")]
+    Empty,
+    #[error("not a parameter value")]
+    NotAValue,
+    #[error("{0}")]
+    Yaml(String),
+    #[error("parameter names must be strings")]
+    Name,
+    #[error("parameter `{name}`: {source}")]
+    Param {
+        name: String,
+        source: Box<ValueError>,
+    },
+}
+
 /// A parameter value as ROS 2 types them.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
@@ -44,15 +68,15 @@ pub enum ParamValue {
 
 impl ParamValue {
     /// Types a YAML value as rcl does (`1` integer, `1.0` double, ...).
-    pub fn from_yaml(v: &serde_yaml::Value) -> Result<Self, String> {
+    pub fn from_yaml(v: &serde_yaml::Value) -> Result<Self, ValueError> {
         use serde_yaml::Value as Y;
         Ok(match v {
             Y::Bool(b) => ParamValue::Bool(*b),
             Y::Number(n) if n.is_i64() => ParamValue::Integer(n.as_i64().unwrap()),
-            Y::Number(n) => ParamValue::Double(n.as_f64().ok_or("number out of range")?),
+            Y::Number(n) => ParamValue::Double(n.as_f64().ok_or(ValueError::OutOfRange)?),
             Y::String(s) => ParamValue::String(s.clone()),
             Y::Sequence(items) => {
-                let typed: Result<Vec<ParamValue>, String> =
+                let typed: Result<Vec<ParamValue>, ValueError> =
                     items.iter().map(ParamValue::from_yaml).collect();
                 let typed = typed?;
                 match typed.first() {
@@ -62,7 +86,7 @@ impl ParamValue {
                             .iter()
                             .map(|t| match t {
                                 ParamValue::Bool(b) => Ok(*b),
-                                _ => Err("mixed array"),
+                                _ => Err(ValueError::Mixed),
                             })
                             .collect::<Result<_, _>>()?,
                     ),
@@ -71,7 +95,7 @@ impl ParamValue {
                             .iter()
                             .map(|t| match t {
                                 ParamValue::Integer(i) => Ok(*i),
-                                _ => Err("mixed array"),
+                                _ => Err(ValueError::Mixed),
                             })
                             .collect::<Result<_, _>>()?,
                     ),
@@ -81,7 +105,7 @@ impl ParamValue {
                             .map(|t| match t {
                                 ParamValue::Double(d) => Ok(*d),
                                 ParamValue::Integer(i) => Ok(*i as f64),
-                                _ => Err("mixed array"),
+                                _ => Err(ValueError::Mixed),
                             })
                             .collect::<Result<_, _>>()?,
                     ),
@@ -90,20 +114,21 @@ impl ParamValue {
                             .iter()
                             .map(|t| match t {
                                 ParamValue::String(s) => Ok(s.clone()),
-                                _ => Err("mixed array"),
+                                _ => Err(ValueError::Mixed),
                             })
                             .collect::<Result<_, _>>()?,
                     ),
-                    Some(_) => return Err("nested arrays are not parameters".into()),
+                    Some(_) => return Err(ValueError::Nested),
                 }
             }
-            Y::Null => return Err("empty value".into()),
-            _ => return Err("not a parameter value".into()),
+            Y::Null => return Err(ValueError::Empty),
+            _ => return Err(ValueError::NotAValue),
         })
     }
 
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let v: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn parse(text: &str) -> Result<Self, ValueError> {
+        let v: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| ValueError::Yaml(e.to_string()))?;
         Self::from_yaml(&v)
     }
 
@@ -243,6 +268,130 @@ fn valid_token(s: &str) -> bool {
         && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// What the command line holds, before names are resolved.
+struct Scanned {
+    files: Vec<String>,
+    overrides: Vec<(String, ParamValue)>,
+    /// (only for this node, from, to).
+    raw_remaps: Vec<(Option<String>, String, String)>,
+    log_level: LogLevel,
+}
+
+/// Reads the `--ros-args` sections; anything outside them is an error.
+fn scan(args: &[String]) -> Result<Scanned, ArgsError> {
+    let mut files = Vec::new();
+    let mut overrides: Vec<(String, ParamValue)> = Vec::new();
+    let mut raw_remaps: Vec<(Option<String>, String, String)> = Vec::new();
+    let mut log_level = LogLevel::Info;
+    let mut in_ros = false;
+    let mut it = args.iter();
+    while let Some(arg) = it.next() {
+        if arg == "--ros-args" {
+            in_ros = true;
+            continue;
+        }
+        if arg == "--" {
+            in_ros = false;
+            continue;
+        }
+        if !in_ros {
+            return Err(ArgsError::Unknown(arg.clone()));
+        }
+        let mut value = |flag: &str| {
+            it.next()
+                .cloned()
+                .ok_or(ArgsError::MissingValue { flag: flag.into() })
+        };
+        match arg.as_str() {
+            "-p" | "--param" => {
+                let v = value(arg)?;
+                let (name, text) = split_assign(arg, &v)?;
+                let parsed = ParamValue::parse(text).map_err(|reason| ArgsError::Malformed {
+                    flag: arg.clone(),
+                    value: v.clone(),
+                    reason: reason.to_string(),
+                })?;
+                overrides.push((name.to_string(), parsed));
+            }
+            "--params-file" => files.push(value(arg)?),
+            "-r" | "--remap" => {
+                let v = value(arg)?;
+                let (from, to) = split_assign(arg, &v)?;
+                // `node:from:=to` applies to that node only.
+                let (only, from) = match from.split_once(':') {
+                    Some((n, f)) if !f.is_empty() => (Some(n.to_string()), f),
+                    _ => (None, from),
+                };
+                if to.is_empty() || from.is_empty() {
+                    return Err(ArgsError::Malformed {
+                        flag: arg.clone(),
+                        value: v.clone(),
+                        reason: "empty name".into(),
+                    });
+                }
+                raw_remaps.push((only, from.to_string(), to.to_string()));
+            }
+            "--log-level" => {
+                let v = value(arg)?;
+                let level = v.rsplit(":=").next().unwrap_or(&v);
+                log_level = LogLevel::parse(level).ok_or_else(|| ArgsError::Malformed {
+                    flag: arg.clone(),
+                    value: v.clone(),
+                    reason: "expected debug, info, warn, error or fatal".into(),
+                })?;
+            }
+            other => return Err(ArgsError::Unknown(other.to_string())),
+        }
+    }
+    Ok(Scanned {
+        files,
+        overrides,
+        raw_remaps,
+        log_level,
+    })
+}
+
+/// `__node` and `__ns` first: they decide which remaps and file sections apply.
+fn names(
+    raw_remaps: &[(Option<String>, String, String)],
+    default_node_name: &str,
+) -> Result<(String, String), ArgsError> {
+    let mut node_name = default_node_name.to_string();
+    let mut namespace = String::new();
+    for (only, from, to) in raw_remaps {
+        if only.as_ref().is_some_and(|n| n != default_node_name) {
+            continue;
+        }
+        match from.as_str() {
+            "__node" | "__name" => {
+                if !valid_token(to) {
+                    return Err(ArgsError::Malformed {
+                        flag: "-r".into(),
+                        value: format!("{from}:={to}"),
+                        reason:
+                            "a node name is letters, digits and _ and does not start with a digit"
+                                .into(),
+                    });
+                }
+                node_name = to.clone();
+            }
+            "__ns" => {
+                let ns = to.trim_end_matches('/');
+                if !to.starts_with('/') || ns.split('/').skip(1).any(|t| !valid_token(t)) {
+                    return Err(ArgsError::Malformed {
+                        flag: "-r".into(),
+                        value: format!("{from}:={to}"),
+                        reason: "a namespace is absolute, like /rig1".into(),
+                    });
+                }
+                namespace = ns.to_string();
+            }
+            _ => {}
+        }
+    }
+    Ok((node_name, namespace))
+}
+
 impl RosArgs {
     /// Parses `args` (without the program name). Only `--ros-args` sections
     /// are accepted; anything outside them is an error. `read` returns a
@@ -250,105 +399,15 @@ impl RosArgs {
     pub fn parse(
         args: &[String],
         default_node_name: &str,
-        read: impl Fn(&str) -> Result<String, String>,
+        read: impl Fn(&str) -> std::io::Result<String>,
     ) -> Result<Self, ArgsError> {
-        let mut node_name = default_node_name.to_string();
-        let mut namespace = String::new();
-        let mut files = Vec::new();
-        let mut overrides: Vec<(String, ParamValue)> = Vec::new();
-        let mut raw_remaps: Vec<(Option<String>, String, String)> = Vec::new();
-        let mut log_level = LogLevel::Info;
-        let mut in_ros = false;
-        let mut it = args.iter();
-        while let Some(arg) = it.next() {
-            if arg == "--ros-args" {
-                in_ros = true;
-                continue;
-            }
-            if arg == "--" {
-                in_ros = false;
-                continue;
-            }
-            if !in_ros {
-                return Err(ArgsError::Unknown(arg.clone()));
-            }
-            let mut value = |flag: &str| {
-                it.next()
-                    .cloned()
-                    .ok_or(ArgsError::MissingValue { flag: flag.into() })
-            };
-            match arg.as_str() {
-                "-p" | "--param" => {
-                    let v = value(arg)?;
-                    let (name, text) = split_assign(arg, &v)?;
-                    let parsed =
-                        ParamValue::parse(text).map_err(|reason| ArgsError::Malformed {
-                            flag: arg.clone(),
-                            value: v.clone(),
-                            reason,
-                        })?;
-                    overrides.push((name.to_string(), parsed));
-                }
-                "--params-file" => files.push(value(arg)?),
-                "-r" | "--remap" => {
-                    let v = value(arg)?;
-                    let (from, to) = split_assign(arg, &v)?;
-                    // `node:from:=to` applies to that node only.
-                    let (only, from) = match from.split_once(':') {
-                        Some((n, f)) if !f.is_empty() => (Some(n.to_string()), f),
-                        _ => (None, from),
-                    };
-                    if to.is_empty() || from.is_empty() {
-                        return Err(ArgsError::Malformed {
-                            flag: arg.clone(),
-                            value: v.clone(),
-                            reason: "empty name".into(),
-                        });
-                    }
-                    raw_remaps.push((only, from.to_string(), to.to_string()));
-                }
-                "--log-level" => {
-                    let v = value(arg)?;
-                    let level = v.rsplit(":=").next().unwrap_or(&v);
-                    log_level = LogLevel::parse(level).ok_or_else(|| ArgsError::Malformed {
-                        flag: arg.clone(),
-                        value: v.clone(),
-                        reason: "expected debug, info, warn, error or fatal".into(),
-                    })?;
-                }
-                other => return Err(ArgsError::Unknown(other.to_string())),
-            }
-        }
-        // __node and __ns first: they decide which remaps and file sections apply.
-        for (only, from, to) in &raw_remaps {
-            if only.as_ref().is_some_and(|n| n != default_node_name) {
-                continue;
-            }
-            match from.as_str() {
-                "__node" | "__name" => {
-                    if !valid_token(to) {
-                        return Err(ArgsError::Malformed {
-                            flag: "-r".into(),
-                            value: format!("{from}:={to}"),
-                            reason: "a node name is letters, digits and _ and does not start with a digit".into(),
-                        });
-                    }
-                    node_name = to.clone();
-                }
-                "__ns" => {
-                    let ns = to.trim_end_matches('/');
-                    if !to.starts_with('/') || ns.split('/').skip(1).any(|t| !valid_token(t)) {
-                        return Err(ArgsError::Malformed {
-                            flag: "-r".into(),
-                            value: format!("{from}:={to}"),
-                            reason: "a namespace is absolute, like /rig1".into(),
-                        });
-                    }
-                    namespace = ns.to_string();
-                }
-                _ => {}
-            }
-        }
+        let Scanned {
+            files,
+            overrides,
+            raw_remaps,
+            log_level,
+        } = scan(args)?;
+        let (node_name, namespace) = names(&raw_remaps, default_node_name)?;
         let mut out = RosArgs {
             node_name,
             namespace,
@@ -368,9 +427,9 @@ impl RosArgs {
             out.remaps.push((f, t));
         }
         for path in files {
-            let text = read(&path).map_err(|reason| ArgsError::ParamsFile {
+            let text = read(&path).map_err(|e| ArgsError::ParamsFile {
                 path: path.clone(),
-                reason,
+                reason: e.to_string(),
             })?;
             out.load_params_file(&path, &text)?;
         }
@@ -447,11 +506,11 @@ fn flatten(
     prefix: &str,
     v: &serde_yaml::Value,
     out: &mut Vec<(String, ParamValue)>,
-) -> Result<(), String> {
+) -> Result<(), ValueError> {
     match v.as_mapping() {
         Some(map) => {
             for (k, v) in map {
-                let k = k.as_str().ok_or("parameter names must be strings")?;
+                let k = k.as_str().ok_or(ValueError::Name)?;
                 let name = if prefix.is_empty() {
                     k.to_string()
                 } else {
@@ -462,8 +521,10 @@ fn flatten(
             Ok(())
         }
         None => {
-            let value =
-                ParamValue::from_yaml(v).map_err(|e| format!("parameter `{prefix}`: {e}"))?;
+            let value = ParamValue::from_yaml(v).map_err(|e| ValueError::Param {
+                name: prefix.to_string(),
+                source: Box::new(e),
+            })?;
             out.push((prefix.to_string(), value));
             Ok(())
         }
@@ -487,8 +548,8 @@ mod tests {
         s.split_whitespace().map(String::from).collect()
     }
 
-    fn no_files(_: &str) -> Result<String, String> {
-        Err("no such file".into())
+    fn no_files(_: &str) -> std::io::Result<String> {
+        Err(std::io::Error::other("no such file"))
     }
 
     #[test]

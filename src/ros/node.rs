@@ -84,7 +84,7 @@ impl<S: NodeParams> Startup<S> {
         node: &str,
         args: &[String],
         env: impl Fn(&str) -> Option<String>,
-        read: impl Fn(&str) -> Result<String, String>,
+        read: impl Fn(&str) -> std::io::Result<String>,
         table: &ParamTable<S>,
     ) -> Result<Self, NodeError> {
         let args = RosArgs::parse(args, node, read)?;
@@ -105,7 +105,7 @@ impl<S: NodeParams> Startup<S> {
             println!("{}", help.text(table));
             std::process::exit(0);
         }
-        let read = |p: &str| std::fs::read_to_string(p).map_err(|e| e.to_string());
+        let read = |p: &str| std::fs::read_to_string(p);
         Self::parse(help.name, &args, |k| std::env::var(k).ok(), read, table).unwrap_or_else(|e| {
             eprintln!("{}: error: {e}", help.name);
             eprintln!("{}: see {} --help", help.name, help.name);

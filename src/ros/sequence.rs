@@ -140,15 +140,29 @@ fn progress_line(done: usize, total: usize, started: Instant, last_spread: Optio
     )
 }
 
-/// One station: move, record at the stand's reading, retry. `Err` only
-/// when the stand stops answering; a station that fails is `Ok(Err(why))`.
+/// Why the last attempt at a station failed.
+#[derive(Debug, Error)]
+pub enum AttemptError {
+    #[error("no attempt made")]
+    None,
+    #[error("move refused: {0}")]
+    MoveRefused(String),
+    #[error("attempt {attempt}: {message}")]
+    Refused { attempt: u32, message: String },
+    #[error("attempt {attempt}: {source}")]
+    Call { attempt: u32, source: ClientError },
+}
+
+/// One station: move, record at the stand's reading, retry. `Err` only when
+/// the stand stops answering; a station that fails is `Ok(Err(why))`, and
+/// one recorded is `Ok(Ok(largest spread))`.
 async fn record_station(
     client: &RosClient,
     services: &StandServices,
     target: &Attitude,
     options: &SequenceOptions,
-) -> Result<Result<f64, String>, SequenceError> {
-    let mut outcome = Err(String::new());
+) -> Result<Result<f64, AttemptError>, SequenceError> {
+    let mut outcome = Err(AttemptError::None);
     for attempt in 1..=options.attempts {
         let moved = services
             .move_to
@@ -163,7 +177,7 @@ async fn record_station(
             .await
             .map_err(SequenceError::StandSilent)?;
         if !moved.success {
-            outcome = Err(format!("move refused: {}", moved.message));
+            outcome = Err(AttemptError::MoveRefused(moved.message));
             continue;
         }
         // The station's reference is what the stand's encoders read.
@@ -181,8 +195,13 @@ async fn record_station(
         );
         match services.record.call(&client.node, request, timeout).await {
             Ok(r) if r.success => return Ok(Ok(r.spread.iter().cloned().fold(0.0, f64::max))),
-            Ok(r) => outcome = Err(format!("attempt {attempt}: {}", r.message)),
-            Err(e) => outcome = Err(format!("attempt {attempt}: {e}")),
+            Ok(r) => {
+                outcome = Err(AttemptError::Refused {
+                    attempt,
+                    message: r.message,
+                })
+            }
+            Err(source) => outcome = Err(AttemptError::Call { attempt, source }),
         }
     }
     Ok(outcome)

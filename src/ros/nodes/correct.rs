@@ -359,25 +359,48 @@ fn load_worker() -> (
     (work_tx, done_rx)
 }
 
+/// The node's topics and services.
+struct Wiring {
+    imu: ros2_client::Subscription<Imu>,
+    attitude: ros2_client::Publisher<Attitude>,
+    corrected: ros2_client::Publisher<Imu>,
+    updated: ros2_client::Subscription<String>,
+    reload: ros2_client::Server<TriggerRequest, TriggerResponse>,
+}
+
+fn wire(base: &mut NodeBase, s: &CorrectSettings) -> Result<Wiring, NodeError> {
+    let input = dds::qos(s.input_reliable, s.input_depth, false);
+    let output = dds::qos(s.output_reliable, s.output_depth, false);
+    Ok(Wiring {
+        imu: base.subscription("imu/data_raw", IMU, input)?,
+        attitude: base.publisher("attitude", ATTITUDE, output.clone())?,
+        corrected: base.publisher("imu/data_corrected", IMU, output)?,
+        updated: base.subscription("calibration/updated", STRING, dds::qos(true, 1, true))?,
+        reload: base.server("~/reload", TRIGGER)?,
+    })
+}
+
+fn publish(w: &Wiring, base: &NodeBase, out: SampleOutcome) {
+    match out {
+        SampleOutcome::Published(messages) => {
+            let (attitude, corrected) = *messages;
+            if let Err(e) = w.attitude.publish(attitude) {
+                base.log(LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
+            }
+            let _ = w.corrected.publish(corrected);
+        }
+        SampleOutcome::Invalid(Some(text)) => base.log(LogLevel::Warn, &text),
+        SampleOutcome::Invalid(None) => {}
+    }
+}
+
 async fn run(
     startup: Startup<CorrectSettings>,
     table: ParamTable<CorrectSettings>,
     calibration: Calibration,
 ) -> Result<(), NodeError> {
     let mut base = NodeBase::start(&startup, &table)?;
-    let s = &startup.settings;
-    let imu_sub = base.subscription::<Imu>(
-        "imu/data_raw",
-        IMU,
-        dds::qos(s.input_reliable, s.input_depth, false),
-    )?;
-    let out_qos = dds::qos(s.output_reliable, s.output_depth, false);
-    let attitude_pub = base.publisher::<Attitude>("attitude", ATTITUDE, out_qos.clone())?;
-    let corrected_pub = base.publisher::<Imu>("imu/data_corrected", IMU, out_qos)?;
-    let updated_sub =
-        base.subscription::<String>("calibration/updated", STRING, dds::qos(true, 1, true))?;
-    let reload = base.server::<TriggerRequest, TriggerResponse>("~/reload", TRIGGER)?;
-
+    let w = wire(&mut base, &startup.settings)?;
     let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
     base.log(
         LogLevel::Info,
@@ -392,31 +415,20 @@ async fn run(
     );
     let (load_tx, mut load_rx) = load_worker();
     let mut events = base.events()?;
-    let mut imu_stream = Box::pin(imu_sub.async_stream());
-    let mut updated_stream = Box::pin(updated_sub.async_stream());
-    let mut reload_stream = reload.receive_request_stream();
-    let publish = |out: SampleOutcome, base: &NodeBase| match out {
-        SampleOutcome::Published(messages) => {
-            let (attitude, corrected) = *messages;
-            if let Err(e) = attitude_pub.publish(attitude) {
-                base.log(LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
-            }
-            let _ = corrected_pub.publish(corrected);
-        }
-        SampleOutcome::Invalid(Some(text)) => base.log(LogLevel::Warn, &text),
-        SampleOutcome::Invalid(None) => {}
-    };
+    let mut imu_stream = Box::pin(w.imu.async_stream());
+    let mut updated_stream = Box::pin(w.updated.async_stream());
+    let mut reload_stream = w.reload.receive_request_stream();
     let why = loop {
         corrector.set_time(base.now());
         futures::select! {
             sample = imu_stream.select_next_some() => {
                 let Ok((imu, _info)) = sample else { continue };
-                publish(corrector.sample(imu), &base);
+                publish(&w, &base, corrector.sample(imu));
                 // Whatever else has queued up is corrected now, without a round
                 // through the select: under load that is most of the input.
-                while let Ok(Some((imu, _))) = imu_sub.take() {
+                while let Ok(Some((imu, _))) = w.imu.take() {
                     corrector.set_time(base.now());
-                    publish(corrector.sample(imu), &base);
+                    publish(&w, &base, corrector.sample(imu));
                 }
             }
             request = reload_stream.select_next_some() => {
@@ -433,7 +445,7 @@ async fn run(
             loaded = load_rx.recv().fuse() => {
                 let Some((origin, result)) = loaded else { continue };
                 if let Some((id, response)) = corrector.loaded(origin, result) {
-                    dds::reply(&reload, id, response);
+                    dds::reply(&w.reload, id, response);
                 }
             }
             event = events.next().fuse() => match event {

@@ -72,8 +72,31 @@ impl Default for SimSettings {
 
 impl NodeParams for SimSettings {
     fn table() -> Vec<Param<Self>> {
-        type S = SimSettings;
-        let deg = (0.0, 180.0);
+        let mut table = Self::run_params();
+        table.extend(Self::stand_params());
+        table.extend(Self::output_params());
+        table
+    }
+
+    fn validate(&self) -> Result<(), ParamError> {
+        self.turntable().map(|_| ())?;
+        if self.min_inclination_deg > self.max_inclination_deg {
+            return Err(ParamError::refused(
+                "min_inclination_deg",
+                format!(
+                    "{} is above max_inclination_deg {}",
+                    self.min_inclination_deg, self.max_inclination_deg
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+type S = SimSettings;
+
+impl SimSettings {
+    fn run_params() -> Vec<Param<Self>> {
         vec![
             Param::new(
                 "seed",
@@ -93,6 +116,12 @@ impl NodeParams for SimSettings {
                 |s: &mut S| &mut s.turntable,
             )
             .read_only(),
+        ]
+    }
+
+    fn stand_params() -> Vec<Param<Self>> {
+        let deg = (0.0, 180.0);
+        vec![
             Param::new("slew_rate_deg_s", "Stand slew rate, deg/s.", |s: &mut S| {
                 &mut s.slew_rate_deg_s
             })
@@ -131,6 +160,11 @@ impl NodeParams for SimSettings {
             )
             .range(-360.0, 720.0)
             .read_only(),
+        ]
+    }
+
+    fn output_params() -> Vec<Param<Self>> {
+        vec![
             Param::new("noise_mg", "Sensor noise 1σ per axis, mg.", |s: &mut S| {
                 &mut s.noise_mg
             })
@@ -161,22 +195,6 @@ impl NodeParams for SimSettings {
         ]
     }
 
-    fn validate(&self) -> Result<(), ParamError> {
-        self.turntable().map(|_| ())?;
-        if self.min_inclination_deg > self.max_inclination_deg {
-            return Err(ParamError::refused(
-                "min_inclination_deg",
-                format!(
-                    "{} is above max_inclination_deg {}",
-                    self.min_inclination_deg, self.max_inclination_deg
-                ),
-            ));
-        }
-        Ok(())
-    }
-}
-
-impl SimSettings {
     pub fn turntable(&self) -> Result<Turntable, ParamError> {
         match self.turntable.as_str() {
             "real" => Ok(Turntable::REAL),

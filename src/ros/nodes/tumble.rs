@@ -577,36 +577,67 @@ fn now_rfc3339() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
+/// The node's topics and services.
+struct Wiring {
+    imu: ros2_client::Subscription<Imu>,
+    reference: ros2_client::Subscription<StandReference>,
+    updated: ros2_client::Publisher<String>,
+    record: ros2_client::Server<RecordStationRequest, RecordStationResponse>,
+    refit: ros2_client::Server<TriggerRequest, TriggerResponse>,
+    clear: ros2_client::Server<TriggerRequest, TriggerResponse>,
+}
+
+fn wire(base: &mut NodeBase, s: &TumbleSettings) -> Result<Wiring, NodeError> {
+    let input = dds::qos(s.input_reliable, s.input_depth, false);
+    Ok(Wiring {
+        imu: base.subscription("imu/data_raw", IMU, input.clone())?,
+        reference: base.subscription("turntable/reference", STAND_REFERENCE, input)?,
+        updated: base.publisher("calibration/updated", STRING, dds::qos(true, 1, true))?,
+        record: base.server("~/record_station", RECORD_STATION)?,
+        refit: base.server("~/refit", TRIGGER)?,
+        clear: base.server("~/clear", TRIGGER)?,
+    })
+}
+
+fn ready_line(base: &NodeBase, recorder: &Recorder<RmwRequestId>) -> String {
+    format!(
+        "ready: session {} ({}) with {} stations, recording {} under the {:?} mapping",
+        recorder.session(),
+        recorder.journal().path().display(),
+        recorder.journal().stations.len(),
+        base.args.resolve("imu/data_raw"),
+        base.mapping
+    )
+}
+
+type RefitDone = (RmwRequestId, Result<Installed, RefitFailure>);
+
+/// Off the loop: recording and the other services go on meanwhile.
+fn spawn_refit(
+    id: RmwRequestId,
+    job: RefitJob,
+    done: tokio::sync::mpsc::UnboundedSender<RefitDone>,
+) {
+    tokio::task::spawn_blocking(move || {
+        let _ = done.send((id, job.run()));
+    });
+}
+
 async fn run(
     startup: Startup<TumbleSettings>,
     table: ParamTable<TumbleSettings>,
     mut recorder: Recorder<RmwRequestId>,
 ) -> Result<(), NodeError> {
     let mut base = NodeBase::start(&startup, &table)?;
-    let s = &startup.settings;
-    let input = dds::qos(s.input_reliable, s.input_depth, false);
-    let imu_sub = base.subscription::<Imu>("imu/data_raw", IMU, input.clone())?;
-    let ref_sub =
-        base.subscription::<StandReference>("turntable/reference", STAND_REFERENCE, input)?;
-    let updated_pub =
-        base.publisher::<String>("calibration/updated", STRING, dds::qos(true, 1, true))?;
-    let record = base.server::<RecordStationRequest, RecordStationResponse>(
-        "~/record_station",
-        RECORD_STATION,
-    )?;
-    let refit_srv = base.server::<TriggerRequest, TriggerResponse>("~/refit", TRIGGER)?;
-    let clear = base.server::<TriggerRequest, TriggerResponse>("~/clear", TRIGGER)?;
-    base.log(
-        LogLevel::Info,
-        &format!(
-            "ready: session {} ({}) with {} stations, recording {} under the {:?} mapping",
-            recorder.session(),
-            recorder.journal().path().display(),
-            recorder.journal().stations.len(),
-            base.args.resolve("imu/data_raw"),
-            base.mapping
-        ),
-    );
+    let Wiring {
+        imu: imu_sub,
+        reference: ref_sub,
+        updated: updated_pub,
+        record,
+        refit: refit_srv,
+        clear,
+    } = wire(&mut base, &startup.settings)?;
+    base.log(LogLevel::Info, &ready_line(&base, &recorder));
     let (refit_tx, mut refit_rx) = tokio::sync::mpsc::unbounded_channel();
     let mut events = base.events()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
@@ -643,13 +674,7 @@ async fn run(
                 let Ok((id, _)) = request else { continue };
                 match recorder.refit_job(now_rfc3339()) {
                     Err(reply) => dds::reply(&refit_srv, id, reply),
-                    Ok(job) => {
-                        let tx = refit_tx.clone();
-                        // Off the loop: recording and the other services go on meanwhile.
-                        tokio::task::spawn_blocking(move || {
-                            let _ = tx.send((id, job.run()));
-                        });
-                    }
+                    Ok(job) => spawn_refit(id, job, refit_tx.clone()),
                 }
             }
             done = refit_rx.recv().fuse() => {
