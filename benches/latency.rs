@@ -49,17 +49,30 @@ fn topic(node: &mut Node, name: &str, pkg: &str, ty: &str) -> ros2_client::dds::
     .unwrap()
 }
 
-/// The bare relay: what the transport alone costs.
-fn relay() {
+/// A participant and node (no spinner) with the two topics of the bench.
+fn bench_node(
+    name: &str,
+) -> (
+    ros2_client::Context,
+    Node,
+    ros2_client::dds::rustdds::Topic,
+    ros2_client::dds::rustdds::Topic,
+) {
     let context = dds::context(&env()).unwrap();
     let mut node = context
         .new_node(
-            ros2_client::NodeName::new("/", "tiltcal_relay").unwrap(),
+            ros2_client::NodeName::new("/", name).unwrap(),
             NodeOptions::new().enable_rosout(false),
         )
         .unwrap();
     let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
     let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
+    (context, node, imu_t, att_t)
+}
+
+/// The bare relay: what the transport alone costs.
+fn relay() {
+    let (_context, mut node, imu_t, att_t) = bench_node("tiltcal_relay");
     let sub: Subscription<Imu> = node
         .create_subscription(&imu_t, Some(dds::qos(true, DEPTH, false)))
         .unwrap();
@@ -130,15 +143,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// Feeds the process under test at `rate_hz` for `seconds` and times every reply.
 fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult {
-    let context = dds::context(&env()).unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "tiltcal_feeder").unwrap(),
-            NodeOptions::new().enable_rosout(false),
-        )
-        .unwrap();
-    let imu_t = topic(&mut node, "/imu/data_raw", "sensor_msgs", "Imu");
-    let att_t = topic(&mut node, "/attitude", "tiltcal_msgs", "Attitude");
+    let (_context, mut node, imu_t, att_t) = bench_node("tiltcal_feeder");
     let publisher: Publisher<Imu> = node
         .create_publisher(&imu_t, Some(dds::qos(true, DEPTH, false)))
         .unwrap();
@@ -440,8 +445,7 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
                 let record = client
                     .service::<RecordStationRequest, RecordStationResponse>(
                         "/tiltcal_tumble/record_station",
-                        "tiltcal_msgs",
-                        "RecordStation",
+                        RECORD_STATION,
                     )
                     .unwrap();
                 let mut n = 0;
@@ -523,11 +527,7 @@ fn refit_timing() {
         let mut client =
             tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_refit").unwrap();
         let refit = client
-            .service::<TriggerRequest, TriggerResponse>(
-                "/tiltcal_tumble/refit",
-                "std_srvs",
-                "Trigger",
-            )
+            .service::<TriggerRequest, TriggerResponse>("/tiltcal_tumble/refit", TRIGGER)
             .unwrap();
         // The first call also waits for discovery; it is not timed.
         let first = refit

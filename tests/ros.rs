@@ -6,7 +6,9 @@
 
 mod common;
 
-use common::{Peer, ROOT, calibration, dds_env, offline_csv, start_node, tmp, write_samples};
+use common::{
+    Peer, ROOT, calibration, dds_env, offline_csv, reliable_input, start_node, tmp, write_samples,
+};
 use serde_json::{Value, json};
 use std::io::{BufRead, Write};
 use std::path::Path;
@@ -44,17 +46,6 @@ fn stream(peer: &mut Peer, topic: &str, samples: &[[f64; 3]], rate_hz: f64, star
 fn collect(peer: &mut Peer, count: usize) -> Vec<Value> {
     let reply = peer.call(json!({"cmd": "collect_attitude", "count": count, "timeout_s": 30}));
     reply["attitudes"].as_array().unwrap().clone()
-}
-
-fn reliable_input() -> Vec<&'static str> {
-    vec![
-        "-p",
-        "input_reliable:=true",
-        "-p",
-        "input_depth:=5000",
-        "-p",
-        "output_depth:=5000",
-    ]
 }
 
 #[test]

@@ -11,7 +11,9 @@
 
 mod common;
 
-use common::{Proc, ROOT, calibration, offline_csv, start_node_ready, tmp, write_samples};
+use common::{
+    Proc, ROOT, calibration, offline_csv, reliable_input, start_node_ready, tmp, write_samples,
+};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -212,19 +214,9 @@ fn fastdds_peer_gets_the_offline_values_and_uses_the_services() {
     assert_eq!(reference.len(), samples.len());
 
     let cal_arg = format!("calibration_file:={}", cal_path.display());
-    let _node = start_node(
-        domain,
-        &[
-            "-p",
-            &cal_arg,
-            "-p",
-            "input_reliable:=true",
-            "-p",
-            "input_depth:=5000",
-            "-p",
-            "output_depth:=5000",
-        ],
-    );
+    let mut args = vec!["-p", &cal_arg];
+    args.extend(reliable_input());
+    let _node = start_node(domain, &args);
 
     // Pub/sub: one attitude per sample, equal to the offline correction.
     let output = dir.join("attitudes.csv");

@@ -92,34 +92,18 @@ enum Command {
     },
     /// Simulate a stand: writes DIR/fit.csv, DIR/test.csv (with truth and noise floor) and DIR/truth.yaml.
     Simulate {
-        #[arg(long, default_value = "params/paper_plan.yaml")]
-        plan: PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long, value_enum, default_value = "real")]
-        turntable: TurntableArg,
+        #[command(flatten)]
+        run: SimulatedRun,
         #[arg(long)]
         output_dir: PathBuf,
     },
     /// The paper's Tables 3 and 4 for each stage on a test set with truth,
     /// beside the noise floor and, with --fit, the 12-parameter linear baseline.
-    Evaluate {
-        #[arg(long)]
-        calibration: PathBuf,
-        #[arg(long)]
-        input: PathBuf,
-        /// The fit set, to fit the linear baseline for comparison.
-        #[arg(long)]
-        fit: Option<PathBuf>,
-    },
+    Evaluate(Scored),
     /// Write the HTML report (tables and SVG plots) for a calibration and a test set.
     Report {
-        #[arg(long)]
-        calibration: PathBuf,
-        #[arg(long)]
-        input: PathBuf,
-        #[arg(long)]
-        fit: Option<PathBuf>,
+        #[command(flatten)]
+        scored: Scored,
         #[arg(long)]
         output: PathBuf,
     },
@@ -131,12 +115,8 @@ enum Command {
     Demo {
         #[arg(long, default_value = "out/demo")]
         output_dir: PathBuf,
-        #[arg(long, default_value = "params/paper_plan.yaml")]
-        plan: PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long, value_enum, default_value = "real")]
-        turntable: TurntableArg,
+        #[command(flatten)]
+        run: SimulatedRun,
         /// Files only: no nodes, no DDS.
         #[arg(long, conflicts_with_all = ["check", "stride"])]
         offline: bool,
@@ -166,6 +146,29 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+}
+
+/// A simulated stand run: which plan, which seed, which stand.
+#[derive(clap::Args)]
+struct SimulatedRun {
+    #[arg(long, default_value = "params/paper_plan.yaml")]
+    plan: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, value_enum, default_value = "real")]
+    turntable: TurntableArg,
+}
+
+/// A calibration scored on a test set.
+#[derive(clap::Args)]
+struct Scored {
+    #[arg(long)]
+    calibration: PathBuf,
+    #[arg(long)]
+    input: PathBuf,
+    /// The fit set, to fit the linear baseline for comparison.
+    #[arg(long)]
+    fit: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -247,40 +250,26 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             });
             offline::correct(&calibration, &input, &output, stage.stage(), variant)
         }
-        Command::Simulate {
-            plan,
-            seed,
-            turntable,
-            output_dir,
-        } => offline::simulate(&plan, seed, turntable.turntable(), &output_dir),
-        Command::Evaluate {
-            calibration,
-            input,
-            fit,
-        } => offline::evaluate(&calibration, &input, fit.as_deref()),
-        Command::Report {
-            calibration,
-            input,
-            fit,
-            output,
-        } => offline::report(&calibration, &input, fit.as_deref(), &output),
+        Command::Simulate { run: r, output_dir } => {
+            offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)
+        }
+        Command::Evaluate(s) => offline::evaluate(&s.calibration, &s.input, s.fit.as_deref()),
+        Command::Report { scored: s, output } => {
+            offline::report(&s.calibration, &s.input, s.fit.as_deref(), &output)
+        }
         Command::Demo {
             output_dir,
-            plan,
-            seed,
-            turntable,
+            run: r,
             offline: true,
             ..
-        } => offline::demo(&plan, seed, turntable.turntable(), &output_dir),
+        } => offline::demo(&r.plan, r.seed, r.turntable.turntable(), &output_dir),
         Command::Demo {
             output_dir,
-            plan,
-            seed,
-            turntable,
+            run,
             stride,
             check,
             ..
-        } => live_demo(output_dir, plan, seed, turntable, stride, check),
+        } => live_demo(output_dir, run, stride, check),
         Command::Sequence(args) => sequence(args),
         Command::Benchmark {
             seeds,
@@ -301,12 +290,15 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
 #[cfg(feature = "ros")]
 fn live_demo(
     output_dir: PathBuf,
-    plan: PathBuf,
-    seed: u64,
-    turntable: TurntableArg,
+    run: SimulatedRun,
     stride: usize,
     check: bool,
 ) -> Result<(), AppError> {
+    let SimulatedRun {
+        plan,
+        seed,
+        turntable,
+    } = run;
     let exe = std::env::current_exe().map_err(|source| AppError::Read {
         path: "the tiltcal binary".into(),
         source,
@@ -337,14 +329,7 @@ fn live_demo(
 }
 
 #[cfg(not(feature = "ros"))]
-fn live_demo(
-    _: PathBuf,
-    _: PathBuf,
-    _: u64,
-    _: TurntableArg,
-    _: usize,
-    _: bool,
-) -> Result<(), AppError> {
+fn live_demo(_: PathBuf, _: SimulatedRun, _: usize, _: bool) -> Result<(), AppError> {
     Err(AppError::NeedsRos("demo (without --offline)"))
 }
 

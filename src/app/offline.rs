@@ -244,21 +244,10 @@ pub fn simulate(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Res
             }),
         )
     })?;
-    let header = [
-        "ax",
-        "ay",
-        "az",
-        "inclination_deg",
-        "toolface_deg",
-        "true_inclination_deg",
-        "true_toolface_deg",
-        "floor_inclination_deg",
-        "floor_toolface_deg",
-    ];
     write_atomic(&dir.join("test.csv"), |w| {
         csvio::write_rows(
             w,
-            &header,
+            &csvio::TEST_COLUMNS,
             run.test.iter().map(|s| {
                 let mut row = vec![mps2(s.accel_g.x), mps2(s.accel_g.y), mps2(s.accel_g.z)];
                 for a in [s.reference, s.truth, s.floor] {

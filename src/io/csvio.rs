@@ -148,21 +148,27 @@ pub fn read_accel_rows(path: &str, reader: impl Read) -> Result<Vec<Vector3<f64>
         .collect())
 }
 
+/// The columns of a test set: the sample, the stand's reference, the truth
+/// and (from a simulator) the noise floor; the last two are optional.
+pub const TEST_COLUMNS: [&str; 9] = [
+    "ax",
+    "ay",
+    "az",
+    "inclination_deg",
+    "toolface_deg",
+    "true_inclination_deg",
+    "true_toolface_deg",
+    "floor_inclination_deg",
+    "floor_toolface_deg",
+];
+
 /// Held-out rows with truth for `tiltcal evaluate`.
 pub fn read_test_rows(path: &str, reader: impl Read) -> Result<Vec<TestRow>, CsvError> {
-    let required = [
-        "ax",
-        "ay",
-        "az",
-        "inclination_deg",
-        "toolface_deg",
-        "true_inclination_deg",
-        "true_toolface_deg",
-    ];
+    let required = &TEST_COLUMNS[..7];
     let table = read_table(
         path,
         reader,
-        &required,
+        required,
         &["floor_inclination_deg", "floor_toolface_deg"],
     )?;
     Ok(table

@@ -42,22 +42,14 @@ pub struct Service<Req: Message, Resp: Message> {
 impl RosClient {
     pub fn new(env: &RosEnv, node_name: &str) -> Result<Self, ClientError> {
         let context = dds::context(env)?;
-        let mut node = context
-            .new_node(
-                NodeName::new("/", node_name).map_err(|e| DdsError::Name {
-                    name: node_name.into(),
-                    reason: format!("{e:?}"),
-                })?,
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .map_err(|e| DdsError::Node(e.to_string()))?;
-        let spinner = node.spinner().map_err(|e| DdsError::Spinner {
-            what: "spinner",
+        let name = NodeName::new("/", node_name).map_err(|e| DdsError::Name {
+            name: node_name.into(),
             reason: format!("{e:?}"),
         })?;
-        tokio::task::spawn_local(spinner.spin());
+        let options = NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false);
+        let node = dds::spinning_node(&context, name, options)?;
         Ok(Self {
             _context: context,
             node,
@@ -65,11 +57,11 @@ impl RosClient {
         })
     }
 
+    /// A client of `absolute_name`, of the service type `(package, type)`.
     pub fn service<Req, Resp>(
         &mut self,
         absolute_name: &str,
-        package: &str,
-        type_name: &str,
+        (package, type_name): (&str, &str),
     ) -> Result<Service<Req, Resp>, ClientError>
     where
         Req: Message + Clone + 'static,
@@ -187,13 +179,9 @@ pub struct StandServices {
 impl StandServices {
     pub fn new(client: &mut RosClient, move_to: &str, recorder: &str) -> Result<Self, ClientError> {
         Ok(Self {
-            move_to: client.service(move_to, "tiltcal_msgs", "MoveTo")?,
-            record: client.service(
-                &format!("{recorder}/record_station"),
-                "tiltcal_msgs",
-                "RecordStation",
-            )?,
-            refit: client.service(&format!("{recorder}/refit"), "std_srvs", "Trigger")?,
+            move_to: client.service(move_to, MOVE_TO)?,
+            record: client.service(&format!("{recorder}/record_station"), RECORD_STATION)?,
+            refit: client.service(&format!("{recorder}/refit"), TRIGGER)?,
         })
     }
 }

@@ -96,13 +96,30 @@ pub fn node_name(args: &RosArgs) -> Result<NodeName, DdsError> {
     })
 }
 
+/// A node with its spinner running (inside a tokio `LocalSet`): graph
+/// events, `/clock` and `/rosout` need it.
+pub fn spinning_node(
+    context: &Context,
+    name: NodeName,
+    options: ros2_client::NodeOptions,
+) -> Result<Node, DdsError> {
+    let mut node = context
+        .new_node(name, options)
+        .map_err(|e| DdsError::Node(e.to_string()))?;
+    let spinner = node.spinner().map_err(|e| DdsError::Spinner {
+        what: "spinner",
+        reason: format!("{e:?}"),
+    })?;
+    tokio::task::spawn_local(spinner.spin());
+    Ok(node)
+}
+
 /// A service server with ROS 2's services QoS.
 pub fn server<Req, Resp>(
     node: &mut Node,
     mapping: ServiceMapping,
     absolute_name: &str,
-    package: &str,
-    type_name: &str,
+    (package, type_name): (&str, &str),
 ) -> Result<Server<Req, Resp>, DdsError>
 where
     Req: Message + Clone + 'static,
@@ -147,29 +164,26 @@ impl ParameterServices {
         let p = "rcl_interfaces";
         let n = |s: &str| format!("{fq_node}/{s}");
         Ok(Self {
-            get: server(node, mapping, &n("get_parameters"), p, "GetParameters")?,
-            set: server(node, mapping, &n("set_parameters"), p, "SetParameters")?,
+            get: server(node, mapping, &n("get_parameters"), (p, "GetParameters"))?,
+            set: server(node, mapping, &n("set_parameters"), (p, "SetParameters"))?,
             set_atomically: server(
                 node,
                 mapping,
                 &n("set_parameters_atomically"),
-                p,
-                "SetParametersAtomically",
+                (p, "SetParametersAtomically"),
             )?,
-            list: server(node, mapping, &n("list_parameters"), p, "ListParameters")?,
+            list: server(node, mapping, &n("list_parameters"), (p, "ListParameters"))?,
             describe: server(
                 node,
                 mapping,
                 &n("describe_parameters"),
-                p,
-                "DescribeParameters",
+                (p, "DescribeParameters"),
             )?,
             types: server(
                 node,
                 mapping,
                 &n("get_parameter_types"),
-                p,
-                "GetParameterTypes",
+                (p, "GetParameterTypes"),
             )?,
         })
     }

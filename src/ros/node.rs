@@ -203,14 +203,7 @@ impl NodeBase {
         for (name, value) in table.values(&startup.settings) {
             options = options.declare_parameter(name, params::to_ros(&value));
         }
-        let mut node = context
-            .new_node(dds::node_name(&startup.args)?, options)
-            .map_err(|e| DdsError::Node(e.to_string()))?;
-        let spinner = node.spinner().map_err(|e| DdsError::Spinner {
-            what: "spinner",
-            reason: format!("{e:?}"),
-        })?;
-        tokio::task::spawn_local(spinner.spin());
+        let mut node = dds::spinning_node(&context, dds::node_name(&startup.args)?, options)?;
         let name = startup.args.fully_qualified_node_name();
         let mapping = dds::service_mapping(&startup.env);
         let params = ParameterServices::new(&mut node, &name, mapping)?;
@@ -307,20 +300,14 @@ impl NodeBase {
     pub fn server<Req, Resp>(
         &mut self,
         name: &str,
-        (pkg, ty): (&str, &str),
+        ty: (&str, &str),
     ) -> Result<Server<Req, Resp>, NodeError>
     where
         Req: Message + Clone + 'static,
         Resp: Message + 'static,
     {
         let resolved = self.args.resolve(name);
-        Ok(dds::server(
-            &mut self.node,
-            self.mapping,
-            &resolved,
-            pkg,
-            ty,
-        )?)
+        Ok(dds::server(&mut self.node, self.mapping, &resolved, ty)?)
     }
 
     /// The shared arms: shutdown, parameter requests, the diagnostics tick.

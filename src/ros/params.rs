@@ -204,6 +204,25 @@ pub trait NodeParams: Clone + Default + 'static {
     }
 }
 
+/// The input QoS pair of every node that subscribes: reliable or best
+/// effort (the sensor-data profile), and the history depth. Fixed at start.
+pub fn input_qos<S: Clone + 'static>(
+    reliable: fn(&mut S) -> &mut bool,
+    depth: fn(&mut S) -> &mut usize,
+) -> [Param<S>; 2] {
+    [
+        Param::new(
+            "input_reliable",
+            "Reliable input QoS; false is best effort (sensor data).",
+            reliable,
+        )
+        .read_only(),
+        Param::new("input_depth", "Input history depth.", depth)
+            .range(1.0, 100_000.0)
+            .read_only(),
+    ]
+}
+
 /// The table with the defaults it was built from.
 pub struct ParamTable<S> {
     pub params: Vec<Param<S>>,

@@ -199,3 +199,15 @@ impl Drop for Peer {
         self.proc.stop();
     }
 }
+
+/// `-p` arguments for a corrector that loses nothing: reliable input, deep queues.
+pub fn reliable_input() -> Vec<&'static str> {
+    vec![
+        "-p",
+        "input_reliable:=true",
+        "-p",
+        "input_depth:=5000",
+        "-p",
+        "output_depth:=5000",
+    ]
+}

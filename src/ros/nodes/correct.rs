@@ -1,6 +1,6 @@
 //! `tiltcal_correct`: corrects every raw IMU sample live and publishes the
 //! attitude. [`Corrector`] is the node without DDS (samples, reloads,
-//! parameters, health), so tests drive it directly; [`run`] wires it to
+//! parameters, health), so tests drive it directly; `run` wires it to
 //! topics and services, in the manner of imu_tools' `imu_filter_ros.cpp`.
 
 use crate::core::calibration::Calibration;
@@ -10,7 +10,7 @@ use crate::ros::args::LogLevel;
 use crate::ros::dds;
 use crate::ros::msgs::*;
 use crate::ros::node::{BaseEvent, NodeBase, NodeError, NodeHelp, Startup, Status, run_or_exit};
-use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable};
+use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable, input_qos};
 use futures::{FutureExt, StreamExt};
 use ros2_client::RmwRequestId;
 use std::sync::Arc;
@@ -58,7 +58,7 @@ impl Default for CorrectSettings {
 impl NodeParams for CorrectSettings {
     fn table() -> Vec<Param<Self>> {
         type S = CorrectSettings;
-        vec![
+        [
             Param::new(
                 "calibration_file",
                 "Path of the calibration YAML (required).",
@@ -81,17 +81,13 @@ impl NodeParams for CorrectSettings {
                 |s: &mut S| &mut s.near_vertical_deg,
             )
             .range(0.0, 20.0),
-            Param::new(
-                "input_reliable",
-                "Reliable input QoS; false is best effort (sensor data).",
-                |s: &mut S| &mut s.input_reliable,
-            )
-            .read_only(),
-            Param::new("input_depth", "Input history depth.", |s: &mut S| {
-                &mut s.input_depth
-            })
-            .range(1.0, 100_000.0)
-            .read_only(),
+        ]
+        .into_iter()
+        .chain(input_qos(
+            |s: &mut S| &mut s.input_reliable,
+            |s: &mut S| &mut s.input_depth,
+        ))
+        .chain([
             Param::new("output_reliable", "Reliable output QoS.", |s: &mut S| {
                 &mut s.output_reliable
             })
@@ -101,7 +97,8 @@ impl NodeParams for CorrectSettings {
             })
             .range(1.0, 100_000.0)
             .read_only(),
-        ]
+        ])
+        .collect()
     }
 }
 

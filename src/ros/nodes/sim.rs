@@ -2,7 +2,7 @@
 //! simulated sensor on imu/data_raw, moves on ~/move_to, publishes the
 //! stand's encoder reading on turntable/reference. Ground truth goes only to
 //! `truth_file` and the debug topic ~/debug/truth, which a real stand lacks.
-//! [`VirtualStand`] is the node without DDS; [`run`] wires it.
+//! [`VirtualStand`] is the node without DDS; `run` wires it.
 
 use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
 use crate::ros::args::LogLevel;

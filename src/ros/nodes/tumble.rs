@@ -2,7 +2,7 @@
 //! a crash, and refits the calibration on a service call. [`Recorder`] is the
 //! node without DDS (requests, deduplication, one station at a time, the
 //! session, the refit's bookkeeping), so tests drive it directly; a
-//! [`RefitJob`] runs off the loop; [`run`] wires them to topics and services.
+//! [`RefitJob`] runs off the loop; `run` wires them to topics and services.
 
 use crate::core::fit::FitOptions;
 use crate::core::recorder::{
@@ -17,7 +17,7 @@ use crate::ros::args::LogLevel;
 use crate::ros::dds;
 use crate::ros::msgs::*;
 use crate::ros::node::{BaseEvent, NodeBase, NodeError, NodeHelp, Startup, Status, run_or_exit};
-use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable};
+use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable, input_qos};
 use futures::{FutureExt, StreamExt};
 use ros2_client::RmwRequestId;
 use std::path::{Path, PathBuf};
@@ -70,7 +70,7 @@ impl Default for TumbleSettings {
 impl NodeParams for TumbleSettings {
     fn table() -> Vec<Param<Self>> {
         type S = TumbleSettings;
-        vec![
+        [
             Param::new("journal_dir", "Directory of the session journals.", |s: &mut S| {
                 &mut s.journal_dir
             })
@@ -130,18 +130,13 @@ impl NodeParams for TumbleSettings {
                 "Tool serial number written into the calibration.",
                 |s: &mut S| &mut s.tool_serial,
             ),
-            Param::new(
-                "input_reliable",
-                "Reliable input QoS; false is best effort (sensor data).",
-                |s: &mut S| &mut s.input_reliable,
-            )
-            .read_only(),
-            Param::new("input_depth", "Input history depth.", |s: &mut S| {
-                &mut s.input_depth
-            })
-            .range(1.0, 100_000.0)
-            .read_only(),
         ]
+        .into_iter()
+        .chain(input_qos(
+            |s: &mut S| &mut s.input_reliable,
+            |s: &mut S| &mut s.input_depth,
+        ))
+        .collect()
     }
 }
 
