@@ -208,7 +208,7 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
             b[3 * j + row] = r.residual[row];
         }
     }
-    let svd = a.svd(true, true);
+    let svd = crate::core::efpf::svd(a).ok_or(CellError::Undetermined)?;
     let max = svd.singular_values.max();
     if svd.singular_values.min() <= max * 1e-12 {
         return Err(CellError::Undetermined);

@@ -14,6 +14,40 @@ use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// Iterations an eigen or singular value decomposition may take: far more
+/// than any well-posed 3×3 or 9-column problem needs, and a bound where a
+/// matrix of non-finite numbers would otherwise never converge.
+pub const MAX_DECOMPOSITION_ITERATIONS: usize = 1000;
+
+/// A symmetric eigendecomposition that gives up instead of looping.
+pub fn eigen(m: Matrix3<f64>) -> Option<SymmetricEigen<f64, nalgebra::U3>> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    SymmetricEigen::try_new(m, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+}
+
+/// A singular value decomposition that gives up instead of looping.
+pub fn svd<R, C>(m: nalgebra::OMatrix<f64, R, C>) -> Option<nalgebra::SVD<f64, R, C>>
+where
+    R: nalgebra::Dim + nalgebra::DimMin<C>,
+    C: nalgebra::Dim,
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<R, C>
+        + nalgebra::allocator::Allocator<C>
+        + nalgebra::allocator::Allocator<R>
+        + nalgebra::allocator::Allocator<nalgebra::DimMinimum<R, C>>
+        + nalgebra::allocator::Allocator<nalgebra::DimMinimum<R, C>, C>
+        + nalgebra::allocator::Allocator<R, nalgebra::DimMinimum<R, C>>
+        + nalgebra::allocator::Allocator<nalgebra::DimDiff<nalgebra::DimMinimum<R, C>, nalgebra::U1>>,
+    nalgebra::DimMinimum<R, C>: nalgebra::DimSub<nalgebra::U1>,
+{
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // nalgebra's own `svd` uses five epsilons: the same, so results do not move.
+    m.try_svd(true, true, 5.0 * f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+}
+
 #[derive(Debug, Error, PartialEq)]
 pub enum EfPfError {
     #[error("ellipsoid fit: {0}")]
@@ -87,7 +121,8 @@ pub fn ellipsoid_fit(
             _ => p.z,
         }
     });
-    let svd = design.clone().svd(true, true);
+    let svd = svd(design.clone())
+        .ok_or_else(|| EfPfError::Ellipsoid("the decomposition did not converge".into()))?;
     let (max, min) = (svd.singular_values.max(), svd.singular_values.min());
     let condition = max / min;
     if !condition.is_finite() || condition > 1e12 {
@@ -106,7 +141,8 @@ pub fn ellipsoid_fit(
     let offset = -0.5 * a_inv * p;
     let scale = 1.0 + offset.dot(&(a * offset));
     let shape = a / scale;
-    let eig = SymmetricEigen::new(shape);
+    let eig = eigen(shape)
+        .ok_or_else(|| EfPfError::Ellipsoid("the shape's eigenvalues did not converge".into()))?;
     if eig.eigenvalues.iter().any(|&l| l <= 0.0 || !l.is_finite()) {
         return Err(EfPfError::Ellipsoid(
             "fitted quadric is not an ellipsoid (not positive definite)".into(),
@@ -148,7 +184,8 @@ pub fn plane_fit(
             .iter()
             .map(|p| (p - centroid) * (p - centroid).transpose())
             .sum();
-        let eig = SymmetricEigen::new(scatter);
+        let eig = eigen(scatter)
+            .ok_or_else(|| EfPfError::Plane("the scatter's eigenvalues did not converge".into()))?;
         let mut order = [0, 1, 2];
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
         let mut normal: Vector3<f64> = eig.eigenvectors.column(order[0]).into();
@@ -188,7 +225,7 @@ pub fn plane_fit(
                 .join(", ")
         )));
     }
-    let svd = b.svd(true, true);
+    let svd = svd(b).ok_or_else(|| EfPfError::Plane("the alignment did not converge".into()))?;
     let (u, v_t) = (svd.u.unwrap(), svd.v_t.unwrap());
     let d = (u * v_t).determinant().signum();
     let rotation = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * v_t;
@@ -216,4 +253,20 @@ pub fn fit_global(
         ef,
         planes,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decompositions_of_non_finite_matrices_give_up_instead_of_looping() {
+        let mut m = Matrix3::identity();
+        m[(1, 2)] = f64::NAN;
+        assert!(eigen(m).is_none());
+        assert!(svd(m).is_none());
+        assert!(svd(DMatrix::from_element(5, 3, f64::INFINITY)).is_none());
+        let ok = eigen(Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 3.0))).unwrap();
+        assert!((ok.eigenvalues.sum() - 6.0).abs() < 1e-12);
+    }
 }

@@ -28,6 +28,11 @@ pub use crate::core::balance::DEFAULT_BALANCE_VARIANT;
 pub enum FitError {
     #[error("no rows to fit")]
     NoRows,
+    #[error("fit row {row}: {source}")]
+    Implausible {
+        row: usize,
+        source: stations::Implausible,
+    },
     #[error(transparent)]
     Global(#[from] EfPfError),
     #[error("the fitted calibration failed validation: {0}")]
@@ -421,6 +426,12 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
     if rows.is_empty() {
         return Err(FitError::NoRows);
+    }
+    // Plausible input first: a fit of absurd numbers would only overflow.
+    for (row, r) in rows.iter().enumerate() {
+        let (i, t) = (r.reference.inclination, r.reference.toolface);
+        stations::check_fit_values(r.accel_g.into(), i.to_degrees(), t.to_degrees())
+            .map_err(|source| FitError::Implausible { row, source })?;
     }
     let mut g = global_stage(rows)?;
     let bands = tumble_stage(&g);

@@ -51,7 +51,7 @@ pub fn fit(
         values.len(),
         values.iter().zip(weights).map(|(v, w)| v * w.sqrt()),
     );
-    let svd = a.svd(true, true);
+    let svd = crate::core::efpf::svd(a)?;
     let max = svd.singular_values.max();
     if svd.singular_values.min() <= max * 1e-13 {
         return None;

@@ -19,6 +19,57 @@ pub const MIN_ROTATION_SET: usize = 6;
 /// Below this inclination (degrees) tool face is not a rotation: no tumble.
 pub const MIN_TUMBLE_INCLINATION_DEG: f64 = 0.5;
 
+/// Largest magnitude of one acceleration component, g, that a fit accepts:
+/// a tool on a stand is static and reads 1 g, so a sample beyond this is a
+/// fault (a unit mix-up, a broken cable), not a measurement. Applied after
+/// the input's unit and scale, so raw counts are welcome once scaled.
+pub const MAX_FIT_ACCEL_G: f64 = 4.0;
+/// Largest magnitude of a reference tool face, degrees (encoders that count
+/// turns are accepted; beyond ten turns is a fault).
+pub const MAX_TOOLFACE_DEG: f64 = 3600.0;
+
+/// A fit input value outside what a stand can produce.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{column} = {value} is beyond the plausible range {range}")]
+pub struct Implausible {
+    pub column: &'static str,
+    pub value: f64,
+    pub range: &'static str,
+}
+
+/// Checks one fit row (acceleration in g, angles in degrees) against the
+/// limits above; the error names the column.
+pub fn check_fit_values(
+    accel_g: [f64; 3],
+    inclination_deg: f64,
+    toolface_deg: f64,
+) -> Result<(), Implausible> {
+    for (column, value) in ["ax", "ay", "az"].into_iter().zip(accel_g) {
+        if !value.is_finite() || value.abs() > MAX_FIT_ACCEL_G {
+            return Err(Implausible {
+                column,
+                value,
+                range: "±4 g for a static tool",
+            });
+        }
+    }
+    if !(0.0..=180.0).contains(&inclination_deg) {
+        return Err(Implausible {
+            column: "inclination_deg",
+            value: inclination_deg,
+            range: "[0, 180]",
+        });
+    }
+    if !toolface_deg.is_finite() || toolface_deg.abs() > MAX_TOOLFACE_DEG {
+        return Err(Implausible {
+            column: "toolface_deg",
+            value: toolface_deg,
+            range: "±3600°",
+        });
+    }
+    Ok(())
+}
+
 /// Fit input: one sample with its stand reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitRow {

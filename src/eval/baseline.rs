@@ -21,7 +21,7 @@ impl LinearBaseline {
         let a = nalgebra::DMatrix::from_fn(stations.len(), 4, |r, c| {
             if c < 3 { stations[r].mean_g[c] } else { 1.0 }
         });
-        let svd = a.svd(true, true);
+        let svd = crate::core::efpf::svd(a)?;
         let mut w = Matrix3::zeros();
         let mut offset = Vector3::zeros();
         for axis in 0..3 {

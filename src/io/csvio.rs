@@ -3,8 +3,8 @@
 //! Parsing works on any reader, so it is tested without files.
 
 use crate::core::attitude::{Attitude, STANDARD_GRAVITY, wrap_toolface};
-use crate::core::stations::FitRow;
 use crate::core::stations::TestRow;
+use crate::core::stations::{FitRow, check_fit_values};
 use nalgebra::Vector3;
 use std::io::Read;
 use thiserror::Error;
@@ -33,6 +33,8 @@ pub enum CsvError {
 /// A parsed table: the named numeric columns asked for, row by row.
 struct Table {
     rows: Vec<Vec<Option<f64>>>,
+    /// The file line of each row.
+    lines: Vec<u64>,
 }
 
 fn read_table(
@@ -65,6 +67,7 @@ fn read_table(
     }
     let names: Vec<&str> = required.iter().chain(optional).copied().collect();
     let mut rows = Vec::new();
+    let mut lines = Vec::new();
     for record in csv.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line()).unwrap_or(0);
@@ -104,11 +107,12 @@ fn read_table(
             row.push(Some(value));
         }
         rows.push(row);
+        lines.push(line);
     }
     if rows.is_empty() {
         return Err(CsvError::NoRows { path: path.into() });
     }
-    Ok(Table { rows })
+    Ok(Table { rows, lines })
 }
 
 fn accel(r: &[Option<f64>]) -> Vector3<f64> {
@@ -126,9 +130,35 @@ fn attitude(i: Option<f64>, t: Option<f64>) -> Attitude {
 const ACCEL: [&str; 3] = ["ax", "ay", "az"];
 const REFERENCE: [&str; 5] = ["ax", "ay", "az", "inclination_deg", "toolface_deg"];
 
+/// A number as a reader would write it: plain, or in exponent form when huge or tiny.
+fn short(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e9).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Rows for `tiltcal fit`.
 pub fn read_fit_rows(path: &str, reader: impl Read) -> Result<Vec<FitRow>, CsvError> {
     let table = read_table(path, reader, &REFERENCE, &[])?;
+    for (r, &line) in table.rows.iter().zip(&table.lines) {
+        let a = accel(r);
+        check_fit_values(a.into(), r[3].unwrap(), r[4].unwrap()).map_err(|e| CsvError::Value {
+            path: path.into(),
+            line,
+            column: e.column.into(),
+            reason: format!(
+                "{} is beyond the plausible range {}",
+                if e.column.starts_with('a') {
+                    format!("{} m/s²", short(e.value * STANDARD_GRAVITY))
+                } else {
+                    short(e.value)
+                },
+                e.range
+            ),
+        })?;
+    }
     Ok(table
         .rows
         .iter()

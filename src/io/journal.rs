@@ -222,7 +222,7 @@ enum RowError {
     Columns(usize),
     #[error("request key `{0}` is not hexadecimal")]
     RequestKey(String),
-    #[error("`{0}` is not a number")]
+    #[error("`{0}` is not a finite number")]
     Number(String),
     #[error("`{0}` is not a count")]
     Count(String),
@@ -250,9 +250,9 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, RowError> {
     if !f[11].chars().all(|c| c.is_ascii_hexdigit()) {
         return Err(RowError::RequestKey(f[11].into()));
     }
-    let num = |i: usize| {
-        f[i].parse::<f64>()
-            .map_err(|_| RowError::Number(f[i].into()))
+    let num = |i: usize| match f[i].parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(RowError::Number(f[i].into())),
     };
     let int = |i: usize| {
         f[i].parse::<u64>()

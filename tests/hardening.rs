@@ -1,0 +1,155 @@
+//! What a careless or hostile user did to tiltcal, each turned into a test:
+//! absurd numbers, non-finite values behind a correct checksum, outputs that
+//! are the input. Every command runs bounded in time, so a hang fails the
+//! test instead of stalling it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+use tiltcal::app::process::Proc;
+use tiltcal::core::recorder::RecordedStation;
+use tiltcal::io::journal;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("hardening")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `tiltcal args` for at most `limit`; its exit code (None if it had
+/// to be stopped) and its stderr.
+fn bounded(args: &[&str], limit: Duration, scratch: &Path) -> (Option<i32>, String) {
+    let err = scratch.join(format!("stderr-{}.txt", args.join("_").len()));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tiltcal"));
+    cmd.args(args)
+        .current_dir(ROOT)
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&err).unwrap());
+    let mut p = Proc::spawn(&mut cmd, "tiltcal").unwrap();
+    let code = p.wait_or_stop(limit);
+    (code, std::fs::read_to_string(&err).unwrap_or_default())
+}
+
+fn simulated(name: &str) -> PathBuf {
+    let d = dir(name);
+    let (code, err) = bounded(
+        &[
+            "simulate",
+            "--seed",
+            "3",
+            "--output-dir",
+            d.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+        &d,
+    );
+    assert_eq!(code, Some(0), "{err}");
+    d
+}
+
+#[test]
+fn a_huge_finite_fit_row_is_refused_at_once_with_its_line_and_column() {
+    let d = simulated("huge_row");
+    let fit = std::fs::read_to_string(d.join("fit.csv")).unwrap();
+    let lines = fit.lines().count();
+    for huge in ["1e160", "1e200", "1e250"] {
+        let bad = d.join(format!("bad-{huge}.csv"));
+        std::fs::write(&bad, format!("{fit}{huge},{huge},{huge},45,45\n")).unwrap();
+        let out = d.join("cal.yaml");
+        let (code, err) = bounded(
+            &[
+                "fit",
+                "--input",
+                bad.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(1), "{huge}: {err}");
+        assert!(
+            err.contains(&format!("bad-{huge}.csv:{}: column `ax`", lines + 1))
+                && err.contains("beyond the plausible range"),
+            "{err}"
+        );
+        assert!(!out.exists(), "no output is written");
+    }
+}
+
+#[test]
+fn a_journal_row_holding_nan_or_inf_is_refused_with_its_line() {
+    let d = dir("nan_journal");
+    for bad in [f64::NAN, f64::INFINITY] {
+        // A station whose second row holds the value, with a correct check.
+        let station = RecordedStation {
+            id: 0,
+            inclination_deg: 30.0,
+            toolface_deg: 15.0,
+            samples: vec![[1.0, 2.0, -9.0], [bad, 2.0, -9.0], [1.0, 2.0, -9.0]],
+            spread: [1e-4; 3],
+            request: String::new(),
+        };
+        let text = format!("{}\n{}", journal::HEADER, journal::encode(&station));
+        let path = d.join("session-0001.csv");
+        std::fs::write(&path, &text).unwrap();
+        let out = d.join("cal.yaml");
+        let (code, err) = bounded(
+            &[
+                "fit",
+                "--input",
+                path.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(1), "{bad}: {err}");
+        assert!(
+            err.contains("session-0001.csv:3:") && err.contains("not a finite number"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn an_implausible_station_in_a_journal_is_refused_by_the_fit_naming_the_row() {
+    let d = dir("implausible_journal");
+    let station = RecordedStation {
+        id: 0,
+        inclination_deg: 30.0,
+        toolface_deg: 15.0,
+        samples: vec![[1e160, 1e160, 1e160]; 8],
+        spread: [0.0; 3],
+        request: String::new(),
+    };
+    let path = d.join("session-0001.csv");
+    std::fs::write(
+        &path,
+        format!("{}\n{}", journal::HEADER, journal::encode(&station)),
+    )
+    .unwrap();
+    let out = d.join("cal.yaml");
+    let (code, err) = bounded(
+        &[
+            "fit",
+            "--input",
+            path.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+        &d,
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("fit row 0") && err.contains("beyond the plausible range"),
+        "{err}"
+    );
+}
