@@ -153,3 +153,52 @@ fn an_implausible_station_in_a_journal_is_refused_by_the_fit_naming_the_row() {
         "{err}"
     );
 }
+
+#[test]
+fn tiltcal_correct_refuses_a_sample_whose_correction_is_not_finite() {
+    let d = simulated("correct_huge");
+    let cal = d.join("cal.yaml");
+    let (code, err) = bounded(
+        &[
+            "fit",
+            "--input",
+            d.join("fit.csv").to_str().unwrap(),
+            "--output",
+            cal.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+        &d,
+    );
+    assert_eq!(code, Some(0), "{err}");
+    for (k, huge) in [
+        "1e200,0,-9.8",
+        "1e308,1e308,1e308",
+        "1.7976931348623157e308,0,0",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let input = d.join(format!("raw{k}.csv"));
+        std::fs::write(&input, format!("ax,ay,az\n0.1,0.2,-9.8\n{huge}\n")).unwrap();
+        let out = d.join(format!("out{k}.csv"));
+        let (code, err) = bounded(
+            &[
+                "correct",
+                "--calibration",
+                cal.to_str().unwrap(),
+                "--input",
+                input.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(1), "{huge}: {err}");
+        assert!(
+            err.contains(&format!("raw{k}.csv:3: the correction is not finite")),
+            "{err}"
+        );
+        assert!(!out.exists(), "no output is written");
+    }
+}

@@ -242,12 +242,18 @@ fn invalid_and_shocked_samples() {
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     peer.call(json!({"cmd": "subscribe_diagnostics"}));
     let nan = f64::NAN;
+    // Huge but finite samples overflow the correction: not published either
+    // (they came out with NaN angles and status 0).
     let mixed = [
         samples[0],
         [nan, 0.0, -9.8],
         [0.0, 0.0, 0.0],
         [4.0, 0.0, -13.0],
         samples[1],
+        [1e200, 0.0, -9.8],
+        [1e308, 1e308, 1e308],
+        [f64::MAX, 0.0, 0.0],
+        samples[2],
     ];
     // JSON has no NaN: the peer takes null as NaN.
     let as_json: Vec<Value> = mixed
@@ -261,9 +267,13 @@ fn invalid_and_shocked_samples() {
         })
         .collect();
     peer.call(json!({"cmd": "publish_imu", "topic": "/imu/data_raw", "samples": as_json, "rate_hz": 100, "reliable": true, "match_timeout_s": 20}));
-    let got = collect(&mut peer, 3);
+    let got = collect(&mut peer, 4);
     let indices: Vec<usize> = got.iter().map(index_of).collect();
-    assert_eq!(indices, vec![0, 3, 4], "invalid samples are not published");
+    assert_eq!(
+        indices,
+        vec![0, 3, 4, 8],
+        "invalid samples are not published"
+    );
     assert_eq!(got[1]["status"], json!(2), "shock: gravity out of range");
     // Diagnostics at 1 Hz count what happened.
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -275,12 +285,12 @@ fn invalid_and_shocked_samples() {
             .unwrap()
             .iter()
             .map(|d| d["status"][0].clone())
-            .find(|st| st["values"]["invalid_samples"] == json!("2"));
+            .find(|st| st["values"]["invalid_samples"] == json!("5"));
     }
-    let status = seen.expect("a diagnostics message counting 2 invalid samples");
+    let status = seen.expect("a diagnostics message counting 5 invalid samples");
     assert_eq!(
         status["values"]["samples_corrected"],
-        json!("3"),
+        json!("4"),
         "{status}"
     );
     assert!(

@@ -48,6 +48,11 @@ pub enum AppError {
         input: String,
         source: crate::core::fit::FitError,
     },
+    #[error(
+        "{}:{line}: the correction is not finite: the sample is beyond what the calibration can correct",
+        path.display()
+    )]
+    NotFinite { path: PathBuf, line: u64 },
     #[error("the simulated sensor's truth: {0}")]
     Truth(serde_yaml::Error),
     /// A check the command was asked to make did not pass.

@@ -140,12 +140,24 @@ pub fn correct(
 ) -> Result<(), AppError> {
     let cal = load_calibration(calibration)?;
     let file = std::fs::File::open(input).map_err(AppError::read(input))?;
-    let samples = csvio::read_accel_rows(&display(input), file)?;
+    let samples = csvio::read_accel_lines(&display(input), file)?;
     let variant = variant.unwrap_or_else(|| cal.default_variant());
-    let corrected: Vec<_> = samples
-        .iter()
-        .map(|e| cal.correct_with(e, stage, variant))
-        .collect();
+    let mut corrected = Vec::with_capacity(samples.len());
+    for (line, e) in &samples {
+        let c = cal.correct_with(e, stage, variant);
+        let outputs = [
+            c.attitude.inclination,
+            c.attitude.toolface,
+            c.gravity_mps2(),
+        ];
+        if !outputs.iter().all(|v| v.is_finite()) {
+            return Err(AppError::NotFinite {
+                path: input.to_path_buf(),
+                line: *line,
+            });
+        }
+        corrected.push(c);
+    }
     let short = corrected.iter().filter(|c| c.stage < stage).count();
     if short > 0 {
         eprintln!(

@@ -29,6 +29,11 @@ impl Default for LiveSettings {
 pub enum InvalidSample {
     NonFinite,
     Zero,
+    /// The sample is finite but its correction is not (beyond what f64
+    /// arithmetic of the calibration can carry, e.g. 1e200 m/s²).
+    NonFiniteResult,
+    /// The message could not be decoded (a truncated payload).
+    Undecodable,
 }
 
 impl InvalidSample {
@@ -36,6 +41,8 @@ impl InvalidSample {
         match self {
             InvalidSample::NonFinite => "non-finite acceleration",
             InvalidSample::Zero => "zero acceleration",
+            InvalidSample::NonFiniteResult => "the correction is not finite",
+            InvalidSample::Undecodable => "the message could not be decoded",
         }
     }
 }
@@ -113,25 +120,54 @@ impl LiveCorrector {
         self.loaded_at = now;
     }
 
-    pub fn correct(&mut self, accel_mps2: [f64; 3], now: f64) -> Result<LiveOutput, InvalidSample> {
+    fn arrived(&mut self, now: f64) {
         self.stats.received += 1;
         self.stats.last_sample_at = Some(now);
         self.stats.window_count += 1;
         self.stats.window_start.get_or_insert(now);
+    }
+
+    /// Counts a sample that was not corrected, and says why.
+    pub fn refuse(&mut self, why: InvalidSample) -> InvalidSample {
+        self.stats.invalid += 1;
+        self.stats.window_invalid += 1;
+        why
+    }
+
+    /// A message that arrived but could not be decoded into a sample.
+    pub fn undecodable(&mut self, now: f64) -> InvalidSample {
+        self.arrived(now);
+        self.refuse(InvalidSample::Undecodable)
+    }
+
+    pub fn correct(&mut self, accel_mps2: [f64; 3], now: f64) -> Result<LiveOutput, InvalidSample> {
+        self.arrived(now);
         let e = Vector3::from(accel_mps2);
         if !e.iter().all(|v| v.is_finite()) {
-            self.stats.invalid += 1;
-            self.stats.window_invalid += 1;
-            return Err(InvalidSample::NonFinite);
+            return Err(self.refuse(InvalidSample::NonFinite));
         }
         if e.norm_squared() == 0.0 {
-            self.stats.invalid += 1;
-            self.stats.window_invalid += 1;
-            return Err(InvalidSample::Zero);
+            return Err(self.refuse(InvalidSample::Zero));
         }
         let corrected = self
             .calibration
             .correct(&(e / STANDARD_GRAVITY), Stage::Balance);
+        let (inclination_sigma, toolface_sigma) = corrected.sigmas(self.calibration.noise_g());
+        let g = corrected.gravity_g * STANDARD_GRAVITY;
+        // Nothing non-finite goes out as a result.
+        let outputs = [
+            corrected.attitude.inclination,
+            corrected.attitude.toolface,
+            g.x,
+            g.y,
+            g.z,
+            g.norm(),
+            inclination_sigma,
+            toolface_sigma,
+        ];
+        if !outputs.iter().all(|v| v.is_finite()) {
+            return Err(self.refuse(InvalidSample::NonFiniteResult));
+        }
         let status = corrected.status(self.settings.near_vertical, self.settings.gravity_tolerance);
         match status {
             Status::NearVertical => self.stats.near_vertical += 1,
@@ -142,8 +178,6 @@ impl LiveCorrector {
             Status::Ok => {}
         }
         self.stats.corrected += 1;
-        let (inclination_sigma, toolface_sigma) = corrected.sigmas(self.calibration.noise_g());
-        let g = corrected.gravity_g * STANDARD_GRAVITY;
         Ok(LiveOutput {
             corrected,
             status,

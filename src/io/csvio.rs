@@ -171,10 +171,23 @@ pub fn read_fit_rows(path: &str, reader: impl Read) -> Result<Vec<FitRow>, CsvEr
 
 /// Accelerations for `tiltcal correct`, in g.
 pub fn read_accel_rows(path: &str, reader: impl Read) -> Result<Vec<Vector3<f64>>, CsvError> {
-    Ok(read_table(path, reader, &ACCEL, &[])?
-        .rows
+    Ok(read_accel_lines(path, reader)?
+        .into_iter()
+        .map(|(_, a)| a)
+        .collect())
+}
+
+/// Accelerations in g, each with its line in the file.
+pub fn read_accel_lines(
+    path: &str,
+    reader: impl Read,
+) -> Result<Vec<(u64, Vector3<f64>)>, CsvError> {
+    let table = read_table(path, reader, &ACCEL, &[])?;
+    Ok(table
+        .lines
         .iter()
-        .map(|r| accel(r))
+        .zip(&table.rows)
+        .map(|(&l, r)| (l, accel(r)))
         .collect())
 }
 

@@ -4,7 +4,7 @@
 //! topics and services, in the manner of imu_tools' `imu_filter_ros.cpp`.
 
 use crate::core::calibration::Calibration;
-use crate::core::live::{LiveCorrector, LiveSettings};
+use crate::core::live::{InvalidSample, LiveCorrector, LiveSettings};
 use crate::io::calfile::{self, CalibrationFileError};
 use crate::ros::args::LogLevel;
 use crate::ros::dds;
@@ -170,27 +170,37 @@ impl Corrector {
         std::mem::take(&mut self.log)
     }
 
+    /// An invalid sample: counted, and logged at most once a second.
+    fn invalid(&mut self, reason: InvalidSample, stamp: Option<&Time>) -> SampleOutcome {
+        self.invalid_since += 1;
+        if self.invalid_logged_at.is_some_and(|t| self.now - t < 1.0) {
+            return SampleOutcome::Invalid(None);
+        }
+        let when = stamp
+            .map(|s| format!(" (stamp {}.{:09})", s.sec, s.nanosec))
+            .unwrap_or_default();
+        let text = format!(
+            "dropped {} invalid sample(s): {}{when}",
+            self.invalid_since,
+            reason.reason(),
+        );
+        self.invalid_logged_at = Some(self.now);
+        self.invalid_since = 0;
+        SampleOutcome::Invalid(Some(text))
+    }
+
+    /// A message on the input topic that could not be decoded.
+    pub fn undecodable(&mut self) -> SampleOutcome {
+        let reason = self.live.undecodable(self.now);
+        self.invalid(reason, None)
+    }
+
     /// Corrects one sample into the two output messages.
     pub fn sample(&mut self, imu: Imu) -> SampleOutcome {
         let a = &imu.linear_acceleration;
         let out = match self.live.correct([a.x, a.y, a.z], self.now) {
             Ok(out) => out,
-            Err(reason) => {
-                self.invalid_since += 1;
-                if self.invalid_logged_at.is_some_and(|t| self.now - t < 1.0) {
-                    return SampleOutcome::Invalid(None);
-                }
-                let text = format!(
-                    "dropped {} invalid sample(s): {} (stamp {}.{:09})",
-                    self.invalid_since,
-                    reason.reason(),
-                    imu.header.stamp.sec,
-                    imu.header.stamp.nanosec
-                );
-                self.invalid_logged_at = Some(self.now);
-                self.invalid_since = 0;
-                return SampleOutcome::Invalid(Some(text));
-            }
+            Err(reason) => return self.invalid(reason, Some(&imu.header.stamp)),
         };
         let mut header = imu.header.clone();
         if !self.settings.frame_id.is_empty() {
@@ -419,8 +429,10 @@ async fn run(
         corrector.set_time(base.now());
         futures::select! {
             sample = imu_stream.select_next_some() => {
-                let Ok((imu, _info)) = sample else { continue };
-                publish(&w, &base, corrector.sample(imu));
+                match sample {
+                    Ok((imu, _info)) => publish(&w, &base, corrector.sample(imu)),
+                    Err(_) => publish(&w, &base, corrector.undecodable()),
+                }
                 // Whatever else has queued up is corrected now, without a round
                 // through the select: under load that is most of the input.
                 while let Ok(Some((imu, _))) = w.imu.take() {
@@ -500,6 +512,17 @@ mod tests {
         assert!(
             matches!(c.sample(imu([0.0; 3])), SampleOutcome::Invalid(Some(t)) if t.contains("dropped 2"))
         );
+        // Huge but finite samples, whose correction overflows, are not published
+        // (they came out as NaN with status 0); neither is an undecodable message.
+        c.set_time(2.5);
+        for huge in [[1e200, 0.0, -9.8], [1e308; 3], [f64::MAX, 0.0, 0.0]] {
+            assert!(
+                matches!(c.sample(imu(huge)), SampleOutcome::Invalid(_)),
+                "{huge:?}"
+            );
+        }
+        assert!(matches!(c.undecodable(), SampleOutcome::Invalid(_)));
+        assert_eq!(c.live.stats.invalid, 7);
     }
 
     #[test]
