@@ -147,10 +147,13 @@ fn command_line_names_reach_the_peer() {
         "__node:=corr7",
         "-r",
         "imu/data_raw:=/stand/imu",
+        "-r",
+        "/diagnostics:=/rig7/diagnostics",
     ]);
     let _node = start_node(NODE, 111, "rmw_cyclonedds_cpp", &args);
     let mut peer = Peer::start(111);
     peer.call(json!({"cmd": "subscribe_attitude", "topic": "/rig7/attitude"}));
+    peer.call(json!({"cmd": "subscribe_diagnostics", "topic": "/rig7/diagnostics"}));
     stream(&mut peer, "/stand/imu", &samples[..50], 500.0, 0);
     let got = collect(&mut peer, 50);
     assert_eq!(got.len(), 50);
@@ -161,6 +164,16 @@ fn command_line_names_reach_the_peer() {
     let values = peer.call(json!({"cmd": "get_parameters", "node": "/rig7/corr7", "names": ["gravity_tolerance", "frame_id"], "timeout_s": 20}));
     assert_eq!(values["values"][0]["double"], json!(0.03), "{values}");
     assert_eq!(values["values"][1]["string"], json!("rig_frame"));
+    // /diagnostics is remapped like every other name.
+    let diag = peer.call(json!({"cmd": "collect_diagnostics", "topic": "/rig7/diagnostics", "count": 1, "timeout_s": 5}));
+    let status = &diag["diagnostics"][0]["status"][0];
+    assert!(
+        status["name"]
+            .as_str()
+            .unwrap_or("")
+            .contains("/rig7/corr7"),
+        "{diag}"
+    );
     // A peer on another domain sees nothing of it.
     let mut other = Peer::start(112);
     other.call(json!({"cmd": "subscribe_attitude", "topic": "/rig7/attitude"}));

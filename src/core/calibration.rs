@@ -326,10 +326,119 @@ fn matrix(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
 /// The four quadrant cells of one band.
 type Cells = [Matrix3<f64>; 4];
 
+/// Plausibility limits of a calibration's numbers, beyond finiteness. The
+/// corrections of a real sensor are a few mg; these leave a wide margin and
+/// still refuse what would make every output absurd.
+pub mod limits {
+    /// Per-sample noise, g.
+    pub const NOISE_G: (f64, f64) = (0.0, 0.01);
+    /// Singular values of the global matrix: a scale near 1.
+    pub const SCALE: (f64, f64) = (0.8, 1.25);
+    /// Largest condition number of the global matrix.
+    pub const CONDITION: f64 = 1.2;
+    /// Largest bias, g, per axis.
+    pub const OFFSET_G: f64 = 0.1;
+    /// Largest tumble series coefficient or band residual, and band correction.
+    pub const TUMBLE: f64 = 0.05;
+    /// Largest number in a band's eq. 4 parameters (K is near 1).
+    pub const BAND_PARAMS: f64 = 10.0;
+    /// Largest stage RMS, g.
+    pub const STAGE_RMS_G: f64 = 1.0;
+    /// The self-check: unit gravity, read through the inverse of EF+PF and
+    /// corrected by every stage, comes back within this of itself (g).
+    pub const SPHERE_G: f64 = 0.01;
+}
+
+/// Every number of the record, reports included, is finite: the error names
+/// the key path of the first that is not.
+fn all_finite(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
+    fn walk(v: &serde_yaml::Value, key: &str) -> Result<(), InvalidRecord> {
+        use serde_yaml::Value;
+        match v {
+            Value::Number(n) if !n.as_f64().is_some_and(f64::is_finite) => {
+                Err(invalid(key, format!("{n} is not a finite number")))
+            }
+            Value::Sequence(items) => items
+                .iter()
+                .enumerate()
+                .try_for_each(|(i, item)| walk(item, &format!("{key}[{i}]"))),
+            Value::Mapping(map) => map.iter().try_for_each(|(k, item)| {
+                let name = k.as_str().unwrap_or("?");
+                let path = if key.is_empty() {
+                    name.to_string()
+                } else {
+                    format!("{key}.{name}")
+                };
+                walk(item, &path)
+            }),
+            _ => Ok(()),
+        }
+    }
+    let tree = serde_yaml::to_value(record).map_err(|e| invalid("(record)", e.to_string()))?;
+    walk(&tree, "")
+}
+
+fn within(key: &str, values: &[f64], limit: f64) -> Result<(), InvalidRecord> {
+    match values.iter().position(|v| v.abs() > limit) {
+        Some(i) => Err(invalid(
+            key,
+            format!(
+                "element {i} is {}, beyond the plausible ±{limit}",
+                values[i]
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Bounds on the numbers the correction does not use directly: the bands'
+/// own fits and their RMS.
+fn band_reports(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
+    for (b, band) in record.bands.iter().enumerate() {
+        if let Some(t) = &band.tumble {
+            for (axis, fit) in [("x", &t.x), ("y", &t.y), ("z", &t.z)] {
+                let key = format!("bands[{b}].tumble.{axis}.params");
+                within(&key, &fit.params, limits::BAND_PARAMS)?;
+            }
+            within(
+                &format!("bands[{b}].tumble.correction"),
+                &t.correction,
+                limits::TUMBLE,
+            )?;
+        }
+        let r = &band.stage_rms;
+        let rms = [
+            Some(r.efpf_g),
+            r.tumble_g,
+            r.three_point_g,
+            r.all_stations_g,
+        ];
+        for v in rms.into_iter().flatten() {
+            if !(0.0..=limits::STAGE_RMS_G).contains(&v) {
+                return Err(invalid(
+                    &format!("bands[{b}].stage_rms"),
+                    format!("{v} g is outside [0, {}]", limits::STAGE_RMS_G),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
     finite("noise_sigma_g", &[record.noise_sigma_g])?;
     if record.noise_sigma_g <= 0.0 {
         return Err(invalid("noise_sigma_g", "must be positive"));
+    }
+    if record.noise_sigma_g > limits::NOISE_G.1 {
+        return Err(invalid(
+            "noise_sigma_g",
+            format!(
+                "{} g is above the plausible {} g",
+                record.noise_sigma_g,
+                limits::NOISE_G.1
+            ),
+        ));
     }
     finite("global.matrix", &record.global.matrix.concat())?;
     finite("global.offset_g", &record.global.offset_g)?;
@@ -341,6 +450,21 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
             format!("determinant {det} is singular or far from a scale near 1"),
         ));
     }
+    let sv = m.singular_values();
+    let (lo, hi) = (sv.min(), sv.max());
+    if lo < limits::SCALE.0 || hi > limits::SCALE.1 || hi / lo > limits::CONDITION {
+        return Err(invalid(
+            "global.matrix",
+            format!(
+                "singular values {lo:.6} to {hi:.6} (condition {:.3}): not a scale within [{}, {}] with condition at most {}",
+                hi / lo,
+                limits::SCALE.0,
+                limits::SCALE.1,
+                limits::CONDITION
+            ),
+        ));
+    }
+    within("global.offset_g", &record.global.offset_g, limits::OFFSET_G)?;
     Ok(Global {
         matrix: m,
         offset: Vector3::from(record.global.offset_g),
@@ -369,6 +493,7 @@ fn tumble_of(t: &TumbleRecord) -> Result<TumbleSeries, InvalidRecord> {
             ));
         }
         finite(&key, c)?;
+        within(&key, c, limits::TUMBLE)?;
     }
     if t.band_residuals.len() != t.band_inclinations_deg.len() {
         return Err(invalid(
@@ -386,6 +511,7 @@ fn tumble_of(t: &TumbleRecord) -> Result<TumbleSeries, InvalidRecord> {
     }
     for (b, r) in t.band_residuals.iter().enumerate() {
         finite(&format!("tumble.band_residuals[{b}]"), r)?;
+        within(&format!("tumble.band_residuals[{b}]"), r, limits::TUMBLE)?;
     }
     Ok(TumbleSeries::from_record(t))
 }
@@ -439,9 +565,68 @@ fn balance_of(record: &CalibrationRecord) -> Result<[BalanceTable; 2], InvalidRe
 }
 
 impl Calibration {
+    /// Unit gravity in many directions, read through the inverse of EF+PF
+    /// (the raw reading that EF+PF maps to it) and corrected by every stage,
+    /// must come back within [`limits::SPHERE_G`] of itself: the later stages
+    /// are small corrections, whatever their numbers say.
+    fn self_check(&self) -> Result<(), InvalidRecord> {
+        let inverse = self
+            .global
+            .matrix
+            .try_inverse()
+            .ok_or_else(|| invalid("global.matrix", "singular"))?;
+        // A Fibonacci sphere (directions spread evenly), and a ring of tool
+        // faces at each band and half way between bands, where the per-band
+        // numbers act.
+        let n = 200;
+        let mut directions: Vec<Vector3<f64>> = (0..n)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let phi = k as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                Vector3::new(r * phi.cos(), r * phi.sin(), z)
+            })
+            .collect();
+        let bands: Vec<f64> = self
+            .record
+            .bands
+            .iter()
+            .map(|b| b.inclination_deg)
+            .collect();
+        let between = bands.windows(2).map(|w| (w[0] + w[1]) / 2.0);
+        for i in bands.iter().copied().chain(between) {
+            for t in 0..24 {
+                directions.push(Attitude::from_degrees(i, t as f64 * 15.0 + 7.5).gravity());
+            }
+        }
+        for u in directions {
+            let raw = inverse * u + self.global.offset;
+            for variant in BalanceVariant::ALL {
+                let got = self.correct_with(&raw, Stage::Balance, variant).gravity_g;
+                let off = (got - u).norm();
+                if off.is_nan() || off > limits::SPHERE_G {
+                    let a = Attitude::from_gravity(&u);
+                    return Err(invalid(
+                        "calibration",
+                        format!(
+                            "self-check failed: gravity at I {:.1}° T {:.1}° comes back {off:e} g away ({} balance), more than {} g: the tumble or balance numbers are absurd",
+                            a.inclination.to_degrees(),
+                            a.toolface.to_degrees(),
+                            variant.name(),
+                            limits::SPHERE_G
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Validates a record and builds its lookup tables. The id is the file's
     /// business (`io::calfile`); this checks that the numbers make a calibration.
     pub fn from_record(record: CalibrationRecord) -> Result<Self, InvalidRecord> {
+        all_finite(&record)?;
+        band_reports(&record)?;
         let global = global_of(&record)?;
         let tumble = record.tumble.as_ref().map(tumble_of).transpose()?;
         let balance = balance_of(&record)?;
@@ -454,13 +639,15 @@ impl Calibration {
                     .cos()
             })
             .collect();
-        Ok(Calibration {
+        let cal = Calibration {
             record,
             global,
             tumble,
             balance,
             band_edges,
-        })
+        };
+        cal.self_check()?;
+        Ok(cal)
     }
 }
 

@@ -28,7 +28,7 @@ pub enum CalibrationFileError {
     },
 }
 
-const HEADER: &str = "# tiltcal calibration (format 2). Written by `tiltcal fit`; read by
+const HEADER: &str = "# tiltcal calibration (format {version}). Written by `tiltcal fit`; read by
 # `tiltcal correct` and the tiltcal_correct node. Do not edit by hand: the id
 # is a hash of the content and a changed file is refused. Accelerations in g
 # (1 g = 9.80665 m/s²), angles in degrees unless a key says otherwise.
@@ -184,7 +184,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
 /// appears. Comments do not enter the id (it hashes the content alone).
 pub fn to_yaml(record: &CalibrationRecord) -> String {
     let plain = serde_yaml::to_string(record).expect("calibration serialises");
-    let mut out = String::from(HEADER);
+    let mut out = HEADER.replace("{version}", &record.format_version.to_string());
     let mut explained = std::collections::HashSet::new();
     for line in plain.lines() {
         let body = line.trim_start();

@@ -209,7 +209,7 @@ impl NodeBase {
         let params = ParameterServices::new(&mut node, &name, mapping)?;
         Ok(Self {
             _context: context,
-            diagnostics: Self::diagnostics_publisher(&mut node)?,
+            diagnostics: Self::diagnostics_publisher(&mut node, &startup.args)?,
             node,
             args: startup.args.clone(),
             mapping,
@@ -220,10 +220,15 @@ impl NodeBase {
         })
     }
 
-    fn diagnostics_publisher(node: &mut Node) -> Result<Publisher<DiagnosticArray>, NodeError> {
+    fn diagnostics_publisher(
+        node: &mut Node,
+        args: &RosArgs,
+    ) -> Result<Publisher<DiagnosticArray>, NodeError> {
+        // Remaps apply to it as to every other name.
+        let resolved = args.resolve("/diagnostics");
         let topic = node
             .create_topic(
-                &dds::name("/diagnostics")?,
+                &dds::name(&resolved)?,
                 MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
                 &dds::qos(true, 10, false),
             )

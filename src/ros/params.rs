@@ -18,6 +18,13 @@ use thiserror::Error;
 pub enum ParamError {
     #[error("unknown parameter `{0}`")]
     Unknown(String),
+    /// What the parameter services answer for a name the node does not have.
+    #[error("no parameter `{0}`")]
+    NoSuch(String),
+    /// A value refused with a message that says it all (it names the
+    /// parameter or the file itself).
+    #[error("{0}")]
+    Invalid(String),
     #[error("`{name}` is a {expected}, not a {got}")]
     WrongType {
         name: String,
@@ -337,7 +344,7 @@ impl<S: NodeParams> ParamTable<S> {
     fn stage(&self, settings: &mut S, p: &raw::Parameter) -> Result<(), ParamError> {
         let param = self
             .get(&p.name)
-            .ok_or_else(|| ParamError::Unknown(p.name.clone()))?;
+            .ok_or_else(|| ParamError::NoSuch(p.name.clone()))?;
         if param.read_only {
             return Err(ParamError::ReadOnly(p.name.clone()));
         }
@@ -406,11 +413,11 @@ fn set_all<C: Configurable>(host: &mut C, params: &[raw::Parameter]) -> Result<(
 /// Answers one call. `set` applies each parameter on its own (each may fail
 /// alone); `set_atomically` applies all or none.
 pub fn answer<C: Configurable>(host: &mut C, call: ParamCall) -> ParamAnswer {
-    let value = |host: &C, name: &str| {
-        host.table()
-            .get(name)
-            .map(|p| to_ros(&p.value(host.settings())))
-            .unwrap_or(ParameterValue::NotSet)
+    // ROS 2 declares `use_sim_time` on every node; ours run on the wall clock.
+    let value = |host: &C, name: &str| match host.table().get(name) {
+        Some(p) => to_ros(&p.value(host.settings())),
+        None if name == "use_sim_time" => ParameterValue::Boolean(false),
+        None => ParameterValue::NotSet,
     };
     match call {
         ParamCall::Get(r) => ParamAnswer::Get(GetParametersResponse {
@@ -655,7 +662,12 @@ mod tests {
         let ParamAnswer::Get(g) = answer(
             &mut host,
             ParamCall::Get(GetParametersRequest {
-                names: vec!["gain".into(), "depth".into(), "nope".into()],
+                names: vec![
+                    "gain".into(),
+                    "depth".into(),
+                    "nope".into(),
+                    "use_sim_time".into(),
+                ],
             }),
         ) else {
             panic!()
@@ -666,7 +678,8 @@ mod tests {
             vec![
                 ParameterValue::Double(0.75),
                 ParameterValue::Integer(5),
-                ParameterValue::NotSet
+                ParameterValue::NotSet,
+                ParameterValue::Boolean(false),
             ]
         );
         let ParamAnswer::Describe(d) = answer(

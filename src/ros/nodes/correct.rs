@@ -305,8 +305,7 @@ impl Configurable for Corrector {
         // A new file is loaded and validated before anything changes.
         let calibration = if changed.iter().any(|c| c == "calibration_file") {
             let path = &proposed.calibration_file;
-            let cal =
-                calfile::load(path).map_err(|e| ParamError::refused("calibration_file", e))?;
+            let cal = calfile::load(path).map_err(|e| ParamError::Invalid(e.to_string()))?;
             self.log.push((
                 LogLevel::Info,
                 format!("calibration {} from {path}", cal.id()),
@@ -426,9 +425,9 @@ async fn run(
     let mut updated_stream = Box::pin(w.updated.async_stream());
     let mut reload_stream = w.reload.receive_request_stream();
     let why = loop {
-        corrector.set_time(base.now());
         futures::select! {
             sample = imu_stream.select_next_some() => {
+                corrector.set_time(base.now());
                 match sample {
                     Ok((imu, _info)) => publish(&w, &base, corrector.sample(imu)),
                     Err(_) => publish(&w, &base, corrector.undecodable()),
@@ -453,11 +452,12 @@ async fn run(
             }
             loaded = load_rx.recv().fuse() => {
                 let Some((origin, result)) = loaded else { continue };
+                corrector.set_time(base.now());
                 if let Some((id, response)) = corrector.loaded(origin, result) {
                     dds::reply(&w.reload, id, response);
                 }
             }
-            event = events.next().fuse() => match event {
+            event = events.next().fuse() => match (corrector.set_time(base.now()), event).1 {
                 BaseEvent::Stop(why) => break why,
                 BaseEvent::Param(id, call) => base.serve_params(&mut corrector, id, call),
                 BaseEvent::Diagnostics => base.publish_status(corrector.health()),

@@ -26,7 +26,7 @@ Publishes imu/data_raw (sensor_msgs/Imu) at rate_hz with the simulated
 sensor's errors and noise, turntable/reference (tiltcal_msgs/StandReference,
 encoder-quantised, with a settled flag) at 50 Hz, and the true attitude on
 the debug topic ~/debug/truth. ~/move_to (tiltcal_msgs/MoveTo) slews the
-stand and answers once it has arrived and settled.",
+stand and answers once it has arrived and settled. /diagnostics at 1 Hz.",
 };
 
 /// The node's parameters.
@@ -199,10 +199,9 @@ impl SimSettings {
         match self.turntable.as_str() {
             "real" => Ok(Turntable::REAL),
             "ideal" => Ok(Turntable::Ideal),
-            other => Err(ParamError::refused(
-                "turntable",
-                format!("is `{other}`, expected `real` or `ideal`"),
-            )),
+            other => Err(ParamError::Invalid(format!(
+                "parameter `turntable` is `{other}`, expected `real` or `ideal`"
+            ))),
         }
     }
 }
@@ -416,6 +415,26 @@ pub fn main() {
     run_or_exit(HELP.name, run(startup, table, stand));
 }
 
+/// The node's topics and services.
+struct Wiring {
+    imu: ros2_client::Publisher<Imu>,
+    reference: ros2_client::Publisher<StandReference>,
+    truth: ros2_client::Publisher<StandReference>,
+    move_to: ros2_client::Server<MoveToRequest, MoveToResponse>,
+}
+
+fn wire(base: &mut NodeBase, s: &SimSettings) -> Result<Wiring, NodeError> {
+    // Deep enough for a second of samples, so a reliable reader keeps up.
+    let out_qos = dds::qos(s.reliable, (s.rate_hz as usize).clamp(5, 20_000), false);
+    let default = dds::qos(true, 10, false);
+    Ok(Wiring {
+        imu: base.publisher("imu/data_raw", IMU, out_qos)?,
+        reference: base.publisher("turntable/reference", STAND_REFERENCE, default.clone())?,
+        truth: base.publisher("~/debug/truth", STAND_REFERENCE, default)?,
+        move_to: base.server("~/move_to", MOVE_TO)?,
+    })
+}
+
 async fn run(
     startup: Startup<SimSettings>,
     table: ParamTable<SimSettings>,
@@ -423,13 +442,12 @@ async fn run(
 ) -> Result<(), NodeError> {
     let mut base = NodeBase::start(&startup, &table)?;
     let s = &startup.settings;
-    let out_qos = dds::qos(s.reliable, (s.rate_hz as usize).clamp(5, 20_000), false);
-    let imu_pub = base.publisher::<Imu>("imu/data_raw", IMU, out_qos)?;
-    let default = dds::qos(true, 10, false);
-    let ref_pub =
-        base.publisher::<StandReference>("turntable/reference", STAND_REFERENCE, default.clone())?;
-    let truth_pub = base.publisher::<StandReference>("~/debug/truth", STAND_REFERENCE, default)?;
-    let move_srv = base.server::<MoveToRequest, MoveToResponse>("~/move_to", MOVE_TO)?;
+    let Wiring {
+        imu: imu_pub,
+        reference: ref_pub,
+        truth: truth_pub,
+        move_to: move_srv,
+    } = wire(&mut base, s)?;
     base.log(
         LogLevel::Info,
         &format!(

@@ -594,6 +594,14 @@ fn wire(base: &mut NodeBase, s: &TumbleSettings) -> Result<Wiring, NodeError> {
     })
 }
 
+/// The journal's warnings (a torn tail cut off) first, then the ready line.
+fn announce_ready(base: &NodeBase, recorder: &mut Recorder<RmwRequestId>) {
+    for (level, line) in recorder.drain_log() {
+        base.log(level, &line);
+    }
+    base.log(LogLevel::Info, &ready_line(base, recorder));
+}
+
 fn ready_line(base: &NodeBase, recorder: &Recorder<RmwRequestId>) -> String {
     format!(
         "ready: session {} ({}) with {} stations, recording {} under the {:?} mapping",
@@ -632,7 +640,7 @@ async fn run(
         refit: refit_srv,
         clear,
     } = wire(&mut base, &startup.settings)?;
-    base.log(LogLevel::Info, &ready_line(&base, &recorder));
+    announce_ready(&base, &mut recorder);
     let (refit_tx, mut refit_rx) = tokio::sync::mpsc::unbounded_channel();
     let mut events = base.events()?;
     let mut tick = tokio::time::interval(Duration::from_millis(20));
