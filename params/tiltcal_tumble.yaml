@@ -35,6 +35,9 @@ tiltcal_tumble:
     improvement_margin: 0.05
     # Serial number of the tool, written into the calibration. Default "".
     tool_serial: ""
+    # A refit still fitting after this long is cancelled (it can no longer
+    # write) and refused, s. Default 60, range [0.1, 3600].
+    refit_timeout_s: 60.0
     # Input QoS: false (default) is best effort (sensor data). Read-only.
     input_reliable: false
     # Input history depth, samples. Default 50, range [1, 100000]. Read-only.

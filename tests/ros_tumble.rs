@@ -478,3 +478,56 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
     );
     assert_eq!(std::fs::read(&cal_path).unwrap(), before);
 }
+
+#[test]
+fn an_absurd_journal_refuses_the_refit_at_once_and_sigterm_ends_the_node() {
+    let dir = tmp("absurd");
+    let (cal_path, _) = calibration(&dir, "cal.yaml", 23);
+    // A station of huge but finite values, with a correct check: the fit
+    // used to loop forever on it, and every later refit said "running".
+    let sessions = dir.join("sessions");
+    std::fs::create_dir_all(&sessions).unwrap();
+    let station = tiltcal::core::recorder::RecordedStation {
+        id: 0,
+        inclination_deg: 30.0,
+        toolface_deg: 15.0,
+        samples: vec![[1e160; 3]; 8],
+        spread: [0.0; 3],
+        request: String::new(),
+    };
+    std::fs::write(
+        journal::session_path(&sessions, 1),
+        format!("{}\n{}", journal::HEADER, journal::encode(&station)),
+    )
+    .unwrap();
+    let mut tumble = start_tumble(134, &dir, &cal_path);
+    let mut peer = Peer::start(134);
+    for attempt in 0..2 {
+        let asked = Instant::now();
+        let refit = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/refit", "timeout_s": 20, "resend_s": 20}));
+        let message = refit["message"].as_str().unwrap_or("");
+        assert_eq!(refit["success"], json!(false), "{refit}");
+        assert!(
+            message.contains("beyond the plausible range") && !message.contains("running"),
+            "attempt {attempt}: {refit}"
+        );
+        assert!(
+            asked.elapsed() < Duration::from_secs(15),
+            "{:?}",
+            asked.elapsed()
+        );
+    }
+    // SIGTERM ends it within a second.
+    let stopped = Instant::now();
+    std::process::Command::new("kill")
+        .args(["-TERM", &tumble.pid().to_string()])
+        .status()
+        .unwrap();
+    while tumble.child_mut().try_wait().unwrap().is_none() {
+        assert!(
+            stopped.elapsed() < Duration::from_secs(1),
+            "still running 1 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}

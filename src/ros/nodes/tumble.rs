@@ -48,6 +48,7 @@ pub struct TumbleSettings {
     pub recorder: RecorderSettings,
     pub gates: RefitGates,
     pub tool_serial: String,
+    pub refit_timeout_s: f64,
     pub input_reliable: bool,
     pub input_depth: usize,
 }
@@ -61,6 +62,7 @@ impl Default for TumbleSettings {
             recorder: RecorderSettings::default(),
             gates: RefitGates::default(),
             tool_serial: String::new(),
+            refit_timeout_s: 60.0,
             input_reliable: false,
             input_depth: 50,
         }
@@ -130,6 +132,12 @@ impl NodeParams for TumbleSettings {
                 "Tool serial number written into the calibration.",
                 |s: &mut S| &mut s.tool_serial,
             ),
+            Param::new(
+                "refit_timeout_s",
+                "Time a refit may take before it is cancelled and refused, s.",
+                |s: &mut S| &mut s.refit_timeout_s,
+            )
+            .range(0.1, 3600.0),
         ]
         .into_iter()
         .chain(input_qos(
@@ -137,6 +145,52 @@ impl NodeParams for TumbleSettings {
             |s: &mut S| &mut s.input_depth,
         ))
         .collect()
+    }
+}
+
+/// Who may still change the files: the refit job, or (after a timeout) no
+/// one. The job takes `Installing` before its first write; a timeout takes
+/// `Cancelled` only while the job is still `Fitting`, so the reply to a
+/// timed-out refit is true: nothing was installed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefitPhase {
+    Fitting,
+    Installing,
+    Cancelled,
+}
+
+/// The phase of one refit, shared between its thread and the node's loop.
+#[derive(Debug)]
+pub struct RefitControl(std::sync::Mutex<RefitPhase>);
+
+impl Default for RefitControl {
+    fn default() -> Self {
+        Self(std::sync::Mutex::new(RefitPhase::Fitting))
+    }
+}
+
+impl RefitControl {
+    fn phase(&self) -> std::sync::MutexGuard<'_, RefitPhase> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The job's claim on the files; false if the refit was cancelled.
+    pub fn start_installing(&self) -> bool {
+        let mut p = self.phase();
+        if *p == RefitPhase::Fitting {
+            *p = RefitPhase::Installing;
+        }
+        *p == RefitPhase::Installing
+    }
+
+    /// The timeout's claim; false if the job already writes (then its own
+    /// result is the answer).
+    pub fn cancel(&self) -> bool {
+        let mut p = self.phase();
+        if *p == RefitPhase::Fitting {
+            *p = RefitPhase::Cancelled;
+        }
+        *p == RefitPhase::Cancelled
     }
 }
 
@@ -152,6 +206,10 @@ pub enum RefitFailure {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(
+        "refused: the refit did not finish within refit_timeout_s ({seconds} s); nothing was installed"
+    )]
+    TimedOut { seconds: f64 },
 }
 
 /// A refit that passed its gates and is on disk.
@@ -169,6 +227,9 @@ pub struct RefitJob {
     pub calibration_file: PathBuf,
     pub history_dir: PathBuf,
     pub options: FitOptions,
+    /// Which refit of this node it is, to match its result.
+    pub serial: u64,
+    pub control: std::sync::Arc<RefitControl>,
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), RefitFailure> {
@@ -181,7 +242,11 @@ fn write_file(path: &Path, text: &str) -> Result<(), RefitFailure> {
 }
 
 impl RefitJob {
-    /// Fit, gates, then the files. Nothing on disk changes unless every gate passed.
+    /// Fit, gates, then the files, in this order: the report, the replaced
+    /// calibration into the history, the new calibration (atomically); the
+    /// node announces it after. Nothing on disk changes unless every gate
+    /// passed, and the calibration changes only once everything before it is
+    /// written, so a failed refit leaves the calibration as it was.
     pub fn run(self) -> Result<Installed, RefitFailure> {
         // The active calibration is what the new one must not be worse than: a
         // file that is there but unreadable refuses the refit rather than skip the gate.
@@ -212,6 +277,10 @@ impl RefitJob {
             &rows,
             "the session's own stations (references as truth)",
         );
+        if !self.control.start_installing() {
+            return Err(RefitFailure::TimedOut { seconds: f64::NAN });
+        }
+        write_file(&report_path, &html)?;
         if let Some(old) = &active {
             std::fs::create_dir_all(&self.history_dir).map_err(|source| RefitFailure::Write {
                 path: self.history_dir.clone(),
@@ -221,7 +290,6 @@ impl RefitJob {
             write_file(&kept, &calfile::to_yaml(&old.record))?;
         }
         write_file(&self.calibration_file, &calfile::to_yaml(&cal.record))?;
-        write_file(&report_path, &html)?;
         Ok(Installed {
             id: cal.id().to_string(),
             summary: format!(
@@ -249,6 +317,14 @@ fn trigger(success: bool, message: impl Into<String>) -> TriggerResponse {
     }
 }
 
+/// A refit running off the loop.
+struct RefitUnderWay<Id> {
+    id: Id,
+    started: f64,
+    serial: u64,
+    control: std::sync::Arc<RefitControl>,
+}
+
 /// The recorder node without DDS. `Id` identifies a request to reply to.
 pub struct Recorder<Id> {
     table: ParamTable<TumbleSettings>,
@@ -258,7 +334,9 @@ pub struct Recorder<Id> {
     journal: Journal,
     /// The station being recorded: who asked, the state, the request's key.
     recording: Option<(Id, Recording, String)>,
-    refit_running: bool,
+    /// The refit under way: who asked, when, its serial and its control.
+    refit: Option<RefitUnderWay<Id>>,
+    refits: u64,
     last_refit: String,
     /// What last went wrong (a journal write, a refused refit), for diagnostics.
     problem: Option<String>,
@@ -279,7 +357,8 @@ impl<Id> Recorder<Id> {
             session,
             journal,
             recording: None,
-            refit_running: false,
+            refit: None,
+            refits: 0,
             last_refit: "none".into(),
             problem: None,
             stand_settled: None,
@@ -417,11 +496,23 @@ impl<Id> Recorder<Id> {
     }
 
     /// A refit request: the job to run off the loop, or the refusal.
-    pub fn refit_job(&mut self, created: String) -> Result<RefitJob, TriggerResponse> {
-        if self.refit_running {
-            return Err(trigger(false, "refused: a refit is running"));
+    pub fn refit_job(
+        &mut self,
+        id: Id,
+        created: String,
+        now: f64,
+    ) -> Result<RefitJob, (Id, TriggerResponse)> {
+        if self.refit.is_some() {
+            return Err((id, trigger(false, "refused: a refit is running")));
         }
-        self.refit_running = true;
+        self.refits += 1;
+        let control = std::sync::Arc::new(RefitControl::default());
+        self.refit = Some(RefitUnderWay {
+            id,
+            started: now,
+            serial: self.refits,
+            control: control.clone(),
+        });
         let calibration_file = PathBuf::from(&self.settings.calibration_file);
         let history_dir = if self.settings.history_dir.is_empty() {
             calibration_file
@@ -440,6 +531,8 @@ impl<Id> Recorder<Id> {
                 created,
                 tool_serial: Some(self.settings.tool_serial.clone()).filter(|s| !s.is_empty()),
             },
+            serial: self.refits,
+            control,
         };
         self.log.push((
             LogLevel::Info,
@@ -448,12 +541,48 @@ impl<Id> Recorder<Id> {
         Ok(job)
     }
 
-    /// A refit has ended: the reply, and the id to announce if it installed.
+    /// A refit job has ended: the reply, and the id to announce if it
+    /// installed. None for a job that timed out before (already answered).
     pub fn refit_done(
+        &mut self,
+        serial: u64,
+        result: Result<Installed, RefitFailure>,
+    ) -> Option<(Id, TriggerResponse, Option<String>)> {
+        if self.refit.as_ref().is_none_or(|r| r.serial != serial) {
+            self.log.push((
+                LogLevel::Warn,
+                format!(
+                    "a refit that had timed out ended late: {}",
+                    match &result {
+                        Ok(_) => "installed (no: cancelled before writing)".to_string(),
+                        Err(e) => e.to_string(),
+                    }
+                ),
+            ));
+            return None;
+        }
+        let id = self.refit.take()?.id;
+        let (response, announce) = self.refit_outcome(result);
+        Some((id, response, announce))
+    }
+
+    /// A refit still fitting after `refit_timeout_s`: cancelled, so that it
+    /// can no longer write, and answered.
+    pub fn refit_overdue(&mut self, now: f64) -> Option<(Id, TriggerResponse)> {
+        let r = self.refit.as_ref()?;
+        let limit = self.settings.refit_timeout_s;
+        if now - r.started < limit || !r.control.cancel() {
+            return None;
+        }
+        let id = self.refit.take()?.id;
+        let (response, _) = self.refit_outcome(Err(RefitFailure::TimedOut { seconds: limit }));
+        Some((id, response))
+    }
+
+    fn refit_outcome(
         &mut self,
         result: Result<Installed, RefitFailure>,
     ) -> (TriggerResponse, Option<String>) {
-        self.refit_running = false;
         let (response, announce) = match result {
             Ok(done) => {
                 self.problem = None;
@@ -511,7 +640,7 @@ impl<Id> Recorder<Id> {
             p.clone()
         } else if self.recording.is_some() {
             "recording a station".into()
-        } else if self.refit_running {
+        } else if self.refit.is_some() {
             "refitting".into()
         } else {
             "idle".into()
@@ -613,16 +742,15 @@ fn ready_line(base: &NodeBase, recorder: &Recorder<RmwRequestId>) -> String {
     )
 }
 
-type RefitDone = (RmwRequestId, Result<Installed, RefitFailure>);
+type RefitDone = (u64, Result<Installed, RefitFailure>);
 
-/// Off the loop: recording and the other services go on meanwhile.
-fn spawn_refit(
-    id: RmwRequestId,
-    job: RefitJob,
-    done: tokio::sync::mpsc::UnboundedSender<RefitDone>,
-) {
-    tokio::task::spawn_blocking(move || {
-        let _ = done.send((id, job.run()));
+/// Off the loop: recording and the other services go on meanwhile. A thread
+/// of its own, not tokio's blocking pool, so that stopping the node never
+/// waits for it (the runtime waits for its blocking tasks when it drops).
+fn spawn_refit(job: RefitJob, done: tokio::sync::mpsc::UnboundedSender<RefitDone>) {
+    let serial = job.serial;
+    std::thread::spawn(move || {
+        let _ = done.send((serial, job.run()));
     });
 }
 
@@ -672,17 +800,20 @@ async fn run(
                 if let Some((id, reply)) = recorder.poll(base.now()) {
                     dds::reply(&record, id, reply);
                 }
+                if let Some((id, reply)) = recorder.refit_overdue(base.now()) {
+                    dds::reply(&refit_srv, id, reply);
+                }
             }
             request = refit_s.select_next_some() => {
                 let Ok((id, _)) = request else { continue };
-                match recorder.refit_job(now_rfc3339()) {
-                    Err(reply) => dds::reply(&refit_srv, id, reply),
-                    Ok(job) => spawn_refit(id, job, refit_tx.clone()),
+                match recorder.refit_job(id, now_rfc3339(), base.now()) {
+                    Err((id, reply)) => dds::reply(&refit_srv, id, reply),
+                    Ok(job) => spawn_refit(job, refit_tx.clone()),
                 }
             }
             done = refit_rx.recv().fuse() => {
-                let Some((id, result)) = done else { continue };
-                let (reply, announce) = recorder.refit_done(result);
+                let Some((serial, result)) = done else { continue };
+                let Some((id, reply, announce)) = recorder.refit_done(serial, result) else { continue };
                 if let Some(new_id) = announce && let Err(e) = updated_pub.publish(new_id.clone()) {
                     base.log(LogLevel::Error, &format!("cannot announce {new_id}: {e:?}"));
                 }
@@ -808,16 +939,95 @@ mod tests {
         assert!(r.journal().stations.is_empty());
         // A refit of an empty session is refused by its gate, and a second
         // refit while one runs is refused.
-        let job = r.refit_job("now".into()).unwrap();
-        assert!(
-            r.refit_job("now".into())
-                .unwrap_err()
-                .message
-                .contains("running")
-        );
-        let (reply, announce) = r.refit_done(job.run());
-        assert!(!reply.success && reply.message.contains("no stations") && announce.is_none());
+        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
+        let (id, busy) = r.refit_job(2, "now".into(), 0.0).unwrap_err();
+        assert!(id == 2 && busy.message.contains("running"));
+        let (serial, result) = (job.serial, job.run());
+        let (id, reply, announce) = r.refit_done(serial, result).unwrap();
+        assert!(id == 1 && !reply.success && reply.message.contains("no stations"));
+        assert!(announce.is_none());
         assert!(r.health().message.contains("last refit refused"));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// A paper-plan session in `d`'s journal, and an active calibration.
+    fn session(d: &Path) -> Recorder<u32> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+        let plan = crate::io::plan::Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap())
+            .unwrap();
+        let run = crate::sim::experiment::simulate_run(
+            &plan,
+            &crate::sim::ErrorModel::default(),
+            crate::sim::Turntable::Ideal,
+            4,
+        );
+        let stations = crate::sim::experiment::journal_stations(&run.fit);
+        let s = settings(d);
+        std::fs::create_dir_all(&s.journal_dir).unwrap();
+        let mut j = Journal::open(&journal::session_path(Path::new(&s.journal_dir), 1))
+            .unwrap()
+            .0;
+        for st in stations {
+            j.append(st).unwrap();
+        }
+        let identity =
+            crate::core::record::CalibrationRecord::identity("2026-01-01T00:00:00Z", 1e-5);
+        std::fs::write(&s.calibration_file, calfile::to_yaml(&identity)).unwrap();
+        Recorder::open(s).unwrap()
+    }
+
+    #[test]
+    fn a_refit_that_cannot_write_its_report_installs_nothing() {
+        let d = dir("report_first");
+        let mut r = session(&d);
+        let cal = d.join("cal.yaml");
+        let before = std::fs::read_to_string(&cal).unwrap();
+        // The report's path is taken by a directory.
+        std::fs::create_dir_all(cal.with_extension("report.html")).unwrap();
+        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
+        let (serial, result) = (job.serial, job.run());
+        let (_, reply, announce) = r.refit_done(serial, result).unwrap();
+        assert!(
+            !reply.success && reply.message.contains("not installed"),
+            "{}",
+            reply.message
+        );
+        assert!(announce.is_none());
+        assert_eq!(
+            std::fs::read_to_string(&cal).unwrap(),
+            before,
+            "the calibration is as it was"
+        );
+        // With the path free, the same refit installs and says so.
+        std::fs::remove_dir_all(cal.with_extension("report.html")).unwrap();
+        let job = r.refit_job(2, "now".into(), 1.0).unwrap();
+        let (serial, result) = (job.serial, job.run());
+        let (_, reply, announce) = r.refit_done(serial, result).unwrap();
+        assert!(reply.success, "{}", reply.message);
+        let installed = calfile::load(cal.to_str().unwrap()).unwrap();
+        assert_eq!(announce.as_deref(), Some(installed.id()));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn an_overdue_refit_is_answered_and_can_no_longer_write() {
+        let d = dir("overdue");
+        let mut r = session(&d);
+        let cal = d.join("cal.yaml");
+        let before = std::fs::read_to_string(&cal).unwrap();
+        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
+        assert!(r.refit_overdue(59.0).is_none());
+        let (id, reply) = r.refit_overdue(61.0).unwrap();
+        assert!(id == 1 && !reply.success && reply.message.contains("refit_timeout_s"));
+        // A new refit is accepted at once; the old job, ending late, writes nothing.
+        let next = r.refit_job(2, "now".into(), 62.0).unwrap();
+        let (serial, late) = (job.serial, job.run());
+        assert!(matches!(late, Err(RefitFailure::TimedOut { .. })));
+        assert!(r.refit_done(serial, late).is_none());
+        assert_eq!(std::fs::read_to_string(&cal).unwrap(), before);
+        let (serial, result) = (next.serial, next.run());
+        let (id, reply, _) = r.refit_done(serial, result).unwrap();
+        assert!(id == 2 && reply.success, "{}", reply.message);
         let _ = std::fs::remove_dir_all(&d);
     }
 }
