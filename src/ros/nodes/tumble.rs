@@ -744,6 +744,21 @@ fn ready_line(base: &NodeBase, recorder: &Recorder<RmwRequestId>) -> String {
 
 type RefitDone = (u64, Result<Installed, RefitFailure>);
 
+/// An ended refit: its new id announced (when it installed), then the reply.
+fn announce_refit(
+    base: &NodeBase,
+    updated: &ros2_client::Publisher<String>,
+    server: &ros2_client::Server<TriggerRequest, TriggerResponse>,
+    (id, reply, announce): (RmwRequestId, TriggerResponse, Option<String>),
+) {
+    if let Some(new_id) = announce
+        && let Err(e) = updated.publish(new_id.clone())
+    {
+        base.log(LogLevel::Error, &format!("cannot announce {new_id}: {e:?}"));
+    }
+    dds::reply(server, id, reply);
+}
+
 /// Off the loop: recording and the other services go on meanwhile. A thread
 /// of its own, not tokio's blocking pool, so that stopping the node never
 /// waits for it (the runtime waits for its blocking tasks when it drops).
@@ -813,11 +828,9 @@ async fn run(
             }
             done = refit_rx.recv().fuse() => {
                 let Some((serial, result)) = done else { continue };
-                let Some((id, reply, announce)) = recorder.refit_done(serial, result) else { continue };
-                if let Some(new_id) = announce && let Err(e) = updated_pub.publish(new_id.clone()) {
-                    base.log(LogLevel::Error, &format!("cannot announce {new_id}: {e:?}"));
+                if let Some(done) = recorder.refit_done(serial, result) {
+                    announce_refit(&base, &updated_pub, &refit_srv, done);
                 }
-                dds::reply(&refit_srv, id, reply);
             }
             request = clear_s.select_next_some() => {
                 let Ok((id, _)) = request else { continue };
