@@ -202,3 +202,81 @@ fn tiltcal_correct_refuses_a_sample_whose_correction_is_not_finite() {
         assert!(!out.exists(), "no output is written");
     }
 }
+
+#[test]
+fn deep_or_huge_calibrations_and_plans_are_refused_before_parsing() {
+    let d = dir("bounded_inputs");
+    let raw = d.join("raw.csv");
+    std::fs::write(&raw, "ax,ay,az\n0,0,-9.8\n").unwrap();
+    let deep = d.join("deep.yaml");
+    std::fs::write(
+        &deep,
+        format!(
+            "format_version: {}1{}\n",
+            "[".repeat(20_000),
+            "]".repeat(20_000)
+        ),
+    )
+    .unwrap();
+    let huge = d.join("huge.yaml");
+    std::fs::write(&huge, format!("tool_serial: {}\n", "x".repeat(5 << 20))).unwrap();
+    for (cal, needle) in [
+        (&deep, "nested deeper than the limit of 64"),
+        (&huge, "beyond the limit of 4194304 bytes"),
+    ] {
+        let started = std::time::Instant::now();
+        let (code, err) = bounded(
+            &[
+                "correct",
+                "--calibration",
+                cal.to_str().unwrap(),
+                "--input",
+                raw.to_str().unwrap(),
+                "--output",
+                d.join("out.csv").to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(1), "{err}");
+        assert!(
+            err.contains(cal.to_str().unwrap()) && err.contains(needle),
+            "{err}"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(2),
+            "{:?}",
+            started.elapsed()
+        );
+    }
+    // Plans whose expansion is too large are refused before anything is made.
+    let plans = [
+        (
+            "samples_per_station: 1000000000\nfit:\n  - {name: a, inclinations_deg: [1], toolfaces_deg: [0]}\ntest:\n  - {name: b, inclinations_deg: [1], toolfaces_deg: [0]}\n",
+            "samples_per_station",
+        ),
+        (
+            "samples_per_station: 8\nfit:\n  - name: a\n    inclinations_deg: {from: 0, to: 179.9982, step: 0.0018}\n    toolfaces_deg: {from: 0, to: 359.9964, step: 0.0036}\ntest:\n  - {name: b, inclinations_deg: [1], toolfaces_deg: [0]}\n",
+            "exceed the limit of 1000000 stations",
+        ),
+    ];
+    for (k, (text, needle)) in plans.iter().enumerate() {
+        let plan = d.join(format!("plan{k}.yaml"));
+        std::fs::write(&plan, text).unwrap();
+        let out = d.join(format!("sim{k}"));
+        let (code, err) = bounded(
+            &[
+                "simulate",
+                "--plan",
+                plan.to_str().unwrap(),
+                "--output-dir",
+                out.to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(1), "{err}");
+        assert!(err.contains(needle), "`{needle}` not in {err}");
+        assert!(!out.exists(), "no output directory is left behind");
+    }
+}

@@ -472,8 +472,10 @@ fn kill_9_during_the_calibration_write_leaves_a_whole_file() {
     let r = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/refit", "timeout_s": 60, "resend_s": 60}));
     assert_eq!(r["success"], json!(false), "{r}");
     let m = r["message"].as_str().unwrap();
+    // The report is written first (then the calibration), so its path is
+    // the one that fails.
     assert!(
-        m.contains("/proc/tiltcal/cal.yaml") && m.contains("os error"),
+        m.contains("not installed") && m.contains("/proc/tiltcal/cal.") && m.contains("os error"),
         "{m}"
     );
     assert_eq!(std::fs::read(&cal_path).unwrap(), before);

@@ -32,7 +32,16 @@ pub fn write_atomic(
 }
 
 pub fn load_plan(path: &Path) -> Result<Plan, AppError> {
-    let text = std::fs::read_to_string(path).map_err(AppError::read(path))?;
+    let text = match crate::io::limits::read_bounded(path, crate::io::limits::MAX_PLAN_BYTES) {
+        Ok(text) => text,
+        Err(crate::io::limits::LimitError::Io(e)) => return Err(AppError::read(path)(e)),
+        Err(source) => {
+            return Err(AppError::Plan(crate::io::plan::PlanError::Limit {
+                path: display(path),
+                source,
+            }));
+        }
+    };
     Ok(Plan::from_yaml(&display(path), &text)?)
 }
 

@@ -344,13 +344,15 @@ pub mod limits {
     pub const BAND_PARAMS: f64 = 10.0;
     /// Largest stage RMS, g.
     pub const STAGE_RMS_G: f64 = 1.0;
+    /// Longest string (a serial number, a note).
+    pub const MAX_STRING_CHARS: usize = 4096;
     /// The self-check: unit gravity, read through the inverse of EF+PF and
     /// corrected by every stage, comes back within this of itself (g).
     pub const SPHERE_G: f64 = 0.01;
 }
 
-/// Every number of the record, reports included, is finite: the error names
-/// the key path of the first that is not.
+/// Every number of the record, reports included, is finite, and every string
+/// within its limit: the error names the key path of the first that is not.
 fn all_finite(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     fn walk(v: &serde_yaml::Value, key: &str) -> Result<(), InvalidRecord> {
         use serde_yaml::Value;
@@ -358,6 +360,14 @@ fn all_finite(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             Value::Number(n) if !n.as_f64().is_some_and(f64::is_finite) => {
                 Err(invalid(key, format!("{n} is not a finite number")))
             }
+            Value::String(s) if s.chars().count() > limits::MAX_STRING_CHARS => Err(invalid(
+                key,
+                format!(
+                    "a string of {} characters, beyond the limit of {}",
+                    s.chars().count(),
+                    limits::MAX_STRING_CHARS
+                ),
+            )),
             Value::Sequence(items) => items
                 .iter()
                 .enumerate()

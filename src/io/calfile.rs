@@ -9,6 +9,8 @@
 
 use crate::core::calibration::{Calibration, InvalidRecord};
 use crate::core::record::{CalibrationRecord, FORMAT_VERSION, LEGACY_FORMAT_VERSION};
+use crate::io::limits::{self, LimitError};
+use std::path::Path;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -20,6 +22,8 @@ pub enum CalibrationFileError {
     },
     #[error("{path}: {message}")]
     Syntax { path: String, message: String },
+    #[error("{path}: {source}")]
+    Limit { path: String, source: LimitError },
     #[error("{path}: key `{key}`: {reason}")]
     Invalid {
         path: String,
@@ -220,6 +224,17 @@ fn invalid(path: &str, e: InvalidRecord) -> CalibrationFileError {
 
 /// Parses, checks the version and the id, and validates. `path` is for messages.
 pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileError> {
+    let limit = |source| CalibrationFileError::Limit {
+        path: path.into(),
+        source,
+    };
+    if text.len() as u64 > limits::MAX_CALIBRATION_BYTES {
+        return Err(limit(LimitError::TooLarge {
+            bytes: text.len() as u64,
+            limit: limits::MAX_CALIBRATION_BYTES,
+        }));
+    }
+    limits::check_yaml_depth(text).map_err(limit)?;
     let version: Option<u32> = serde_yaml::from_str::<serde_yaml::Value>(text)
         .ok()
         .and_then(|v| v.get("format_version").and_then(|v| v.as_u64()))
@@ -257,9 +272,20 @@ pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileE
 }
 
 pub fn load(path: &str) -> Result<Calibration, CalibrationFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
-        path: path.into(),
-        source,
-    })?;
+    let text = match limits::read_bounded(Path::new(path), limits::MAX_CALIBRATION_BYTES) {
+        Ok(text) => text,
+        Err(LimitError::Io(source)) => {
+            return Err(CalibrationFileError::Io {
+                path: path.into(),
+                source,
+            });
+        }
+        Err(source) => {
+            return Err(CalibrationFileError::Limit {
+                path: path.into(),
+                source,
+            });
+        }
+    };
     from_yaml(path, &text)
 }

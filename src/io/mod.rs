@@ -5,4 +5,5 @@ pub mod calfile;
 pub mod csvio;
 pub mod files;
 pub mod journal;
+pub mod limits;
 pub mod plan;

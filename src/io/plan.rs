@@ -12,6 +12,11 @@ pub enum PlanError {
         path: String,
         source: serde_yaml::Error,
     },
+    #[error("{path}: {source}")]
+    Limit {
+        path: String,
+        source: crate::io::limits::LimitError,
+    },
     #[error("{path}: {key}: {reason}")]
     Invalid {
         path: String,
@@ -50,7 +55,20 @@ pub enum Angles {
     Range { from: f64, to: f64, step: f64 },
 }
 
+/// Largest plan: stations per section, samples per station, samples per section.
+pub const MAX_STATIONS: usize = 1_000_000;
+pub const MAX_SAMPLES_PER_STATION: usize = 10_000;
+pub const MAX_SAMPLES: usize = 20_000_000;
+
 impl Angles {
+    /// How many angles, without making them (a range is checked first).
+    fn count(&self) -> usize {
+        match self {
+            Angles::List(v) => v.len(),
+            Angles::Range { from, to, step } => ((to - from) / step + 1e-9).floor() as usize + 1,
+        }
+    }
+
     fn values(&self) -> Vec<f64> {
         match self {
             Angles::List(v) => v.clone(),
@@ -103,6 +121,17 @@ pub struct Plan {
 
 impl Plan {
     pub fn from_yaml(path: &str, text: &str) -> Result<Self, PlanError> {
+        let limit = |source| PlanError::Limit {
+            path: path.into(),
+            source,
+        };
+        if text.len() as u64 > crate::io::limits::MAX_PLAN_BYTES {
+            return Err(limit(crate::io::limits::LimitError::TooLarge {
+                bytes: text.len() as u64,
+                limit: crate::io::limits::MAX_PLAN_BYTES,
+            }));
+        }
+        crate::io::limits::check_yaml_depth(text).map_err(limit)?;
         let plan: Plan = serde_yaml::from_str(text).map_err(|source| PlanError::Yaml {
             path: path.to_string(),
             source,
@@ -117,10 +146,13 @@ impl Plan {
             key,
             reason,
         };
-        if self.samples_per_station == 0 {
+        if !(1..=MAX_SAMPLES_PER_STATION).contains(&self.samples_per_station) {
             return Err(invalid(
                 "samples_per_station".into(),
-                "must be at least 1".into(),
+                format!(
+                    "{} is outside [1, {MAX_SAMPLES_PER_STATION}]",
+                    self.samples_per_station
+                ),
             ));
         }
         for (section, sweeps) in [("fit", &self.fit), ("test", &self.test)] {
@@ -142,6 +174,23 @@ impl Plan {
                 {
                     return Err(invalid(key, format!("inclination {i}° outside [0, 180]")));
                 }
+            }
+        }
+        // Counted before anything is expanded: a plan too large is refused
+        // with the number, not an allocation failure.
+        for (section, sweeps) in [("fit", &self.fit), ("test", &self.test)] {
+            let stations: u128 = sweeps
+                .iter()
+                .map(|s| s.inclinations_deg.count() as u128 * s.toolfaces_deg.count() as u128)
+                .sum();
+            let samples = stations * self.samples_per_station as u128;
+            if stations > MAX_STATIONS as u128 || samples > MAX_SAMPLES as u128 {
+                return Err(invalid(
+                    section.into(),
+                    format!(
+                        "{stations} stations ({samples} samples) exceed the limit of {MAX_STATIONS} stations and {MAX_SAMPLES} samples"
+                    ),
+                ));
             }
         }
         Ok(())

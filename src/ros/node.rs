@@ -105,7 +105,14 @@ impl<S: NodeParams> Startup<S> {
             println!("{}", help.text(table));
             std::process::exit(0);
         }
-        let read = |p: &str| std::fs::read_to_string(p);
+        // A params file is bounded like a plan, in size and in nesting.
+        let read = |p: &str| {
+            use crate::io::limits;
+            let text = limits::read_bounded(std::path::Path::new(p), limits::MAX_PLAN_BYTES)
+                .map_err(std::io::Error::other)?;
+            limits::check_yaml_depth(&text).map_err(std::io::Error::other)?;
+            Ok(text)
+        };
         Self::parse(help.name, &args, |k| std::env::var(k).ok(), read, table).unwrap_or_else(|e| {
             eprintln!("{}: error: {e}", help.name);
             eprintln!("{}: see {} --help", help.name, help.name);

@@ -56,6 +56,9 @@ impl ParamError {
     }
 }
 
+/// Longest string parameter (a path's PATH_MAX).
+pub const MAX_STRING_CHARS: usize = 4096;
+
 /// A Rust type that a parameter can hold.
 pub trait ParamType: Clone + 'static {
     fn to_value(&self) -> ParamValue;
@@ -180,6 +183,15 @@ impl<S: 'static> Param<S> {
                 });
             }
         };
+        if let ParamValue::String(s) = &value
+            && s.chars().count() > MAX_STRING_CHARS
+        {
+            return Err(ParamError::Invalid(format!(
+                "`{}` is a string of {} characters, beyond the limit of {MAX_STRING_CHARS}",
+                self.name,
+                s.chars().count()
+            )));
+        }
         let number = match &value {
             ParamValue::Double(d) => Some(*d),
             ParamValue::Integer(i) => Some(*i as f64),
