@@ -280,3 +280,79 @@ fn deep_or_huge_calibrations_and_plans_are_refused_before_parsing() {
         assert!(!out.exists(), "no output directory is left behind");
     }
 }
+
+#[test]
+fn an_output_that_is_an_input_is_refused_and_a_linked_output_keeps_its_link() {
+    let d = simulated("outputs");
+    let fit = d.join("fit.csv");
+    let before = std::fs::read(&fit).unwrap();
+    let (code, err) = bounded(
+        &[
+            "fit",
+            "--input",
+            fit.to_str().unwrap(),
+            "--output",
+            fit.to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+        &d,
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("is the input"), "{err}");
+    assert_eq!(
+        std::fs::read(&fit).unwrap(),
+        before,
+        "the input is untouched"
+    );
+    // The same through a link, and through another spelling of the path.
+    let alias = d.join("alias.csv");
+    std::os::unix::fs::symlink("fit.csv", &alias).unwrap();
+    let dotted = format!("{}/./fit.csv", d.display());
+    for out in [alias.to_str().unwrap(), dotted.as_str()] {
+        let (code, err) = bounded(
+            &["fit", "--input", fit.to_str().unwrap(), "--output", out],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(2), "{out}: {err}");
+    }
+    assert_eq!(std::fs::read(&fit).unwrap(), before);
+    // An output that is a link to a new file: written through, the link kept.
+    let link = d.join("cal-link.yaml");
+    std::os::unix::fs::symlink("cal-real.yaml", &link).unwrap();
+    let (code, err) = bounded(
+        &[
+            "fit",
+            "--input",
+            fit.to_str().unwrap(),
+            "--output",
+            link.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+        &d,
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    tiltcal::io::calfile::load(d.join("cal-real.yaml").to_str().unwrap()).unwrap();
+    // correct: the output may not be the calibration either.
+    let cal = d.join("cal-real.yaml");
+    let (code, err) = bounded(
+        &[
+            "correct",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--input",
+            d.join("test.csv").to_str().unwrap(),
+            "--output",
+            link.to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+        &d,
+    );
+    assert_eq!(code, Some(2), "{err}");
+}

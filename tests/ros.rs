@@ -347,6 +347,13 @@ fn start_up_errors_name_the_file_and_the_key() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no_such_param"));
     let o = run(&["positional"]);
     assert_eq!(o.status.code(), Some(2));
+    let o = run(&["--ros-args", "-r", "imu/data_raw:=/bad topic//x"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a malformed remap is a bad command line"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/bad topic//x"));
     let o = run(&["--ros-args", "-p", "gravity_tolerance:=abc"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("gravity_tolerance"));

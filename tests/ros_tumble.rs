@@ -232,7 +232,24 @@ fn record_refit_and_the_running_corrector_picks_it_up() {
 fn bad_requests_are_refused_with_the_reason() {
     let dir = tmp("bad");
     let (cal_path, _) = calibration(&dir, "cal.yaml", 22);
-    let _tumble = start_tumble(133, &dir, &cal_path);
+    let tumble = start_tumble(133, &dir, &cal_path);
+    // A second recorder on the same journal is refused, naming the holder.
+    let second = std::process::Command::new(TUMBLE)
+        .args([
+            "--ros-args",
+            "-p",
+            &format!("journal_dir:={}", dir.join("sessions").display()),
+        ])
+        .env("ROS_DOMAIN_ID", "133")
+        .output()
+        .unwrap();
+    assert_eq!(second.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&second.stderr)
+            .contains(&format!("in use by process {}", tumble.pid())),
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
     let mut peer = Peer::start(133);
     let refit = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/refit", "timeout_s": 20, "resend_s": 20}));
     assert_eq!(refit["success"], json!(false));

@@ -225,7 +225,7 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("tiltcal: error: {e}");
-            1
+            e.exit_code()
         }
     }
 }

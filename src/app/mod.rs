@@ -55,6 +55,9 @@ pub enum AppError {
     NotFinite { path: PathBuf, line: u64 },
     #[error("the simulated sensor's truth: {0}")]
     Truth(serde_yaml::Error),
+    /// An output that would overwrite an input: a bad command line.
+    #[error("--output {} is the input {}: choose another output", output.display(), input.display())]
+    OutputIsInput { output: PathBuf, input: PathBuf },
     /// A check the command was asked to make did not pass.
     #[error("{0}")]
     Check(String),
@@ -69,6 +72,14 @@ pub enum AppError {
 }
 
 impl AppError {
+    /// The exit status: 2 for a bad command line (as clap's), 1 otherwise.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            AppError::OutputIsInput { .. } => 2,
+            _ => 1,
+        }
+    }
+
     pub fn read(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> AppError + '_ {
         move |source| AppError::Read {
             path: path.to_path_buf(),

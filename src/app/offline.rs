@@ -31,6 +31,34 @@ pub fn write_atomic(
     })
 }
 
+/// Refuses an output that is one of the inputs (the same file, also through
+/// a link), before anything is read or written.
+pub fn distinct_output(output: &Path, inputs: &[&Path]) -> Result<(), AppError> {
+    let resolved = |p: &Path| {
+        let p = crate::io::files::resolve_links(p).unwrap_or_else(|_| p.to_path_buf());
+        match (p.parent(), p.file_name()) {
+            (Some(dir), Some(name)) => std::fs::canonicalize(if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            })
+            .map(|d| d.join(name))
+            .unwrap_or(p),
+            _ => p,
+        }
+    };
+    let out = resolved(output);
+    for input in inputs {
+        if resolved(input) == out {
+            return Err(AppError::OutputIsInput {
+                output: output.to_path_buf(),
+                input: input.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
 pub fn load_plan(path: &Path) -> Result<Plan, AppError> {
     let text = match crate::io::limits::read_bounded(path, crate::io::limits::MAX_PLAN_BYTES) {
         Ok(text) => text,
@@ -82,6 +110,7 @@ pub fn fit(
     output: &Path,
     tool_serial: Option<String>,
 ) -> Result<Calibration, AppError> {
+    distinct_output(output, &[input])?;
     let rows = read_fit(input)?;
     eprintln!(
         "tiltcal: fitting {} rows from {}",
@@ -147,6 +176,7 @@ pub fn correct(
     stage: Stage,
     variant: Option<BalanceVariant>,
 ) -> Result<(), AppError> {
+    distinct_output(output, &[calibration, input])?;
     let cal = load_calibration(calibration)?;
     let file = std::fs::File::open(input).map_err(AppError::read(input))?;
     let samples = csvio::read_accel_lines(&display(input), file)?;
@@ -232,6 +262,11 @@ pub fn report(
     fit: Option<&Path>,
     output: &Path,
 ) -> Result<(), AppError> {
+    let inputs: Vec<&Path> = [Some(calibration), Some(input), fit]
+        .into_iter()
+        .flatten()
+        .collect();
+    distinct_output(output, &inputs)?;
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
     let fit_rows = fit.map(read_fit).transpose()?;

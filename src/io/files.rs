@@ -5,10 +5,31 @@
 use std::io::Write;
 use std::path::Path;
 
+/// The file a path finally names: a symbolic link is followed (to a target
+/// that may not exist yet), so that writing through it replaces the target
+/// and keeps the link.
+pub fn resolve_links(path: &Path) -> std::io::Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if target.is_relative() => dir.join(target),
+                    _ => target,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(std::io::Error::other("too many levels of symbolic links"))
+}
+
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
+    let path = &resolve_links(path)?;
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -58,6 +79,17 @@ mod tests {
         assert!(err.is_err());
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "two");
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        // Through a symbolic link: the target is replaced, the link stays.
+        let link = dir.join("link.txt");
+        std::os::unix::fs::symlink("a.txt", &link).unwrap();
+        write_atomic(&link, |w| w.write_all(b"three")).unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "three");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -34,6 +34,11 @@ pub enum JournalError {
         path: String,
         source: std::io::Error,
     },
+    #[error(
+        "{}: the journal directory is in use by process {pid} (another tiltcal_tumble?); one recorder per journal",
+        dir.display()
+    )]
+    Locked { dir: PathBuf, pid: u32 },
     #[error("{path}:{line}: {reason}")]
     Corrupt {
         path: String,
@@ -356,6 +361,61 @@ impl Journal {
         }
         self.stations.push(station);
         Ok(())
+    }
+}
+
+/// A journal directory held by one recorder: the file `.lock` in it, with
+/// the holder's PID. A lock whose process is gone (a kill -9) is taken over;
+/// dropping the lock removes it.
+#[derive(Debug)]
+pub struct JournalLock {
+    path: PathBuf,
+}
+
+impl JournalLock {
+    pub fn acquire(dir: &Path) -> Result<JournalLock, JournalError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let path = dir.join(".lock");
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(format!("{}\n", std::process::id()).as_bytes())
+                        .and_then(|_| f.sync_all())
+                        .map_err(io(&path))?;
+                    return Ok(JournalLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| t.trim().parse::<u32>().ok());
+                    match holder {
+                        Some(pid) if Path::new(&format!("/proc/{pid}")).exists() => {
+                            return Err(JournalError::Locked {
+                                dir: dir.to_path_buf(),
+                                pid,
+                            });
+                        }
+                        // Its holder is gone: a stale lock, taken over.
+                        _ => std::fs::remove_file(&path).map_err(io(&path))?,
+                    }
+                }
+                Err(e) => return Err(io(&path)(e)),
+            }
+        }
+        Err(JournalError::Locked {
+            dir: dir.to_path_buf(),
+            pid: 0,
+        })
+    }
+}
+
+impl Drop for JournalLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
     }
 }
 

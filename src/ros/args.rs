@@ -268,6 +268,17 @@ fn valid_token(s: &str) -> bool {
         && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// A topic or service name as ROS 2 allows it: tokens of letters, digits
+/// and `_` (not starting with a digit) joined by single `/`, optionally
+/// absolute or private (`~/`).
+fn valid_name(s: &str) -> bool {
+    let body = s
+        .strip_prefix("~/")
+        .or_else(|| s.strip_prefix('/'))
+        .unwrap_or(s);
+    s != "~" && !body.is_empty() && body.split('/').all(valid_token)
+}
+
 /// What the command line holds, before names are resolved.
 struct Scanned {
     files: Vec<String>,
@@ -327,6 +338,15 @@ fn scan(args: &[String]) -> Result<Scanned, ArgsError> {
                         flag: arg.clone(),
                         value: v.clone(),
                         reason: "empty name".into(),
+                    });
+                }
+                let names_ok = valid_name(from) && valid_name(to);
+                if !from.starts_with("__") && !names_ok {
+                    return Err(ArgsError::Malformed {
+                        flag: arg.clone(),
+                        value: v.clone(),
+                        reason: "a name is tokens of letters, digits and _ joined by single /"
+                            .into(),
                     });
                 }
                 raw_remaps.push((only, from.to_string(), to.to_string()));
@@ -618,6 +638,23 @@ mod tests {
         assert!(e.to_string().contains("absolute"), "{e}");
         let e = RosArgs::parse(&args("--ros-args --log-level loud"), "x", no_files).unwrap_err();
         assert!(e.to_string().contains("loud"), "{e}");
+        // A remap to a name DDS cannot take is a bad command line, not a start-up error.
+        for bad in [
+            "imu/data_raw:=/bad//x",
+            "imu/data_raw:=/2d",
+            "imu:=/a/",
+            "a b:=c",
+        ] {
+            let a = vec!["--ros-args".to_string(), "-r".into(), bad.into()];
+            let e = RosArgs::parse(&a, "x", no_files).unwrap_err();
+            assert!(matches!(e, ArgsError::Malformed { .. }), "{bad}: {e}");
+        }
+        let fine = vec![
+            "--ros-args".to_string(),
+            "-r".into(),
+            "~/reload:=/stand/reload".into(),
+        ];
+        assert!(RosArgs::parse(&fine, "x", no_files).is_ok());
     }
 
     #[test]

@@ -12,7 +12,7 @@ use crate::core::refit::{self, RefitError, RefitGates};
 use crate::core::stations::TestRow;
 use crate::eval::evaluate::evaluate;
 use crate::io::calfile::{self, CalibrationFileError};
-use crate::io::journal::{self, Journal, JournalError};
+use crate::io::journal::{self, Journal, JournalError, JournalLock};
 use crate::ros::args::LogLevel;
 use crate::ros::dds;
 use crate::ros::msgs::*;
@@ -330,6 +330,8 @@ pub struct Recorder<Id> {
     table: ParamTable<TumbleSettings>,
     settings: TumbleSettings,
     journal_dir: PathBuf,
+    /// One recorder per journal directory.
+    _lock: JournalLock,
     session: u32,
     journal: Journal,
     /// The station being recorded: who asked, the state, the request's key.
@@ -348,12 +350,14 @@ impl<Id> Recorder<Id> {
     /// Resumes the newest session in `journal_dir` (or starts the first).
     pub fn open(settings: TumbleSettings) -> Result<Self, JournalError> {
         let journal_dir = PathBuf::from(&settings.journal_dir);
+        let lock = JournalLock::acquire(&journal_dir)?;
         let session = journal::newest_session(&journal_dir);
         let (journal, warnings) = Journal::open(&journal::session_path(&journal_dir, session))?;
         Ok(Self {
             table: ParamTable::default(),
             settings,
             journal_dir,
+            _lock: lock,
             session,
             journal,
             recording: None,
@@ -914,8 +918,18 @@ mod tests {
             "{}",
             done.message
         );
+        // One recorder per journal directory, with the holder named.
+        let e = Recorder::<u32>::open(settings(&d))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains(&format!("process {}", std::process::id())),
+            "{e}"
+        );
         // Journaled before the reply: a new recorder on the same directory has it,
         // and answers the same request from the journal without recording.
+        drop(r);
         let mut again = Recorder::<u32>::open(settings(&d)).unwrap();
         assert_eq!(again.journal().stations.len(), 1);
         let (_, repeat) = again.record(9, "a1".into(), &request(), 0.0).unwrap();
@@ -925,6 +939,10 @@ mod tests {
         assert!(again.clear().success);
         assert_eq!(again.session(), 2);
         assert_eq!(journal::sessions(&d.join("sessions")), vec![1, 2]);
+        // A lock left by a process that is gone (a kill -9) is taken over.
+        drop(again);
+        std::fs::write(d.join("sessions/.lock"), "4194304999\n").unwrap();
+        assert!(Recorder::<u32>::open(settings(&d)).is_ok());
         let _ = std::fs::remove_dir_all(&d);
     }
 
