@@ -550,3 +550,40 @@ fn an_absurd_journal_refuses_the_refit_at_once_and_sigterm_ends_the_node() {
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+#[test]
+fn requests_replayed_after_a_kill_are_answered_from_the_log_not_run_again() {
+    let dir = tmp("replayed");
+    let (cal_path, _) = calibration(&dir, "cal.yaml", 24);
+    let sessions = dir.join("sessions");
+    let mut peer = Peer::start(135);
+    // No stand yet: the station fails with "no data arriving".
+    let mut tumble = start_tumble(135, &dir, &cal_path);
+    let reply = record(&mut peer, 40.0, 10.0, 30.0);
+    assert_eq!(reply["success"], json!(false), "{reply}");
+    // Three clears, each followed by a kill -9 and a restart: the same
+    // client's reliable history reaches every new recorder (RustDDS readers
+    // take it on matching); before the request log, sessions went 2 → 13.
+    for round in 0..3 {
+        let clear = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/clear", "timeout_s": 20, "resend_s": 20}));
+        assert_eq!(clear["success"], json!(true), "round {round}: {clear}");
+        tumble.kill9().expect("killed");
+        tumble = start_tumble(135, &dir, &cal_path);
+        // Time for the history to arrive and be answered.
+        std::thread::sleep(Duration::from_secs(2));
+    }
+    assert_eq!(journal::sessions(&sessions), vec![1, 2, 3, 4]);
+    // With a stand now, the replayed station request is still not recorded.
+    let _sim = start_sim(135, 9);
+    std::thread::sleep(Duration::from_secs(3));
+    for n in journal::sessions(&sessions) {
+        let text = std::fs::read_to_string(journal::session_path(&sessions, n)).unwrap();
+        let recovered = journal::parse("s", &text).unwrap();
+        assert!(
+            recovered.stations.is_empty(),
+            "session {n}: {:?}",
+            recovered.stations
+        );
+    }
+    drop(tumble);
+}

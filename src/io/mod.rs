@@ -7,3 +7,4 @@ pub mod files;
 pub mod journal;
 pub mod limits;
 pub mod plan;
+pub mod requests;

@@ -13,6 +13,7 @@ use crate::core::stations::TestRow;
 use crate::eval::evaluate::evaluate;
 use crate::io::calfile::{self, CalibrationFileError};
 use crate::io::journal::{self, Journal, JournalError, JournalLock};
+use crate::io::requests::{Logged, Outcome, RequestLog, Service};
 use crate::ros::args::LogLevel;
 use crate::ros::dds;
 use crate::ros::msgs::*;
@@ -320,10 +321,35 @@ fn trigger(success: bool, message: impl Into<String>) -> TriggerResponse {
 /// A refit running off the loop.
 struct RefitUnderWay<Id> {
     id: Id,
+    key: String,
     started: f64,
     serial: u64,
     control: std::sync::Arc<RefitControl>,
 }
+
+fn station_reply(o: &Outcome) -> RecordStationResponse {
+    RecordStationResponse {
+        success: o.success,
+        message: o.message.clone(),
+        station_id: o.station,
+        mean: o.mean,
+        spread: o.spread,
+        count: o.count,
+    }
+}
+
+fn station_outcome(r: &RecordStationResponse) -> Outcome {
+    Outcome {
+        success: r.success,
+        message: r.message.clone(),
+        station: r.station_id,
+        count: r.count,
+        mean: r.mean,
+        spread: r.spread,
+    }
+}
+
+const INTERRUPTED: &str = "refused: this request was under way when the recorder stopped; it is not run again (send a new request)";
 
 /// The recorder node without DDS. `Id` identifies a request to reply to.
 pub struct Recorder<Id> {
@@ -332,6 +358,8 @@ pub struct Recorder<Id> {
     journal_dir: PathBuf,
     /// One recorder per journal directory.
     _lock: JournalLock,
+    /// Every request and its outcome, so that none runs twice.
+    requests: RequestLog,
     session: u32,
     journal: Journal,
     /// The station being recorded: who asked, the state, the request's key.
@@ -351,13 +379,22 @@ impl<Id> Recorder<Id> {
     pub fn open(settings: TumbleSettings) -> Result<Self, JournalError> {
         let journal_dir = PathBuf::from(&settings.journal_dir);
         let lock = JournalLock::acquire(&journal_dir)?;
-        let session = journal::newest_session(&journal_dir);
-        let (journal, warnings) = Journal::open(&journal::session_path(&journal_dir, session))?;
+        let (requests, mut warnings) = RequestLog::open(&journal_dir)?;
+        // A logged clear whose session file a crash kept from being made
+        // still counts: the log is what the replies said.
+        let session = requests
+            .sessions_started()
+            .chain([journal::newest_session(&journal_dir)])
+            .max()
+            .unwrap_or(1);
+        let (journal, more) = Journal::open(&journal::session_path(&journal_dir, session))?;
+        warnings.extend(more);
         Ok(Self {
             table: ParamTable::default(),
             settings,
             journal_dir,
             _lock: lock,
+            requests,
             session,
             journal,
             recording: None,
@@ -408,8 +445,16 @@ impl<Id> Recorder<Id> {
         now: f64,
     ) -> Option<(Id, RecordStationResponse)> {
         // The same request delivered again (a client's resend, or a reliable
-        // writer's history after our restart): answer it from the journal, or
-        // let the recording under way answer it.
+        // writer's history after our restart): answered from the request log,
+        // from the journal (a station recorded before the log existed), or by
+        // the recording under way.
+        match self.requests.get(&key) {
+            Some(Logged::Done(_, o)) => return Some((id, station_reply(o))),
+            Some(Logged::Interrupted(_)) if self.recording.as_ref().is_none_or(|r| r.2 != key) => {
+                return Some((id, refused(INTERRUPTED.into())));
+            }
+            _ => {}
+        }
         if let Some(done) = self.journal.stations.iter().find(|s| s.request == key) {
             let response = RecordStationResponse {
                 success: true,
@@ -426,7 +471,7 @@ impl<Id> Recorder<Id> {
         }
         if self.recording.is_some() {
             let reply = refused("refused: another station is being recorded".into());
-            return Some((id, reply));
+            return Some((id, self.answered(&key, Service::RecordStation, reply)));
         }
         let request = StationRequest {
             inclination: req.inclination,
@@ -446,11 +491,64 @@ impl<Id> Recorder<Id> {
                         "the stand reports it has not settled".into(),
                     ));
                 }
+                if let Err(e) = self.requests.started(&key, Service::RecordStation) {
+                    let reply = refused(format!("refused: the request log cannot be written: {e}"));
+                    return Some((id, reply));
+                }
                 let rec = Recording::start(plan, &self.settings.recorder, now);
                 self.recording = Some((id, rec, key));
                 None
             }
-            Err(reason) => Some((id, refused(format!("refused: {reason}")))),
+            Err(reason) => {
+                let reply = refused(format!("refused: {reason}"));
+                Some((id, self.answered(&key, Service::RecordStation, reply)))
+            }
+        }
+    }
+
+    /// Logs a station request's outcome (synced) before its reply.
+    fn answered(
+        &mut self,
+        key: &str,
+        service: Service,
+        reply: RecordStationResponse,
+    ) -> RecordStationResponse {
+        if let Err(e) = self.requests.done(key, service, station_outcome(&reply)) {
+            self.problem = Some(format!("request log write failed: {e}"));
+            self.log
+                .push((LogLevel::Error, format!("request log write failed: {e}")));
+        }
+        reply
+    }
+
+    /// Logs a trigger request's outcome (synced) before its reply.
+    fn answered_trigger(
+        &mut self,
+        key: &str,
+        service: Service,
+        reply: TriggerResponse,
+        session: u32,
+    ) -> TriggerResponse {
+        let outcome = Outcome {
+            success: reply.success,
+            message: reply.message.clone(),
+            station: session,
+            ..Outcome::default()
+        };
+        if let Err(e) = self.requests.done(key, service, outcome) {
+            self.problem = Some(format!("request log write failed: {e}"));
+            self.log
+                .push((LogLevel::Error, format!("request log write failed: {e}")));
+        }
+        reply
+    }
+
+    /// A trigger request already logged: its reply, or the refusal of one
+    /// that was interrupted.
+    fn logged_trigger(&self, key: &str) -> Option<TriggerResponse> {
+        match self.requests.get(key)? {
+            Logged::Done(_, o) => Some(trigger(o.success, o.message.clone())),
+            Logged::Interrupted(_) => Some(trigger(false, INTERRUPTED)),
         }
     }
 
@@ -463,7 +561,8 @@ impl<Id> Recorder<Id> {
             Err(reason) => {
                 self.log
                     .push((LogLevel::Warn, format!("station not recorded: {reason}")));
-                return Some((id, refused(format!("not recorded: {reason}"))));
+                let reply = refused(format!("not recorded: {reason}"));
+                return Some((id, self.answered(&key, Service::RecordStation, reply)));
             }
             Ok(recorded) => recorded,
         };
@@ -473,7 +572,7 @@ impl<Id> Recorder<Id> {
             toolface_deg: rec.plan.toolface_deg,
             samples: recorded.averaged.clone(),
             spread: recorded.spread,
-            request: key,
+            request: key.clone(),
         };
         let (mean, station_id) = (station.mean(), station.id);
         // Synced to disk before the reply: an acknowledged station survives a crash.
@@ -496,23 +595,40 @@ impl<Id> Recorder<Id> {
                 refused(format!("not recorded: journal write failed: {e}"))
             }
         };
-        Some((id, response))
+        Some((id, self.answered(&key, Service::RecordStation, response)))
     }
 
     /// A refit request: the job to run off the loop, or the refusal.
     pub fn refit_job(
         &mut self,
         id: Id,
+        key: String,
         created: String,
         now: f64,
     ) -> Result<RefitJob, (Id, TriggerResponse)> {
+        if let Some(reply) = self.logged_trigger(&key) {
+            return Err((id, reply));
+        }
+        if self.refit.as_ref().is_some_and(|r| r.key == key) {
+            // The same request again while it runs: its own reply will come.
+            return Err((id, trigger(false, "refused: this refit is running")));
+        }
         if self.refit.is_some() {
-            return Err((id, trigger(false, "refused: a refit is running")));
+            let reply = trigger(false, "refused: a refit is running");
+            return Err((id, self.answered_trigger(&key, Service::Refit, reply, 0)));
+        }
+        if let Err(e) = self.requests.started(&key, Service::Refit) {
+            let reply = trigger(
+                false,
+                format!("refused: the request log cannot be written: {e}"),
+            );
+            return Err((id, reply));
         }
         self.refits += 1;
         let control = std::sync::Arc::new(RefitControl::default());
         self.refit = Some(RefitUnderWay {
             id,
+            key,
             started: now,
             serial: self.refits,
             control: control.clone(),
@@ -565,8 +681,9 @@ impl<Id> Recorder<Id> {
             ));
             return None;
         }
-        let id = self.refit.take()?.id;
+        let RefitUnderWay { id, key, .. } = self.refit.take()?;
         let (response, announce) = self.refit_outcome(result);
+        let response = self.answered_trigger(&key, Service::Refit, response, 0);
         Some((id, response, announce))
     }
 
@@ -578,8 +695,9 @@ impl<Id> Recorder<Id> {
         if now - r.started < limit || !r.control.cancel() {
             return None;
         }
-        let id = self.refit.take()?.id;
+        let RefitUnderWay { id, key, .. } = self.refit.take()?;
         let (response, _) = self.refit_outcome(Err(RefitFailure::TimedOut { seconds: limit }));
+        let response = self.answered_trigger(&key, Service::Refit, response, 0);
         Some((id, response))
     }
 
@@ -609,24 +727,47 @@ impl<Id> Recorder<Id> {
     }
 
     /// Closes the session and starts the next; old sessions are kept.
-    pub fn clear(&mut self) -> TriggerResponse {
-        let response = if self.recording.is_some() {
-            trigger(false, "refused: a station is being recorded")
-        } else {
-            let next = journal::newest_session(&self.journal_dir).max(self.session) + 1;
-            match Journal::open(&journal::session_path(&self.journal_dir, next)) {
-                Ok((j, _)) => {
-                    let m = format!(
-                        "session {} closed with {} stations (kept at {}); session {next} started",
-                        self.session,
-                        self.journal.stations.len(),
-                        self.journal.path().display()
-                    );
-                    self.journal = j;
-                    self.session = next;
-                    trigger(true, m)
-                }
-                Err(e) => trigger(false, format!("cannot start a new session: {e}")),
+    ///
+    /// The log's outcome is the commit point: it is written (naming the new
+    /// session) before the session file is made, and a restart makes the file
+    /// of a logged clear that a crash kept from being made.
+    pub fn clear(&mut self, key: &str) -> TriggerResponse {
+        if let Some(reply) = self.logged_trigger(key) {
+            return reply;
+        }
+        if self.recording.is_some() {
+            let reply = trigger(false, "refused: a station is being recorded");
+            return self.answered_trigger(key, Service::Clear, reply, 0);
+        }
+        let next = journal::newest_session(&self.journal_dir).max(self.session) + 1;
+        let path = journal::session_path(&self.journal_dir, next);
+        let m = format!(
+            "session {} closed with {} stations (kept at {}); session {next} started",
+            self.session,
+            self.journal.stations.len(),
+            self.journal.path().display()
+        );
+        let logged = self.requests.started(key, Service::Clear).and_then(|_| {
+            self.requests.done(
+                key,
+                Service::Clear,
+                Outcome {
+                    success: true,
+                    message: m.clone(),
+                    station: next,
+                    ..Outcome::default()
+                },
+            )
+        });
+        let response = match logged.and_then(|_| Journal::open(&path)) {
+            Ok((j, _)) => {
+                self.journal = j;
+                self.session = next;
+                trigger(true, m)
+            }
+            Err(e) => {
+                self.problem = Some(format!("cannot start a new session: {e}"));
+                trigger(false, format!("cannot start a new session: {e}"))
             }
         };
         self.log.push((LogLevel::Info, response.message.clone()));
@@ -635,8 +776,9 @@ impl<Id> Recorder<Id> {
 
     /// The node is stopping: the station under way is answered, not recorded.
     pub fn stop(&mut self) -> Option<(Id, RecordStationResponse)> {
-        let (id, _, _) = self.recording.take()?;
-        Some((id, refused("not recorded: the node is stopping".into())))
+        let (id, _, key) = self.recording.take()?;
+        let reply = refused("not recorded: the node is stopping".into());
+        Some((id, self.answered(&key, Service::RecordStation, reply)))
     }
 
     pub fn health(&self) -> Status {
@@ -696,9 +838,16 @@ pub fn main() {
     run_or_exit(HELP.name, run(startup, table, recorder));
 }
 
-/// A stable key for a request: its writer and sequence number.
+/// A stable key for a request: its writer's GID bytes and its sequence
+/// number, hashed (not a Debug text, which a library may change).
 fn request_key(id: &RmwRequestId) -> String {
-    journal::key(&format!("{:?}/{}", id.writer_gid, id.sequence_number))
+    let gid: String = id
+        .writer_gid
+        .as_bytes()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    journal::key(&format!("{gid}:{}", id.sequence_number))
 }
 
 fn now_rfc3339() -> String {
@@ -825,7 +974,7 @@ async fn run(
             }
             request = refit_s.select_next_some() => {
                 let Ok((id, _)) = request else { continue };
-                match recorder.refit_job(id, now_rfc3339(), base.now()) {
+                match recorder.refit_job(id, request_key(&id), now_rfc3339(), base.now()) {
                     Err((id, reply)) => dds::reply(&refit_srv, id, reply),
                     Ok(job) => spawn_refit(job, refit_tx.clone()),
                 }
@@ -838,7 +987,7 @@ async fn run(
             }
             request = clear_s.select_next_some() => {
                 let Ok((id, _)) = request else { continue };
-                dds::reply(&clear, id, recorder.clear());
+                dds::reply(&clear, id, recorder.clear(&request_key(&id)));
             }
             event = events.next().fuse() => match event {
                 BaseEvent::Stop(why) => break why,
@@ -933,10 +1082,13 @@ mod tests {
         let mut again = Recorder::<u32>::open(settings(&d)).unwrap();
         assert_eq!(again.journal().stations.len(), 1);
         let (_, repeat) = again.record(9, "a1".into(), &request(), 0.0).unwrap();
-        assert!(repeat.success && repeat.message.contains("already recorded"));
+        assert!(
+            repeat.success && repeat.message == done.message,
+            "the journaled reply"
+        );
         assert_eq!(repeat.station_id, done.station_id);
         // Clear starts the next session and keeps the old one.
-        assert!(again.clear().success);
+        assert!(again.clear("c1").success);
         assert_eq!(again.session(), 2);
         assert_eq!(journal::sessions(&d.join("sessions")), vec![1, 2]);
         // A lock left by a process that is gone (a kill -9) is taken over.
@@ -970,8 +1122,8 @@ mod tests {
         assert!(r.journal().stations.is_empty());
         // A refit of an empty session is refused by its gate, and a second
         // refit while one runs is refused.
-        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
-        let (id, busy) = r.refit_job(2, "now".into(), 0.0).unwrap_err();
+        let job = r.refit_job(1, "f1".into(), "now".into(), 0.0).unwrap();
+        let (id, busy) = r.refit_job(2, "f2".into(), "now".into(), 0.0).unwrap_err();
         assert!(id == 2 && busy.message.contains("running"));
         let (serial, result) = (job.serial, job.run());
         let (id, reply, announce) = r.refit_done(serial, result).unwrap();
@@ -1015,7 +1167,7 @@ mod tests {
         let before = std::fs::read_to_string(&cal).unwrap();
         // The report's path is taken by a directory.
         std::fs::create_dir_all(cal.with_extension("report.html")).unwrap();
-        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
+        let job = r.refit_job(1, "f3".into(), "now".into(), 0.0).unwrap();
         let (serial, result) = (job.serial, job.run());
         let (_, reply, announce) = r.refit_done(serial, result).unwrap();
         assert!(
@@ -1031,7 +1183,7 @@ mod tests {
         );
         // With the path free, the same refit installs and says so.
         std::fs::remove_dir_all(cal.with_extension("report.html")).unwrap();
-        let job = r.refit_job(2, "now".into(), 1.0).unwrap();
+        let job = r.refit_job(2, "f4".into(), "now".into(), 1.0).unwrap();
         let (serial, result) = (job.serial, job.run());
         let (_, reply, announce) = r.refit_done(serial, result).unwrap();
         assert!(reply.success, "{}", reply.message);
@@ -1046,12 +1198,12 @@ mod tests {
         let mut r = session(&d);
         let cal = d.join("cal.yaml");
         let before = std::fs::read_to_string(&cal).unwrap();
-        let job = r.refit_job(1, "now".into(), 0.0).unwrap();
+        let job = r.refit_job(1, "f5".into(), "now".into(), 0.0).unwrap();
         assert!(r.refit_overdue(59.0).is_none());
         let (id, reply) = r.refit_overdue(61.0).unwrap();
         assert!(id == 1 && !reply.success && reply.message.contains("refit_timeout_s"));
         // A new refit is accepted at once; the old job, ending late, writes nothing.
-        let next = r.refit_job(2, "now".into(), 62.0).unwrap();
+        let next = r.refit_job(2, "f6".into(), "now".into(), 62.0).unwrap();
         let (serial, late) = (job.serial, job.run());
         assert!(matches!(late, Err(RefitFailure::TimedOut { .. })));
         assert!(r.refit_done(serial, late).is_none());
@@ -1059,6 +1211,54 @@ mod tests {
         let (serial, result) = (next.serial, next.run());
         let (id, reply, _) = r.refit_done(serial, result).unwrap();
         assert!(id == 2 && reply.success, "{}", reply.message);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn no_request_runs_twice_across_restarts() {
+        let d = dir("replay");
+        let mut r = Recorder::<u32>::open(settings(&d)).unwrap();
+        // A failure is answered again as it was, and records nothing.
+        assert!(r.record(1, "f0".into(), &request(), 0.0).is_none());
+        let (_, failed) = (0..200).find_map(|k| r.poll(k as f64 * 0.02)).unwrap();
+        assert!(!failed.success && failed.message.contains("no data arriving"));
+        // A request under way when the recorder stops (a kill -9: dropped
+        // without `stop`) is refused after the restart, not recorded.
+        assert!(r.record(2, "f1".into(), &request(), 10.0).is_none());
+        let clear = r.clear("c0");
+        assert!(!clear.success, "not while recording: {}", clear.message);
+        drop(r);
+        let mut r = Recorder::<u32>::open(settings(&d)).unwrap();
+        let (_, again) = r.record(3, "f0".into(), &request(), 0.0).unwrap();
+        assert_eq!(again, failed);
+        let (_, interrupted) = r.record(4, "f1".into(), &request(), 0.0).unwrap();
+        assert!(!interrupted.success && interrupted.message.contains("not run again"));
+        assert!(r.journal().stations.is_empty());
+        // A clear replayed after a restart starts no second session; its
+        // refusal (while recording) stays a refusal.
+        let first = r.clear("c1");
+        assert!(first.success);
+        drop(r);
+        let mut r = Recorder::<u32>::open(settings(&d)).unwrap();
+        assert_eq!(r.clear("c1"), first);
+        assert_eq!(r.clear("c0"), clear);
+        assert_eq!(journal::sessions(&d.join("sessions")), vec![1, 2]);
+        assert_eq!(r.session(), 2);
+        // A refit answered is answered again, not run.
+        let job = r.refit_job(5, "r0".into(), "now".into(), 0.0).unwrap();
+        let (serial, result) = (job.serial, job.run());
+        let (_, reply, _) = r.refit_done(serial, result).unwrap();
+        drop(r);
+        let mut r = Recorder::<u32>::open(settings(&d)).unwrap();
+        let (_, replayed) = r.refit_job(6, "r0".into(), "now".into(), 0.0).unwrap_err();
+        assert_eq!(replayed, reply);
+        // A logged clear whose session file a crash kept from being made
+        // (the log is the commit point): the restart makes it.
+        std::fs::remove_file(journal::session_path(&d.join("sessions"), 2)).unwrap();
+        drop(r);
+        let r = Recorder::<u32>::open(settings(&d)).unwrap();
+        assert_eq!(r.session(), 2);
+        assert!(journal::session_path(&d.join("sessions"), 2).exists());
         let _ = std::fs::remove_dir_all(&d);
     }
 }
