@@ -193,7 +193,19 @@ fn command_line_names_reach_the_peer() {
 
 #[test]
 fn hot_reload_switches_between_two_samples_and_loses_none() {
-    let dir = tmp("reload");
+    switch_mid_stream(113, "reload", false);
+}
+
+#[test]
+fn a_calibration_file_set_as_a_parameter_is_read_off_the_loop_and_loses_none() {
+    switch_mid_stream(116, "param", true);
+}
+
+/// A 1 kHz stream, and mid-stream a new calibration: by `~/reload` of the
+/// replaced file, or by setting `calibration_file` to the other file. Every
+/// sample arrives, corrected wholly by the old or the new calibration.
+fn switch_mid_stream(domain: u16, name: &str, by_parameter: bool) {
+    let dir = tmp(name);
     let (cal_a, samples) = calibration(&dir, "active.yaml", 13);
     let (cal_b, _) = calibration(&dir, "next.yaml", 14);
     let id_a = calfile::load(cal_a.to_str().unwrap()).unwrap();
@@ -202,16 +214,21 @@ fn hot_reload_switches_between_two_samples_and_loses_none() {
     let cal_arg = format!("calibration_file:={}", cal_a.display());
     let mut args = reliable_input();
     args.extend(["-p", &cal_arg]);
-    let _node = start_node(NODE, 113, "rmw_cyclonedds_cpp", &args);
-    let mut listener = Peer::start(113);
+    let _node = start_node(NODE, domain, "rmw_cyclonedds_cpp", &args);
+    let mut listener = Peer::start(domain);
     listener.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
     let n = 3000;
     let burst: Vec<[f64; 3]> = samples.iter().cycle().take(n).copied().collect();
     let swap = {
         let (cal_a, cal_b) = (cal_a.clone(), cal_b.clone());
         std::thread::spawn(move || {
-            let mut caller = Peer::start(113);
+            let mut caller = Peer::start(domain);
             std::thread::sleep(Duration::from_millis(1500));
+            if by_parameter {
+                let set = caller.call(json!({"cmd": "set_parameters", "node": "/tiltcal_correct", "timeout_s": 20,
+                    "parameters": [{"name": "calibration_file", "type": 4, "string": cal_b.to_str().unwrap()}]}));
+                return json!({"success": set["results"][0]["successful"], "reply": set});
+            }
             // Replace the file atomically, then ask for the reload mid-stream.
             let staged = cal_a.with_extension("staged");
             std::fs::copy(&cal_b, &staged).unwrap();
@@ -219,7 +236,7 @@ fn hot_reload_switches_between_two_samples_and_loses_none() {
             caller.call(json!({"cmd": "call_trigger", "service": "/tiltcal_correct/reload", "timeout_s": 20}))
         })
     };
-    let mut publisher = Peer::start(113);
+    let mut publisher = Peer::start(domain);
     stream(&mut publisher, "/imu/data_raw", &burst, 1000.0, 0);
     let reload = swap.join().unwrap();
     assert_eq!(reload["success"], json!(true), "{reload}");

@@ -411,14 +411,23 @@ fn result(outcome: Result<(), ParamError>) -> raw::SetParametersResult {
     }
 }
 
-/// Stages every change on a copy, validates it, and applies it at once.
-fn set_all<C: Configurable>(host: &mut C, params: &[raw::Parameter]) -> Result<(), ParamError> {
+/// The settings that `params` would make, checked (type, range, read-only,
+/// the node's cross-checks) but not applied, and the names they change.
+pub fn propose<C: Configurable>(
+    host: &C,
+    params: &[raw::Parameter],
+) -> Result<(Vec<String>, C::Settings), ParamError> {
     let mut proposed = host.settings().clone();
     for p in params {
         host.table().stage(&mut proposed, p)?;
     }
     proposed.validate()?;
-    let changed: Vec<String> = params.iter().map(|p| p.name.clone()).collect();
+    Ok((params.iter().map(|p| p.name.clone()).collect(), proposed))
+}
+
+/// Stages every change on a copy, validates it, and applies it at once.
+fn set_all<C: Configurable>(host: &mut C, params: &[raw::Parameter]) -> Result<(), ParamError> {
+    let (changed, proposed) = propose(host, params)?;
     host.apply(&changed, proposed)
 }
 

@@ -5,12 +5,14 @@
 
 use crate::core::calibration::Calibration;
 use crate::core::live::{InvalidSample, LiveCorrector, LiveSettings};
-use crate::io::calfile::{self, CalibrationFileError};
+use crate::io::calfile;
 use crate::ros::args::LogLevel;
 use crate::ros::dds;
 use crate::ros::msgs::*;
 use crate::ros::node::{BaseEvent, NodeBase, NodeError, NodeHelp, Startup, Status, run_or_exit};
-use crate::ros::params::{Configurable, NodeParams, Param, ParamError, ParamTable, input_qos};
+use crate::ros::params::{
+    self, Configurable, NodeParams, Param, ParamCall, ParamError, ParamTable, input_qos,
+};
 use futures::{FutureExt, StreamExt};
 use ros2_client::RmwRequestId;
 use std::sync::Arc;
@@ -112,10 +114,70 @@ impl CorrectSettings {
 }
 
 /// Who asked for a calibration load, so that its result goes back to them.
-#[derive(Debug, Clone, PartialEq)]
 pub enum LoadOrigin<Id> {
     Service(Id),
     Announcement(String),
+    /// A parameter call that sets `calibration_file`: answered once the file
+    /// has been read off the loop.
+    Parameters(Id, ParamCall),
+}
+
+/// What a finished load asks of the node.
+pub enum LoadReply<Id> {
+    None,
+    Trigger(Id, TriggerResponse),
+    /// Serve this parameter call now: its file is staged.
+    Parameters(Id, ParamCall),
+}
+
+/// Calibration loads, one at a time, in the order asked; a request for a
+/// file whose load is queued and not yet started joins that load (one read
+/// serves them all). A load under way is not joined: the file may have
+/// changed since it was opened.
+pub struct LoadQueue<O> {
+    in_flight: Option<(String, Vec<O>)>,
+    queued: std::collections::VecDeque<(String, Vec<O>)>,
+}
+
+impl<O> Default for LoadQueue<O> {
+    fn default() -> Self {
+        Self {
+            in_flight: None,
+            queued: Default::default(),
+        }
+    }
+}
+
+impl<O> LoadQueue<O> {
+    /// Asks for `path`; returns the path to start reading now, if any.
+    pub fn ask(&mut self, path: String, origin: O) -> Option<String> {
+        if self.in_flight.is_none() {
+            self.in_flight = Some((path.clone(), vec![origin]));
+            return Some(path);
+        }
+        match self.queued.iter_mut().find(|(p, _)| *p == path) {
+            Some((_, origins)) => origins.push(origin),
+            None => self.queued.push_back((path, vec![origin])),
+        }
+        None
+    }
+
+    /// The load under way has finished: who asked for it, and the next path
+    /// to start reading, if any.
+    pub fn finished(&mut self) -> (Vec<O>, Option<String>) {
+        let done = self.in_flight.take().map(|(_, o)| o).unwrap_or_default();
+        self.in_flight = self.queued.pop_front();
+        let next = self.in_flight.as_ref().map(|(p, _)| p.clone());
+        (done, next)
+    }
+
+    pub fn len(&self) -> usize {
+        self.queued.len() + usize::from(self.in_flight.is_some())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// What one sample gave.
@@ -139,6 +201,8 @@ pub struct Corrector {
     invalid_since: u64,
     /// Log lines for the node to write, drained after each event.
     log: Vec<(LogLevel, String)>,
+    /// A calibration read off the loop for the parameter call being served.
+    staged: Option<Result<Calibration, String>>,
 }
 
 fn seconds_since_rfc3339(created: &str) -> Option<f64> {
@@ -159,6 +223,7 @@ impl Corrector {
             invalid_logged_at: None,
             invalid_since: 0,
             log: Vec::new(),
+            staged: None,
         }
     }
 
@@ -236,13 +301,33 @@ impl Corrector {
         &self.settings.calibration_file
     }
 
-    /// A load has finished: swap on success (between two samples), keep the
-    /// old on failure. Returns the reply for a service caller.
+    /// The file a parameter call would load, when it sets `calibration_file`
+    /// and is otherwise valid: it is then read off the loop and the call
+    /// answered after (`loaded`). None: serve the call now.
+    pub fn wants_load(&self, call: &ParamCall) -> Option<String> {
+        let (ParamCall::Set(r) | ParamCall::SetAtomically(r)) = call else {
+            return None;
+        };
+        let file = r.parameter.iter().find(|p| p.name == "calibration_file")?;
+        let checked = match call {
+            ParamCall::SetAtomically(_) => params::propose(self, &r.parameter),
+            _ => params::propose(self, std::slice::from_ref(file)),
+        };
+        checked.ok().map(|(_, s)| s.calibration_file)
+    }
+
+    /// A load has finished for `origin`: a service or an announcement swaps
+    /// on success (between two samples) and keeps the old on failure; a
+    /// parameter call gets the file staged, to be served now.
     pub fn loaded<Id>(
         &mut self,
         origin: LoadOrigin<Id>,
-        result: Result<Calibration, CalibrationFileError>,
-    ) -> Option<(Id, TriggerResponse)> {
+        result: &Result<Calibration, String>,
+    ) -> LoadReply<Id> {
+        if let LoadOrigin::Parameters(id, call) = origin {
+            self.staged = Some(result.clone());
+            return LoadReply::Parameters(id, call);
+        }
         let (success, message) = match result {
             Ok(cal) => {
                 let old = self.live.calibration().id().to_string();
@@ -255,7 +340,7 @@ impl Corrector {
                         format!("announced calibration {announced}, but the file holds {new}"),
                     ));
                 }
-                self.live.replace(Arc::new(cal), self.now);
+                self.live.replace(Arc::new(cal.clone()), self.now);
                 let m = format!("calibration {new} active (was {old})");
                 self.log.push((LogLevel::Info, m.clone()));
                 (true, m)
@@ -270,8 +355,8 @@ impl Corrector {
             }
         };
         match origin {
-            LoadOrigin::Service(id) => Some((id, TriggerResponse { success, message })),
-            LoadOrigin::Announcement(_) => None,
+            LoadOrigin::Service(id) => LoadReply::Trigger(id, TriggerResponse { success, message }),
+            _ => LoadReply::None,
         }
     }
 
@@ -302,10 +387,16 @@ impl Configurable for Corrector {
     }
 
     fn apply(&mut self, changed: &[String], proposed: CorrectSettings) -> Result<(), ParamError> {
-        // A new file is loaded and validated before anything changes.
+        // A new file is loaded and validated before anything changes: the
+        // node reads it off the loop and stages it (`wants_load`, `loaded`);
+        // called without, the load happens here.
         let calibration = if changed.iter().any(|c| c == "calibration_file") {
             let path = &proposed.calibration_file;
-            let cal = calfile::load(path).map_err(|e| ParamError::Invalid(e.to_string()))?;
+            let loaded = match self.staged.take() {
+                Some(staged) => staged,
+                None => calfile::load(path).map_err(|e| e.to_string()),
+            };
+            let cal = loaded.map_err(ParamError::Invalid)?;
             self.log.push((
                 LogLevel::Info,
                 format!("calibration {} from {path}", cal.id()),
@@ -342,22 +433,20 @@ pub fn main() {
     run_or_exit(HELP.name, run(startup, table, calibration));
 }
 
-type Loaded = (
-    LoadOrigin<RmwRequestId>,
-    Result<Calibration, CalibrationFileError>,
-);
+type Loaded = Result<Calibration, String>;
 
 /// Reads and validates calibrations off the sample loop, so no sample waits
-/// for the disk; one worker, so loads finish in the order they were asked for.
+/// for the disk. The node hands it one path at a time (`LoadQueue`).
 fn load_worker() -> (
-    std::sync::mpsc::Sender<(LoadOrigin<RmwRequestId>, String)>,
+    std::sync::mpsc::Sender<String>,
     tokio::sync::mpsc::UnboundedReceiver<Loaded>,
 ) {
     let (done_tx, done_rx) = tokio::sync::mpsc::unbounded_channel::<Loaded>();
-    let (work_tx, work_rx) = std::sync::mpsc::channel::<(LoadOrigin<RmwRequestId>, String)>();
+    let (work_tx, work_rx) = std::sync::mpsc::channel::<String>();
     std::thread::spawn(move || {
-        for (origin, path) in work_rx {
-            if done_tx.send((origin, calfile::load(&path))).is_err() {
+        for path in work_rx {
+            let result = calfile::load(&path).map_err(|e| e.to_string());
+            if done_tx.send(result).is_err() {
                 break;
             }
         }
@@ -400,6 +489,17 @@ fn publish(w: &Wiring, base: &NodeBase, out: SampleOutcome) {
     }
 }
 
+fn ready_line(base: &NodeBase, corrector: &Corrector) -> String {
+    format!(
+        "ready: {} -> {}, calibration {} from {}, services under the {:?} mapping",
+        base.args.resolve("imu/data_raw"),
+        base.args.resolve("attitude"),
+        corrector.live.calibration().id(),
+        corrector.calibration_file(),
+        base.mapping
+    )
+}
+
 async fn run(
     startup: Startup<CorrectSettings>,
     table: ParamTable<CorrectSettings>,
@@ -408,18 +508,14 @@ async fn run(
     let mut base = NodeBase::start(&startup, &table)?;
     let w = wire(&mut base, &startup.settings)?;
     let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
-    base.log(
-        LogLevel::Info,
-        &format!(
-            "ready: {} -> {}, calibration {} from {}, services under the {:?} mapping",
-            base.args.resolve("imu/data_raw"),
-            base.args.resolve("attitude"),
-            corrector.live.calibration().id(),
-            corrector.calibration_file(),
-            base.mapping
-        ),
-    );
+    base.log(LogLevel::Info, &ready_line(&base, &corrector));
     let (load_tx, mut load_rx) = load_worker();
+    let mut loads = LoadQueue::<LoadOrigin<RmwRequestId>>::default();
+    let ask = |loads: &mut LoadQueue<_>, path: String, origin| {
+        if let Some(start) = loads.ask(path, origin) {
+            let _ = load_tx.send(start);
+        }
+    };
     let mut events = base.events()?;
     let mut imu_stream = Box::pin(w.imu.async_stream());
     let mut updated_stream = Box::pin(w.updated.async_stream());
@@ -441,25 +537,37 @@ async fn run(
             }
             request = reload_stream.select_next_some() => {
                 if let Ok((id, _)) = request {
-                    let _ = load_tx.send((LoadOrigin::Service(id), corrector.calibration_file().to_string()));
+                    ask(&mut loads, corrector.calibration_file().to_string(), LoadOrigin::Service(id));
                 }
             }
             announcement = updated_stream.select_next_some() => {
                 if let Ok((id, _)) = announcement {
                     base.log(LogLevel::Info, &format!("calibration/updated announces {id}"));
-                    let _ = load_tx.send((LoadOrigin::Announcement(id), corrector.calibration_file().to_string()));
+                    let origin = LoadOrigin::Announcement(id);
+                    ask(&mut loads, corrector.calibration_file().to_string(), origin);
                 }
             }
             loaded = load_rx.recv().fuse() => {
-                let Some((origin, result)) = loaded else { continue };
+                let Some(result) = loaded else { continue };
                 corrector.set_time(base.now());
-                if let Some((id, response)) = corrector.loaded(origin, result) {
-                    dds::reply(&w.reload, id, response);
+                let (origins, next) = loads.finished();
+                if let Some(path) = next {
+                    let _ = load_tx.send(path);
+                }
+                for origin in origins {
+                    match corrector.loaded(origin, &result) {
+                        LoadReply::Trigger(id, response) => dds::reply(&w.reload, id, response),
+                        LoadReply::Parameters(id, call) => base.serve_params(&mut corrector, id, call),
+                        LoadReply::None => {}
+                    }
                 }
             }
             event = events.next().fuse() => match (corrector.set_time(base.now()), event).1 {
                 BaseEvent::Stop(why) => break why,
-                BaseEvent::Param(id, call) => base.serve_params(&mut corrector, id, call),
+                BaseEvent::Param(id, call) => match corrector.wants_load(&call) {
+                    Some(path) => ask(&mut loads, path, LoadOrigin::Parameters(id, call)),
+                    None => base.serve_params(&mut corrector, id, call),
+                },
                 BaseEvent::Diagnostics => base.publish_status(corrector.health()),
             },
         }
@@ -529,17 +637,20 @@ mod tests {
     fn loads_swap_on_success_and_keep_the_old_on_failure() {
         let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
         let old = c.live.calibration().id().to_string();
-        let bad = calfile::from_yaml("bad.yaml", "format_version: 2\nid: x\n");
-        let (id, reply) = c.loaded(LoadOrigin::Service(7u32), bad).unwrap();
+        let bad =
+            calfile::from_yaml("bad.yaml", "format_version: 2\nid: x\n").map_err(|e| e.to_string());
+        let LoadReply::Trigger(id, reply) = c.loaded(LoadOrigin::Service(7u32), &bad) else {
+            panic!()
+        };
         assert_eq!(id, 7);
         assert!(!reply.success && reply.message.contains("bad.yaml"));
         assert_eq!(c.live.calibration().id(), old);
         let new = identity(2e-5);
         let new_id = new.id().to_string();
-        assert!(
-            c.loaded(LoadOrigin::<u32>::Announcement("other".into()), Ok(new))
-                .is_none()
-        );
+        assert!(matches!(
+            c.loaded(LoadOrigin::<u32>::Announcement("other".into()), &Ok(new)),
+            LoadReply::None
+        ));
         assert_eq!(c.live.calibration().id(), new_id);
         let log = c.drain_log();
         assert!(
@@ -587,5 +698,80 @@ mod tests {
         };
         assert!(r.result.successful);
         assert!((c.live.settings.near_vertical - 2f64.to_radians()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn loads_run_one_at_a_time_and_queued_duplicates_share_one_read() {
+        let mut q = LoadQueue::<u32>::default();
+        assert_eq!(q.ask("a.yaml".into(), 1), Some("a.yaml".into()));
+        // The same file while its load is under way: a read of its own after.
+        assert_eq!(q.ask("a.yaml".into(), 2), None);
+        assert_eq!(q.ask("b.yaml".into(), 3), None);
+        // Queued and not started: joins.
+        assert_eq!(q.ask("a.yaml".into(), 4), None);
+        assert_eq!(q.len(), 3);
+        assert_eq!(q.finished(), (vec![1], Some("a.yaml".into())));
+        assert_eq!(q.finished(), (vec![2, 4], Some("b.yaml".into())));
+        assert_eq!(q.finished(), (vec![3], None));
+        assert!(q.is_empty());
+    }
+
+    #[test]
+    fn a_calibration_file_set_as_a_parameter_is_read_off_the_loop_then_applied() {
+        use crate::ros::params::{ParamAnswer, answer};
+        use ros2_client::ParameterValue;
+        use ros2_client::parameters::raw;
+        let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
+        let call = |path: &str| {
+            ParamCall::SetAtomically(ros2_client::rcl_interfaces::SetParametersRequest {
+                parameter: vec![
+                    raw::Parameter {
+                        name: "near_vertical_deg".into(),
+                        value: ParameterValue::Double(3.0).into(),
+                    },
+                    raw::Parameter {
+                        name: "calibration_file".into(),
+                        value: ParameterValue::String(path.into()).into(),
+                    },
+                ],
+            })
+        };
+        // The node asks first: the file is to be read off the loop.
+        assert_eq!(c.wants_load(&call("new.yaml")).as_deref(), Some("new.yaml"));
+        // An invalid call is answered at once (here: a value out of range).
+        let bad = ParamCall::Set(ros2_client::rcl_interfaces::SetParametersRequest {
+            parameter: vec![raw::Parameter {
+                name: "calibration_file".into(),
+                value: ParameterValue::Double(1.0).into(),
+            }],
+        });
+        assert_eq!(c.wants_load(&bad), None);
+        // The read failed: the call is answered with the reason, nothing changes.
+        let failed: Result<Calibration, String> = Err("new.yaml: cannot read".into());
+        let LoadReply::Parameters(_, staged) =
+            c.loaded(LoadOrigin::Parameters(1u32, call("new.yaml")), &failed)
+        else {
+            panic!()
+        };
+        let ParamAnswer::SetAtomically(r) = answer(&mut c, staged) else {
+            panic!()
+        };
+        assert!(!r.result.successful && r.result.reason.contains("cannot read"));
+        assert!((c.live.settings.near_vertical - 0.5f64.to_radians()).abs() < 1e-15);
+        // The read succeeded: both parameters and the calibration take effect.
+        let new = identity(3e-5);
+        let new_id = new.id().to_string();
+        let LoadReply::Parameters(_, staged) =
+            c.loaded(LoadOrigin::Parameters(2u32, call("new.yaml")), &Ok(new))
+        else {
+            panic!()
+        };
+        let ParamAnswer::SetAtomically(r) = answer(&mut c, staged) else {
+            panic!()
+        };
+        assert!(r.result.successful, "{}", r.result.reason);
+        assert_eq!(c.live.calibration().id(), new_id);
+        assert_eq!(c.calibration_file(), "new.yaml");
+        assert!((c.live.settings.near_vertical - 3f64.to_radians()).abs() < 1e-15);
     }
 }
