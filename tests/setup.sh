@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Installs what the tests need, every time it is missing: Debian's Fast DDS
-# (libfastrtps-dev, fastddsgen, g++) for the Fast DDS peer, and a venv with
+# (libfastrtps-dev, fastddsgen, g++) for the Fast DDS peer, iproute2 and
+# tcpdump for the cross-host test (network namespaces), and a venv with
 # the cyclonedds Python package for the Cyclone DDS peer. Idempotent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need=()
-for p in libfastrtps-dev fastddsgen g++; do
+for p in libfastrtps-dev fastddsgen g++ iproute2 tcpdump; do
     dpkg -s "$p" >/dev/null 2>&1 || need+=("$p")
 done
 if [ ${#need[@]} -gt 0 ]; then

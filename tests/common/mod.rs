@@ -158,7 +158,12 @@ pub struct Peer {
 
 impl Peer {
     pub fn start(domain: u16) -> Peer {
-        let mut cmd = Command::new(python());
+        Self::start_with(&mut Command::new(python()), domain)
+    }
+
+    /// The peer run by `cmd` (python, or a wrapper such as `ip netns exec`
+    /// that ends in python), with the peer's script and domain appended.
+    pub fn start_with(cmd: &mut Command, domain: u16) -> Peer {
         cmd.arg(format!("{ROOT}/tests/peers/cyclone_peer.py"))
             .args(["--domain", &domain.to_string()])
             .stdin(Stdio::piped())

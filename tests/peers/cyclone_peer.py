@@ -41,9 +41,22 @@ CYCLONE_XML = (
 
 
 def _install_cyclone_config():
+    # A cross-host test runs the peer in a network namespace of its own, on
+    # a veth pair: it names the pair's addresses (never another interface).
+    xml = CYCLONE_XML
+    address = os.environ.get("TILTCAL_CYCLONE_ADDRESS")
+    peer = os.environ.get("TILTCAL_CYCLONE_PEER")
+    if address:
+        xml = xml.replace('address="127.0.0.1"/></Interfaces>', 'address="%s"/></Interfaces>' % address)
+        if peer:
+            xml = xml.replace('<Peer address="127.0.0.1"/>', '<Peer address="%s"/>' % peer)
+        else:
+            # Discovery by multicast on that interface alone, as DDS does by default.
+            xml = xml.replace('<AllowMulticast>false</AllowMulticast>', '<AllowMulticast>true</AllowMulticast>')
+            xml = xml.replace('<Peers><Peer address="127.0.0.1"/></Peers>', '')
     fd, path = tempfile.mkstemp(prefix="tiltcal-cyclone-", suffix=".xml")
     with os.fdopen(fd, "w") as f:
-        f.write(CYCLONE_XML)
+        f.write(xml)
     os.environ["CYCLONEDDS_URI"] = "file://" + path
     return path
 
