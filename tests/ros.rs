@@ -377,3 +377,33 @@ fn start_up_errors_name_the_file_and_the_key() {
     let o = run(&["--help"]);
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("calibration_file"));
 }
+
+#[test]
+fn two_correctors_of_one_name_are_warned_about_in_diagnostics() {
+    let dir = tmp("twins");
+    let (cal_path, _) = calibration(&dir, "cal.yaml", 17);
+    let cal_arg = format!("calibration_file:={}", cal_path.display());
+    let _first = start_node(NODE, 117, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
+    let _second = start_node(NODE, 117, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
+    let mut peer = Peer::start(117);
+    peer.call(json!({"cmd": "subscribe_diagnostics"}));
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut seen = None;
+    while Instant::now() < deadline && seen.is_none() {
+        let reply = peer.call(json!({"cmd": "collect_diagnostics", "count": 1, "timeout_s": 2}));
+        seen = reply["diagnostics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d["status"][0].clone())
+            .find(|st| st["values"]["duplicate_node_name"] == json!("1"));
+    }
+    let status = seen.expect("a diagnostics message naming the duplicate");
+    assert!(status["level"].as_u64().unwrap() >= 1, "{status}");
+    assert!(
+        status["message"]
+            .as_str()
+            .unwrap()
+            .contains("other node(s) named /tiltcal_correct")
+    );
+}

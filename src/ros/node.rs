@@ -167,6 +167,8 @@ pub struct NodeBase {
     params: ParameterServices,
     diagnostics: Publisher<DiagnosticArray>,
     started: Instant,
+    /// Participants seen with a node of our full name.
+    twins: std::cell::RefCell<std::collections::BTreeSet<String>>,
 }
 
 /// One of the arms every node's loop shares.
@@ -180,17 +182,27 @@ pub enum BaseEvent {
 
 /// The shared arms' sources, borrowed from the node.
 pub struct BaseEvents<'a> {
+    base: &'a NodeBase,
     shutdown: futures::future::Fuse<futures::future::LocalBoxFuture<'static, &'static str>>,
     params: futures::stream::Fuse<futures::stream::LocalBoxStream<'a, (RmwRequestId, ParamCall)>>,
     tick: tokio::time::Interval,
+    /// Other participants' ROS 2 nodes, to notice one with our own name.
+    peers: futures::stream::Fuse<futures::stream::LocalBoxStream<'static, ros2_client::NodeEvent>>,
 }
 
 impl BaseEvents<'_> {
     pub async fn next(&mut self) -> BaseEvent {
-        futures::select! {
-            why = &mut self.shutdown => BaseEvent::Stop(why),
-            (id, call) = self.params.select_next_some() => BaseEvent::Param(id, call),
-            _ = self.tick.tick().fuse() => BaseEvent::Diagnostics,
+        loop {
+            futures::select! {
+                why = &mut self.shutdown => return BaseEvent::Stop(why),
+                (id, call) = self.params.select_next_some() => return BaseEvent::Param(id, call),
+                _ = self.tick.tick().fuse() => return BaseEvent::Diagnostics,
+                event = self.peers.select_next_some() => {
+                    if let ros2_client::NodeEvent::ParticipantEntities(info) = event {
+                        self.base.note_peer(&info);
+                    }
+                }
+            }
         }
     }
 }
@@ -224,6 +236,7 @@ impl NodeBase {
             min_level: startup.args.log_level,
             params,
             started: Instant::now(),
+            twins: Default::default(),
         })
     }
 
@@ -325,11 +338,43 @@ impl NodeBase {
     /// The shared arms: shutdown, parameter requests, the diagnostics tick.
     pub fn events(&self) -> Result<BaseEvents<'_>, NodeError> {
         let shutdown = shutdown_signal().map_err(NodeError::Signal)?;
+        let peers = match self.node.status_receiver() {
+            Some(r) => r.boxed_local(),
+            None => futures::stream::empty().boxed_local(),
+        };
         Ok(BaseEvents {
+            base: self,
             shutdown: shutdown.boxed_local().fuse(),
             params: self.params.requests().fuse(),
             tick: tokio::time::interval(Duration::from_secs(1)),
+            peers: peers.fuse(),
         })
+    }
+
+    /// Another participant announces its ROS 2 nodes: one with our full name
+    /// answers the same topics and services, so it is logged (once per
+    /// participant) and shown in diagnostics.
+    fn note_peer(&self, info: &ros2_client::entities_info::ParticipantEntitiesInfo) {
+        use rustdds::RTPSEntity;
+        let own = ros2_client::Gid::from(self._context.domain_participant().guid());
+        if info.gid() == own
+            || !info
+                .nodes()
+                .iter()
+                .any(|n| n.fully_qualified_name() == self.name)
+        {
+            return;
+        }
+        let other = format!("{:?}", info.gid());
+        if self.twins.borrow_mut().insert(other.clone()) {
+            self.log(
+                LogLevel::Warn,
+                &format!(
+                    "another node named {} is on this domain (participant {other}): both answer the same topics and services",
+                    self.name
+                ),
+            );
+        }
     }
 
     /// Answers a parameter call from `host`, and keeps ros2-client's own
@@ -374,7 +419,18 @@ impl NodeBase {
     }
 
     /// Publishes one status on /diagnostics, named after the node.
-    pub fn publish_status(&self, status: Status) {
+    pub fn publish_status(&self, mut status: Status) {
+        let twins = self.twins.borrow().len();
+        if twins > 0 {
+            status.level = status.level.max(super::msgs::level::WARN);
+            status.message = format!(
+                "{} other node(s) named {} on this domain; {}",
+                twins, self.name, status.message
+            );
+            status
+                .values
+                .push(("duplicate_node_name".into(), twins.to_string()));
+        }
         let status = DiagnosticStatus {
             level: status.level,
             name: format!("{}: {}", self.name, status.what),
