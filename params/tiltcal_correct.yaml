@@ -28,3 +28,8 @@ tiltcal_correct:
     output_reliable: true
     # Output history depth. Default 10, range [1, 100000]. Read-only.
     output_depth: 10
+    # Public key files (PEM, from `tiltcal keygen`). When any is given, a
+    # calibration loads only if signed by one of them (at start, on reload,
+    # on a calibration_file change); an unsigned file or one signed by
+    # another key is refused, naming the key. Default [] (any). Read-only.
+    trusted_keys: []

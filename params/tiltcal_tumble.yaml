@@ -38,6 +38,13 @@ tiltcal_tumble:
     # A refit still fitting after this long is cancelled (it can no longer
     # write) and refused, s. Default 60, range [0.1, 3600].
     refit_timeout_s: 60.0
+    # Private key file (PKCS#8 PEM, from `tiltcal keygen`) with which a refit
+    # signs the calibration it installs. Default "": unsigned.
+    signing_key_file: ""
+    # Public key files (PEM). When any is given, the active calibration (the
+    # one a refit must not be worse than) must be signed by one of them, or
+    # the refit is refused. Default [] (any). Read-only.
+    trusted_keys: []
     # Input QoS: false (default) is best effort (sensor data). Read-only.
     input_reliable: false
     # Input history depth, samples. Default 50, range [1, 100000]. Read-only.

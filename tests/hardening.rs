@@ -356,3 +356,101 @@ fn an_output_that_is_an_input_is_refused_and_a_linked_output_keeps_its_link() {
     );
     assert_eq!(code, Some(2), "{err}");
 }
+
+#[test]
+fn signed_calibrations_load_only_with_a_trusted_key_and_an_edit_breaks_the_signature() {
+    let d = simulated("signing");
+    let keys = d.join("keys");
+    let other = d.join("other");
+    for k in [&keys, &other] {
+        let (code, err) = bounded(
+            &["keygen", "--output-dir", k.to_str().unwrap()],
+            Duration::from_secs(20),
+            &d,
+        );
+        assert_eq!(code, Some(0), "{err}");
+    }
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(keys.join("tiltcal_signing.pem"))
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_eq!(mode & 0o777, 0o600, "the private key is the owner's alone");
+    let (code, _) = bounded(
+        &["keygen", "--output-dir", keys.to_str().unwrap()],
+        Duration::from_secs(20),
+        &d,
+    );
+    assert_eq!(code, Some(1), "keygen never overwrites a key");
+    let signed = d.join("signed.yaml");
+    let unsigned = d.join("unsigned.yaml");
+    let fit = d.join("fit.csv");
+    let private = keys.join("tiltcal_signing.pem");
+    for (out, sign) in [(&signed, Some(&private)), (&unsigned, None)] {
+        let mut args = vec![
+            "fit",
+            "--input",
+            fit.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ];
+        if let Some(k) = sign {
+            args.extend(["--sign", k.to_str().unwrap()]);
+        }
+        let (code, err) = bounded(&args, Duration::from_secs(60), &d);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    // An edited copy of the signed file, its id made to match again.
+    let mut record: tiltcal::core::record::CalibrationRecord =
+        serde_yaml::from_str(&std::fs::read_to_string(&signed).unwrap()).unwrap();
+    record.noise_sigma_g *= 2.0;
+    let edited = d.join("edited.yaml");
+    std::fs::write(&edited, tiltcal::io::calfile::to_yaml(&record.with_id())).unwrap();
+    let correct = |cal: &Path, trusted: &Path| {
+        bounded(
+            &[
+                "correct",
+                "--calibration",
+                cal.to_str().unwrap(),
+                "--input",
+                d.join("test.csv").to_str().unwrap(),
+                "--output",
+                d.join("out.csv").to_str().unwrap(),
+                "--trusted-key",
+                trusted.to_str().unwrap(),
+            ],
+            Duration::from_secs(20),
+            &d,
+        )
+    };
+    let trusted = keys.join("tiltcal_signing.pub.pem");
+    let stranger = other.join("tiltcal_signing.pub.pem");
+    assert_eq!(correct(&signed, &trusted).0, Some(0));
+    for (cal, key, needle) in [
+        (&signed, &stranger, "not one of the trusted keys"),
+        (&unsigned, &trusted, "not signed"),
+        (&edited, &trusted, "changed after it was signed"),
+    ] {
+        let (code, err) = correct(cal, key);
+        assert_eq!(code, Some(1), "{err}");
+        assert!(
+            err.contains(needle) && err.contains(cal.to_str().unwrap()),
+            "{err}"
+        );
+    }
+    // Without trusted keys, any file loads, signed or not.
+    let (code, err) = bounded(
+        &[
+            "correct",
+            "--calibration",
+            unsigned.to_str().unwrap(),
+            "--input",
+            d.join("test.csv").to_str().unwrap(),
+            "--output",
+            d.join("out.csv").to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+        &d,
+    );
+    assert_eq!(code, Some(0), "{err}");
+}

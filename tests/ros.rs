@@ -359,6 +359,26 @@ fn start_up_errors_name_the_file_and_the_key() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
     assert!(e.contains("bad.yaml") && e.contains("missing field"), "{e}");
+    // trusted_keys set: an unsigned calibration is refused at start, naming the key.
+    let keys = dir.join("keys");
+    let k = Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(["keygen", "--output-dir", keys.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(k.status.success());
+    let (cal, _) = calibration(&dir, "unsigned.yaml", 19);
+    let cal_arg = format!("calibration_file:={}", cal.display());
+    let trust = format!(
+        "trusted_keys:=[{}]",
+        keys.join("tiltcal_signing.pub.pem").display()
+    );
+    let o = run(&["--ros-args", "-p", &cal_arg, "-p", &trust]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("not signed") && e.contains("unsigned.yaml"),
+        "{e}"
+    );
     let o = run(&["--ros-args", "-p", "no_such_param:=1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no_such_param"));

@@ -74,6 +74,16 @@ enum Command {
         /// Serial number of the tool, recorded in the calibration.
         #[arg(long)]
         tool_serial: Option<String>,
+        /// Sign the calibration with this ed25519 private key (PKCS#8 PEM,
+        /// from `tiltcal keygen`).
+        #[arg(long, value_name = "KEY")]
+        sign: Option<PathBuf>,
+    },
+    /// Write a new ed25519 key pair for signing calibrations:
+    /// DIR/tiltcal_signing.pem (private, mode 0600) and DIR/tiltcal_signing.pub.pem.
+    Keygen {
+        #[arg(long)]
+        output_dir: PathBuf,
     },
     /// Correct rows of ax,ay,az (m/s²); writes one row per input row, in order.
     Correct {
@@ -89,6 +99,10 @@ enum Command {
         /// Balance variant (default: the one the calibration names).
         #[arg(long, value_enum)]
         balance_variant: Option<VariantArg>,
+        /// Refuse the calibration unless signed by one of these public keys
+        /// (PEM); may be given more than once.
+        #[arg(long, value_name = "PUB")]
+        trusted_key: Vec<PathBuf>,
     },
     /// Simulate a stand: writes DIR/fit.csv, DIR/test.csv (with truth and noise floor) and DIR/truth.yaml.
     Simulate {
@@ -236,19 +250,28 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             input,
             output,
             tool_serial,
-        } => offline::fit(&input, &output, tool_serial).map(|_| ()),
+            sign,
+        } => offline::fit(&input, &output, tool_serial, sign.as_deref()).map(|_| ()),
+        Command::Keygen { output_dir } => offline::keygen(&output_dir),
         Command::Correct {
             calibration,
             input,
             output,
             stage,
             balance_variant,
+            trusted_key,
         } => {
             let variant = balance_variant.map(|v| match v {
                 VariantArg::ThreePoint => BalanceVariant::ThreePoint,
                 VariantArg::AllStations => BalanceVariant::AllStations,
             });
-            offline::correct(&calibration, &input, &output, stage.stage(), variant)
+            let files = offline::CorrectFiles {
+                calibration: &calibration,
+                input: &input,
+                output: &output,
+                trusted: &trusted_key,
+            };
+            offline::correct(&files, stage.stage(), variant)
         }
         Command::Simulate { run: r, output_dir } => {
             offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)

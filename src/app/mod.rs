@@ -41,6 +41,8 @@ pub enum AppError {
     Plan(#[from] crate::io::plan::PlanError),
     #[error(transparent)]
     Journal(#[from] crate::io::journal::JournalError),
+    #[error(transparent)]
+    Signing(#[from] crate::io::signing::SigningError),
     #[error("{}: the journal holds no complete station", path.display())]
     EmptyJournal { path: PathBuf },
     #[error("{input}: fit failed: {source}")]

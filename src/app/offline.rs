@@ -105,12 +105,25 @@ pub fn read_test(path: &Path) -> Result<Vec<TestRow>, AppError> {
 }
 
 /// `tiltcal fit`: rows in, the calibration file out, a summary on stderr.
+/// `tiltcal keygen`.
+pub fn keygen(dir: &Path) -> Result<(), AppError> {
+    let (private, public) = crate::io::signing::keygen(dir)?;
+    eprintln!(
+        "tiltcal: key pair written: {} (private: keep it so) and {}",
+        display(&private),
+        display(&public)
+    );
+    Ok(())
+}
+
 pub fn fit(
     input: &Path,
     output: &Path,
     tool_serial: Option<String>,
+    sign: Option<&Path>,
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
+    let key = sign.map(crate::io::signing::load_signing_key).transpose()?;
     let rows = read_fit(input)?;
     eprintln!(
         "tiltcal: fitting {} rows from {}",
@@ -125,7 +138,11 @@ pub fn fit(
         input: display(input),
         source,
     })?;
-    let yaml = calfile::to_yaml(&cal.record);
+    let record = match &key {
+        Some(k) => crate::io::signing::sign(cal.record.clone(), k),
+        None => cal.record.clone(),
+    };
+    let yaml = calfile::to_yaml(&record);
     write_atomic(output, |w| w.write_all(yaml.as_bytes()))?;
     eprint!("{}", fit_summary(&cal));
     eprintln!(
@@ -168,16 +185,33 @@ fn fit_summary(cal: &Calibration) -> String {
     out
 }
 
+/// The files of `tiltcal correct`.
+pub struct CorrectFiles<'a> {
+    pub calibration: &'a Path,
+    pub input: &'a Path,
+    pub output: &'a Path,
+    /// Public keys, one of which must have signed the calibration (if any).
+    pub trusted: &'a [std::path::PathBuf],
+}
+
 /// `tiltcal correct`: one output row per input row, in order.
 pub fn correct(
-    calibration: &Path,
-    input: &Path,
-    output: &Path,
+    files: &CorrectFiles,
     stage: Stage,
     variant: Option<BalanceVariant>,
 ) -> Result<(), AppError> {
+    let CorrectFiles {
+        calibration,
+        input,
+        output,
+        trusted,
+    } = *files;
     distinct_output(output, &[calibration, input])?;
-    let cal = load_calibration(calibration)?;
+    let keys = trusted
+        .iter()
+        .map(|p| crate::io::signing::load_public_key(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cal = calfile::load_verified(&display(calibration), &keys)?;
     let file = std::fs::File::open(input).map_err(AppError::read(input))?;
     let samples = csvio::read_accel_lines(&display(input), file)?;
     let variant = variant.unwrap_or_else(|| cal.default_variant());
@@ -341,7 +375,7 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
     simulate(plan, seed, turntable, dir)?;
     let (fit_csv, test_csv) = (dir.join("fit.csv"), dir.join("test.csv"));
     eprintln!("tiltcal demo: 2/4 fitting");
-    let cal = fit(&fit_csv, &dir.join("calibration.yaml"), None)?;
+    let cal = fit(&fit_csv, &dir.join("calibration.yaml"), None, None)?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");
     let test = read_test(&test_csv)?;
     let fit_rows = read_fit(&fit_csv)?;

@@ -471,6 +471,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             planes: g.planes,
             notes: g.notes,
         },
+        signature: None,
     }
     .with_id();
     Ok(Calibration::from_record(record)?)

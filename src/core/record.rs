@@ -116,6 +116,20 @@ pub struct CalibrationRecord {
     pub tumble: Option<TumbleRecord>,
     pub bands: Vec<BandRecord>,
     pub statistics: Statistics,
+    /// An ed25519 signature of the canonical content (what the id hashes);
+    /// absent from unsigned files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signature: Option<SignatureRecord>,
+}
+
+/// Who signed a calibration and the signature, both hex.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SignatureRecord {
+    /// The signer's ed25519 public key, 32 bytes.
+    pub public_key: String,
+    /// The signature of the canonical content, 64 bytes.
+    pub value: String,
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -219,6 +233,7 @@ impl CalibrationRecord {
                 planes: vec![],
                 notes: vec!["identity: no calibration fitted yet".into()],
             },
+            signature: None,
         }
         .with_id()
     }
@@ -228,6 +243,7 @@ impl CalibrationRecord {
         let mut tree = serde_yaml::to_value(self).expect("a calibration serialises");
         if let serde_yaml::Value::Mapping(map) = &mut tree {
             map.remove("id");
+            map.remove("signature");
         }
         canonical_encoding(&tree)
     }

@@ -24,6 +24,11 @@ pub enum CalibrationFileError {
     Syntax { path: String, message: String },
     #[error("{path}: {source}")]
     Limit { path: String, source: LimitError },
+    #[error("{path}: {source}")]
+    Signature {
+        path: String,
+        source: crate::io::signing::SigningError,
+    },
     #[error("{path}: key `{key}`: {reason}")]
     Invalid {
         path: String,
@@ -172,6 +177,12 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "After balance with all-station cells (null if not used).",
     ),
     ("notes", "What was left out and why."),
+    (
+        "signature",
+        "Optional ed25519 signature of the canonical content (what the id hashes),\nby `tiltcal fit --sign` or tiltcal_tumble's signing_key_file; checked where\ntrusted keys are set. Absent from unsigned files.",
+    ),
+    ("public_key", "The signer's public key, hex."),
+    ("value", "The signature, hex."),
     ("statistics", "Fit statistics."),
     ("rows", "Input rows."),
     (
@@ -269,6 +280,21 @@ pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileE
         ));
     }
     Calibration::from_record(record).map_err(|e| invalid(path, e))
+}
+
+/// `load`, and with trusted keys given, a valid signature by one of them.
+pub fn load_verified(
+    path: &str,
+    trusted: &[ed25519_dalek::VerifyingKey],
+) -> Result<Calibration, CalibrationFileError> {
+    let cal = load(path)?;
+    crate::io::signing::verify(&cal.record, trusted).map_err(|source| {
+        CalibrationFileError::Signature {
+            path: path.into(),
+            source,
+        }
+    })?;
+    Ok(cal)
 }
 
 pub fn load(path: &str) -> Result<Calibration, CalibrationFileError> {

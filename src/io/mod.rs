@@ -8,3 +8,4 @@ pub mod journal;
 pub mod limits;
 pub mod plan;
 pub mod requests;
+pub mod signing;

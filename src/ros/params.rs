@@ -105,6 +105,18 @@ impl ParamType for bool {
     }
 }
 
+impl ParamType for Vec<String> {
+    fn to_value(&self) -> ParamValue {
+        ParamValue::StringArray(self.clone())
+    }
+    fn from_value(value: &ParamValue) -> Self {
+        match value {
+            ParamValue::StringArray(a) => a.clone(),
+            _ => Vec::new(),
+        }
+    }
+}
+
 impl ParamType for String {
     fn to_value(&self) -> ParamValue {
         ParamValue::String(self.clone())

@@ -39,6 +39,8 @@ pub struct CorrectSettings {
     pub input_depth: usize,
     pub output_reliable: bool,
     pub output_depth: usize,
+    /// Public key files (PEM); when given, a calibration must be signed by one.
+    pub trusted_keys: Vec<String>,
 }
 
 impl Default for CorrectSettings {
@@ -53,6 +55,7 @@ impl Default for CorrectSettings {
             input_depth: 5,
             output_reliable: true,
             output_depth: 10,
+            trusted_keys: Vec::new(),
         }
     }
 }
@@ -98,6 +101,12 @@ impl NodeParams for CorrectSettings {
                 &mut s.output_depth
             })
             .range(1.0, 100_000.0)
+            .read_only(),
+            Param::new(
+                "trusted_keys",
+                "Public key files (PEM); when set, only calibrations signed by one of them load.",
+                |s: &mut S| &mut s.trusted_keys,
+            )
             .read_only(),
         ])
         .collect()
@@ -203,6 +212,8 @@ pub struct Corrector {
     log: Vec<(LogLevel, String)>,
     /// A calibration read off the loop for the parameter call being served.
     staged: Option<Result<Calibration, String>>,
+    /// Keys one of which must have signed every calibration (none: any).
+    trusted: Vec<ed25519_dalek::VerifyingKey>,
 }
 
 fn seconds_since_rfc3339(created: &str) -> Option<f64> {
@@ -224,7 +235,17 @@ impl Corrector {
             invalid_since: 0,
             log: Vec::new(),
             staged: None,
+            trusted: Vec::new(),
         }
+    }
+
+    /// Requires every calibration loaded from now on to be signed by one of `keys`.
+    pub fn trust(&mut self, keys: Vec<ed25519_dalek::VerifyingKey>) {
+        self.trusted = keys;
+    }
+
+    pub fn trusted(&self) -> &[ed25519_dalek::VerifyingKey] {
+        &self.trusted
     }
 
     pub fn set_time(&mut self, now: f64) {
@@ -394,7 +415,7 @@ impl Configurable for Corrector {
             let path = &proposed.calibration_file;
             let loaded = match self.staged.take() {
                 Some(staged) => staged,
-                None => calfile::load(path).map_err(|e| e.to_string()),
+                None => calfile::load_verified(path, &self.trusted).map_err(|e| e.to_string()),
             };
             let cal = loaded.map_err(ParamError::Invalid)?;
             self.log.push((
@@ -426,18 +447,29 @@ pub fn main() {
         );
         std::process::exit(1);
     }
-    let calibration = calfile::load(path).unwrap_or_else(|e| {
+    let fail = |e: &dyn std::fmt::Display| -> ! {
         eprintln!("{}: error: {e}", HELP.name);
         std::process::exit(1)
-    });
-    run_or_exit(HELP.name, run(startup, table, calibration));
+    };
+    let keys: Vec<_> = startup
+        .settings
+        .trusted_keys
+        .iter()
+        .map(|p| crate::io::signing::load_public_key(std::path::Path::new(p)))
+        .collect::<Result<_, _>>()
+        .unwrap_or_else(|e| fail(&e));
+    let calibration = calfile::load_verified(path, &keys).unwrap_or_else(|e| fail(&e));
+    run_or_exit(HELP.name, run(startup, table, calibration, keys));
 }
 
 type Loaded = Result<Calibration, String>;
 
-/// Reads and validates calibrations off the sample loop, so no sample waits
-/// for the disk. The node hands it one path at a time (`LoadQueue`).
-fn load_worker() -> (
+/// Reads and validates calibrations (and their signatures, with trusted
+/// keys) off the sample loop, so no sample waits for the disk. The node
+/// hands it one path at a time (`LoadQueue`).
+fn load_worker(
+    trusted: Vec<ed25519_dalek::VerifyingKey>,
+) -> (
     std::sync::mpsc::Sender<String>,
     tokio::sync::mpsc::UnboundedReceiver<Loaded>,
 ) {
@@ -445,7 +477,7 @@ fn load_worker() -> (
     let (work_tx, work_rx) = std::sync::mpsc::channel::<String>();
     std::thread::spawn(move || {
         for path in work_rx {
-            let result = calfile::load(&path).map_err(|e| e.to_string());
+            let result = calfile::load_verified(&path, &trusted).map_err(|e| e.to_string());
             if done_tx.send(result).is_err() {
                 break;
             }
@@ -504,12 +536,14 @@ async fn run(
     startup: Startup<CorrectSettings>,
     table: ParamTable<CorrectSettings>,
     calibration: Calibration,
+    trusted: Vec<ed25519_dalek::VerifyingKey>,
 ) -> Result<(), NodeError> {
     let mut base = NodeBase::start(&startup, &table)?;
     let w = wire(&mut base, &startup.settings)?;
     let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
+    corrector.trust(trusted.clone());
     base.log(LogLevel::Info, &ready_line(&base, &corrector));
-    let (load_tx, mut load_rx) = load_worker();
+    let (load_tx, mut load_rx) = load_worker(trusted);
     let mut loads = LoadQueue::<LoadOrigin<RmwRequestId>>::default();
     let ask = |loads: &mut LoadQueue<_>, path: String, origin| {
         if let Some(start) = loads.ask(path, origin) {

@@ -50,6 +50,10 @@ pub struct TumbleSettings {
     pub gates: RefitGates,
     pub tool_serial: String,
     pub refit_timeout_s: f64,
+    /// A private key file (PKCS#8 PEM): what a refit installs is signed with it.
+    pub signing_key_file: String,
+    /// Public key files (PEM): the active calibration must be signed by one.
+    pub trusted_keys: Vec<String>,
     pub input_reliable: bool,
     pub input_depth: usize,
 }
@@ -64,6 +68,8 @@ impl Default for TumbleSettings {
             gates: RefitGates::default(),
             tool_serial: String::new(),
             refit_timeout_s: 60.0,
+            signing_key_file: String::new(),
+            trusted_keys: Vec::new(),
             input_reliable: false,
             input_depth: 50,
         }
@@ -74,9 +80,11 @@ impl NodeParams for TumbleSettings {
     fn table() -> Vec<Param<Self>> {
         type S = TumbleSettings;
         [
-            Param::new("journal_dir", "Directory of the session journals.", |s: &mut S| {
-                &mut s.journal_dir
-            })
+            Param::new(
+                "journal_dir",
+                "Directory of the session journals.",
+                |s: &mut S| &mut s.journal_dir,
+            )
             .read_only(),
             Param::new(
                 "calibration_file",
@@ -94,9 +102,11 @@ impl NodeParams for TumbleSettings {
                 |s: &mut S| &mut s.recorder.settle_time_s,
             )
             .range(0.0, 3600.0),
-            Param::new("duration_s", "Default data time per station, s.", |s: &mut S| {
-                &mut s.recorder.duration_s
-            })
+            Param::new(
+                "duration_s",
+                "Default data time per station, s.",
+                |s: &mut S| &mut s.recorder.duration_s,
+            )
             .range(0.001, 3600.0),
             Param::new(
                 "sample_count",
@@ -116,6 +126,21 @@ impl NodeParams for TumbleSettings {
                 |s: &mut S| &mut s.recorder.no_data_timeout_s,
             )
             .range(0.01, 600.0),
+        ]
+        .into_iter()
+        .chain(refit_params())
+        .chain(input_qos(
+            |s: &mut S| &mut s.input_reliable,
+            |s: &mut S| &mut s.input_depth,
+        ))
+        .collect()
+    }
+}
+
+/// The parameters of refits: gates, time limit, signing.
+fn refit_params() -> Vec<Param<TumbleSettings>> {
+    type S = TumbleSettings;
+    vec![
             Param::new(
                 "max_residual_g",
                 "Largest tumble residual RMS a refit may leave in a band, g.",
@@ -139,14 +164,18 @@ impl NodeParams for TumbleSettings {
                 |s: &mut S| &mut s.refit_timeout_s,
             )
             .range(0.1, 3600.0),
-        ]
-        .into_iter()
-        .chain(input_qos(
-            |s: &mut S| &mut s.input_reliable,
-            |s: &mut S| &mut s.input_depth,
-        ))
-        .collect()
-    }
+            Param::new(
+                "signing_key_file",
+                "Private key (PKCS#8 PEM) that signs what a refit installs; empty: unsigned.",
+                |s: &mut S| &mut s.signing_key_file,
+            ),
+            Param::new(
+                "trusted_keys",
+                "Public key files (PEM); when set, the active calibration must be signed by one of them.",
+                |s: &mut S| &mut s.trusted_keys,
+            )
+            .read_only(),
+    ]
 }
 
 /// Who may still change the files: the refit job, or (after a timeout) no
@@ -202,6 +231,8 @@ pub enum RefitFailure {
     ActiveUnreadable(CalibrationFileError),
     #[error(transparent)]
     Gate(#[from] RefitError),
+    #[error("refit not installed: {0}")]
+    Signing(#[from] crate::io::signing::SigningError),
     #[error("refit not installed: {}: {source}", path.display())]
     Write {
         path: PathBuf,
@@ -230,6 +261,10 @@ pub struct RefitJob {
     pub options: FitOptions,
     /// Which refit of this node it is, to match its result.
     pub serial: u64,
+    /// Signs what is installed (empty: unsigned).
+    pub signing_key_file: String,
+    /// The active calibration must be signed by one of these (none: any).
+    pub trusted: Vec<ed25519_dalek::VerifyingKey>,
     pub control: std::sync::Arc<RefitControl>,
 }
 
@@ -252,13 +287,18 @@ impl RefitJob {
         // The active calibration is what the new one must not be worse than: a
         // file that is there but unreadable refuses the refit rather than skip the gate.
         let active = if self.calibration_file.exists() {
+            let path = self.calibration_file.display().to_string();
             Some(
-                calfile::load(&self.calibration_file.display().to_string())
+                calfile::load_verified(&path, &self.trusted)
                     .map_err(RefitFailure::ActiveUnreadable)?,
             )
         } else {
             None
         };
+        let key = Some(&self.signing_key_file)
+            .filter(|p| !p.is_empty())
+            .map(|p| crate::io::signing::load_signing_key(Path::new(p)))
+            .transpose()?;
         let result = refit::refit(&self.stations, active.as_ref(), &self.gates, &self.options)?;
         let cal = &result.calibration;
         // The report beside the calibration, scored against the session's references.
@@ -290,7 +330,11 @@ impl RefitJob {
             let kept = self.history_dir.join(format!("{}.yaml", old.id()));
             write_file(&kept, &calfile::to_yaml(&old.record))?;
         }
-        write_file(&self.calibration_file, &calfile::to_yaml(&cal.record))?;
+        let record = match &key {
+            Some(k) => crate::io::signing::sign(cal.record.clone(), k),
+            None => cal.record.clone(),
+        };
+        write_file(&self.calibration_file, &calfile::to_yaml(&record))?;
         Ok(Installed {
             id: cal.id().to_string(),
             summary: format!(
@@ -360,6 +404,8 @@ pub struct Recorder<Id> {
     _lock: JournalLock,
     /// Every request and its outcome, so that none runs twice.
     requests: RequestLog,
+    /// Keys one of which must have signed the active calibration (none: any).
+    trusted: Vec<ed25519_dalek::VerifyingKey>,
     session: u32,
     journal: Journal,
     /// The station being recorded: who asked, the state, the request's key.
@@ -395,6 +441,7 @@ impl<Id> Recorder<Id> {
             journal_dir,
             _lock: lock,
             requests,
+            trusted: Vec::new(),
             session,
             journal,
             recording: None,
@@ -412,6 +459,11 @@ impl<Id> Recorder<Id> {
 
     pub fn drain_log(&mut self) -> Vec<(LogLevel, String)> {
         std::mem::take(&mut self.log)
+    }
+
+    /// Requires the active calibration to be signed by one of `keys`.
+    pub fn trust(&mut self, keys: Vec<ed25519_dalek::VerifyingKey>) {
+        self.trusted = keys;
     }
 
     pub fn session(&self) -> u32 {
@@ -653,6 +705,8 @@ impl<Id> Recorder<Id> {
             },
             serial: self.refits,
             control,
+            signing_key_file: self.settings.signing_key_file.clone(),
+            trusted: self.trusted.clone(),
         };
         self.log.push((
             LogLevel::Info,
@@ -831,10 +885,19 @@ impl<Id> Configurable for Recorder<Id> {
 pub fn main() {
     let table = ParamTable::<TumbleSettings>::default();
     let startup = Startup::from_process(&HELP, &table);
-    let recorder = Recorder::open(startup.settings.clone()).unwrap_or_else(|e| {
+    let fail = |e: &dyn std::fmt::Display| -> ! {
         eprintln!("{}: error: {e}", HELP.name);
         std::process::exit(1)
-    });
+    };
+    let keys: Vec<_> = startup
+        .settings
+        .trusted_keys
+        .iter()
+        .map(|p| crate::io::signing::load_public_key(Path::new(p)))
+        .collect::<Result<_, _>>()
+        .unwrap_or_else(|e| fail(&e));
+    let mut recorder = Recorder::open(startup.settings.clone()).unwrap_or_else(|e| fail(&e));
+    recorder.trust(keys);
     run_or_exit(HELP.name, run(startup, table, recorder));
 }
 
@@ -1259,6 +1322,36 @@ mod tests {
         let r = Recorder::<u32>::open(settings(&d)).unwrap();
         assert_eq!(r.session(), 2);
         assert!(journal::session_path(&d.join("sessions"), 2).exists());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_refit_signs_what_it_installs_and_trusts_only_a_signed_active_calibration() {
+        use crate::io::signing;
+        let d = dir("signing");
+        let keys = d.join("keys");
+        let (private, public) = signing::keygen(&keys).unwrap();
+        let trusted = vec![signing::load_public_key(&public).unwrap()];
+        let mut r = session(&d);
+        // The active calibration (unsigned) is not trusted: refused.
+        r.trust(trusted.clone());
+        let job = r.refit_job(1, "s1".into(), "now".into(), 0.0).unwrap();
+        let (serial, result) = (job.serial, job.run());
+        let (_, reply, _) = r.refit_done(serial, result).unwrap();
+        assert!(
+            !reply.success && reply.message.contains("not signed"),
+            "{}",
+            reply.message
+        );
+        // Trusting any, with a signing key: the installed calibration is signed.
+        r.trust(vec![]);
+        r.settings.signing_key_file = private.display().to_string();
+        let job = r.refit_job(2, "s2".into(), "now".into(), 1.0).unwrap();
+        let (serial, result) = (job.serial, job.run());
+        let (_, reply, _) = r.refit_done(serial, result).unwrap();
+        assert!(reply.success, "{}", reply.message);
+        let cal = d.join("cal.yaml");
+        calfile::load_verified(cal.to_str().unwrap(), &trusted).unwrap();
         let _ = std::fs::remove_dir_all(&d);
     }
 }
