@@ -587,3 +587,121 @@ fn requests_replayed_after_a_kill_are_answered_from_the_log_not_run_again() {
     }
     drop(tumble);
 }
+
+#[test]
+fn kill_9_at_random_moments_leaves_exactly_what_was_journaled() {
+    use tiltcal::io::requests::{Logged, RequestLog, Service};
+    let dir = tmp("random_kills");
+    let (cal_path, _) = calibration(&dir, "cal.yaml", 25);
+    let initial = calfile::load(cal_path.to_str().unwrap())
+        .unwrap()
+        .id()
+        .to_string();
+    let sessions = dir.join("sessions");
+    let _sim = start_sim(137, 10);
+    let mut peer = Peer::start(137);
+    let mut tumble = start_tumble(137, &dir, &cal_path);
+    // A session that passes the refit gates, recorded without kills.
+    for (i, t) in short_plan() {
+        let r = station(&mut peer, i, t);
+        assert_eq!(r["success"], json!(true), "{r}");
+    }
+    let mut rng = Rng::new(77);
+    for round in 0..20 {
+        let pick = rng.uniform01();
+        let (what, request) = if pick < 0.5 {
+            let (i, t) = (30.006, 15.0 + 30.0 * (round % 12) as f64);
+            (
+                "record",
+                json!({"cmd": "call_record_station", "inclination": f64::to_radians(i), "toolface": f64::to_radians(t),
+                "settle_time": 0.02, "duration": 0.2, "timeout_s": 3}),
+            )
+        } else if pick < 0.75 {
+            (
+                "clear",
+                json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/clear", "timeout_s": 3, "resend_s": 3}),
+            )
+        } else {
+            (
+                "refit",
+                json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/refit", "timeout_s": 3, "resend_s": 3}),
+            )
+        };
+        std::io::Write::write_all(&mut peer.stdin, format!("{request}\n").as_bytes()).unwrap();
+        std::io::Write::flush(&mut peer.stdin).unwrap();
+        std::thread::sleep(Duration::from_millis((rng.uniform01() * 600.0) as u64));
+        tumble.kill9().expect("killed");
+        let mut line = String::new();
+        std::io::BufRead::read_line(&mut peer.stdout, &mut line).unwrap();
+        tumble = start_tumble(137, &dir, &cal_path);
+        // The client's history reaches the new recorder and is answered.
+        std::thread::sleep(Duration::from_millis(1500));
+        let log = RequestLog::read(&sessions).unwrap();
+        let done = |service: Service| {
+            log.values().filter_map(move |l| match l {
+                Logged::Done(s, o) if *s == service && o.success => Some(o.clone()),
+                _ => None,
+            })
+        };
+        // Sessions: the first and one per successful clear, no more.
+        let clears = done(Service::Clear).count() as u32;
+        let expected: Vec<u32> = (1..=1 + clears).collect();
+        assert_eq!(
+            journal::sessions(&sessions),
+            expected,
+            "round {round} ({what})"
+        );
+        // Stations: each recorded once, for a request the log knows as
+        // recorded or under way, never for one that failed or is unknown.
+        let mut keys = std::collections::BTreeSet::new();
+        for n in journal::sessions(&sessions) {
+            let text = std::fs::read_to_string(journal::session_path(&sessions, n)).unwrap();
+            for s in journal::parse("s", &text).unwrap().stations {
+                if s.request.is_empty() {
+                    continue;
+                }
+                assert!(
+                    keys.insert(s.request.clone()),
+                    "round {round}: a request recorded twice"
+                );
+                match log.get(&s.request) {
+                    Some(Logged::Done(Service::RecordStation, o)) => {
+                        assert!(o.success, "round {round}: {o:?}")
+                    }
+                    Some(Logged::Interrupted(Service::RecordStation)) => {}
+                    other => panic!(
+                        "round {round}: station of request {} logged as {other:?}",
+                        s.request
+                    ),
+                }
+            }
+        }
+        // Every station the log says was recorded is on disk.
+        for (key, l) in &log {
+            if let Logged::Done(Service::RecordStation, o) = l
+                && o.success
+            {
+                assert!(
+                    keys.contains(key),
+                    "round {round}: logged station {key} missing"
+                );
+            }
+        }
+        // The calibration: the first, or one a logged refit installed.
+        let cal = calfile::load(cal_path.to_str().unwrap())
+            .unwrap_or_else(|e| panic!("round {round}: not whole: {e}"));
+        let id = cal.id().to_string();
+        assert!(
+            id == initial
+                || done(Service::Refit).any(|o| o.message.contains(&format!("calibration {id}:"))),
+            "round {round} ({what}): calibration {id} installed by no logged refit"
+        );
+        for leftover in std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()) {
+            let name = leftover.file_name().to_string_lossy().into_owned();
+            if name.contains(".tmp") {
+                std::fs::remove_file(leftover.path()).unwrap();
+            }
+        }
+    }
+    drop(tumble);
+}

@@ -252,6 +252,14 @@ impl RequestLog {
         &self.path
     }
 
+    /// What `dir/requests.csv` holds, read only (while a recorder may be
+    /// writing it: a torn last row is left out, not cut).
+    pub fn read(dir: &Path) -> Result<HashMap<String, Logged>, JournalError> {
+        let path = dir.join("requests.csv");
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        Ok(Self::parse(&path, &text)?.0)
+    }
+
     pub fn get(&self, key: &str) -> Option<&Logged> {
         self.entries.get(key)
     }
@@ -280,6 +288,14 @@ impl RequestLog {
     ) -> Result<(), JournalError> {
         let text = row(key, service, "done", &outcome);
         self.append(key, &text, Logged::Done(service, outcome))
+    }
+
+    /// Whether a logged, successful refit's message contains `mark` (its
+    /// calibration's id).
+    pub fn refit_succeeded(&self, mark: &str) -> bool {
+        self.entries.values().any(|l| {
+            matches!(l, Logged::Done(Service::Refit, o) if o.success && o.message.contains(mark))
+        })
     }
 
     /// The highest session a logged `clear` started (its message names it).

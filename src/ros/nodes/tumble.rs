@@ -249,6 +249,27 @@ pub enum RefitFailure {
 pub struct Installed {
     pub id: String,
     pub summary: String,
+    /// The new calibration, written and synced beside its final name; the
+    /// node logs the outcome and then renames it into place (`commit`).
+    pub staged: PathBuf,
+    pub target: PathBuf,
+}
+
+/// Where a refit stages the calibration it installs.
+pub fn staged_path(calibration_file: &Path) -> PathBuf {
+    let mut name = calibration_file.as_os_str().to_owned();
+    name.push(".next");
+    PathBuf::from(name)
+}
+
+/// Renames a staged calibration into place and syncs the directory.
+fn commit(staged: &Path, target: &Path) -> std::io::Result<()> {
+    std::fs::rename(staged, target)?;
+    let dir = target
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::File::open(dir)?.sync_all()
 }
 
 /// What a refit needs, cloned off the loop.
@@ -334,7 +355,8 @@ impl RefitJob {
             Some(k) => crate::io::signing::sign(cal.record.clone(), k),
             None => cal.record.clone(),
         };
-        write_file(&self.calibration_file, &calfile::to_yaml(&record))?;
+        let staged = staged_path(&self.calibration_file);
+        write_file(&staged, &calfile::to_yaml(&record))?;
         Ok(Installed {
             id: cal.id().to_string(),
             summary: format!(
@@ -343,6 +365,8 @@ impl RefitJob {
                 self.calibration_file.display(),
                 report_path.display()
             ),
+            staged,
+            target: self.calibration_file.clone(),
         })
     }
 }
@@ -435,7 +459,8 @@ impl<Id> Recorder<Id> {
             .unwrap_or(1);
         let (journal, more) = Journal::open(&journal::session_path(&journal_dir, session))?;
         warnings.extend(more);
-        Ok(Self {
+        let recover = staged_path(Path::new(&settings.calibration_file)).exists();
+        let mut recorder = Self {
             table: ParamTable::default(),
             settings,
             journal_dir,
@@ -454,7 +479,11 @@ impl<Id> Recorder<Id> {
                 .into_iter()
                 .map(|w| (LogLevel::Warn, format!("journal: {w}")))
                 .collect(),
-        })
+        };
+        if recover {
+            recorder.recover_staged();
+        }
+        Ok(recorder)
     }
 
     pub fn drain_log(&mut self) -> Vec<(LogLevel, String)> {
@@ -500,13 +529,11 @@ impl<Id> Recorder<Id> {
         // writer's history after our restart): answered from the request log,
         // from the journal (a station recorded before the log existed), or by
         // the recording under way.
-        match self.requests.get(&key) {
-            Some(Logged::Done(_, o)) => return Some((id, station_reply(o))),
-            Some(Logged::Interrupted(_)) if self.recording.as_ref().is_none_or(|r| r.2 != key) => {
-                return Some((id, refused(INTERRUPTED.into())));
-            }
-            _ => {}
+        if let Some(Logged::Done(_, o)) = self.requests.get(&key) {
+            return Some((id, station_reply(o)));
         }
+        // Journaled but its outcome not logged (a crash between the two
+        // syncs): the station is the outcome; logged now.
         if let Some(done) = self.journal.stations.iter().find(|s| s.request == key) {
             let response = RecordStationResponse {
                 success: true,
@@ -516,7 +543,12 @@ impl<Id> Recorder<Id> {
                 spread: done.spread,
                 count: done.samples.len() as u32,
             };
-            return Some((id, response));
+            return Some((id, self.answered(&key, Service::RecordStation, response)));
+        }
+        if let Some(Logged::Interrupted(_)) = self.requests.get(&key)
+            && self.recording.as_ref().is_none_or(|r| r.2 != key)
+        {
+            return Some((id, refused(INTERRUPTED.into())));
         }
         if self.recording.as_ref().is_some_and(|(_, _, k)| *k == key) {
             return None;
@@ -736,9 +768,53 @@ impl<Id> Recorder<Id> {
             return None;
         }
         let RefitUnderWay { id, key, .. } = self.refit.take()?;
+        let files = result
+            .as_ref()
+            .ok()
+            .map(|i| (i.staged.clone(), i.target.clone()));
         let (response, announce) = self.refit_outcome(result);
+        // The outcome is logged before the staged file is renamed into place
+        // (the commit point); a restart completes a logged rename a crash cut.
         let response = self.answered_trigger(&key, Service::Refit, response, 0);
-        Some((id, response, announce))
+        let Some((staged, target)) = files else {
+            return Some((id, response, announce));
+        };
+        match commit(&staged, &target) {
+            Ok(()) => Some((id, response, announce)),
+            Err(e) => {
+                let _ = std::fs::remove_file(&staged);
+                let failed = trigger(
+                    false,
+                    format!("refit not installed: {}: {e}", target.display()),
+                );
+                self.problem = Some(failed.message.clone());
+                let failed = self.answered_trigger(&key, Service::Refit, failed, 0);
+                Some((id, failed, None))
+            }
+        }
+    }
+
+    /// A staged calibration left by a crash: renamed into place if the log
+    /// says its refit succeeded, removed if not.
+    fn recover_staged(&mut self) {
+        let target = PathBuf::from(&self.settings.calibration_file);
+        let staged = staged_path(&target);
+        let Ok(cal) = calfile::load(&staged.display().to_string()) else {
+            let _ = std::fs::remove_file(&staged);
+            return;
+        };
+        let mark = format!("calibration {}:", cal.id());
+        if self.requests.refit_succeeded(&mark) && commit(&staged, &target).is_ok() {
+            self.log.push((
+                LogLevel::Warn,
+                format!(
+                    "completed the install of {} that a stop cut short",
+                    cal.id()
+                ),
+            ));
+        } else {
+            let _ = std::fs::remove_file(&staged);
+        }
     }
 
     /// A refit still fitting after `refit_timeout_s`: cancelled, so that it
@@ -1352,6 +1428,39 @@ mod tests {
         assert!(reply.success, "{}", reply.message);
         let cal = d.join("cal.yaml");
         calfile::load_verified(cal.to_str().unwrap(), &trusted).unwrap();
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_refit_cut_between_its_log_and_its_rename_is_completed_on_restart() {
+        let d = dir("staged");
+        let cal = d.join("cal.yaml");
+        let staged = staged_path(&cal);
+        // Staged but never logged (a crash before the outcome): removed, the
+        // calibration stays as it was.
+        let mut r = session(&d);
+        let before = std::fs::read_to_string(&cal).unwrap();
+        let job = r.refit_job(1, "k1".into(), "now".into(), 0.0).unwrap();
+        let installed = job.run().unwrap();
+        assert!(staged.exists());
+        drop(r);
+        let r = Recorder::<u32>::open(settings(&d)).unwrap();
+        assert!(!staged.exists());
+        assert_eq!(std::fs::read_to_string(&cal).unwrap(), before);
+        drop(r);
+        // Logged as installed, the rename cut by a crash: completed.
+        let mut r = Recorder::<u32>::open(settings(&d)).unwrap();
+        let job = r.refit_job(2, "k2".into(), "now".into(), 1.0).unwrap();
+        let installed2 = job.run().unwrap();
+        let reply = trigger(true, installed2.summary.clone());
+        r.answered_trigger("k2", Service::Refit, reply, 0);
+        drop(r);
+        let r = Recorder::<u32>::open(settings(&d)).unwrap();
+        assert!(!staged.exists());
+        let now = calfile::load(cal.to_str().unwrap()).unwrap();
+        assert_eq!(now.id(), installed2.id);
+        assert_ne!(installed.id, "");
+        drop(r);
         let _ = std::fs::remove_dir_all(&d);
     }
 }
