@@ -7,6 +7,9 @@
 //!     cargo bench --bench latency                 # 30 s per run, 4 runs
 //!     cargo bench --bench latency -- --seconds 5  # a quick look
 //!     cargo bench --bench latency -- --only beside  # or latency, refit
+//!     cargo bench --bench latency -- --only soak --minutes 10
+//!         # 1 kHz then 10 kHz for the minutes given each, a reload every 10 s,
+//!         # RSS of the node at 1, 5 and 10 minutes (outside `--only`: not run)
 //!
 //! The same binary is the relay when started with `relay` (it starts itself).
 
@@ -305,6 +308,18 @@ fn main() {
             [g.x, g.y, g.z]
         })
         .collect();
+    if only.as_deref() == Some("soak") {
+        let minutes: f64 = args
+            .iter()
+            .position(|a| a == "--minutes")
+            .and_then(|i| args.get(i + 1))
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(10.0);
+        for rate in [1000.0, 10_000.0] {
+            soak(&cal, &samples, rate, minutes);
+        }
+        return;
+    }
     if part("beside") {
         recording_beside(&cal, &samples, seconds);
     }
@@ -566,4 +581,106 @@ fn refit_timing() {
         sorted.len()
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// RSS of a process, KiB, from /proc (0 once it is gone).
+fn rss_kib(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap_or_default()
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches(" kB").trim().parse().ok())
+        .unwrap_or(0)
+}
+
+/// The node fed at `rate_hz` for `minutes`, reliable input, a `~/reload`
+/// every 10 s from a client of its own, and its RSS read at 1, 5 and 10
+/// minutes (or at the end, if shorter). Bounded by the duration.
+fn soak(cal: &str, samples: &[[f64; 3]], rate_hz: f64, minutes: f64) {
+    let proc = start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
+        "--ros-args",
+        "-p",
+        &format!("calibration_file:={cal}"),
+        "-p",
+        "input_reliable:=true",
+        "-p",
+        &format!("input_depth:={DEPTH}"),
+        "-p",
+        &format!("output_depth:={DEPTH}"),
+        "--log-level",
+        "warn",
+    ]));
+    let pid = proc.pid();
+    let seconds = minutes * 60.0;
+    let stop = Arc::new(AtomicBool::new(false));
+    let sampler = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let started = Instant::now();
+            let mut readings = Vec::new();
+            for at in [60.0, 300.0, 600.0].into_iter().filter(|&t| t <= seconds) {
+                while started.elapsed().as_secs_f64() < at && !stop.load(Ordering::SeqCst) {
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+                readings.push((at, rss_kib(pid) as f64 / 1024.0));
+            }
+            readings
+        })
+    };
+    let reloader = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            let local = tokio::task::LocalSet::new();
+            local.block_on(&rt, async {
+                let mut client =
+                    tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_reloader").unwrap();
+                let reload = client
+                    .service::<TriggerRequest, TriggerResponse>("/tiltcal_correct/reload", TRIGGER)
+                    .unwrap();
+                let (mut ok, mut calls) = (0, 0);
+                while !stop.load(Ordering::SeqCst) {
+                    tokio::time::sleep(Duration::from_secs(10)).await;
+                    calls += 1;
+                    if let Ok(r) = reload
+                        .call(
+                            &client.node,
+                            TriggerRequest::default(),
+                            Duration::from_secs(10),
+                        )
+                        .await
+                        && r.success
+                    {
+                        ok += 1;
+                    }
+                }
+                (ok, calls)
+            })
+        })
+    };
+    let r = run(pid, samples, rate_hz, seconds);
+    stop.store(true, Ordering::SeqCst);
+    let readings = sampler.join().unwrap();
+    let (ok, calls) = reloader.join().unwrap();
+    println!(
+        "soak {rate_hz:.0} Hz, {minutes} min: sent {}, lost {}, p50 {:.0} µs, p99 {:.0} µs, CPU {:.1}%, reloads {ok}/{calls}",
+        r.sent,
+        r.sent - r.received,
+        r.p50_us,
+        r.p99_us,
+        100.0 * r.cpu_share
+    );
+    for (at, mib) in &readings {
+        println!("  RSS at {:.0} min: {mib:.1} MiB", at / 60.0);
+    }
+    if let (Some(first), Some(last)) = (readings.first(), readings.last()) {
+        println!(
+            "  last/first RSS {:.3} (flat: within 1.10)",
+            last.1 / first.1
+        );
+    }
+    drop(proc);
 }
