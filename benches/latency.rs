@@ -349,19 +349,7 @@ fn main() {
                 let proc = if which == "relay" {
                     start(Command::new(std::env::current_exe().unwrap()).arg("relay"))
                 } else {
-                    start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
-                        "--ros-args",
-                        "-p",
-                        &format!("calibration_file:={cal}"),
-                        "-p",
-                        "input_reliable:=true",
-                        "-p",
-                        &format!("input_depth:={DEPTH}"),
-                        "-p",
-                        &format!("output_depth:={DEPTH}"),
-                        "--log-level",
-                        "warn",
-                    ]))
+                    start_corrector(&cal)
                 };
                 let r = run(proc.pid(), &samples, rate, per_run);
                 println!(
@@ -583,6 +571,23 @@ fn refit_timing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// tiltcal_correct (release) with reliable input and deep queues.
+fn start_corrector(cal: &str) -> Proc {
+    start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
+        "--ros-args",
+        "-p",
+        &format!("calibration_file:={cal}"),
+        "-p",
+        "input_reliable:=true",
+        "-p",
+        &format!("input_depth:={DEPTH}"),
+        "-p",
+        &format!("output_depth:={DEPTH}"),
+        "--log-level",
+        "warn",
+    ]))
+}
+
 /// RSS of a process, KiB, from /proc (0 once it is gone).
 fn rss_kib(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
@@ -597,19 +602,7 @@ fn rss_kib(pid: u32) -> u64 {
 /// every 10 s from a client of its own, and its RSS read at 1, 5 and 10
 /// minutes (or at the end, if shorter). Bounded by the duration.
 fn soak(cal: &str, samples: &[[f64; 3]], rate_hz: f64, minutes: f64) {
-    let proc = start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
-        "--ros-args",
-        "-p",
-        &format!("calibration_file:={cal}"),
-        "-p",
-        "input_reliable:=true",
-        "-p",
-        &format!("input_depth:={DEPTH}"),
-        "-p",
-        &format!("output_depth:={DEPTH}"),
-        "--log-level",
-        "warn",
-    ]));
+    let proc = start_corrector(cal);
     let pid = proc.pid();
     let seconds = minutes * 60.0;
     let stop = Arc::new(AtomicBool::new(false));

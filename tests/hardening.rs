@@ -35,6 +35,28 @@ fn bounded(args: &[&str], limit: Duration, scratch: &Path) -> (Option<i32>, Stri
     (code, std::fs::read_to_string(&err).unwrap_or_default())
 }
 
+/// `tiltcal fit` of a journal holding `station` alone.
+fn fit_journal(d: &Path, station: &RecordedStation) -> (Option<i32>, String) {
+    let path = d.join("session-0001.csv");
+    std::fs::write(
+        &path,
+        format!("{}\n{}", journal::HEADER, journal::encode(station)),
+    )
+    .unwrap();
+    let out = d.join("cal.yaml");
+    bounded(
+        &[
+            "fit",
+            "--input",
+            path.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+        d,
+    )
+}
+
 fn simulated(name: &str) -> PathBuf {
     let d = dir(name);
     let (code, err) = bounded(
@@ -95,21 +117,7 @@ fn a_journal_row_holding_nan_or_inf_is_refused_with_its_line() {
             spread: [1e-4; 3],
             request: String::new(),
         };
-        let text = format!("{}\n{}", journal::HEADER, journal::encode(&station));
-        let path = d.join("session-0001.csv");
-        std::fs::write(&path, &text).unwrap();
-        let out = d.join("cal.yaml");
-        let (code, err) = bounded(
-            &[
-                "fit",
-                "--input",
-                path.to_str().unwrap(),
-                "--output",
-                out.to_str().unwrap(),
-            ],
-            Duration::from_secs(20),
-            &d,
-        );
+        let (code, err) = fit_journal(&d, &station);
         assert_eq!(code, Some(1), "{bad}: {err}");
         assert!(
             err.contains("session-0001.csv:3:") && err.contains("not a finite number"),
@@ -129,24 +137,7 @@ fn an_implausible_station_in_a_journal_is_refused_by_the_fit_naming_the_row() {
         spread: [0.0; 3],
         request: String::new(),
     };
-    let path = d.join("session-0001.csv");
-    std::fs::write(
-        &path,
-        format!("{}\n{}", journal::HEADER, journal::encode(&station)),
-    )
-    .unwrap();
-    let out = d.join("cal.yaml");
-    let (code, err) = bounded(
-        &[
-            "fit",
-            "--input",
-            path.to_str().unwrap(),
-            "--output",
-            out.to_str().unwrap(),
-        ],
-        Duration::from_secs(20),
-        &d,
-    );
+    let (code, err) = fit_journal(&d, &station);
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("fit row 0") && err.contains("beyond the plausible range"),

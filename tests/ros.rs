@@ -306,18 +306,8 @@ fn invalid_and_shocked_samples() {
     );
     assert_eq!(got[1]["status"], json!(2), "shock: gravity out of range");
     // Diagnostics at 1 Hz count what happened.
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut seen = None;
-    while Instant::now() < deadline && seen.is_none() {
-        let reply = peer.call(json!({"cmd": "collect_diagnostics", "count": 1, "timeout_s": 2}));
-        seen = reply["diagnostics"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|d| d["status"][0].clone())
-            .find(|st| st["values"]["invalid_samples"] == json!("5"));
-    }
-    let status = seen.expect("a diagnostics message counting 5 invalid samples");
+    let status = status_where(&mut peer, "invalid_samples", "5", 10)
+        .expect("a diagnostics message counting 5 invalid samples");
     assert_eq!(
         status["values"]["samples_corrected"],
         json!("4"),
@@ -407,18 +397,8 @@ fn two_correctors_of_one_name_are_warned_about_in_diagnostics() {
     let _second = start_node(NODE, 117, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
     let mut peer = Peer::start(117);
     peer.call(json!({"cmd": "subscribe_diagnostics"}));
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let mut seen = None;
-    while Instant::now() < deadline && seen.is_none() {
-        let reply = peer.call(json!({"cmd": "collect_diagnostics", "count": 1, "timeout_s": 2}));
-        seen = reply["diagnostics"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|d| d["status"][0].clone())
-            .find(|st| st["values"]["duplicate_node_name"] == json!("1"));
-    }
-    let status = seen.expect("a diagnostics message naming the duplicate");
+    let status = status_where(&mut peer, "duplicate_node_name", "1", 20)
+        .expect("a diagnostics message naming the duplicate");
     assert!(status["level"].as_u64().unwrap() >= 1, "{status}");
     assert!(
         status["message"]
@@ -426,4 +406,22 @@ fn two_correctors_of_one_name_are_warned_about_in_diagnostics() {
             .unwrap()
             .contains("other node(s) named /tiltcal_correct")
     );
+}
+
+/// The first diagnostics status (within `seconds`) whose value `key` is `value`.
+fn status_where(peer: &mut Peer, key: &str, value: &str, seconds: u64) -> Option<Value> {
+    let deadline = Instant::now() + Duration::from_secs(seconds);
+    while Instant::now() < deadline {
+        let reply = peer.call(json!({"cmd": "collect_diagnostics", "count": 1, "timeout_s": 2}));
+        let found = reply["diagnostics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d["status"][0].clone())
+            .find(|st| st["values"][key] == json!(value));
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
 }

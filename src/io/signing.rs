@@ -110,6 +110,14 @@ pub fn load_public_key(path: &Path) -> Result<VerifyingKey, SigningError> {
         .map_err(|e| key_error(path, format!("not an ed25519 public key (SPKI PEM): {e}")))
 }
 
+/// The public keys in `paths` (PEM files), the first bad one named.
+pub fn load_public_keys(paths: &[String]) -> Result<Vec<VerifyingKey>, SigningError> {
+    paths
+        .iter()
+        .map(|p| load_public_key(Path::new(p)))
+        .collect()
+}
+
 /// The record signed by `key` (any earlier signature replaced).
 pub fn sign(mut record: CalibrationRecord, key: &SigningKey) -> CalibrationRecord {
     let signature = key.sign(&record.canonical_content());

@@ -451,12 +451,7 @@ pub fn main() {
         eprintln!("{}: error: {e}", HELP.name);
         std::process::exit(1)
     };
-    let keys: Vec<_> = startup
-        .settings
-        .trusted_keys
-        .iter()
-        .map(|p| crate::io::signing::load_public_key(std::path::Path::new(p)))
-        .collect::<Result<_, _>>()
+    let keys = crate::io::signing::load_public_keys(&startup.settings.trusted_keys)
         .unwrap_or_else(|e| fail(&e));
     let calibration = calfile::load_verified(path, &keys).unwrap_or_else(|e| fail(&e));
     run_or_exit(HELP.name, run(startup, table, calibration, keys));

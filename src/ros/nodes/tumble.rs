@@ -965,12 +965,7 @@ pub fn main() {
         eprintln!("{}: error: {e}", HELP.name);
         std::process::exit(1)
     };
-    let keys: Vec<_> = startup
-        .settings
-        .trusted_keys
-        .iter()
-        .map(|p| crate::io::signing::load_public_key(Path::new(p)))
-        .collect::<Result<_, _>>()
+    let keys = crate::io::signing::load_public_keys(&startup.settings.trusted_keys)
         .unwrap_or_else(|e| fail(&e));
     let mut recorder = Recorder::open(startup.settings.clone()).unwrap_or_else(|e| fail(&e));
     recorder.trust(keys);
