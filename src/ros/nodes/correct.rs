@@ -239,6 +239,11 @@ impl Corrector {
         }
     }
 
+    /// Drops a staged file that its call did not use (it failed its checks).
+    pub fn unstage(&mut self) {
+        self.staged = None;
+    }
+
     /// Requires every calibration loaded from now on to be signed by one of `keys`.
     pub fn trust(&mut self, keys: Vec<ed25519_dalek::VerifyingKey>) {
         self.trusted = keys;
@@ -586,7 +591,10 @@ async fn run(
                 for origin in origins {
                     match corrector.loaded(origin, &result) {
                         LoadReply::Trigger(id, response) => dds::reply(&w.reload, id, response),
-                        LoadReply::Parameters(id, call) => base.serve_params(&mut corrector, id, call),
+                        LoadReply::Parameters(id, call) => {
+                            base.serve_params(&mut corrector, id, call);
+                            corrector.unstage();
+                        }
                         LoadReply::None => {}
                     }
                 }
