@@ -235,17 +235,12 @@ fn invalid(path: &str, e: InvalidRecord) -> CalibrationFileError {
 
 /// Parses, checks the version and the id, and validates. `path` is for messages.
 pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileError> {
-    let limit = |source| CalibrationFileError::Limit {
-        path: path.into(),
-        source,
-    };
-    if text.len() as u64 > limits::MAX_CALIBRATION_BYTES {
-        return Err(limit(LimitError::TooLarge {
-            bytes: text.len() as u64,
-            limit: limits::MAX_CALIBRATION_BYTES,
-        }));
-    }
-    limits::check_yaml_depth(text).map_err(limit)?;
+    limits::check_yaml(text, limits::MAX_CALIBRATION_BYTES).map_err(|source| {
+        CalibrationFileError::Limit {
+            path: path.into(),
+            source,
+        }
+    })?;
     let version: Option<u32> = serde_yaml::from_str::<serde_yaml::Value>(text)
         .ok()
         .and_then(|v| v.get("format_version").and_then(|v| v.as_u64()))

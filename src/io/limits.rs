@@ -43,6 +43,18 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<String, LimitError> {
     Ok(text)
 }
 
+/// A YAML text within `max_bytes` and `MAX_YAML_DEPTH`, checked before any
+/// parser sees it.
+pub fn check_yaml(text: &str, max_bytes: u64) -> Result<(), LimitError> {
+    if text.len() as u64 > max_bytes {
+        return Err(LimitError::TooLarge {
+            bytes: text.len() as u64,
+            limit: max_bytes,
+        });
+    }
+    check_yaml_depth(text)
+}
+
 /// Refuses YAML nested deeper than `MAX_YAML_DEPTH`: block indentation
 /// levels, `- ` entries on one line, and `[`/`{` flow collections, counted
 /// together (an over-estimate, never an under-estimate, outside strings).

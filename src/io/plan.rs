@@ -121,17 +121,11 @@ pub struct Plan {
 
 impl Plan {
     pub fn from_yaml(path: &str, text: &str) -> Result<Self, PlanError> {
-        let limit = |source| PlanError::Limit {
+        use crate::io::limits;
+        limits::check_yaml(text, limits::MAX_PLAN_BYTES).map_err(|source| PlanError::Limit {
             path: path.into(),
             source,
-        };
-        if text.len() as u64 > crate::io::limits::MAX_PLAN_BYTES {
-            return Err(limit(crate::io::limits::LimitError::TooLarge {
-                bytes: text.len() as u64,
-                limit: crate::io::limits::MAX_PLAN_BYTES,
-            }));
-        }
-        crate::io::limits::check_yaml_depth(text).map_err(limit)?;
+        })?;
         let plan: Plan = serde_yaml::from_str(text).map_err(|source| PlanError::Yaml {
             path: path.to_string(),
             source,

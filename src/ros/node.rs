@@ -110,7 +110,7 @@ impl<S: NodeParams> Startup<S> {
             use crate::io::limits;
             let text = limits::read_bounded(std::path::Path::new(p), limits::MAX_PLAN_BYTES)
                 .map_err(std::io::Error::other)?;
-            limits::check_yaml_depth(&text).map_err(std::io::Error::other)?;
+            limits::check_yaml(&text, limits::MAX_PLAN_BYTES).map_err(std::io::Error::other)?;
             Ok(text)
         };
         Self::parse(help.name, &args, |k| std::env::var(k).ok(), read, table).unwrap_or_else(|e| {
