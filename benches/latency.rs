@@ -398,21 +398,7 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
     let dir = std::env::temp_dir().join(format!("tiltcal-bench-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let correct = || {
-        start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
-            "--ros-args",
-            "-p",
-            &format!("calibration_file:={cal}"),
-            "-p",
-            "input_reliable:=true",
-            "-p",
-            &format!("input_depth:={DEPTH}"),
-            "-p",
-            &format!("output_depth:={DEPTH}"),
-            "--log-level",
-            "warn",
-        ]))
-    };
+    let correct = || start_corrector(cal);
     let alone = {
         let proc = correct();
         run(proc.pid(), samples, 1000.0, seconds)
@@ -436,40 +422,33 @@ fn recording_beside(cal: &str, samples: &[[f64; 3]], seconds: f64) {
     let stop = Arc::new(AtomicBool::new(false));
     let recorder = {
         let stop = stop.clone();
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
+        on_local_runtime(move || async move {
+            let mut client =
+                tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_recorder").unwrap();
+            let record = client
+                .service::<RecordStationRequest, RecordStationResponse>(
+                    "/tiltcal_tumble/record_station",
+                    RECORD_STATION,
+                )
                 .unwrap();
-            let local = tokio::task::LocalSet::new();
-            local.block_on(&rt, async {
-                let mut client =
-                    tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_recorder").unwrap();
-                let record = client
-                    .service::<RecordStationRequest, RecordStationResponse>(
-                        "/tiltcal_tumble/record_station",
-                        RECORD_STATION,
-                    )
-                    .unwrap();
-                let mut n = 0;
-                while !stop.load(Ordering::SeqCst) {
-                    let req = RecordStationRequest {
-                        inclination: 0.1,
-                        toolface: n as f64 * 0.1,
-                        settle_time: 0.01,
-                        sample_count: 8,
-                        duration: 0.5,
-                    };
-                    if let Ok(r) = record
-                        .call(&client.node, req, Duration::from_secs(10))
-                        .await
-                        && r.success
-                    {
-                        n += 1;
-                    }
+            let mut n = 0;
+            while !stop.load(Ordering::SeqCst) {
+                let req = RecordStationRequest {
+                    inclination: 0.1,
+                    toolface: n as f64 * 0.1,
+                    settle_time: 0.01,
+                    sample_count: 8,
+                    duration: 0.5,
+                };
+                if let Ok(r) = record
+                    .call(&client.node, req, Duration::from_secs(10))
+                    .await
+                    && r.success
+                {
+                    n += 1;
                 }
-                n
-            })
+            }
+            n
         })
     };
     std::thread::sleep(Duration::from_secs(2));
@@ -571,6 +550,22 @@ fn refit_timing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A thread running `make()`'s future on a runtime of its own (a client's
+/// streams are not `Send`, so the future is made inside the thread).
+fn on_local_runtime<T, F>(make: impl FnOnce() -> F + Send + 'static) -> std::thread::JoinHandle<T>
+where
+    T: Send + 'static,
+    F: std::future::Future<Output = T>,
+{
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        tokio::task::LocalSet::new().block_on(&rt, make())
+    })
+}
+
 /// tiltcal_correct (release) with reliable input and deep queues.
 fn start_corrector(cal: &str) -> Proc {
     start(Command::new(env!("CARGO_BIN_EXE_tiltcal_correct")).args([
@@ -622,36 +617,29 @@ fn soak(cal: &str, samples: &[[f64; 3]], rate_hz: f64, minutes: f64) {
     };
     let reloader = {
         let stop = stop.clone();
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
+        on_local_runtime(move || async move {
+            let mut client =
+                tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_reloader").unwrap();
+            let reload = client
+                .service::<TriggerRequest, TriggerResponse>("/tiltcal_correct/reload", TRIGGER)
                 .unwrap();
-            let local = tokio::task::LocalSet::new();
-            local.block_on(&rt, async {
-                let mut client =
-                    tiltcal::ros::client::RosClient::new(&env(), "tiltcal_bench_reloader").unwrap();
-                let reload = client
-                    .service::<TriggerRequest, TriggerResponse>("/tiltcal_correct/reload", TRIGGER)
-                    .unwrap();
-                let (mut ok, mut calls) = (0, 0);
-                while !stop.load(Ordering::SeqCst) {
-                    tokio::time::sleep(Duration::from_secs(10)).await;
-                    calls += 1;
-                    if let Ok(r) = reload
-                        .call(
-                            &client.node,
-                            TriggerRequest::default(),
-                            Duration::from_secs(10),
-                        )
-                        .await
-                        && r.success
-                    {
-                        ok += 1;
-                    }
+            let (mut ok, mut calls) = (0, 0);
+            while !stop.load(Ordering::SeqCst) {
+                tokio::time::sleep(Duration::from_secs(10)).await;
+                calls += 1;
+                if let Ok(r) = reload
+                    .call(
+                        &client.node,
+                        TriggerRequest::default(),
+                        Duration::from_secs(10),
+                    )
+                    .await
+                    && r.success
+                {
+                    ok += 1;
                 }
-                (ok, calls)
-            })
+            }
+            (ok, calls)
         })
     };
     let r = run(pid, samples, rate_hz, seconds);

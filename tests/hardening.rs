@@ -57,6 +57,27 @@ fn fit_journal(d: &Path, station: &RecordedStation) -> (Option<i32>, String) {
     )
 }
 
+/// `tiltcal correct` bounded in time, with `extra` options.
+fn correct(
+    d: &Path,
+    cal: &str,
+    input: &str,
+    output: &str,
+    extra: &[&str],
+) -> (Option<i32>, String) {
+    let mut args = vec![
+        "correct",
+        "--calibration",
+        cal,
+        "--input",
+        input,
+        "--output",
+        output,
+    ];
+    args.extend_from_slice(extra);
+    bounded(&args, Duration::from_secs(20), d)
+}
+
 fn simulated(name: &str) -> PathBuf {
     let d = dir(name);
     let (code, err) = bounded(
@@ -172,18 +193,12 @@ fn tiltcal_correct_refuses_a_sample_whose_correction_is_not_finite() {
         let input = d.join(format!("raw{k}.csv"));
         std::fs::write(&input, format!("ax,ay,az\n0.1,0.2,-9.8\n{huge}\n")).unwrap();
         let out = d.join(format!("out{k}.csv"));
-        let (code, err) = bounded(
-            &[
-                "correct",
-                "--calibration",
-                cal.to_str().unwrap(),
-                "--input",
-                input.to_str().unwrap(),
-                "--output",
-                out.to_str().unwrap(),
-            ],
-            Duration::from_secs(20),
+        let (code, err) = correct(
             &d,
+            cal.to_str().unwrap(),
+            input.to_str().unwrap(),
+            out.to_str().unwrap(),
+            &[],
         );
         assert_eq!(code, Some(1), "{huge}: {err}");
         assert!(
@@ -216,18 +231,12 @@ fn deep_or_huge_calibrations_and_plans_are_refused_before_parsing() {
         (&huge, "beyond the limit of 4194304 bytes"),
     ] {
         let started = std::time::Instant::now();
-        let (code, err) = bounded(
-            &[
-                "correct",
-                "--calibration",
-                cal.to_str().unwrap(),
-                "--input",
-                raw.to_str().unwrap(),
-                "--output",
-                d.join("out.csv").to_str().unwrap(),
-            ],
-            Duration::from_secs(20),
+        let (code, err) = correct(
             &d,
+            cal.to_str().unwrap(),
+            raw.to_str().unwrap(),
+            d.join("out.csv").to_str().unwrap(),
+            &[],
         );
         assert_eq!(code, Some(1), "{err}");
         assert!(
@@ -332,18 +341,12 @@ fn an_output_that_is_an_input_is_refused_and_a_linked_output_keeps_its_link() {
     tiltcal::io::calfile::load(d.join("cal-real.yaml").to_str().unwrap()).unwrap();
     // correct: the output may not be the calibration either.
     let cal = d.join("cal-real.yaml");
-    let (code, err) = bounded(
-        &[
-            "correct",
-            "--calibration",
-            cal.to_str().unwrap(),
-            "--input",
-            d.join("test.csv").to_str().unwrap(),
-            "--output",
-            link.to_str().unwrap(),
-        ],
-        Duration::from_secs(20),
+    let (code, err) = correct(
         &d,
+        cal.to_str().unwrap(),
+        d.join("test.csv").to_str().unwrap(),
+        link.to_str().unwrap(),
+        &[],
     );
     assert_eq!(code, Some(2), "{err}");
 }
@@ -397,32 +400,24 @@ fn signed_calibrations_load_only_with_a_trusted_key_and_an_edit_breaks_the_signa
     record.noise_sigma_g *= 2.0;
     let edited = d.join("edited.yaml");
     std::fs::write(&edited, tiltcal::io::calfile::to_yaml(&record.with_id())).unwrap();
-    let correct = |cal: &Path, trusted: &Path| {
-        bounded(
-            &[
-                "correct",
-                "--calibration",
-                cal.to_str().unwrap(),
-                "--input",
-                d.join("test.csv").to_str().unwrap(),
-                "--output",
-                d.join("out.csv").to_str().unwrap(),
-                "--trusted-key",
-                trusted.to_str().unwrap(),
-            ],
-            Duration::from_secs(20),
+    let correct_trusting = |cal: &Path, trusted: &Path| {
+        correct(
             &d,
+            cal.to_str().unwrap(),
+            d.join("test.csv").to_str().unwrap(),
+            d.join("out.csv").to_str().unwrap(),
+            &["--trusted-key", trusted.to_str().unwrap()],
         )
     };
     let trusted = keys.join("tiltcal_signing.pub.pem");
     let stranger = other.join("tiltcal_signing.pub.pem");
-    assert_eq!(correct(&signed, &trusted).0, Some(0));
+    assert_eq!(correct_trusting(&signed, &trusted).0, Some(0));
     for (cal, key, needle) in [
         (&signed, &stranger, "not one of the trusted keys"),
         (&unsigned, &trusted, "not signed"),
         (&edited, &trusted, "changed after it was signed"),
     ] {
-        let (code, err) = correct(cal, key);
+        let (code, err) = correct_trusting(cal, key);
         assert_eq!(code, Some(1), "{err}");
         assert!(
             err.contains(needle) && err.contains(cal.to_str().unwrap()),
@@ -430,18 +425,12 @@ fn signed_calibrations_load_only_with_a_trusted_key_and_an_edit_breaks_the_signa
         );
     }
     // Without trusted keys, any file loads, signed or not.
-    let (code, err) = bounded(
-        &[
-            "correct",
-            "--calibration",
-            unsigned.to_str().unwrap(),
-            "--input",
-            d.join("test.csv").to_str().unwrap(),
-            "--output",
-            d.join("out.csv").to_str().unwrap(),
-        ],
-        Duration::from_secs(20),
+    let (code, err) = correct(
         &d,
+        unsigned.to_str().unwrap(),
+        d.join("test.csv").to_str().unwrap(),
+        d.join("out.csv").to_str().unwrap(),
+        &[],
     );
     assert_eq!(code, Some(0), "{err}");
 }
