@@ -514,7 +514,13 @@ fn publish(w: &Wiring, base: &NodeBase, out: SampleOutcome) {
             if let Err(e) = w.attitude.publish(attitude) {
                 base.log(LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
             }
-            let _ = w.corrected.publish(corrected);
+            // A write with no matched reader still wakes the DDS event loop
+            // and fills the writer's cache, for nothing: on a 2-core stand
+            // that doubled the node's latency tail. The count is a lock and
+            // a map lookup, kept current by the node's spinner.
+            if w.corrected.get_subscription_count(&base.node) > 0 {
+                let _ = w.corrected.publish(corrected);
+            }
         }
         SampleOutcome::Invalid(Some(text)) => base.log(LogLevel::Warn, &text),
         SampleOutcome::Invalid(None) => {}
