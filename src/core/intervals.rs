@@ -1,0 +1,258 @@
+//! Static intervals in a continuous recording: where the tool stood still.
+//!
+//! A variance detector in the manner of imu_tk (Tedaldi, Pretto, Menegatti,
+//! ICRA 2014): for every sample, the variance of each axis over a window
+//! centred on it; the sample is static when the norm of those three
+//! variances is below `threshold` times the recording's noise floor. The
+//! floor is the 10th percentile of that norm over the whole recording, so the
+//! recording need not begin at rest and any linear unit works. Runs of static
+//! samples at least `min_duration_s` long are the intervals.
+
+use nalgebra::Vector3;
+
+/// How the detector decides; the defaults are what `tiltcal` uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorSettings {
+    /// Width of the variance window, seconds.
+    pub window_s: f64,
+    /// Static when the variance norm is below this multiple of the floor.
+    pub threshold: f64,
+    /// Shortest run of static samples kept as an interval, seconds.
+    pub min_duration_s: f64,
+}
+
+impl Default for DetectorSettings {
+    fn default() -> Self {
+        Self {
+            window_s: 1.0,
+            threshold: 6.0,
+            min_duration_s: 1.0,
+        }
+    }
+}
+
+/// One static interval: the samples `first..=last` and their statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticInterval {
+    pub first: usize,
+    pub last: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Mean of the interval's samples, in the recording's unit.
+    pub mean: Vector3<f64>,
+    /// Standard deviation of one sample per axis, in the recording's unit.
+    pub spread: Vector3<f64>,
+}
+
+impl StaticInterval {
+    pub fn samples(&self) -> usize {
+        self.last - self.first + 1
+    }
+}
+
+/// What the detector found, with the numbers it decided by.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    pub intervals: Vec<StaticInterval>,
+    /// Norm of the per-axis variances at the floor (the 10th percentile).
+    pub floor: f64,
+    /// `threshold * floor`: the norm below which a sample is static.
+    pub limit: f64,
+    /// Samples per window, from the recording's median sample period.
+    pub window_samples: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    #[error("the recording has {0} samples; the detector needs at least 3 windows of samples")]
+    TooShort(usize),
+    #[error("sample {index}: time {time} s does not increase (the one before is {before} s)")]
+    TimeNotIncreasing {
+        index: usize,
+        time: f64,
+        before: f64,
+    },
+    #[error("sample {index}: not a finite number")]
+    NonFinite { index: usize },
+    #[error("{what} must be a positive finite number, is {value}")]
+    Setting { what: &'static str, value: f64 },
+}
+
+fn check_settings(s: &DetectorSettings) -> Result<(), DetectError> {
+    for (what, value) in [
+        ("the window (--window-s)", s.window_s),
+        ("the threshold (--threshold)", s.threshold),
+        ("the shortest interval", s.min_duration_s),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(DetectError::Setting { what, value });
+        }
+    }
+    Ok(())
+}
+
+fn check_input(times: &[f64], samples: &[Vector3<f64>]) -> Result<(), DetectError> {
+    for (index, (t, a)) in times.iter().zip(samples).enumerate() {
+        if !t.is_finite() || !a.iter().all(|v| v.is_finite()) {
+            return Err(DetectError::NonFinite { index });
+        }
+        if index > 0 && *t <= times[index - 1] {
+            return Err(DetectError::TimeNotIncreasing {
+                index,
+                time: *t,
+                before: times[index - 1],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Norm of the per-axis variance over a centred window, for every sample
+/// (prefix sums; the window is clipped at the ends).
+fn variance_norms(samples: &[Vector3<f64>], half: usize) -> Vec<f64> {
+    // Centring on the first sample keeps the prefix sums well conditioned
+    // for raw counts far from zero.
+    let origin = samples[0];
+    let mut sum = vec![Vector3::zeros(); samples.len() + 1];
+    let mut sum_sq = vec![Vector3::zeros(); samples.len() + 1];
+    for (i, a) in samples.iter().enumerate() {
+        let d = a - origin;
+        sum[i + 1] = sum[i] + d;
+        sum_sq[i + 1] = sum_sq[i] + d.component_mul(&d);
+    }
+    (0..samples.len())
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(samples.len()));
+            let n = (hi - lo) as f64;
+            let mean = (sum[hi] - sum[lo]) / n;
+            let variance = (sum_sq[hi] - sum_sq[lo]) / n - mean.component_mul(&mean);
+            variance.map(|v| v.max(0.0)).norm()
+        })
+        .collect()
+}
+
+fn interval(times: &[f64], samples: &[Vector3<f64>], first: usize, last: usize) -> StaticInterval {
+    let part = &samples[first..=last];
+    let n = part.len() as f64;
+    let mean = part.iter().sum::<Vector3<f64>>() / n;
+    let spread = (part
+        .iter()
+        .map(|a| (a - mean).component_mul(&(a - mean)))
+        .sum::<Vector3<f64>>()
+        / (n - 1.0).max(1.0))
+    .map(f64::sqrt);
+    StaticInterval {
+        first,
+        last,
+        start_s: times[first],
+        end_s: times[last],
+        mean,
+        spread,
+    }
+}
+
+/// Finds the static intervals of a recording (times in seconds, increasing).
+pub fn detect(
+    times: &[f64],
+    samples: &[Vector3<f64>],
+    settings: &DetectorSettings,
+) -> Result<Detection, DetectError> {
+    check_settings(settings)?;
+    check_input(times, samples)?;
+    let n = samples.len().min(times.len());
+    if n < 3 {
+        return Err(DetectError::TooShort(n));
+    }
+    let mut periods: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    periods.sort_by(f64::total_cmp);
+    let period = periods[periods.len() / 2];
+    let window_samples = ((settings.window_s / period).round() as usize).max(3) | 1;
+    if n < 3 * window_samples {
+        return Err(DetectError::TooShort(n));
+    }
+    let norms = variance_norms(&samples[..n], window_samples / 2);
+    let mut sorted = norms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let floor = sorted[sorted.len() / 10];
+    let limit = settings.threshold * floor;
+    let min_samples = (settings.min_duration_s / period).ceil() as usize;
+    let mut intervals = Vec::new();
+    let mut start = None;
+    for i in 0..=n {
+        let quiet = i < n && norms[i] <= limit;
+        match (quiet, start) {
+            (true, None) => start = Some(i),
+            (false, Some(first)) => {
+                if i - first >= min_samples.max(2) {
+                    intervals.push(interval(times, samples, first, i - 1));
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    Ok(Detection {
+        intervals,
+        floor,
+        limit,
+        window_samples,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rest, a move, rest: two intervals, their means, nothing in the move.
+    #[test]
+    fn finds_the_rests_between_moves() {
+        let mut times = Vec::new();
+        let mut samples = Vec::new();
+        let mut noise = 0.0f64;
+        for i in 0..1000 {
+            let t = i as f64 * 0.01;
+            noise = (noise * 7.31 + 0.37).fract();
+            let jitter = (noise - 0.5) * 1e-3;
+            let a = if t < 4.0 {
+                Vector3::new(0.0, 0.0, 1.0)
+            } else if t < 6.0 {
+                let phase = (t - 4.0) / 2.0 * std::f64::consts::FRAC_PI_2;
+                Vector3::new(phase.sin(), 0.0, phase.cos())
+            } else {
+                Vector3::new(1.0, 0.0, 0.0)
+            };
+            times.push(t);
+            samples.push(a.add_scalar(jitter));
+        }
+        let found = detect(&times, &samples, &DetectorSettings::default()).unwrap();
+        assert_eq!(found.intervals.len(), 2, "{found:?}");
+        let (a, b) = (&found.intervals[0], &found.intervals[1]);
+        assert!(a.end_s < 4.0 && b.start_s > 6.0, "{a:?} {b:?}");
+        assert!((a.mean - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-3);
+        assert!((b.mean - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn bad_times_and_settings_are_refused_with_the_sample() {
+        let samples = vec![Vector3::zeros(); 10];
+        let mut times: Vec<f64> = (0..10).map(|i| i as f64).collect();
+        times[4] = 2.0;
+        let e = detect(&times, &samples, &DetectorSettings::default()).unwrap_err();
+        assert_eq!(
+            e,
+            DetectError::TimeNotIncreasing {
+                index: 4,
+                time: 2.0,
+                before: 3.0
+            }
+        );
+        let bad = DetectorSettings {
+            window_s: f64::NAN,
+            ..Default::default()
+        };
+        assert!(matches!(
+            detect(&times, &samples, &bad),
+            Err(DetectError::Setting { .. })
+        ));
+    }
+}
