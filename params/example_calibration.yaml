@@ -1,14 +1,14 @@
-# tiltcal calibration (format 2). Written by `tiltcal fit`; read by
+# tiltcal calibration (format 3). Written by `tiltcal fit`; read by
 # `tiltcal correct` and the tiltcal_correct node. Do not edit by hand: the id
 # is a hash of the content and a changed file is refused. Accelerations in g
 # (1 g = 9.80665 m/s²), angles in degrees unless a key says otherwise.
-# Schema version of this file; this tiltcal reads 2 and 1.
-format_version: 2
+# Schema version of this file; this tiltcal reads 3, 2 and 1.
+format_version: 3
 # First 16 hex digits of the SHA-256 of the canonical encoding of the content
 # without the id (README, the calibration file). Published as Attitude.calibration_id.
-id: df1a80d6e61a3050
+id: ad977d1005f1ebf7
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-13T20:49:48Z
+created: 2026-12-13T23:40:14Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.

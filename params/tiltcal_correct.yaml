@@ -11,10 +11,14 @@ tiltcal_correct:
     # frame_id written into `attitude` and `imu/data_corrected`; empty (the
     # default) keeps the input sample's frame_id.
     frame_id: ""
-    # Relative deviation of |corrected g| from 1 g above which a sample is
-    # published with status 2 (shock, vibration). Default 0.05, range
-    # [0.0001, 1].
+    # Relative deviation of |corrected g| from gravity_mps2 above which a
+    # sample is published with status 2 (shock, vibration). Default 0.05,
+    # range [0.0001, 1].
     gravity_tolerance: 0.05
+    # Local gravity in m/s² that |corrected g| is checked against (the
+    # site's, as `tiltcal check --gravity-mps2`). Default 9.80665 (standard
+    # gravity), range [9.7, 9.9].
+    gravity_mps2: 9.80665
     # Inclination in degrees below which tool face is flagged unreliable
     # (status 1). Default 0.5, range [0, 20].
     near_vertical_deg: 0.5

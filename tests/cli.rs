@@ -229,7 +229,7 @@ fn bad_calibration_files_name_the_key() {
         .to_string();
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
-            good.replace("format_version: 2", "format_version: 7"),
+            good.replace("format_version: 3", "format_version: 7"),
             vec!["format_version", "version 7"],
         ),
         (

@@ -4,8 +4,9 @@
 //! method, at g = 9.81744 m/s²): relative |g| error RMS 1.14e-4, max 2.57e-4.
 
 use nalgebra::Vector3;
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use tiltcal::core::calibration::Stage;
 use tiltcal::core::intervals::{DetectorSettings, detect};
 use tiltcal::core::reference_free::{fit, rms_and_max};
 
@@ -37,14 +38,181 @@ fn xsens() -> (Vec<f64>, Vec<Vector3<f64>>) {
     (times, samples)
 }
 
-/// The recording in the recording-CSV layout (time_s,ax,ay,az), for the CLI.
-pub fn write_recording_csv(path: &std::path::Path) {
-    let (times, samples) = xsens();
+fn write_recording(path: &Path, times: &[f64], samples: &[Vector3<f64>]) {
     let mut text = String::from("time_s,ax,ay,az\n");
-    for (t, a) in times.iter().zip(&samples) {
+    for (t, a) in times.iter().zip(samples) {
         text.push_str(&format!("{t},{},{},{}\n", a.x, a.y, a.z));
     }
     std::fs::write(path, text).unwrap();
+}
+
+fn tiltcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(args)
+        .output()
+        .expect("tiltcal runs")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// `fit --reference-free`, `check` and `correct` on the real recording, as
+/// a service crew would run them.
+#[test]
+fn the_command_line_fits_checks_and_corrects_the_real_recording() {
+    let d = dir("xsens_cli");
+    let (times, samples) = xsens();
+    let rec = d.join("xsens.csv");
+    write_recording(&rec, &times, &samples);
+    let cal = d.join("cal.yaml");
+    let o = tiltcal(&[
+        "fit",
+        "--reference-free",
+        "--input",
+        s(&rec),
+        "--output",
+        s(&cal),
+        "--gravity-mps2",
+        "9.81744",
+        "--input-unit",
+        "counts",
+    ]);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("38 static intervals") && err.contains("misalignment"),
+        "{err}"
+    );
+    let loaded = tiltcal::io::calfile::load(s(&cal)).unwrap();
+    assert!(loaded.is_reference_free());
+    assert_eq!(loaded.best_stage(), Stage::EfPf);
+    assert_eq!(loaded.input_unit(), "counts");
+    assert!(loaded.record.statistics.notes[0].contains("misalignment to the tool axes"));
+    // The check passes at the recording's gravity, with a report.
+    let report = d.join("check.html");
+    let o = tiltcal(&[
+        "check",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--gravity-mps2",
+        "9.81744",
+        "--report",
+        s(&report),
+    ]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
+    assert!(out.contains("PASS: 38 of 38"), "{out}");
+    let html = std::fs::read_to_string(&report).unwrap();
+    assert!(html.contains("<svg") && html.contains("PASS"), "report");
+    // At standard gravity every interval is 1.1e-3 off: within 0.002, not 0.0005.
+    let o = tiltcal(&[
+        "check",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--tolerance",
+        "0.0005",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o.stdout));
+    assert!(
+        text(&o.stdout).contains("FAIL: 0 of 38"),
+        "{}",
+        text(&o.stdout)
+    );
+    // `correct` applies it as the efpf stage by default, in m/s² at 9.81744.
+    let out = d.join("out.csv");
+    let o = tiltcal(&[
+        "correct",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--output",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("warning") && text(&o.stderr).contains("efpf"));
+    let rows = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(rows.lines().count(), 51_176);
+    let stages: Vec<&str> = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap())
+        .collect();
+    assert!(stages.iter().all(|s| *s == "1"), "stage column");
+}
+
+/// Recordings that cannot be calibrated are refused naming the file and
+/// why, and nothing is written.
+#[test]
+fn recordings_without_enough_rest_or_orientations_are_refused() {
+    let d = dir("xsens_bad");
+    let (times, samples) = xsens();
+    let cal = d.join("cal.yaml");
+    let fit = |rec: &Path| {
+        tiltcal(&[
+            "fit",
+            "--reference-free",
+            "--input",
+            s(rec),
+            "--output",
+            s(&cal),
+        ])
+    };
+    // Only the first 50 s: the tool rests in one orientation (it moves at 55 s).
+    let first = times.iter().take_while(|&&t| t < 50.0).count();
+    let one = d.join("one.csv");
+    write_recording(&one, &times[..first], &samples[..first]);
+    let o = fit(&one);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("one.csv")
+            && err.contains("needs at least 9")
+            && err.contains("has 1 distinct"),
+        "{err}"
+    );
+    assert!(!cal.exists());
+    // Always moving: a sine on every axis, no rest at all.
+    let moving: Vec<Vector3<f64>> = times
+        .iter()
+        .map(|t| Vector3::new((t * 3.0).sin(), (t * 2.1).cos(), (t * 1.3).sin()) * 4000.0)
+        .collect();
+    let (t_short, m_short) = (&times[..6000], &moving[..6000]);
+    let restless = d.join("restless.csv");
+    write_recording(&restless, t_short, m_short);
+    let o = fit(&restless);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("restless.csv"), "{err}");
+    assert!(!cal.exists());
+    // Time that goes back names the line and the column.
+    let mut back = times[..500].to_vec();
+    back[300] = back[299];
+    let bad = d.join("back.csv");
+    write_recording(&bad, &back, &samples[..500]);
+    let o = fit(&bad);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("back.csv:302") && err.contains("time_s"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,9 +1,10 @@
 //! The `tiltcal` command line: its arguments (clap) and what each command runs.
 
 use super::AppError;
-use super::offline;
+use super::{field, offline};
 use crate::core::balance::BalanceVariant;
 use crate::core::calibration::Stage;
+use crate::core::intervals::DetectorSettings;
 use crate::sim::Turntable;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -66,6 +67,8 @@ enum Command {
     /// Fit a calibration from rows of ax,ay,az (m/s²) and inclination_deg,toolface_deg,
     /// or from a tiltcal_tumble journal. Stations, rotation sets and tumble
     /// inclinations are found from the reference angles.
+    /// With --reference-free: from a recording (time_s,ax,ay,az in any linear
+    /// unit) of a tool placed by hand in many orientations, without a stand.
     Fit {
         #[arg(long)]
         input: PathBuf,
@@ -78,6 +81,44 @@ enum Command {
         /// from `tiltcal keygen`).
         #[arg(long, value_name = "KEY")]
         sign: Option<PathBuf>,
+        /// No stand: the ellipsoid fit (bias, scale, non-orthogonality) on the
+        /// static intervals of a recording. Misalignment to the tool axes and
+        /// the attitude-dependent stages are not calibrated; the file is
+        /// applied as the efpf stage.
+        #[arg(long)]
+        reference_free: bool,
+        /// The recording's unit, written into the calibration (reference-free).
+        #[arg(long, default_value = "counts", requires = "reference_free")]
+        input_unit: String,
+        /// Local gravity where the recording was made, m/s² (reference-free).
+        #[arg(long, default_value_t = field::DEFAULT_GRAVITY_MPS2, requires = "reference_free")]
+        gravity_mps2: f64,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
+    /// The G-total test of survey QC on a recording (time_s,ax,ay,az in the
+    /// calibration's unit): at every static interval, the corrected |g|
+    /// against local gravity. Exit 0 when every interval passes, 3 when one
+    /// fails, 1 or 2 on errors.
+    Check {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[arg(long)]
+        input: PathBuf,
+        /// Local gravity, m/s².
+        #[arg(long, default_value_t = field::DEFAULT_GRAVITY_MPS2)]
+        gravity_mps2: f64,
+        /// Largest |(|g| - local g) / local g| that passes.
+        #[arg(long, default_value_t = 0.002)]
+        tolerance: f64,
+        #[command(flatten)]
+        detector: DetectorArgs,
+        /// Write an HTML page with the intervals drawn on the raw signal.
+        #[arg(long, value_name = "PATH")]
+        report: Option<PathBuf>,
+        /// Refuse the calibration unless signed by one of these public keys (PEM).
+        #[arg(long, value_name = "PUB")]
+        trusted_key: Vec<PathBuf>,
     },
     /// Write a new ed25519 key pair for signing calibrations:
     /// DIR/tiltcal_signing.pem (private, mode 0600) and DIR/tiltcal_signing.pub.pem.
@@ -93,9 +134,10 @@ enum Command {
         input: PathBuf,
         #[arg(long)]
         output: PathBuf,
-        /// How far the correction goes (default: the full pipeline).
-        #[arg(long, value_enum, default_value = "balance")]
-        stage: StageArg,
+        /// How far the correction goes (default: the full pipeline; efpf for a
+        /// reference-free calibration).
+        #[arg(long, value_enum)]
+        stage: Option<StageArg>,
         /// Balance variant (default: the one the calibration names).
         #[arg(long, value_enum)]
         balance_variant: Option<VariantArg>,
@@ -160,6 +202,31 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+}
+
+/// The static-interval detector of a recording.
+#[derive(clap::Args)]
+struct DetectorArgs {
+    /// Width of the variance window, seconds.
+    #[arg(long, default_value_t = DetectorSettings::default().window_s)]
+    window_s: f64,
+    /// Static where the windowed variance is below this multiple of the
+    /// recording's noise floor (its 10th percentile).
+    #[arg(long, default_value_t = DetectorSettings::default().threshold)]
+    threshold: f64,
+    /// Shortest static interval kept, seconds.
+    #[arg(long, default_value_t = DetectorSettings::default().min_duration_s)]
+    min_interval_s: f64,
+}
+
+impl DetectorArgs {
+    fn settings(&self) -> DetectorSettings {
+        DetectorSettings {
+            window_s: self.window_s,
+            threshold: self.threshold,
+            min_duration_s: self.min_interval_s,
+        }
+    }
 }
 
 /// A simulated stand run: which plan, which seed, which stand.
@@ -244,14 +311,71 @@ pub fn main() -> i32 {
     }
 }
 
+fn run_fit(fit: Command) -> Result<(), AppError> {
+    let Command::Fit {
+        input,
+        output,
+        tool_serial,
+        sign,
+        reference_free,
+        input_unit,
+        gravity_mps2,
+        detector,
+    } = fit
+    else {
+        unreachable!("run_fit is given a fit")
+    };
+    if !reference_free {
+        return offline::fit(&input, &output, tool_serial, sign.as_deref()).map(|_| ());
+    }
+    field::fit_reference_free(&field::FreeFitArgs {
+        input: &input,
+        output: &output,
+        tool_serial,
+        sign: sign.as_deref(),
+        unit: input_unit,
+        gravity_mps2,
+        detector: detector.settings(),
+    })
+    .map(|_| ())
+}
+
+fn run_check(check: Command) -> Result<(), AppError> {
+    let Command::Check {
+        calibration,
+        input,
+        gravity_mps2,
+        tolerance,
+        detector,
+        report,
+        trusted_key,
+    } = check
+    else {
+        unreachable!("run_check is given a check")
+    };
+    let passed = field::check(&field::CheckArgs {
+        calibration: &calibration,
+        input: &input,
+        trusted: &trusted_key,
+        gravity_mps2,
+        tolerance,
+        detector: detector.settings(),
+        report: report.as_deref(),
+    })?;
+    if passed {
+        Ok(())
+    } else {
+        Err(AppError::CheckFailed(format!(
+            "{}: the G-total check failed",
+            input.display()
+        )))
+    }
+}
+
 pub fn run(cli: Cli) -> Result<(), AppError> {
     match cli.command {
-        Command::Fit {
-            input,
-            output,
-            tool_serial,
-            sign,
-        } => offline::fit(&input, &output, tool_serial, sign.as_deref()).map(|_| ()),
+        fit @ Command::Fit { .. } => run_fit(fit),
+        check @ Command::Check { .. } => run_check(check),
         Command::Keygen { output_dir } => offline::keygen(&output_dir),
         Command::Correct {
             calibration,
@@ -271,7 +395,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 output: &output,
                 trusted: &trusted_key,
             };
-            offline::correct(&files, stage.stage(), variant)
+            offline::correct(&files, stage.map(StageArg::stage), variant)
         }
         Command::Simulate { run: r, output_dir } => {
             offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)

@@ -7,6 +7,7 @@ pub mod benchmark;
 pub mod cli;
 #[cfg(feature = "ros")]
 pub mod demo;
+pub mod field;
 pub mod offline;
 pub mod process;
 #[cfg(feature = "ros")]
@@ -63,6 +64,14 @@ pub enum AppError {
     /// A check the command was asked to make did not pass.
     #[error("{0}")]
     Check(String),
+    /// `tiltcal check` ran and an interval failed: exit status 3.
+    #[error("{0}")]
+    CheckFailed(String),
+    #[error("{}: {reason}", path.display())]
+    Recording { path: PathBuf, reason: String },
+    /// A bad option value: exit status 2.
+    #[error("{0}")]
+    Argument(String),
     #[error("`tiltcal {0}` needs ROS 2: build tiltcal with its default feature `ros`")]
     NeedsRos(&'static str),
     #[cfg(feature = "ros")]
@@ -77,7 +86,8 @@ impl AppError {
     /// The exit status: 2 for a bad command line (as clap's), 1 otherwise.
     pub fn exit_code(&self) -> i32 {
         match self {
-            AppError::OutputIsInput { .. } => 2,
+            AppError::OutputIsInput { .. } | AppError::Argument(_) => 2,
+            AppError::CheckFailed(_) => 3,
             _ => 1,
         }
     }

@@ -197,7 +197,7 @@ pub struct CorrectFiles<'a> {
 /// `tiltcal correct`: one output row per input row, in order.
 pub fn correct(
     files: &CorrectFiles,
-    stage: Stage,
+    stage: Option<Stage>,
     variant: Option<BalanceVariant>,
 ) -> Result<(), AppError> {
     let CorrectFiles {
@@ -212,16 +212,27 @@ pub fn correct(
         .map(|p| crate::io::signing::load_public_key(p))
         .collect::<Result<Vec<_>, _>>()?;
     let cal = calfile::load_verified(&display(calibration), &keys)?;
+    if cal.is_reference_free() {
+        eprintln!(
+            "tiltcal: warning: {}",
+            crate::core::reference_free::LIMITATIONS
+        );
+    }
+    let stage = stage.unwrap_or(if cal.is_reference_free() {
+        Stage::EfPf
+    } else {
+        Stage::Balance
+    });
     let file = std::fs::File::open(input).map_err(AppError::read(input))?;
     let samples = csvio::read_accel_lines(&display(input), file)?;
     let variant = variant.unwrap_or_else(|| cal.default_variant());
     let mut corrected = Vec::with_capacity(samples.len());
-    for (line, e) in &samples {
-        let c = cal.correct_with(e, stage, variant);
+    for (line, raw) in &samples {
+        let c = cal.correct_with(&cal.to_g(raw), stage, variant);
         let outputs = [
             c.attitude.inclination,
             c.attitude.toolface,
-            c.gravity_mps2(),
+            c.gravity_g.norm() * cal.mps2_per_g(),
         ];
         if !outputs.iter().all(|v| v.is_finite()) {
             return Err(AppError::NotFinite {
@@ -255,7 +266,7 @@ pub fn correct(
                 vec![
                     c.attitude.inclination.to_degrees(),
                     c.attitude.toolface.to_degrees(),
-                    c.gravity_mps2(),
+                    c.gravity_g.norm() * cal.mps2_per_g(),
                     c.band as f64,
                     c.quadrant as f64,
                     c.stage as u8 as f64,

@@ -181,6 +181,34 @@ impl Calibration {
         self.record.noise_sigma_g
     }
 
+    /// A sample in the calibration's input unit (m/s² unless its `input`
+    /// says otherwise) as the g that `global` is applied to.
+    pub fn to_g(&self, raw: &Vector3<f64>) -> Vector3<f64> {
+        match &self.record.input {
+            None => raw / STANDARD_GRAVITY,
+            Some(input) => (raw - Vector3::from(input.zero)) * input.g_per_unit,
+        }
+    }
+
+    /// What |Ĝ| = 1 is in m/s²: the local gravity of a stand-free fit,
+    /// standard gravity otherwise.
+    pub fn mps2_per_g(&self) -> f64 {
+        self.record
+            .input
+            .as_ref()
+            .map_or(STANDARD_GRAVITY, |i| i.gravity_mps2)
+    }
+
+    /// The unit of the samples this calibration takes.
+    pub fn input_unit(&self) -> &str {
+        self.record.input.as_ref().map_or("m/s^2", |i| &i.unit)
+    }
+
+    /// Fitted without a stand: misalignment to the tool axes is not in it.
+    pub fn is_reference_free(&self) -> bool {
+        self.record.input.as_ref().is_some_and(|i| i.reference_free)
+    }
+
     pub fn default_variant(&self) -> BalanceVariant {
         self.record.balance_variant
     }
@@ -349,6 +377,66 @@ pub mod limits {
     /// The self-check: unit gravity, read through the inverse of EF+PF and
     /// corrected by every stage, comes back within this of itself (g).
     pub const SPHERE_G: f64 = 0.01;
+    /// Local gravity on Earth's surface is 9.76 to 9.84 m/s².
+    pub const GRAVITY_MPS2: (f64, f64) = (9.7, 9.9);
+    pub const MAX_UNIT_CHARS: usize = 32;
+}
+
+fn input_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
+    let Some(input) = &record.input else {
+        return Ok(());
+    };
+    if record.format_version < crate::core::record::INPUT_FORMAT_VERSION {
+        return Err(invalid(
+            "input",
+            format!(
+                "appears only from format_version {}, the file says {}",
+                crate::core::record::INPUT_FORMAT_VERSION,
+                record.format_version
+            ),
+        ));
+    }
+    let unit = input.unit.trim();
+    if unit.is_empty() || unit.chars().count() > limits::MAX_UNIT_CHARS {
+        return Err(invalid(
+            "input.unit",
+            format!(
+                "must name the unit in 1 to {} characters",
+                limits::MAX_UNIT_CHARS
+            ),
+        ));
+    }
+    finite("input.zero", &input.zero)?;
+    finite("input.g_per_unit", &[input.g_per_unit])?;
+    if input.g_per_unit <= 0.0 {
+        return Err(invalid("input.g_per_unit", "must be positive"));
+    }
+    let (lo, hi) = limits::GRAVITY_MPS2;
+    if !(lo..=hi).contains(&input.gravity_mps2) {
+        return Err(invalid(
+            "input.gravity_mps2",
+            format!("{} m/s² is outside [{lo}, {hi}]", input.gravity_mps2),
+        ));
+    }
+    // Full scale of the unit within the plausible range of a sample, so that
+    // a sample's limits still mean something after the scale.
+    if input
+        .zero
+        .iter()
+        .any(|z| (z * input.g_per_unit).abs() > 1e6)
+    {
+        return Err(invalid(
+            "input.zero",
+            "more than 1e6 g from the unit's zero: not a sensor's offset",
+        ));
+    }
+    if input.reference_free && (record.tumble.is_some() || !record.bands.is_empty()) {
+        return Err(invalid(
+            "input.reference_free",
+            "a stand-free calibration has no tumble or bands",
+        ));
+    }
+    Ok(())
 }
 
 /// Every number of the record, reports included, is finite, and every string
@@ -636,6 +724,7 @@ impl Calibration {
     /// business (`io::calfile`); this checks that the numbers make a calibration.
     pub fn from_record(record: CalibrationRecord) -> Result<Self, InvalidRecord> {
         all_finite(&record)?;
+        input_of(&record)?;
         band_reports(&record)?;
         let global = global_of(&record)?;
         let tumble = record.tumble.as_ref().map(tumble_of).transpose()?;

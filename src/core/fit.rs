@@ -471,6 +471,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             planes: g.planes,
             notes: g.notes,
         },
+        input: None,
         signature: None,
     }
     .with_id();

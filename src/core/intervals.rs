@@ -178,8 +178,9 @@ pub fn detect(
     let min_samples = (settings.min_duration_s / period).ceil() as usize;
     let mut intervals = Vec::new();
     let mut start = None;
-    for i in 0..=n {
-        let quiet = i < n && norms[i] <= limit;
+    // A loud sentinel after the end closes the last run.
+    for (i, norm) in norms.iter().chain([f64::INFINITY].iter()).enumerate() {
+        let quiet = *norm <= limit;
         match (quiet, start) {
             (true, None) => start = Some(i),
             (false, Some(first)) => {

@@ -1,7 +1,6 @@
 //! The live corrector: one sample in, one corrected attitude out, with the
 //! counters its health report is made of. Pure: the caller passes the time.
 
-use crate::core::attitude::STANDARD_GRAVITY;
 use crate::core::calibration::{Calibration, Corrected, Stage, Status};
 use nalgebra::Vector3;
 use std::sync::Arc;
@@ -11,8 +10,10 @@ use std::sync::Arc;
 pub struct LiveSettings {
     /// Below this inclination (rad) tool face is flagged unreliable.
     pub near_vertical: f64,
-    /// Largest relative deviation of |g| from 1 g before status 2.
+    /// Largest relative deviation of |g| from local gravity before status 2.
     pub gravity_tolerance: f64,
+    /// Local gravity, m/s², that |g| is checked against.
+    pub gravity_mps2: f64,
 }
 
 impl Default for LiveSettings {
@@ -20,6 +21,7 @@ impl Default for LiveSettings {
         Self {
             near_vertical: 0.5f64.to_radians(),
             gravity_tolerance: 0.05,
+            gravity_mps2: crate::core::attitude::STANDARD_GRAVITY,
         }
     }
 }
@@ -56,6 +58,8 @@ pub struct LiveOutput {
     pub toolface_sigma: f64,
     /// Corrected acceleration, m/s².
     pub accel_mps2: [f64; 3],
+    /// Its magnitude, m/s².
+    pub gravity_mps2: f64,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -140,9 +144,11 @@ impl LiveCorrector {
         self.refuse(InvalidSample::Undecodable)
     }
 
-    pub fn correct(&mut self, accel_mps2: [f64; 3], now: f64) -> Result<LiveOutput, InvalidSample> {
+    /// Corrects a sample in the calibration's input unit (m/s² unless it
+    /// declares another).
+    pub fn correct(&mut self, accel: [f64; 3], now: f64) -> Result<LiveOutput, InvalidSample> {
         self.arrived(now);
-        let e = Vector3::from(accel_mps2);
+        let e = Vector3::from(accel);
         if !e.iter().all(|v| v.is_finite()) {
             return Err(self.refuse(InvalidSample::NonFinite));
         }
@@ -151,9 +157,11 @@ impl LiveCorrector {
         }
         let corrected = self
             .calibration
-            .correct(&(e / STANDARD_GRAVITY), Stage::Balance);
+            .correct(&self.calibration.to_g(&e), Stage::Balance);
         let (inclination_sigma, toolface_sigma) = corrected.sigmas(self.calibration.noise_g());
-        let g = corrected.gravity_g * STANDARD_GRAVITY;
+        let mps2_per_g = self.calibration.mps2_per_g();
+        let g = corrected.gravity_g * mps2_per_g;
+        let gravity_mps2 = corrected.gravity_g.norm() * mps2_per_g;
         // Nothing non-finite goes out as a result.
         let outputs = [
             corrected.attitude.inclination,
@@ -161,14 +169,20 @@ impl LiveCorrector {
             g.x,
             g.y,
             g.z,
-            g.norm(),
+            gravity_mps2,
             inclination_sigma,
             toolface_sigma,
         ];
         if !outputs.iter().all(|v| v.is_finite()) {
             return Err(self.refuse(InvalidSample::NonFiniteResult));
         }
-        let status = corrected.status(self.settings.near_vertical, self.settings.gravity_tolerance);
+        // |Ĝ| = 1 is the calibration's gravity; the site's may differ.
+        let expected_g = self.settings.gravity_mps2 / mps2_per_g;
+        let status = Corrected {
+            gravity_g: corrected.gravity_g / expected_g,
+            ..corrected
+        }
+        .status(self.settings.near_vertical, self.settings.gravity_tolerance);
         match status {
             Status::NearVertical => self.stats.near_vertical += 1,
             Status::GravityOutOfRange => {
@@ -184,6 +198,7 @@ impl LiveCorrector {
             inclination_sigma,
             toolface_sigma,
             accel_mps2: [g.x, g.y, g.z],
+            gravity_mps2,
         })
     }
 

@@ -6,6 +6,7 @@
 pub mod attitude;
 pub mod balance;
 pub mod calibration;
+pub mod check;
 pub mod efpf;
 pub mod fit;
 pub mod intervals;

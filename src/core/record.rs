@@ -13,12 +13,35 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 2: the id hashes the canonical encoding.
+/// The content's version. 3: the optional `input` block (the sensor's unit,
+/// for stand-free calibrations). 2: the id hashes the canonical encoding.
 /// 1: the id hashed serde_yaml 0.9's text of the content (still read).
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
-/// The version before, which this tiltcal still loads.
+/// Format 1, whose id is the hash of a serialiser's text; still loaded.
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
+
+/// Every version this tiltcal loads, newest first.
+pub const READABLE_FORMAT_VERSIONS: [u32; 3] = [FORMAT_VERSION, 2, LEGACY_FORMAT_VERSION];
+
+/// The first version with the `input` block.
+pub const INPUT_FORMAT_VERSION: u32 = 3;
+
+/// What the sensor's numbers are and how they become g. Absent: m/s², and
+/// |Ĝ| = 1 is standard gravity (a stand calibration).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputRecord {
+    /// The unit of the samples the calibration takes (e.g. `counts`).
+    pub unit: String,
+    /// `E = (x - zero) · g_per_unit` is what `global` is applied to.
+    pub zero: [f64; 3],
+    pub g_per_unit: f64,
+    /// The local gravity that |Ĝ| = 1 stands for, m/s².
+    pub gravity_mps2: f64,
+    /// Fitted without references: EF only, no misalignment to the tool axes.
+    pub reference_free: bool,
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -116,6 +139,9 @@ pub struct CalibrationRecord {
     pub tumble: Option<TumbleRecord>,
     pub bands: Vec<BandRecord>,
     pub statistics: Statistics,
+    /// The sensor's unit; absent for m/s² (every stand calibration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<InputRecord>,
     /// An ed25519 signature of the canonical content (what the id hashes);
     /// absent from unsigned files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -233,6 +259,7 @@ impl CalibrationRecord {
                 planes: vec![],
                 notes: vec!["identity: no calibration fitted yet".into()],
             },
+            input: None,
             signature: None,
         }
         .with_id()

@@ -9,9 +9,10 @@
 //! the rotation to the tool's axes (no reference says where the tool points)
 //! and the attitude-dependent stages.
 
-use crate::core::efpf::{EfPfError, eigen, ellipsoid_fit};
-use crate::core::intervals::StaticInterval;
+use crate::core::efpf::{EfPfError, EllipsoidReport, eigen, ellipsoid_fit};
+use crate::core::intervals::{Detection, StaticInterval};
 use crate::core::lm::{self, Model, Observation, SolverReport};
+use crate::core::record::{CalibrationRecord, GlobalRecord, InputRecord, Statistics};
 use nalgebra::{DVector, Matrix3, Vector3};
 
 /// EF has 9 parameters; fewer orientations cannot determine it.
@@ -41,7 +42,21 @@ pub struct FreeFit {
     /// (|Ĝ| - 1) of every interval mean by a fit without that interval.
     pub held_out: Vec<f64>,
     pub orientations: usize,
+    /// Condition number of the algebraic fit's design matrix.
+    pub condition: f64,
     pub solver: SolverReport,
+}
+
+/// What a stand-free calibration's file says besides the numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeRecordOptions {
+    pub created: String,
+    pub tool_serial: Option<String>,
+    /// The recording's unit, e.g. `counts`.
+    pub unit: String,
+    /// The local gravity the recording was made at, m/s².
+    pub gravity_mps2: f64,
+    pub input_hash: String,
 }
 
 impl FreeFit {
@@ -121,16 +136,26 @@ fn residual(p: &DVector<f64>, point: &Vector3<f64>) -> f64 {
     Sphere.value_and_gradient(p, point).0 - 1.0
 }
 
-/// Distinct directions from `centre`, greedily.
-pub fn count_orientations(means: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
-    let limit = ORIENTATION_SEPARATION_DEG.to_radians().cos();
+/// Distinct orientations among the intervals, greedily, needing no centre
+/// (raw counts are far from zero): two means are one orientation when they
+/// are closer than the chord of `ORIENTATION_SEPARATION_DEG` on a sphere
+/// of half their largest distance, or than 20 times a sample's spread.
+pub fn count_orientations(intervals: &[StaticInterval]) -> usize {
+    let means: Vec<Vector3<f64>> = intervals.iter().map(|i| i.mean).collect();
+    let radius = means
+        .iter()
+        .flat_map(|a| means.iter().map(move |b| (a - b).norm()))
+        .fold(0.0f64, f64::max)
+        / 2.0;
+    let mut spreads: Vec<f64> = intervals.iter().map(|i| i.spread.norm()).collect();
+    spreads.sort_by(f64::total_cmp);
+    let noise = spreads.get(spreads.len() / 2).copied().unwrap_or(0.0);
+    let chord = 2.0 * radius * (ORIENTATION_SEPARATION_DEG.to_radians() / 2.0).sin();
+    let apart = chord.max(20.0 * noise);
     let mut seen: Vec<Vector3<f64>> = Vec::new();
-    for m in means {
-        let Some(u) = (m - centre).try_normalize(1e-300) else {
-            continue;
-        };
-        if seen.iter().all(|s| s.dot(&u) < limit) {
-            seen.push(u);
+    for m in &means {
+        if seen.iter().all(|s| (s - m).norm() > apart) {
+            seen.push(*m);
         }
     }
     seen.len()
@@ -143,9 +168,9 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
         found,
         needed: MIN_ORIENTATIONS,
     };
-    if means.len() < MIN_ORIENTATIONS {
-        let centre = means.iter().sum::<Vector3<f64>>() / means.len().max(1) as f64;
-        return Err(too_few(count_orientations(&means, &centre)));
+    let orientations = count_orientations(intervals);
+    if orientations < MIN_ORIENTATIONS {
+        return Err(too_few(orientations));
     }
     // Normalise so that the algebraic fit is well conditioned in raw counts.
     let centre = means.iter().sum::<Vector3<f64>>() / means.len() as f64;
@@ -154,17 +179,9 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
         return Err(too_few(1));
     }
     let points: Vec<Vector3<f64>> = means.iter().map(|m| (m - centre) / radius).collect();
-    let around_centroid = count_orientations(&points, &Vector3::zeros());
-    if around_centroid < MIN_ORIENTATIONS {
-        return Err(too_few(around_centroid));
-    }
-    let (shape, offset, _) = ellipsoid_fit(&points).map_err(|e| match e {
+    let (shape, offset, ef) = ellipsoid_fit(&points).map_err(|e| match e {
         EfPfError::Ellipsoid(reason) | EfPfError::Plane(reason) => FreeFitError::Ellipsoid(reason),
     })?;
-    let orientations = count_orientations(&points, &offset);
-    if orientations < MIN_ORIENTATIONS {
-        return Err(too_few(orientations));
-    }
     let start = pack(&shape, &offset);
     let (params, solver) = refine(&start, &points);
     let (s, o) = unpack(&params);
@@ -193,8 +210,71 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
         residuals,
         held_out,
         orientations,
+        condition: ef.condition,
         solver,
     })
+}
+
+/// The calibration file's content: EF as the global stage, nothing after it.
+pub fn record(
+    fit: &FreeFit,
+    detection: &Detection,
+    samples: usize,
+    options: &FreeRecordOptions,
+) -> CalibrationRecord {
+    let mut spreads: Vec<f64> = detection
+        .intervals
+        .iter()
+        .map(|i| i.spread.mean() * fit.g_per_unit)
+        .collect();
+    spreads.sort_by(f64::total_cmp);
+    let noise = spreads.get(spreads.len() / 2).copied().unwrap_or(0.0);
+    let (rms, max) = rms_and_max(&fit.residuals);
+    let (held_rms, held_max) = rms_and_max(&fit.held_out);
+    let notes = vec![
+        LIMITATIONS.to_string(),
+        format!(
+            "{} static intervals in {} orientations (window {} samples, limit {:.4e} = threshold x floor {:.4e} in {}^2)",
+            detection.intervals.len(),
+            fit.orientations,
+            detection.window_samples,
+            detection.limit,
+            detection.floor,
+            options.unit
+        ),
+        format!(
+            "relative |g| error over the interval means: rms {rms:.3e}, max {max:.3e}; each interval held out of its own fit: rms {held_rms:.3e}, max {held_max:.3e}"
+        ),
+    ];
+    let identity = CalibrationRecord::identity(&options.created, noise.max(1e-12));
+    CalibrationRecord {
+        input_hash: options.input_hash.clone(),
+        tool_serial: options.tool_serial.clone(),
+        global: GlobalRecord {
+            matrix: std::array::from_fn(|r| std::array::from_fn(|c| fit.matrix[(r, c)])),
+            offset_g: [0.0; 3],
+        },
+        statistics: Statistics {
+            rows: samples,
+            stations: detection.intervals.len(),
+            ellipsoid: EllipsoidReport {
+                stations: detection.intervals.len(),
+                radius_rms_g: rms,
+                condition: fit.condition,
+            },
+            planes: vec![],
+            notes,
+        },
+        input: Some(InputRecord {
+            unit: options.unit.clone(),
+            zero: fit.zero.into(),
+            g_per_unit: fit.g_per_unit,
+            gravity_mps2: options.gravity_mps2,
+            reference_free: true,
+        }),
+        ..identity
+    }
+    .with_id()
 }
 
 /// RMS and largest magnitude of a list of residuals.
@@ -251,10 +331,24 @@ mod tests {
 
     #[test]
     fn too_few_orientations_are_named_with_how_many_are_needed() {
+        // Twelve rests, in two orientations; a sample's spread is 1e-3.
         let intervals: Vec<_> = (0..12)
-            .map(|k| interval(Vector3::new(0.0, 0.0, 1.0 + k as f64 * 1e-6)))
+            .map(|k| {
+                let z = if k % 2 == 0 { 1.0 } else { -1.0 };
+                StaticInterval {
+                    spread: Vector3::repeat(1e-3),
+                    ..interval(Vector3::new(0.0, k as f64 * 1e-4, z))
+                }
+            })
             .collect();
         let e = fit(&intervals).unwrap_err();
+        assert_eq!(
+            e,
+            FreeFitError::TooFewOrientations {
+                found: 2,
+                needed: MIN_ORIENTATIONS
+            }
+        );
         assert!(e.to_string().contains("needs at least 9"), "{e}");
     }
 }

@@ -4,6 +4,7 @@
 
 use crate::core::attitude::angle_difference;
 use crate::core::calibration::{Calibration, Stage};
+use crate::core::check::IntervalCheck;
 use crate::core::stations::TestRow;
 use crate::eval::evaluate::{Angle, Evaluation, render_text, table_mean_sigma, table_ratios};
 use std::collections::BTreeMap;
@@ -236,5 +237,139 @@ pub fn text(ev: &Evaluation) -> String {
         }
         s.push('\n');
     }
+    s
+}
+
+/// The raw signal of a recording (each axis, in its own unit) with the
+/// static intervals drawn on it: green where the G-total check passed, red
+/// where it failed. At most about 2,000 points per axis are drawn.
+fn recording_svg(
+    times: &[f64],
+    samples: &[nalgebra::Vector3<f64>],
+    checks: &[IntervalCheck],
+) -> String {
+    let (w, h, left, bottom) = (1000.0, 300.0, 70.0, 25.0);
+    let (t0, t1) = (times[0], *times.last().unwrap_or(&times[0]));
+    let span = (t1 - t0).max(1e-9);
+    let (lo, hi) = samples
+        .iter()
+        .flat_map(|a| a.iter().copied())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), v| {
+            (l.min(v), u.max(v))
+        });
+    let range = (hi - lo).max(1e-12);
+    let x = |t: f64| left + (t - t0) / span * (w - left - 10.0);
+    let y = |v: f64| 10.0 + (hi - v) / range * (h - bottom - 10.0);
+    let mut s = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">"#
+    );
+    for c in checks {
+        let color = if c.passed { "#2ca02c" } else { "#d62728" };
+        let _ = write!(
+            s,
+            r#"<rect x="{:.1}" y="10" width="{:.1}" height="{}" fill="{color}" fill-opacity="0.2"/>"#,
+            x(c.start_s),
+            (x(c.end_s) - x(c.start_s)).max(1.0),
+            h - bottom - 10.0
+        );
+    }
+    let step = (samples.len() / 2000).max(1);
+    for (axis, color) in ["#1f77b4", "#ff7f0e", "#9467bd"].iter().enumerate() {
+        let points: Vec<String> = (0..samples.len())
+            .step_by(step)
+            .map(|i| format!("{:.1},{:.1}", x(times[i]), y(samples[i][axis])))
+            .collect();
+        let _ = write!(
+            s,
+            r#"<polyline fill="none" stroke="{color}" stroke-width="0.8" points="{}"/>"#,
+            points.join(" ")
+        );
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{}" fill="{color}">a{}</text>"#,
+            w - 120.0 + 30.0 * axis as f64,
+            h - 6.0,
+            ['x', 'y', 'z'][axis]
+        );
+    }
+    let _ = write!(s, r#"<text x="2" y="16">{hi:.4e}</text>"#);
+    let _ = write!(s, r#"<text x="2" y="{}">{lo:.4e}</text>"#, h - bottom);
+    let _ = write!(s, r#"<text x="{left}" y="{}">{t0:.1} s</text>"#, h - 6.0);
+    let _ = write!(
+        s,
+        r#"<text x="{}" y="{}">{t1:.1} s</text>"#,
+        w - 220.0,
+        h - 6.0
+    );
+    s.push_str("</svg>");
+    s
+}
+
+/// The page of `tiltcal check --report`: the verdict, the raw signal with
+/// the intervals on it, and the table of intervals.
+pub fn check_html(
+    source: &str,
+    unit: &str,
+    times: &[f64],
+    samples: &[nalgebra::Vector3<f64>],
+    checks: &[IntervalCheck],
+    gravity_mps2: f64,
+    tolerance: f64,
+) -> String {
+    let failed = checks.iter().filter(|c| !c.passed).count();
+    let mut s = String::from(
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>tiltcal check</title><style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right;font-size:12px}</style></head><body>",
+    );
+    let _ = write!(
+        s,
+        "<h1>G-total check: {}</h1><p>{} of {} static intervals of <b>{}</b> within {} of {} m/s². Raw signal in {} with the intervals (green: pass, red: fail).</p>",
+        if failed == 0 { "PASS" } else { "FAIL" },
+        checks.len() - failed,
+        checks.len(),
+        escape(source),
+        tolerance,
+        gravity_mps2,
+        escape(unit)
+    );
+    if !times.is_empty() {
+        s.push_str(&recording_svg(times, samples, checks));
+    }
+    let header: Vec<String> = [
+        "#",
+        "start s",
+        "end s",
+        "samples",
+        "inclination °",
+        "1σ",
+        "tool face °",
+        "1σ",
+        "|g| m/s²",
+        "error",
+        "result",
+    ]
+    .iter()
+    .map(|h| h.to_string())
+    .collect();
+    let rows: Vec<Vec<String>> = checks
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            vec![
+                (k + 1).to_string(),
+                format!("{:.3}", c.start_s),
+                format!("{:.3}", c.end_s),
+                c.samples.to_string(),
+                format!("{:.4}", c.attitude.inclination.to_degrees()),
+                format!("{:.4}", c.inclination_sigma.to_degrees()),
+                format!("{:.4}", c.attitude.toolface.to_degrees()),
+                format!("{:.4}", c.toolface_sigma.to_degrees()),
+                format!("{:.5}", c.gravity_mps2),
+                format!("{:+.2e}", c.relative_error),
+                if c.passed { "pass" } else { "FAIL" }.to_string(),
+            ]
+        })
+        .collect();
+    s.push_str(&html_table(&header, &rows));
+    s.push_str("</body></html>\n");
     s
 }

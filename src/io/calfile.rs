@@ -8,7 +8,7 @@
 //! format 1, whose id hashed serde_yaml's text, still load.
 
 use crate::core::calibration::{Calibration, InvalidRecord};
-use crate::core::record::{CalibrationRecord, FORMAT_VERSION, LEGACY_FORMAT_VERSION};
+use crate::core::record::{CalibrationRecord, READABLE_FORMAT_VERSIONS};
 use crate::io::limits::{self, LimitError};
 use std::path::Path;
 use thiserror::Error;
@@ -47,7 +47,28 @@ const HEADER: &str = "# tiltcal calibration (format {version}). Written by `tilt
 const KEY_DOCS: &[(&str, &str)] = &[
     (
         "format_version",
-        "Schema version of this file; this tiltcal reads 2 and 1.",
+        "Schema version of this file; this tiltcal reads 3, 2 and 1.",
+    ),
+    (
+        "input",
+        "The samples' unit and how they become g: E = (x - zero) · g_per_unit.\nAbsent: m/s², with |Ĝ| = 1 at standard gravity (every stand calibration).",
+    ),
+    (
+        "unit",
+        "The unit of the samples this calibration takes, e.g. counts.",
+    ),
+    (
+        "zero",
+        "The ellipsoid centre (the sensor's bias), in that unit.",
+    ),
+    ("g_per_unit", "g per unit of the samples. > 0."),
+    (
+        "gravity_mps2",
+        "The local gravity |Ĝ| = 1 stands for, m/s² (`fit --gravity-mps2`), in [9.7, 9.9].",
+    ),
+    (
+        "reference_free",
+        "true: fitted without a stand (EF only). Misalignment to the tool axes and the\nattitude-dependent stages are not calibrated; applied as the efpf stage.",
     ),
     (
         "id",
@@ -245,13 +266,13 @@ pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileE
         .ok()
         .and_then(|v| v.get("format_version").and_then(|v| v.as_u64()))
         .map(|v| v as u32);
-    if let Some(v) = version.filter(|&v| v != FORMAT_VERSION && v != LEGACY_FORMAT_VERSION) {
+    if let Some(v) = version.filter(|v| !READABLE_FORMAT_VERSIONS.contains(v)) {
         return Err(invalid(
             path,
             InvalidRecord {
                 key: "format_version".into(),
                 reason: format!(
-                    "version {v} is not supported (this tiltcal reads {FORMAT_VERSION} and {LEGACY_FORMAT_VERSION})"
+                    "version {v} is not supported (this tiltcal reads {READABLE_FORMAT_VERSIONS:?})"
                 ),
             },
         ));

@@ -169,15 +169,16 @@ pub fn read_fit_rows(path: &str, reader: impl Read) -> Result<Vec<FitRow>, CsvEr
         .collect())
 }
 
-/// Accelerations for `tiltcal correct`, in g.
+/// Accelerations in m/s², as g.
 pub fn read_accel_rows(path: &str, reader: impl Read) -> Result<Vec<Vector3<f64>>, CsvError> {
     Ok(read_accel_lines(path, reader)?
         .into_iter()
-        .map(|(_, a)| a)
+        .map(|(_, a)| a / STANDARD_GRAVITY)
         .collect())
 }
 
-/// Accelerations in g, each with its line in the file.
+/// Accelerations as the file has them (the calibration's input unit:
+/// m/s², or e.g. counts for a stand-free calibration), each with its line.
 pub fn read_accel_lines(
     path: &str,
     reader: impl Read,
@@ -187,8 +188,46 @@ pub fn read_accel_lines(
         .lines
         .iter()
         .zip(&table.rows)
-        .map(|(&l, r)| (l, accel(r)))
+        .map(|(&l, r)| (l, Vector3::new(r[0].unwrap(), r[1].unwrap(), r[2].unwrap())))
         .collect())
+}
+
+/// The columns of a recording: a continuous stream, for `fit
+/// --reference-free` and `check`.
+pub const RECORDING_COLUMNS: [&str; 4] = ["time_s", "ax", "ay", "az"];
+
+/// A continuous recording: times (s) and accelerations in any linear unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    pub times: Vec<f64>,
+    pub samples: Vec<Vector3<f64>>,
+    /// The file line of each sample.
+    pub lines: Vec<u64>,
+}
+
+pub fn read_recording(path: &str, reader: impl Read) -> Result<Recording, CsvError> {
+    let table = read_table(path, reader, &RECORDING_COLUMNS, &[])?;
+    let mut recording = Recording {
+        times: Vec::with_capacity(table.rows.len()),
+        samples: Vec::with_capacity(table.rows.len()),
+        lines: table.lines,
+    };
+    for (k, r) in table.rows.iter().enumerate() {
+        let t = r[0].unwrap();
+        if let Some(&before) = recording.times.last().filter(|&&b| t <= b) {
+            return Err(CsvError::Value {
+                path: path.into(),
+                line: recording.lines[k],
+                column: "time_s".into(),
+                reason: format!("{t} does not increase (the row before says {before})"),
+            });
+        }
+        recording.times.push(t);
+        recording
+            .samples
+            .push(Vector3::new(r[1].unwrap(), r[2].unwrap(), r[3].unwrap()));
+    }
+    Ok(recording)
 }
 
 /// The columns of a test set: the sample, the stand's reference, the truth

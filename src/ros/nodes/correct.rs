@@ -34,6 +34,7 @@ pub struct CorrectSettings {
     pub calibration_file: String,
     pub frame_id: String,
     pub gravity_tolerance: f64,
+    pub gravity_mps2: f64,
     pub near_vertical_deg: f64,
     pub input_reliable: bool,
     pub input_depth: usize,
@@ -50,6 +51,7 @@ impl Default for CorrectSettings {
             calibration_file: String::new(),
             frame_id: String::new(),
             gravity_tolerance: live.gravity_tolerance,
+            gravity_mps2: live.gravity_mps2,
             near_vertical_deg: live.near_vertical.to_degrees(),
             input_reliable: false,
             input_depth: 5,
@@ -76,10 +78,16 @@ impl NodeParams for CorrectSettings {
             ),
             Param::new(
                 "gravity_tolerance",
-                "Relative deviation of |g| from 1 g before status 2.",
+                "Relative deviation of |g| from gravity_mps2 before status 2.",
                 |s: &mut S| &mut s.gravity_tolerance,
             )
             .range(1e-4, 1.0),
+            Param::new(
+                "gravity_mps2",
+                "Local gravity (m/s²) that |g| is checked against.",
+                |s: &mut S| &mut s.gravity_mps2,
+            )
+            .range(9.7, 9.9),
             Param::new(
                 "near_vertical_deg",
                 "Inclination (deg) below which tool face is flagged unreliable.",
@@ -118,6 +126,7 @@ impl CorrectSettings {
         LiveSettings {
             near_vertical: self.near_vertical_deg.to_radians(),
             gravity_tolerance: self.gravity_tolerance,
+            gravity_mps2: self.gravity_mps2,
         }
     }
 }
@@ -302,7 +311,7 @@ impl Corrector {
             header: header.clone(),
             inclination: c.attitude.inclination,
             toolface: c.attitude.toolface,
-            gravity: c.gravity_mps2(),
+            gravity: out.gravity_mps2,
             inclination_sigma: out.inclination_sigma,
             toolface_sigma: out.toolface_sigma,
             band: c.band,
@@ -369,6 +378,7 @@ impl Corrector {
                 self.live.replace(Arc::new(cal.clone()), self.now);
                 let m = format!("calibration {new} active (was {old})");
                 self.log.push((LogLevel::Info, m.clone()));
+                self.log.extend(reference_free_warning(cal));
                 (true, m)
             }
             Err(e) => {
@@ -464,6 +474,21 @@ pub fn main() {
 
 type Loaded = Result<Calibration, String>;
 
+/// A stand-free calibration corrects only as far as EF: said on every load.
+fn reference_free_warning(cal: &Calibration) -> Option<(LogLevel, String)> {
+    cal.is_reference_free().then(|| {
+        (
+            LogLevel::Warn,
+            format!(
+                "calibration {} is {}; samples are taken in {}",
+                cal.id(),
+                crate::core::reference_free::LIMITATIONS,
+                cal.input_unit()
+            ),
+        )
+    })
+}
+
 /// Reads and validates calibrations (and their signatures, with trusted
 /// keys) off the sample loop, so no sample waits for the disk. The node
 /// hands it one path at a time (`LoadQueue`).
@@ -549,6 +574,9 @@ async fn run(
     let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
     corrector.trust(trusted.clone());
     base.log(LogLevel::Info, &ready_line(&base, &corrector));
+    if let Some((level, line)) = reference_free_warning(corrector.live.calibration()) {
+        base.log(level, &line);
+    }
     let (load_tx, mut load_rx) = load_worker(trusted);
     let mut loads = LoadQueue::<LoadOrigin<RmwRequestId>>::default();
     let ask = |loads: &mut LoadQueue<_>, path: String, origin| {
