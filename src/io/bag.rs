@@ -1,0 +1,614 @@
+//! rosbag2 bags with MCAP storage, in and out, the way `ros2 bag record`
+//! writes them: a directory with `metadata.yaml` (version 9, storage `mcap`)
+//! and one `.mcap` file, profile `ros2`, `ros2msg` schemas, CDR messages
+//! (little-endian XCDR1), zstd chunk compression. Reading streams: memory
+//! scales with a chunk, not with the bag. A bare `.mcap` file is read too.
+
+use crate::io::messages::{Attitude, Imu, StandReference};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::io::{BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+pub const IMU_TOPIC: &str = "/imu/data_raw";
+pub const REFERENCE_TOPIC: &str = "/turntable/reference";
+pub const ATTITUDE_TOPIC: &str = "/attitude";
+pub const CORRECTED_TOPIC: &str = "/imu/data_corrected";
+
+/// rosbag2's separator between a schema's definitions: 80 `=`.
+const SEPARATOR: &str =
+    "================================================================================";
+
+const TIME: &str = "int32 sec\nuint32 nanosec\n";
+const HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+const VECTOR3: &str = "float64 x\nfloat64 y\nfloat64 z\n";
+const QUATERNION: &str = "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+const IMU: &str = "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n";
+
+/// A message type as a bag names and describes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BagType {
+    /// `pkg/msg/Type`.
+    pub name: &'static str,
+    /// The top-level definition (`.msg` text).
+    pub definition: &'static str,
+    /// Its dependencies, as `MSG:` names and their definitions.
+    pub dependencies: &'static [(&'static str, &'static str)],
+    /// RIHS01 type hash where known (ROS 2's own types); empty otherwise.
+    pub hash: &'static str,
+}
+
+pub const IMU_TYPE: BagType = BagType {
+    name: "sensor_msgs/msg/Imu",
+    definition: IMU,
+    dependencies: &[
+        ("geometry_msgs/Quaternion", QUATERNION),
+        ("geometry_msgs/Vector3", VECTOR3),
+        ("std_msgs/Header", HEADER),
+        ("builtin_interfaces/Time", TIME),
+    ],
+    hash: "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
+};
+
+pub const ATTITUDE_TYPE: BagType = BagType {
+    name: "tiltcal_msgs/msg/Attitude",
+    definition: include_str!("../../msg/msg/Attitude.msg"),
+    dependencies: &[
+        ("std_msgs/Header", HEADER),
+        ("builtin_interfaces/Time", TIME),
+    ],
+    hash: "",
+};
+
+pub const STAND_REFERENCE_TYPE: BagType = BagType {
+    name: "tiltcal_msgs/msg/StandReference",
+    definition: include_str!("../../msg/msg/StandReference.msg"),
+    dependencies: &[
+        ("std_msgs/Header", HEADER),
+        ("builtin_interfaces/Time", TIME),
+    ],
+    hash: "",
+};
+
+impl BagType {
+    /// The schema text rosbag2 writes: the definition, then each dependency
+    /// after a separator line and `MSG: name`.
+    pub fn schema(&self) -> String {
+        let mut text = self.definition.to_string();
+        for (name, definition) in self.dependencies {
+            text.push_str(&format!("\n{SEPARATOR}\nMSG: {name}\n{definition}"));
+        }
+        text
+    }
+}
+
+/// Fields (type, name) of a definition's first section: comments,
+/// constants and defaults dropped, `pkg/msg/T` spelled `pkg/T`.
+fn fields(schema: &str) -> Vec<(String, String)> {
+    schema
+        .lines()
+        .take_while(|l| !l.starts_with("==="))
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .filter(|l| !l.is_empty() && !l.contains('='))
+        .filter_map(|l| {
+            let mut words = l.split_whitespace();
+            let ty = words.next()?.replace("/msg/", "/");
+            Some((ty, words.next()?.to_string()))
+        })
+        .collect()
+}
+
+#[derive(Debug, Error)]
+pub enum BagError {
+    #[error("{path}: {reason}")]
+    File { path: String, reason: String },
+    #[error("{path}: topic {topic}: {reason}")]
+    Topic {
+        path: String,
+        topic: String,
+        reason: String,
+    },
+    #[error("{path}: topic {topic}, message {index}: {reason}")]
+    Message {
+        path: String,
+        topic: String,
+        index: u64,
+        reason: String,
+    },
+    #[error("{path}: no topic {topic} (the bag has: {present})")]
+    NoTopic {
+        path: String,
+        topic: String,
+        present: String,
+    },
+}
+
+fn file_error(path: &Path, reason: impl ToString) -> BagError {
+    BagError::File {
+        path: path.display().to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// Whether `path` names a bag (a rosbag2 directory or an `.mcap` file)
+/// rather than a CSV.
+pub fn is_bag(path: &Path) -> bool {
+    path.is_dir() || path.extension().is_some_and(|e| e == "mcap")
+}
+
+/// The `.mcap` files of a bag, in order.
+fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let meta_path = path.join("metadata.yaml");
+    let text = crate::io::limits::read_bounded(&meta_path, crate::io::limits::MAX_PLAN_BYTES)
+        .map_err(|e| file_error(&meta_path, e))?;
+    let meta: serde_yaml::Value =
+        serde_yaml::from_str(&text).map_err(|e| file_error(&meta_path, e))?;
+    let info = &meta["rosbag2_bagfile_information"];
+    let storage = info["storage_identifier"].as_str().unwrap_or("");
+    if storage != "mcap" {
+        return Err(file_error(
+            &meta_path,
+            format!("storage_identifier `{storage}`: only mcap bags are read"),
+        ));
+    }
+    let files: Vec<PathBuf> = info["relative_file_paths"]
+        .as_sequence()
+        .map(|s| {
+            s.iter()
+                .filter_map(|f| f.as_str())
+                .map(|f| path.join(Path::new(f).file_name().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default();
+    if files.is_empty() {
+        return Err(file_error(&meta_path, "no relative_file_paths"));
+    }
+    Ok(files)
+}
+
+/// One message as read: its topic, its index on that topic, its times.
+pub struct BagMessage<'a> {
+    pub topic: &'a str,
+    pub index: u64,
+    pub log_time: u64,
+    pub publish_time: u64,
+    /// The channel's schema name, encoding and text, for copying.
+    pub schema: Option<(&'a str, &'a str, &'a [u8])>,
+    pub message_encoding: &'a str,
+    pub data: &'a [u8],
+}
+
+impl BagMessage<'_> {
+    /// Decodes a CDR message of `expected` type, checking the channel's
+    /// type, encodings and fields first.
+    pub fn decode<T: DeserializeOwned>(
+        &self,
+        path: &Path,
+        expected: &BagType,
+    ) -> Result<T, BagError> {
+        let topic_error = |reason: String| BagError::Topic {
+            path: path.display().to_string(),
+            topic: self.topic.to_string(),
+            reason,
+        };
+        let Some((name, encoding, text)) = self.schema else {
+            return Err(topic_error("no schema".into()));
+        };
+        if name != expected.name
+            && name.replace("/msg/", "/") != expected.name.replace("/msg/", "/")
+        {
+            return Err(topic_error(format!(
+                "of type {name}, expected {}",
+                expected.name
+            )));
+        }
+        if encoding != "ros2msg" || self.message_encoding != "cdr" {
+            return Err(topic_error(format!(
+                "schema encoding `{encoding}` and message encoding `{}`, expected ros2msg and cdr",
+                self.message_encoding
+            )));
+        }
+        let have = fields(&String::from_utf8_lossy(text));
+        let want = fields(expected.definition);
+        if have != want {
+            return Err(topic_error(format!(
+                "the schema of {name} does not match ({} fields where {} are expected, or other names and types)",
+                have.len(),
+                want.len()
+            )));
+        }
+        decode_cdr(self.data).map_err(|reason| BagError::Message {
+            path: path.display().to_string(),
+            topic: self.topic.to_string(),
+            index: self.index,
+            reason,
+        })
+    }
+}
+
+/// A CDR payload (its 4-byte encapsulation header first) as `T`.
+pub fn decode_cdr<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
+    let Some((head, body)) = data.split_at_checked(4) else {
+        return Err("shorter than its CDR header".into());
+    };
+    let value = match head[..2] {
+        [0, 1] => cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body),
+        [0, 0] => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(body),
+        _ => return Err(format!("CDR encapsulation {head:02x?} is not plain CDR")),
+    };
+    value
+        .map(|(v, _)| v)
+        .map_err(|e| format!("cannot decode: {e}"))
+}
+
+/// `T` as a little-endian plain CDR payload.
+pub fn encode_cdr<T: Serialize>(value: &T) -> Vec<u8> {
+    let mut out = vec![0, 1, 0, 0];
+    cdr_encoding::to_writer::<T, byteorder::LittleEndian, _>(&mut out, value)
+        .expect("our messages serialise");
+    out
+}
+
+/// Streams every message of the bag, in file order, to `each`.
+pub fn read(
+    path: &Path,
+    mut each: impl FnMut(&BagMessage) -> Result<(), BagError>,
+) -> Result<BTreeMap<String, u64>, BagError> {
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    for file in mcap_files(path)? {
+        let opened = std::fs::File::open(&file).map_err(|e| file_error(&file, e))?;
+        for message in mcap::io::MessageReader::new(BufReader::new(opened)) {
+            let message = message.map_err(|e| {
+                file_error(&file, format!("corrupt, truncated or unreadable MCAP: {e}"))
+            })?;
+            let topic = message.channel.topic.as_str();
+            let count = counts.entry(topic.to_string()).or_insert(0);
+            let schema = message
+                .channel
+                .schema
+                .as_ref()
+                .map(|s| (s.name.as_str(), s.encoding.as_str(), s.data.as_ref()));
+            each(&BagMessage {
+                topic,
+                index: *count,
+                log_time: message.log_time,
+                publish_time: message.publish_time,
+                schema,
+                message_encoding: &message.channel.message_encoding,
+                data: &message.data,
+            })?;
+            *count += 1;
+        }
+    }
+    Ok(counts)
+}
+
+/// The error for a topic the bag does not have.
+pub fn no_topic(path: &Path, topic: &str, counts: &BTreeMap<String, u64>) -> BagError {
+    BagError::NoTopic {
+        path: path.display().to_string(),
+        topic: topic.to_string(),
+        present: if counts.is_empty() {
+            "no messages".into()
+        } else {
+            counts.keys().cloned().collect::<Vec<_>>().join(", ")
+        },
+    }
+}
+
+/// What rosbag2 records as a topic's offered QoS: reliable, volatile,
+/// keep last `depth`, infinite times. The same text goes into the channel
+/// metadata and, as a list, into `metadata.yaml` (rosbags matches the two).
+fn qos_yaml(indent: &str) -> String {
+    let infinite = "{sec: 9223372036, nsec: 854775807}";
+    [
+        "- history: keep_last".to_string(),
+        "  depth: 1000".into(),
+        "  reliability: reliable".into(),
+        "  durability: volatile".into(),
+        format!("  deadline: {infinite}"),
+        format!("  lifespan: {infinite}"),
+        "  liveliness: automatic".into(),
+        format!("  liveliness_lease_duration: {infinite}"),
+        "  avoid_ros_namespace_conventions: false".into(),
+    ]
+    .iter()
+    .map(|l| format!("{indent}{l}\n"))
+    .collect()
+}
+
+struct TopicStats {
+    type_name: String,
+    hash: String,
+    count: u64,
+}
+
+/// Writes a rosbag2 directory. Everything goes into a hidden sibling
+/// directory first, renamed into place by `finish`: a failure leaves no
+/// partial bag.
+pub struct BagWriter {
+    target: PathBuf,
+    partial: PathBuf,
+    file_name: String,
+    /// Taken by `finish`.
+    writer: Option<mcap::Writer<BufWriter<std::fs::File>>>,
+    channels: BTreeMap<String, u16>,
+    topics: BTreeMap<String, TopicStats>,
+    first: Option<u64>,
+    last: u64,
+}
+
+impl BagWriter {
+    pub fn create(target: &Path) -> Result<Self, BagError> {
+        if target.exists() {
+            return Err(file_error(
+                target,
+                "exists: a bag is written into a new directory",
+            ));
+        }
+        let name = target
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| file_error(target, "not a directory name"))?
+            .to_string();
+        let partial = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&partial);
+        std::fs::create_dir_all(&partial).map_err(|e| file_error(&partial, e))?;
+        let file_name = format!("{name}_0.mcap");
+        let file =
+            std::fs::File::create(partial.join(&file_name)).map_err(|e| file_error(&partial, e))?;
+        let writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library("tiltcal")
+            .compression(Some(mcap::Compression::Zstd))
+            .create(BufWriter::new(file))
+            .map_err(|e| file_error(&partial, e))?;
+        Ok(Self {
+            target: target.to_path_buf(),
+            partial,
+            file_name,
+            writer: Some(writer),
+            channels: BTreeMap::new(),
+            topics: BTreeMap::new(),
+            first: None,
+            last: 0,
+        })
+    }
+
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        hash: &str,
+    ) -> Result<u16, BagError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let (name, encoding, text) = schema;
+        let writer = self.writer.as_mut().expect("open until finish");
+        let schema_id = writer
+            .add_schema(name, encoding, text)
+            .map_err(|e| file_error(&self.partial, e))?;
+        let metadata = BTreeMap::from([
+            ("offered_qos_profiles".to_string(), qos_yaml("")),
+            ("topic_type_hash".to_string(), hash.to_string()),
+        ]);
+        let id = writer
+            .add_channel(schema_id, topic, message_encoding, &metadata)
+            .map_err(|e| file_error(&self.partial, e))?;
+        self.channels.insert(topic.to_string(), id);
+        self.topics.insert(
+            topic.to_string(),
+            TopicStats {
+                type_name: name.to_string(),
+                hash: hash.to_string(),
+                count: 0,
+            },
+        );
+        Ok(id)
+    }
+
+    /// Writes a payload as it is, with its channel's schema (for copying).
+    pub fn write_raw(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        times: (u64, u64),
+        data: &[u8],
+    ) -> Result<(), BagError> {
+        let id = self.channel(topic, schema, message_encoding, "")?;
+        self.put(topic, id, times, data)
+    }
+
+    /// Writes one of our messages as CDR.
+    pub fn write<T: Serialize>(
+        &mut self,
+        topic: &str,
+        ty: &BagType,
+        times: (u64, u64),
+        message: &T,
+    ) -> Result<(), BagError> {
+        let schema = ty.schema();
+        let id = self.channel(
+            topic,
+            (ty.name, "ros2msg", schema.as_bytes()),
+            "cdr",
+            ty.hash,
+        )?;
+        self.put(topic, id, times, &encode_cdr(message))
+    }
+
+    fn put(
+        &mut self,
+        topic: &str,
+        id: u16,
+        (log_time, publish_time): (u64, u64),
+        data: &[u8],
+    ) -> Result<(), BagError> {
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: 0,
+            log_time,
+            publish_time,
+        };
+        self.writer
+            .as_mut()
+            .expect("open until finish")
+            .write_to_known_channel(&header, data)
+            .map_err(|e| file_error(&self.partial, e))?;
+        if let Some(t) = self.topics.get_mut(topic) {
+            t.count += 1;
+        }
+        self.first = Some(self.first.map_or(log_time, |f| f.min(log_time)));
+        self.last = self.last.max(log_time);
+        Ok(())
+    }
+
+    fn metadata(&self) -> String {
+        let start = self.first.unwrap_or(0);
+        let duration = self.last.saturating_sub(start);
+        let total: u64 = self.topics.values().map(|t| t.count).sum();
+        let mut y = String::from(
+            "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n",
+        );
+        y += &format!("  duration:\n    nanoseconds: {duration}\n");
+        y += &format!("  starting_time:\n    nanoseconds_since_epoch: {start}\n");
+        y += &format!("  message_count: {total}\n  topics_with_message_count:\n");
+        for (topic, t) in &self.topics {
+            y += &format!(
+                "    - topic_metadata:\n        name: {topic}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles:\n{}        type_description_hash: \"{}\"\n      message_count: {}\n",
+                t.type_name,
+                qos_yaml("          "),
+                t.hash,
+                t.count
+            );
+        }
+        y += "  compression_format: \"\"\n  compression_mode: \"\"\n";
+        y += &format!("  relative_file_paths:\n    - {}\n", self.file_name);
+        y += &format!(
+            "  files:\n    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {start}\n      duration:\n        nanoseconds: {duration}\n      message_count: {total}\n",
+            self.file_name
+        );
+        y += "  custom_data: ~\n  ros_distro: jazzy\n";
+        y
+    }
+
+    /// Finishes the MCAP, writes `metadata.yaml`, syncs, and renames the
+    /// bag into place. Returns the messages written per topic.
+    pub fn finish(mut self) -> Result<BTreeMap<String, u64>, BagError> {
+        let fail = |e: &dyn std::fmt::Display, at: &Path| file_error(at, e);
+        let mut writer = self.writer.take().expect("finished once");
+        writer.finish().map_err(|e| fail(&e, &self.partial))?;
+        let meta = self.metadata();
+        let partial = self.partial.clone();
+        let mut file = writer.into_inner();
+        file.flush().map_err(|e| fail(&e, &partial))?;
+        file.get_ref().sync_all().map_err(|e| fail(&e, &partial))?;
+        drop(file);
+        let meta_path = partial.join("metadata.yaml");
+        std::fs::write(&meta_path, meta).map_err(|e| fail(&e, &meta_path))?;
+        std::fs::File::open(&meta_path)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| fail(&e, &meta_path))?;
+        std::fs::rename(&partial, &self.target).map_err(|e| fail(&e, &self.target))?;
+        Ok(self
+            .topics
+            .iter()
+            .map(|(k, t)| (k.clone(), t.count))
+            .collect())
+    }
+}
+
+impl Drop for BagWriter {
+    fn drop(&mut self) {
+        // Unfinished: nothing of it stays.
+        if self.partial.exists() {
+            let _ = std::fs::remove_dir_all(&self.partial);
+        }
+    }
+}
+
+/// The messages tiltcal writes and reads, with their bag types.
+pub trait BagMessageType {
+    const TYPE: BagType;
+}
+
+impl BagMessageType for Imu {
+    const TYPE: BagType = IMU_TYPE;
+}
+impl BagMessageType for Attitude {
+    const TYPE: BagType = ATTITUDE_TYPE;
+}
+impl BagMessageType for StandReference {
+    const TYPE: BagType = STAND_REFERENCE_TYPE;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn imu_cdr_is_316_bytes_as_ros2_writes_it() {
+        let mut imu = Imu::default();
+        imu.header.frame_id = "imu".into();
+        imu.linear_acceleration.z = -9.80665;
+        let bytes = encode_cdr(&imu);
+        assert_eq!(bytes.len(), 316);
+        assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
+        let back: Imu = decode_cdr(&bytes).unwrap();
+        assert_eq!(back, imu);
+    }
+
+    #[test]
+    fn schemas_list_their_fields_and_dependencies() {
+        let text = IMU_TYPE.schema();
+        assert!(text.contains(&format!("\n{SEPARATOR}\nMSG: std_msgs/Header\n")));
+        assert_eq!(fields(&text).len(), 7);
+        assert_eq!(
+            fields(&ATTITUDE_TYPE.schema())[0],
+            ("std_msgs/Header".into(), "header".into())
+        );
+    }
+
+    #[test]
+    fn a_bag_round_trips_and_a_failed_one_leaves_nothing() {
+        let dir = std::env::temp_dir().join(format!("tiltcal-bag-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let target = dir.join("bag");
+        let mut w = BagWriter::create(&target).unwrap();
+        for k in 0..3u64 {
+            let mut imu = Imu::default();
+            imu.linear_acceleration.x = k as f64;
+            w.write(IMU_TOPIC, &IMU_TYPE, (k, k), &imu).unwrap();
+        }
+        w.finish().unwrap();
+        let mut seen = Vec::new();
+        let counts = read(&target, |m| {
+            let imu: Imu = m.decode(&target, &IMU_TYPE)?;
+            seen.push((m.index, m.log_time, imu.linear_acceleration.x));
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(counts[IMU_TOPIC], 3);
+        assert_eq!(seen, vec![(0, 0, 0.0), (1, 1, 1.0), (2, 2, 2.0)]);
+        // A topic of another type is refused naming it.
+        let e = read(&target, |m| {
+            m.decode::<Attitude>(&target, &ATTITUDE_TYPE).map(|_| ())
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("of type sensor_msgs/msg/Imu"), "{e}");
+        // A writer dropped before finish leaves no directory behind.
+        let other = dir.join("unfinished");
+        drop(BagWriter::create(&other).unwrap());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
