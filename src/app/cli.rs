@@ -95,6 +95,8 @@ enum Command {
         gravity_mps2: f64,
         #[command(flatten)]
         detector: DetectorArgs,
+        #[command(flatten)]
+        topics: TopicArgs,
     },
     /// The G-total test of survey QC on a recording (time_s,ax,ay,az in the
     /// calibration's unit): at every static interval, the corrected |g|
@@ -119,6 +121,8 @@ enum Command {
         /// Refuse the calibration unless signed by one of these public keys (PEM).
         #[arg(long, value_name = "PUB")]
         trusted_key: Vec<PathBuf>,
+        #[command(flatten)]
+        topics: TopicArgs,
     },
     /// Write a new ed25519 key pair for signing calibrations:
     /// DIR/tiltcal_signing.pem (private, mode 0600) and DIR/tiltcal_signing.pub.pem.
@@ -145,6 +149,11 @@ enum Command {
         /// (PEM); may be given more than once.
         #[arg(long, value_name = "PUB")]
         trusted_key: Vec<PathBuf>,
+        /// With a bag: also copy the input's channels into the output bag.
+        #[arg(long)]
+        keep_input: bool,
+        #[command(flatten)]
+        topics: TopicArgs,
     },
     /// Simulate a stand: writes DIR/fit.csv, DIR/test.csv (with truth and noise floor) and DIR/truth.yaml.
     Simulate {
@@ -152,6 +161,11 @@ enum Command {
         run: SimulatedRun,
         #[arg(long)]
         output_dir: PathBuf,
+        /// Also the same data as rosbag2 bags (MCAP): DIR/fit_bag (imu/data_raw and
+        /// turntable/reference, the stand settling before each station) and
+        /// DIR/test_bag (imu/data_raw of test.csv), at 100 Hz.
+        #[arg(long)]
+        bag: bool,
     },
     /// The paper's Tables 3 and 4 for each stage on a test set with truth,
     /// beside the noise floor and, with --fit, the 12-parameter linear baseline.
@@ -202,6 +216,26 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+}
+
+/// The topics of a bag input (a rosbag2 directory or an .mcap file).
+#[derive(clap::Args)]
+struct TopicArgs {
+    /// The bag's sensor_msgs/msg/Imu topic.
+    #[arg(long, default_value = crate::io::bag::IMU_TOPIC)]
+    imu_topic: String,
+    /// The bag's tiltcal_msgs/msg/StandReference topic (stand fits).
+    #[arg(long, default_value = crate::io::bag::REFERENCE_TOPIC)]
+    reference_topic: String,
+}
+
+impl TopicArgs {
+    fn topics(&self) -> super::bags::BagTopics {
+        super::bags::BagTopics {
+            imu: self.imu_topic.clone(),
+            reference: self.reference_topic.clone(),
+        }
+    }
 }
 
 /// The static-interval detector of a recording.
@@ -321,12 +355,20 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
         input_unit,
         gravity_mps2,
         detector,
+        topics,
     } = fit
     else {
         unreachable!("run_fit is given a fit")
     };
     if !reference_free {
-        return offline::fit(&input, &output, tool_serial, sign.as_deref()).map(|_| ());
+        return offline::fit(
+            &input,
+            &output,
+            tool_serial,
+            sign.as_deref(),
+            &topics.topics(),
+        )
+        .map(|_| ());
     }
     field::fit_reference_free(&field::FreeFitArgs {
         input: &input,
@@ -336,6 +378,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
         unit: input_unit,
         gravity_mps2,
         detector: detector.settings(),
+        topics: topics.topics(),
     })
     .map(|_| ())
 }
@@ -349,6 +392,7 @@ fn run_check(check: Command) -> Result<(), AppError> {
         detector,
         report,
         trusted_key,
+        topics,
     } = check
     else {
         unreachable!("run_check is given a check")
@@ -361,6 +405,7 @@ fn run_check(check: Command) -> Result<(), AppError> {
         tolerance,
         detector: detector.settings(),
         report: report.as_deref(),
+        topics: topics.topics(),
     })?;
     if passed {
         Ok(())
@@ -384,6 +429,8 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             stage,
             balance_variant,
             trusted_key,
+            keep_input,
+            topics,
         } => {
             let variant = balance_variant.map(|v| match v {
                 VariantArg::ThreePoint => BalanceVariant::ThreePoint,
@@ -394,11 +441,21 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
                 input: &input,
                 output: &output,
                 trusted: &trusted_key,
+                topics: topics.topics(),
+                keep_input,
             };
             offline::correct(&files, stage.map(StageArg::stage), variant)
         }
-        Command::Simulate { run: r, output_dir } => {
-            offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)
+        Command::Simulate {
+            run: r,
+            output_dir,
+            bag,
+        } => {
+            offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
+            if bag {
+                offline::simulate_bags(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
+            }
+            Ok(())
         }
         Command::Evaluate(s) => offline::evaluate(&s.calibration, &s.input, s.fit.as_deref()),
         Command::Report { scored: s, output } => {

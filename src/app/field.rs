@@ -2,6 +2,7 @@
 //! the stand-free fit and the G-total check.
 
 use super::AppError;
+use super::bags::BagTopics;
 use super::offline::{distinct_output, now, write_atomic};
 use crate::core::attitude::STANDARD_GRAVITY;
 use crate::core::calibration::Calibration;
@@ -18,7 +19,10 @@ fn display(p: &Path) -> String {
     p.display().to_string()
 }
 
-pub fn read_recording(path: &Path) -> Result<Recording, AppError> {
+pub fn read_recording(path: &Path, topics: &BagTopics) -> Result<Recording, AppError> {
+    if crate::io::bag::is_bag(path) {
+        return super::bags::read_recording(path, topics);
+    }
     let file = std::fs::File::open(path).map_err(AppError::read(path))?;
     Ok(csvio::read_recording(&display(path), file)?)
 }
@@ -65,6 +69,7 @@ pub struct FreeFitArgs<'a> {
     pub unit: String,
     pub gravity_mps2: f64,
     pub detector: DetectorSettings,
+    pub topics: BagTopics,
 }
 
 /// `tiltcal fit --reference-free`: EF on the static intervals of a recording.
@@ -78,7 +83,7 @@ pub fn fit_reference_free(args: &FreeFitArgs) -> Result<Calibration, AppError> {
         )));
     }
     let key = args.sign.map(signing::load_signing_key).transpose()?;
-    let recording = read_recording(args.input)?;
+    let recording = read_recording(args.input, &args.topics)?;
     let found = detect(args.input, &recording, &args.detector)?;
     let fit = reference_free::fit(&found.intervals).map_err(|e| AppError::Recording {
         path: args.input.to_path_buf(),
@@ -145,6 +150,7 @@ pub struct CheckArgs<'a> {
     pub tolerance: f64,
     pub detector: DetectorSettings,
     pub report: Option<&'a Path>,
+    pub topics: BagTopics,
 }
 
 fn check_line(k: usize, c: &IntervalCheck) -> String {
@@ -192,7 +198,7 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
             crate::core::reference_free::LIMITATIONS
         );
     }
-    let recording = read_recording(args.input)?;
+    let recording = read_recording(args.input, &args.topics)?;
     let found = detect(args.input, &recording, &args.detector)?;
     let checks = check::g_total(&cal, &found.intervals, args.gravity_mps2, args.tolerance);
     println!(

@@ -3,6 +3,7 @@
 //! feature) and the stand sequence (`ros`). The binary only calls
 //! [`cli::main`].
 
+pub mod bags;
 pub mod benchmark;
 pub mod cli;
 #[cfg(feature = "ros")]
@@ -44,6 +45,8 @@ pub enum AppError {
     Journal(#[from] crate::io::journal::JournalError),
     #[error(transparent)]
     Signing(#[from] crate::io::signing::SigningError),
+    #[error(transparent)]
+    Bag(#[from] crate::io::bag::BagError),
     #[error("{}: the journal holds no complete station", path.display())]
     EmptyJournal { path: PathBuf },
     #[error("{input}: fit failed: {source}")]

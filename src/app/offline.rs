@@ -121,10 +121,15 @@ pub fn fit(
     output: &Path,
     tool_serial: Option<String>,
     sign: Option<&Path>,
+    topics: &super::bags::BagTopics,
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
     let key = sign.map(crate::io::signing::load_signing_key).transpose()?;
-    let rows = read_fit(input)?;
+    let rows = if crate::io::bag::is_bag(input) {
+        super::bags::read_fit_rows(input, topics)?
+    } else {
+        read_fit(input)?
+    };
     eprintln!(
         "tiltcal: fitting {} rows from {}",
         rows.len(),
@@ -192,6 +197,9 @@ pub struct CorrectFiles<'a> {
     pub output: &'a Path,
     /// Public keys, one of which must have signed the calibration (if any).
     pub trusted: &'a [std::path::PathBuf],
+    /// For a bag input: its Imu topic, and whether to copy its channels.
+    pub topics: super::bags::BagTopics,
+    pub keep_input: bool,
 }
 
 /// `tiltcal correct`: one output row per input row, in order.
@@ -205,6 +213,7 @@ pub fn correct(
         input,
         output,
         trusted,
+        ..
     } = *files;
     distinct_output(output, &[calibration, input])?;
     let keys = trusted
@@ -218,6 +227,31 @@ pub fn correct(
             crate::core::reference_free::LIMITATIONS
         );
     }
+    if crate::io::bag::is_bag(input) {
+        if stage.is_some() || variant.is_some() {
+            return Err(AppError::Argument(
+                "--stage and --balance-variant are for CSV input: a bag is corrected as tiltcal_correct publishes (the calibration's full pipeline)".into(),
+            ));
+        }
+        let n = super::bags::correct(cal, input, output, &files.topics, files.keep_input)?;
+        eprintln!(
+            "tiltcal: {n} Imu messages corrected into the bag {}",
+            display(output)
+        );
+        return Ok(());
+    }
+    correct_csv(&cal, input, output, stage, variant)
+}
+
+/// `correct` on a CSV: every row to `stage` (default: the full pipeline, or
+/// efpf for a reference-free calibration).
+fn correct_csv(
+    cal: &Calibration,
+    input: &Path,
+    output: &Path,
+    stage: Option<Stage>,
+    variant: Option<BalanceVariant>,
+) -> Result<(), AppError> {
     let stage = stage.unwrap_or(if cal.is_reference_free() {
         Stage::EfPf
     } else {
@@ -326,6 +360,35 @@ fn mps2(v: f64) -> f64 {
     v * STANDARD_GRAVITY
 }
 
+/// `tiltcal simulate --bag`: DIR/fit_bag and DIR/test_bag, the rows of
+/// fit.csv and test.csv as bags (the same seed gives the same samples).
+pub fn simulate_bags(
+    plan: &Path,
+    seed: u64,
+    turntable: Turntable,
+    dir: &Path,
+) -> Result<(), AppError> {
+    let plan_data = load_plan(plan)?;
+    let run = experiment::simulate_run(&plan_data, &ErrorModel::default(), turntable, seed);
+    let accel = |a: nalgebra::Vector3<f64>| [mps2(a.x), mps2(a.y), mps2(a.z)];
+    let fit_rows: Vec<_> = run
+        .fit
+        .iter()
+        .map(|s| (accel(s.accel_g), s.reference))
+        .collect();
+    super::bags::write_stand_bag(&dir.join("fit_bag"), &fit_rows)?;
+    super::bags::write_imu_bag(
+        &dir.join("test_bag"),
+        run.test.iter().map(|s| accel(s.accel_g)),
+    )?;
+    eprintln!(
+        "tiltcal: bags {} and {} written",
+        display(&dir.join("fit_bag")),
+        display(&dir.join("test_bag"))
+    );
+    Ok(())
+}
+
 /// `tiltcal simulate`: DIR/fit.csv, DIR/test.csv and DIR/truth.yaml.
 pub fn simulate(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<(), AppError> {
     let plan_data = load_plan(plan)?;
@@ -386,7 +449,13 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
     simulate(plan, seed, turntable, dir)?;
     let (fit_csv, test_csv) = (dir.join("fit.csv"), dir.join("test.csv"));
     eprintln!("tiltcal demo: 2/4 fitting");
-    let cal = fit(&fit_csv, &dir.join("calibration.yaml"), None, None)?;
+    let cal = fit(
+        &fit_csv,
+        &dir.join("calibration.yaml"),
+        None,
+        None,
+        &super::bags::BagTopics::default(),
+    )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");
     let test = read_test(&test_csv)?;
     let fit_rows = read_fit(&fit_csv)?;

@@ -132,6 +132,9 @@ fn file_error(path: &Path, reason: impl ToString) -> BagError {
     }
 }
 
+/// The largest MCAP record (or chunk, compressed or not) read: 256 MiB.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
 /// Whether `path` names a bag (a rosbag2 directory or an `.mcap` file)
 /// rather than a CSV.
 pub fn is_bag(path: &Path) -> bool {
@@ -262,7 +265,15 @@ pub fn read(
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     for file in mcap_files(path)? {
         let opened = std::fs::File::open(&file).map_err(|e| file_error(&file, e))?;
-        for message in mcap::io::MessageReader::new(BufReader::new(opened)) {
+        // A chunk's CRC is checked before its messages are used, so that a
+        // damaged chunk is an error, not garbage; a damaged length cannot
+        // make it allocate more than MAX_RECORD_BYTES.
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_record_length_limit(MAX_RECORD_BYTES);
+        let reader = mcap::io::MessageReader::new_with_options(BufReader::new(opened), options);
+        for message in reader {
             let message = message.map_err(|e| {
                 file_error(&file, format!("corrupt, truncated or unreadable MCAP: {e}"))
             })?;
@@ -423,7 +434,11 @@ impl BagWriter {
         times: (u64, u64),
         data: &[u8],
     ) -> Result<(), BagError> {
-        let id = self.channel(topic, schema, message_encoding, "")?;
+        let hash = [IMU_TYPE, ATTITUDE_TYPE, STAND_REFERENCE_TYPE]
+            .iter()
+            .find(|t| t.name == schema.0)
+            .map_or("", |t| t.hash);
+        let id = self.channel(topic, schema, message_encoding, hash)?;
         self.put(topic, id, times, data)
     }
 

@@ -105,6 +105,44 @@ message!(
     MoveToResponse { success: bool, message: String, inclination: f64, toolface: f64 }
 );
 
+/// What the corrector publishes for one sample: `attitude`, and the input
+/// with the corrected acceleration (`imu/data_corrected`; orientation
+/// marked unknown). An empty `frame_id` keeps the input's.
+pub fn corrected_messages(
+    imu: Imu,
+    out: &crate::core::live::LiveOutput,
+    calibration_id: &str,
+    frame_id: &str,
+) -> (Attitude, Imu) {
+    let mut header = imu.header.clone();
+    if !frame_id.is_empty() {
+        header.frame_id = frame_id.to_string();
+    }
+    let c = &out.corrected;
+    let attitude = Attitude {
+        header: header.clone(),
+        inclination: c.attitude.inclination,
+        toolface: c.attitude.toolface,
+        gravity: out.gravity_mps2,
+        inclination_sigma: out.inclination_sigma,
+        toolface_sigma: out.toolface_sigma,
+        band: c.band,
+        quadrant: c.quadrant,
+        stage: c.stage as u8,
+        status: out.status as u8,
+        calibration_id: calibration_id.to_string(),
+    };
+    let mut corrected = imu;
+    corrected.header = header;
+    corrected.linear_acceleration = Vector3 {
+        x: out.accel_mps2[0],
+        y: out.accel_mps2[1],
+        z: out.accel_mps2[2],
+    };
+    corrected.orientation_covariance[0] = -1.0;
+    (attitude, corrected)
+}
+
 /// ROS 2 (package, type) names of the interfaces above, for topics and servers.
 pub const IMU: (&str, &str) = ("sensor_msgs", "Imu");
 pub const ATTITUDE: (&str, &str) = ("tiltcal_msgs", "Attitude");

@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Creates /work/main/.venv (repo-root/.venv) with cyclonedds==11.0.1 for the Cyclone DDS test peer.
+# Creates repo-root/.venv with cyclonedds==11.0.1 for the Cyclone DDS test peer,
+# and the independent bag readers and writer: Foxglove's mcap and
+# mcap-ros2-support, and rosbags (a pure Python rosbag2 reader).
 # Idempotent: re-running only installs what is missing.
 set -euo pipefail
 
@@ -24,5 +26,14 @@ else
     "$PY" -c 'import cyclonedds.domain, cyclonedds.idl' \
         || { echo "setup_venv: cyclonedds import failed after install" >&2; exit 1; }
     echo "setup_venv: installed cyclonedds $("$PY" -c 'import importlib.metadata as m; print(m.version("cyclonedds"))')"
+fi
+BAG_PACKAGES=("mcap==1.6.0" "mcap-ros2-support==0.6.0" "rosbags==0.11.9")
+if "$PY" -c 'import mcap, mcap_ros2, rosbags.rosbag2' 2>/dev/null; then
+    echo "setup_venv: bag readers already installed"
+else
+    echo "setup_venv: installing ${BAG_PACKAGES[*]}"
+    "$PY" -m pip install --disable-pip-version-check -q "${BAG_PACKAGES[@]}"
+    "$PY" -c 'import mcap, mcap_ros2, rosbags.rosbag2' \
+        || { echo "setup_venv: bag readers import failed after install" >&2; exit 1; }
 fi
 echo "setup_venv: ok ($PY)"

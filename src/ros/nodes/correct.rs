@@ -302,33 +302,9 @@ impl Corrector {
             Ok(out) => out,
             Err(reason) => return self.invalid(reason, Some(&imu.header.stamp)),
         };
-        let mut header = imu.header.clone();
-        if !self.settings.frame_id.is_empty() {
-            header.frame_id = self.settings.frame_id.clone();
-        }
-        let c = &out.corrected;
-        let attitude = Attitude {
-            header: header.clone(),
-            inclination: c.attitude.inclination,
-            toolface: c.attitude.toolface,
-            gravity: out.gravity_mps2,
-            inclination_sigma: out.inclination_sigma,
-            toolface_sigma: out.toolface_sigma,
-            band: c.band,
-            quadrant: c.quadrant,
-            stage: c.stage as u8,
-            status: out.status as u8,
-            calibration_id: self.live.calibration().id().to_string(),
-        };
-        let mut corrected = imu;
-        corrected.header = header;
-        corrected.linear_acceleration = Vector3 {
-            x: out.accel_mps2[0],
-            y: out.accel_mps2[1],
-            z: out.accel_mps2[2],
-        };
-        corrected.orientation_covariance[0] = -1.0;
-        SampleOutcome::Published(Box::new((attitude, corrected)))
+        let id = self.live.calibration().id();
+        let messages = corrected_messages(imu, &out, id, &self.settings.frame_id);
+        SampleOutcome::Published(Box::new(messages))
     }
 
     /// The file a reload reads: the current `calibration_file`.

@@ -1,0 +1,359 @@
+//! rosbag2 bags (MCAP) in and out, checked by readers and a writer we did not
+//! write: Foxglove's mcap_ros2 and rosbags (from the venv of
+//! tests/peers/setup_venv.sh), driven by tests/peers/bags.py.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::Arc;
+use tiltcal::app::bags::{SIMULATED_PERIOD_NS, SIMULATED_START_NS};
+use tiltcal::core::live::{LiveCorrector, LiveSettings};
+use tiltcal::io::messages::{Header, Imu, Time, Vector3, corrected_messages};
+use tiltcal::io::{calfile, csvio};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn tiltcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("tiltcal runs")
+}
+
+fn python() -> PathBuf {
+    static VENV: std::sync::Once = std::sync::Once::new();
+    VENV.call_once(|| {
+        let ok = Command::new("bash")
+            .arg(format!("{ROOT}/tests/peers/setup_venv.sh"))
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(
+            ok,
+            "tests/peers/setup_venv.sh failed: the bag readers cannot run"
+        );
+    });
+    Path::new(ROOT).join(".venv/bin/python")
+}
+
+fn bags_py(args: &[&str]) -> String {
+    let out = Command::new(python())
+        .arg(format!("{ROOT}/tests/peers/bags.py"))
+        .args(args)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "bags.py {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A message as bags.py prints it: floats as the hex of their bits.
+fn plain(v: Value) -> Value {
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            Value::String(format!("f:{}", hex(&n.as_f64().unwrap().to_le_bytes())))
+        }
+        Value::Array(items) => Value::Array(items.into_iter().map(plain).collect()),
+        Value::Object(map) => Value::Object(map.into_iter().map(|(k, v)| (k, plain(v))).collect()),
+        other => other,
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn simulated(name: &str) -> PathBuf {
+    let d = dir(name);
+    let o = tiltcal(&["simulate", "--seed", "3", "--output-dir", s(&d), "--bag"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("fit.csv")),
+        "--output",
+        s(&d.join("cal.yaml")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    d
+}
+
+/// What `correct --keep-input` means to write, per topic, in order: the
+/// input Imu messages and what tiltcal_correct publishes for each.
+fn expected(d: &Path) -> Vec<(String, u64, Value)> {
+    let cal = calfile::load(s(&d.join("cal.yaml"))).unwrap();
+    let id = cal.id().to_string();
+    let mut live = LiveCorrector::new(Arc::new(cal), LiveSettings::default(), 0.0);
+    let file = std::fs::File::open(d.join("test.csv")).unwrap();
+    let rows = csvio::read_accel_lines("test.csv", file).unwrap();
+    let mut out = Vec::new();
+    for (k, (_, a)) in rows.iter().enumerate() {
+        let t = SIMULATED_START_NS + k as u64 * SIMULATED_PERIOD_NS;
+        let imu = Imu {
+            header: Header {
+                stamp: Time::from_nanos(t as i64),
+                frame_id: "imu".into(),
+            },
+            linear_acceleration: Vector3 {
+                x: a.x,
+                y: a.y,
+                z: a.z,
+            },
+            ..Default::default()
+        };
+        let result = live.correct([a.x, a.y, a.z], t as f64 * 1e-9).unwrap();
+        let (attitude, corrected) = corrected_messages(imu.clone(), &result, &id, "");
+        out.push(("/imu/data_raw".to_string(), t, json(&imu)));
+        out.push(("/attitude".to_string(), t, json(&attitude)));
+        out.push(("/imu/data_corrected".to_string(), t, json(&corrected)));
+    }
+    out
+}
+
+fn json<T: serde::Serialize>(message: &T) -> Value {
+    plain(serde_json::to_value(message).unwrap())
+}
+
+#[test]
+fn bags_tiltcal_writes_are_decoded_message_for_message_by_two_independent_readers() {
+    let d = simulated("bags_readers");
+    let out_bag = d.join("corrected");
+    let o = tiltcal(&[
+        "correct",
+        "--calibration",
+        s(&d.join("cal.yaml")),
+        "--input",
+        s(&d.join("test_bag")),
+        "--output",
+        s(&out_bag),
+        "--keep-input",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = expected(&d);
+    let dump = bags_py(&["dump", s(&out_bag)]);
+    for reader in ["mcap_ros2", "rosbags"] {
+        let mut got: Vec<(String, u64, Value)> = dump
+            .lines()
+            .map(|l| serde_json::from_str::<Value>(l).unwrap())
+            .filter(|v| v["reader"] == reader)
+            .map(|v| {
+                (
+                    v["topic"].as_str().unwrap().to_string(),
+                    v["log_time"].as_u64().unwrap(),
+                    v["msg"].clone(),
+                )
+            })
+            .collect();
+        let mut want = want.clone();
+        // Per topic, in log-time order (readers may group by channel).
+        got.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
+        want.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
+        assert_eq!(got.len(), want.len(), "{reader}: message count");
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g, w, "{reader}: {} at {}", w.0, w.1);
+        }
+    }
+}
+
+#[test]
+fn a_bag_written_by_mcap_ros2_fits_to_the_calibration_of_its_rows() {
+    let d = simulated("bags_writer");
+    let stem = d.join("written");
+    bags_py(&["write", s(&d.join("fit.csv")), s(&stem)]);
+    let (from_bag, from_csv) = (d.join("from_bag.yaml"), d.join("from_csv.yaml"));
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        &format!("{}.mcap", s(&stem)),
+        "--output",
+        s(&from_bag),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        &format!("{}.csv", s(&stem)),
+        "--output",
+        s(&from_csv),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let strip = |p: &Path| -> String {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| {
+                !["id:", "created:", "input_hash:"]
+                    .iter()
+                    .any(|k| l.starts_with(k))
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(strip(&from_bag), strip(&from_csv));
+}
+
+/// Bad bags: each a clear error naming the file (and the topic and message
+/// where there is one), a non-zero exit, and no output.
+#[test]
+fn bad_bags_are_refused_naming_file_topic_and_message() {
+    let d = simulated("bags_bad");
+    let cal = d.join("cal.yaml");
+    let out = d.join("out.yaml");
+    let fit_bag = d.join("fit_bag");
+    let refused = |o: &Output, needles: &[&str]| {
+        let e = stderr(o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        for n in needles {
+            assert!(e.contains(n), "`{n}` not in: {e}");
+        }
+        assert!(!out.exists(), "no output after: {e}");
+    };
+    // No such topic.
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&fit_bag),
+        "--output",
+        s(&out),
+        "--imu-topic",
+        "/nope",
+    ]);
+    refused(&o, &["fit_bag", "no topic /nope", "/imu/data_raw"]);
+    // A topic of another type.
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&fit_bag),
+        "--output",
+        s(&out),
+        "--imu-topic",
+        "/turntable/reference",
+    ]);
+    refused(
+        &o,
+        &[
+            "topic /turntable/reference",
+            "of type tiltcal_msgs/msg/StandReference",
+        ],
+    );
+    // A schema that does not match: an Imu with other fields.
+    let wrong = d.join("wrong_schema");
+    let mut w = tiltcal::io::bag::BagWriter::create(&wrong).unwrap();
+    let schema = "float64 x\nfloat64 y\n";
+    w.write_raw(
+        "/imu/data_raw",
+        ("sensor_msgs/msg/Imu", "ros2msg", schema.as_bytes()),
+        "cdr",
+        (1, 1),
+        &[0, 1, 0, 0],
+    )
+    .unwrap();
+    w.finish().unwrap();
+    let o = tiltcal(&[
+        "fit",
+        "--reference-free",
+        "--input",
+        s(&wrong),
+        "--output",
+        s(&out),
+    ]);
+    refused(
+        &o,
+        &["wrong_schema", "topic /imu/data_raw", "does not match"],
+    );
+    // A payload that cannot be decoded names its message.
+    let short = d.join("short_payload");
+    let mut w = tiltcal::io::bag::BagWriter::create(&short).unwrap();
+    let imu = tiltcal::io::bag::IMU_TYPE;
+    let text = imu.schema();
+    w.write_raw(
+        "/imu/data_raw",
+        (imu.name, "ros2msg", text.as_bytes()),
+        "cdr",
+        (1, 1),
+        &[0, 1, 0, 0, 1],
+    )
+    .unwrap();
+    w.finish().unwrap();
+    let o = tiltcal(&[
+        "fit",
+        "--reference-free",
+        "--input",
+        s(&short),
+        "--output",
+        s(&out),
+    ]);
+    refused(&o, &["short_payload", "topic /imu/data_raw, message 0"]);
+    // Truncated, corrupt and unknown compression.
+    let mcap = fit_bag.join("fit_bag_0.mcap");
+    let bytes = std::fs::read(&mcap).unwrap();
+    let truncated = d.join("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let o = tiltcal(&["fit", "--input", s(&truncated), "--output", s(&out)]);
+    refused(&o, &["truncated.mcap", "corrupt, truncated or unreadable"]);
+    let mut corrupt = bytes.clone();
+    let middle = corrupt.len() / 3;
+    for b in &mut corrupt[middle..middle + 64] {
+        *b ^= 0x5a;
+    }
+    let corrupt_path = d.join("corrupt.mcap");
+    std::fs::write(&corrupt_path, &corrupt).unwrap();
+    let o = tiltcal(&["fit", "--input", s(&corrupt_path), "--output", s(&out)]);
+    refused(&o, &["corrupt.mcap", "corrupt, truncated or unreadable"]);
+    let unknown = replace_all(&bytes, b"zstd", b"zzzz");
+    let unknown_path = d.join("unknown.mcap");
+    std::fs::write(&unknown_path, &unknown).unwrap();
+    let o = tiltcal(&["fit", "--input", s(&unknown_path), "--output", s(&out)]);
+    refused(&o, &["unknown.mcap", "zzzz"]);
+    // `correct` into a bag leaves nothing behind when the input is bad.
+    let out_bag = d.join("out_bag");
+    let o = tiltcal(&[
+        "correct",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&truncated),
+        "--output",
+        s(&out_bag),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!out_bag.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".partial-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+fn replace_all(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
+    let mut out = bytes.to_vec();
+    let mut i = 0;
+    while i + from.len() <= out.len() {
+        if &out[i..i + from.len()] == from {
+            out[i..i + from.len()].copy_from_slice(to);
+            i += from.len();
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
