@@ -258,32 +258,7 @@ fn correct_csv(
         Stage::Balance
     });
     let file = std::fs::File::open(input).map_err(AppError::read(input))?;
-    let samples = csvio::read_accel_lines(&display(input), file)?;
     let variant = variant.unwrap_or_else(|| cal.default_variant());
-    let mut corrected = Vec::with_capacity(samples.len());
-    for (line, raw) in &samples {
-        let c = cal.correct_with(&cal.to_g(raw), stage, variant);
-        let outputs = [
-            c.attitude.inclination,
-            c.attitude.toolface,
-            c.gravity_g.norm() * cal.mps2_per_g(),
-        ];
-        if !outputs.iter().all(|v| v.is_finite()) {
-            return Err(AppError::NotFinite {
-                path: input.to_path_buf(),
-                line: *line,
-            });
-        }
-        corrected.push(c);
-    }
-    let short = corrected.iter().filter(|c| c.stage < stage).count();
-    if short > 0 {
-        eprintln!(
-            "tiltcal: warning: {short} of {} rows corrected only to a lower stage (the calibration lacks `{}` there; see the `stage` column)",
-            corrected.len(),
-            stage.name()
-        );
-    }
     let header = [
         "inclination_deg",
         "toolface_deg",
@@ -292,27 +267,53 @@ fn correct_csv(
         "quadrant",
         "stage",
     ];
-    write_atomic(output, |w| {
-        csvio::write_rows(
-            w,
-            &header,
-            corrected.iter().map(|c| {
-                vec![
-                    c.attitude.inclination.to_degrees(),
-                    c.attitude.toolface.to_degrees(),
-                    c.gravity_g.norm() * cal.mps2_per_g(),
-                    c.band as f64,
-                    c.quadrant as f64,
-                    c.stage as u8 as f64,
-                ]
-            }),
-        )
-    })?;
-    eprintln!(
-        "tiltcal: {} rows corrected to {}",
-        corrected.len(),
-        display(output)
-    );
+    // Row in, row out: memory does not grow with the file. A failure inside
+    // is kept here and the partial output discarded by write_atomic.
+    let mut failure: Option<AppError> = None;
+    let (mut rows, mut short) = (0u64, 0u64);
+    let written = write_atomic(output, |w| {
+        csvio::write_rows(w, &header, std::iter::empty())?;
+        let streamed = csvio::for_each_accel_row(&display(input), file, |line, raw| {
+            let c = cal.correct_with(&cal.to_g(&raw), stage, variant);
+            let gravity = c.gravity_g.norm() * cal.mps2_per_g();
+            let outputs = [c.attitude.inclination, c.attitude.toolface, gravity];
+            if !outputs.iter().all(|v| v.is_finite()) {
+                return Err(AppError::NotFinite {
+                    path: input.to_path_buf(),
+                    line,
+                });
+            }
+            rows += 1;
+            short += u64::from(c.stage < stage);
+            let row = [
+                c.attitude.inclination.to_degrees(),
+                c.attitude.toolface.to_degrees(),
+                gravity,
+                c.band as f64,
+                c.quadrant as f64,
+                c.stage as u8 as f64,
+            ];
+            csvio::write_row(w, &row).map_err(|source| AppError::Write {
+                path: output.to_path_buf(),
+                source,
+            })
+        });
+        streamed.map(|_| ()).map_err(|e| {
+            failure = Some(e);
+            std::io::Error::other("stopped")
+        })
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    written?;
+    if short > 0 {
+        eprintln!(
+            "tiltcal: warning: {short} of {rows} rows corrected only to a lower stage (the calibration lacks `{}` there; see the `stage` column)",
+            stage.name()
+        );
+    }
+    eprintln!("tiltcal: {rows} rows corrected to {}", display(output));
     Ok(())
 }
 

@@ -43,6 +43,25 @@ fn read_table(
     required: &[&str],
     optional: &[&str],
 ) -> Result<Table, CsvError> {
+    let mut rows = Vec::new();
+    let mut lines = Vec::new();
+    stream_table(path, reader, required, optional, |line, row| {
+        rows.push(row.to_vec());
+        lines.push(line);
+        Ok::<(), CsvError>(())
+    })?;
+    Ok(Table { rows, lines })
+}
+
+/// The named numeric columns, row by row, to `each` with the row's line; no
+/// row is kept. Returns the number of rows.
+fn stream_table<E: From<CsvError>>(
+    path: &str,
+    reader: impl Read,
+    required: &[&str],
+    optional: &[&str],
+    mut each: impl FnMut(u64, &[Option<f64>]) -> Result<(), E>,
+) -> Result<u64, E> {
     let mut csv = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(reader);
@@ -66,8 +85,8 @@ fn read_table(
         columns.push(find(name));
     }
     let names: Vec<&str> = required.iter().chain(optional).copied().collect();
-    let mut rows = Vec::new();
-    let mut lines = Vec::new();
+    let mut count = 0u64;
+    let mut row = Vec::with_capacity(columns.len());
     for record in csv.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line()).unwrap_or(0);
@@ -79,7 +98,7 @@ fn read_table(
             }
         })?;
         let line = record.position().map(|p| p.line()).unwrap_or(0);
-        let mut row = Vec::with_capacity(columns.len());
+        row.clear();
         for (col, name) in columns.iter().zip(&names) {
             let Some(index) = col else {
                 row.push(None);
@@ -102,17 +121,18 @@ fn read_table(
                     line,
                     column: name.to_string(),
                     reason: format!("`{text}` is not finite"),
-                });
+                }
+                .into());
             }
             row.push(Some(value));
         }
-        rows.push(row);
-        lines.push(line);
+        each(line, &row)?;
+        count += 1;
     }
-    if rows.is_empty() {
-        return Err(CsvError::NoRows { path: path.into() });
+    if count == 0 {
+        return Err(CsvError::NoRows { path: path.into() }.into());
     }
-    Ok(Table { rows, lines })
+    Ok(count)
 }
 
 fn accel(r: &[Option<f64>]) -> Vector3<f64> {
@@ -190,6 +210,21 @@ pub fn read_accel_lines(
         .zip(&table.rows)
         .map(|(&l, r)| (l, Vector3::new(r[0].unwrap(), r[1].unwrap(), r[2].unwrap())))
         .collect())
+}
+
+/// Streams accelerations as the file has them, row by row, with their
+/// lines: memory does not grow with the file.
+pub fn for_each_accel_row<E: From<CsvError>>(
+    path: &str,
+    reader: impl Read,
+    mut each: impl FnMut(u64, Vector3<f64>) -> Result<(), E>,
+) -> Result<u64, E> {
+    stream_table(path, reader, &ACCEL, &[], |line, r| {
+        each(
+            line,
+            Vector3::new(r[0].unwrap(), r[1].unwrap(), r[2].unwrap()),
+        )
+    })
 }
 
 /// The columns of a recording: a continuous stream, for `fit
@@ -274,16 +309,20 @@ pub fn write_rows(
 ) -> std::io::Result<()> {
     writeln!(out, "{}", header.join(","))?;
     for row in rows {
-        let mut line = String::with_capacity(16 * row.len());
-        for (i, v) in row.iter().enumerate() {
-            if i > 0 {
-                line.push(',');
-            }
-            line.push_str(&format!("{v}"));
-        }
-        writeln!(out, "{line}")?;
+        write_row(out, &row)?;
     }
     Ok(())
+}
+
+/// One row of numbers, as `write_rows` writes them.
+pub fn write_row(out: &mut impl std::io::Write, row: &[f64]) -> std::io::Result<()> {
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            out.write_all(b",")?;
+        }
+        write!(out, "{v}")?;
+    }
+    out.write_all(b"\n")
 }
 
 #[cfg(test)]
