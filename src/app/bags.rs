@@ -276,3 +276,36 @@ pub fn write_imu_bag(path: &Path, samples: impl Iterator<Item = [f64; 3]>) -> Re
     w.finish()?;
     Ok(())
 }
+
+/// A continuous Imu stream for throughput benchmarks: the simulated sensor
+/// held at each of `positions` in turn for one second, sampled at
+/// `rate_hz` for `seconds`. Prints progress every tenth.
+pub fn write_stream_bag(
+    path: &Path,
+    sensor: &crate::sim::SensorTruth,
+    positions: &[Attitude],
+    rate_hz: f64,
+    seconds: f64,
+    rng: &mut crate::sim::rng::Rng,
+) -> Result<u64, AppError> {
+    let total = (rate_hz * seconds).round() as u64;
+    let period_ns = (1e9 / rate_hz).round() as u64;
+    let per_position = rate_hz.round().max(1.0) as u64;
+    let mut w = BagWriter::create(path)?;
+    for k in 0..total {
+        let t = SIMULATED_START_NS + k * period_ns;
+        let at = positions[((k / per_position) as usize) % positions.len()];
+        let a = sensor.sample(&at.gravity(), rng) * STANDARD_GRAVITY;
+        w.write(
+            bag::IMU_TOPIC,
+            &IMU_TYPE,
+            (t, t),
+            &imu_message(t, [a.x, a.y, a.z]),
+        )?;
+        if total >= 10 && (k + 1) % (total / 10) == 0 {
+            eprintln!("tiltcal: stream bag {}%", (k + 1) * 100 / total);
+        }
+    }
+    w.finish()?;
+    Ok(total)
+}

@@ -166,6 +166,14 @@ enum Command {
         /// DIR/test_bag (imu/data_raw of test.csv), at 100 Hz.
         #[arg(long)]
         bag: bool,
+        /// With --bag: also DIR/stream_bag, a continuous imu/data_raw stream of
+        /// this many seconds (the sensor held at each test position for 1 s),
+        /// for throughput benchmarks.
+        #[arg(long, default_value_t = 0.0, requires = "bag")]
+        stream_seconds: f64,
+        /// Sample rate of DIR/stream_bag, Hz.
+        #[arg(long, default_value_t = 1000.0, requires = "bag")]
+        stream_rate_hz: f64,
     },
     /// The paper's Tables 3 and 4 for each stage on a test set with truth,
     /// beside the noise floor and, with --fit, the 12-parameter linear baseline.
@@ -450,10 +458,19 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             run: r,
             output_dir,
             bag,
+            stream_seconds,
+            stream_rate_hz,
         } => {
             offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
             if bag {
-                offline::simulate_bags(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
+                let stream = (stream_seconds, stream_rate_hz);
+                offline::simulate_bags(
+                    &r.plan,
+                    r.seed,
+                    r.turntable.turntable(),
+                    &output_dir,
+                    stream,
+                )?;
             }
             Ok(())
         }

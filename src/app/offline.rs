@@ -368,6 +368,7 @@ pub fn simulate_bags(
     seed: u64,
     turntable: Turntable,
     dir: &Path,
+    (stream_seconds, stream_rate_hz): (f64, f64),
 ) -> Result<(), AppError> {
     let plan_data = load_plan(plan)?;
     let run = experiment::simulate_run(&plan_data, &ErrorModel::default(), turntable, seed);
@@ -387,6 +388,27 @@ pub fn simulate_bags(
         display(&dir.join("fit_bag")),
         display(&dir.join("test_bag"))
     );
+    if stream_seconds > 0.0 {
+        let valid = |v: f64, hi: f64| v.is_finite() && v > 0.0 && v <= hi;
+        if !valid(stream_seconds, 86_400.0) || !valid(stream_rate_hz, 100_000.0) {
+            return Err(AppError::Argument(format!(
+                "--stream-seconds {stream_seconds} and --stream-rate-hz {stream_rate_hz}: at most a day at 100 kHz"
+            )));
+        }
+        let mut rng = crate::sim::rng::Rng::new(seed ^ 0x5eed);
+        let n = super::bags::write_stream_bag(
+            &dir.join("stream_bag"),
+            &run.sensor,
+            &plan_data.test_stations(),
+            stream_rate_hz,
+            stream_seconds,
+            &mut rng,
+        )?;
+        eprintln!(
+            "tiltcal: {n} samples in {}",
+            display(&dir.join("stream_bag"))
+        );
+    }
     Ok(())
 }
 

@@ -7,7 +7,8 @@
 use crate::io::messages::{Attitude, Imu, StandReference};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::collections::BTreeMap;
+use std::cell::RefCell;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -184,6 +185,9 @@ pub struct BagMessage<'a> {
     pub schema: Option<(&'a str, &'a str, &'a [u8])>,
     pub message_encoding: &'a str,
     pub data: &'a [u8],
+    channel_id: u16,
+    /// Channels already checked against a type: checked once, not per message.
+    checked: &'a RefCell<HashMap<u16, &'static str>>,
 }
 
 impl BagMessage<'_> {
@@ -194,6 +198,17 @@ impl BagMessage<'_> {
         path: &Path,
         expected: &BagType,
     ) -> Result<T, BagError> {
+        let decode = || {
+            decode_cdr(self.data).map_err(|reason| BagError::Message {
+                path: path.display().to_string(),
+                topic: self.topic.to_string(),
+                index: self.index,
+                reason,
+            })
+        };
+        if self.checked.borrow().get(&self.channel_id) == Some(&expected.name) {
+            return decode();
+        }
         let topic_error = |reason: String| BagError::Topic {
             path: path.display().to_string(),
             topic: self.topic.to_string(),
@@ -225,12 +240,10 @@ impl BagMessage<'_> {
                 want.len()
             )));
         }
-        decode_cdr(self.data).map_err(|reason| BagError::Message {
-            path: path.display().to_string(),
-            topic: self.topic.to_string(),
-            index: self.index,
-            reason,
-        })
+        self.checked
+            .borrow_mut()
+            .insert(self.channel_id, expected.name);
+        decode()
     }
 }
 
@@ -264,6 +277,7 @@ pub fn read(
 ) -> Result<BTreeMap<String, u64>, BagError> {
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     for file in mcap_files(path)? {
+        let checked = RefCell::new(HashMap::new());
         let opened = std::fs::File::open(&file).map_err(|e| file_error(&file, e))?;
         // A chunk's CRC is checked before its messages are used, so that a
         // damaged chunk is an error, not garbage; a damaged length cannot
@@ -292,6 +306,8 @@ pub fn read(
                 schema,
                 message_encoding: &message.channel.message_encoding,
                 data: &message.data,
+                channel_id: message.channel.id,
+                checked: &checked,
             })?;
             *count += 1;
         }
@@ -352,6 +368,8 @@ pub struct BagWriter {
     topics: BTreeMap<String, TopicStats>,
     first: Option<u64>,
     last: u64,
+    /// The CDR buffer, reused from message to message.
+    scratch: Vec<u8>,
 }
 
 impl BagWriter {
@@ -388,6 +406,7 @@ impl BagWriter {
             topics: BTreeMap::new(),
             first: None,
             last: 0,
+            scratch: Vec::with_capacity(512),
         })
     }
 
@@ -450,14 +469,26 @@ impl BagWriter {
         times: (u64, u64),
         message: &T,
     ) -> Result<(), BagError> {
-        let schema = ty.schema();
-        let id = self.channel(
-            topic,
-            (ty.name, "ros2msg", schema.as_bytes()),
-            "cdr",
-            ty.hash,
-        )?;
-        self.put(topic, id, times, &encode_cdr(message))
+        let id = match self.channels.get(topic) {
+            Some(&id) => id,
+            None => {
+                let schema = ty.schema();
+                self.channel(
+                    topic,
+                    (ty.name, "ros2msg", schema.as_bytes()),
+                    "cdr",
+                    ty.hash,
+                )?
+            }
+        };
+        self.scratch.clear();
+        self.scratch.extend_from_slice(&[0, 1, 0, 0]);
+        cdr_encoding::to_writer::<T, byteorder::LittleEndian, _>(&mut self.scratch, message)
+            .expect("our messages serialise");
+        let data = std::mem::take(&mut self.scratch);
+        let written = self.put(topic, id, times, &data);
+        self.scratch = data;
+        written
     }
 
     fn put(
