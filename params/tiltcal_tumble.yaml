@@ -26,6 +26,12 @@ tiltcal_tumble:
     # A station fails when no sample arrives for this long, s. Default 1.0,
     # range [0.01, 600].
     no_data_timeout_s: 1.0
+    # Also record each station's raw imu/data_raw and turntable/reference
+    # messages into a rosbag2 bag beside the session journal
+    # (journal_dir/session-NNNN_bag, one MCAP file per station, synced before
+    # the reply), to replay or refit a session offline. Default false.
+    # Read-only.
+    record_bag: false
     # Refit gate: largest tumble residual RMS any band may keep, g. Default
     # 0.0002, range [1e-9, 1].
     max_residual_g: 0.0002

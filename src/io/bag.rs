@@ -349,10 +349,61 @@ fn qos_yaml(indent: &str) -> String {
     .collect()
 }
 
+#[derive(Debug, Clone)]
 struct TopicStats {
     type_name: String,
     hash: String,
     count: u64,
+}
+
+/// One `.mcap` file of a bag, for `metadata.yaml`.
+#[derive(Debug, Clone)]
+struct FileStats {
+    name: String,
+    start: u64,
+    duration: u64,
+    count: u64,
+}
+
+/// rosbag2's `metadata.yaml` (version 9) for these topics and files.
+fn metadata_yaml(topics: &BTreeMap<String, TopicStats>, files: &[FileStats]) -> String {
+    let start = files.iter().map(|f| f.start).min().unwrap_or(0);
+    let end = files
+        .iter()
+        .map(|f| f.start + f.duration)
+        .max()
+        .unwrap_or(0);
+    let total: u64 = files.iter().map(|f| f.count).sum();
+    let mut y =
+        String::from("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n");
+    y += &format!(
+        "  duration:\n    nanoseconds: {}\n",
+        end.saturating_sub(start)
+    );
+    y += &format!("  starting_time:\n    nanoseconds_since_epoch: {start}\n");
+    y += &format!("  message_count: {total}\n  topics_with_message_count:\n");
+    for (topic, t) in topics {
+        y += &format!(
+            "    - topic_metadata:\n        name: {topic}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles:\n{}        type_description_hash: \"{}\"\n      message_count: {}\n",
+            t.type_name,
+            qos_yaml("          "),
+            t.hash,
+            t.count
+        );
+    }
+    y += "  compression_format: \"\"\n  compression_mode: \"\"\n  relative_file_paths:\n";
+    for f in files {
+        y += &format!("    - {}\n", f.name);
+    }
+    y += "  files:\n";
+    for f in files {
+        y += &format!(
+            "    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {}\n      duration:\n        nanoseconds: {}\n      message_count: {}\n",
+            f.name, f.start, f.duration, f.count
+        );
+    }
+    y += "  custom_data: ~\n  ros_distro: jazzy\n";
+    y
 }
 
 /// Writes a rosbag2 directory. Everything goes into a hidden sibling
@@ -519,31 +570,13 @@ impl BagWriter {
 
     fn metadata(&self) -> String {
         let start = self.first.unwrap_or(0);
-        let duration = self.last.saturating_sub(start);
-        let total: u64 = self.topics.values().map(|t| t.count).sum();
-        let mut y = String::from(
-            "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n",
-        );
-        y += &format!("  duration:\n    nanoseconds: {duration}\n");
-        y += &format!("  starting_time:\n    nanoseconds_since_epoch: {start}\n");
-        y += &format!("  message_count: {total}\n  topics_with_message_count:\n");
-        for (topic, t) in &self.topics {
-            y += &format!(
-                "    - topic_metadata:\n        name: {topic}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles:\n{}        type_description_hash: \"{}\"\n      message_count: {}\n",
-                t.type_name,
-                qos_yaml("          "),
-                t.hash,
-                t.count
-            );
-        }
-        y += "  compression_format: \"\"\n  compression_mode: \"\"\n";
-        y += &format!("  relative_file_paths:\n    - {}\n", self.file_name);
-        y += &format!(
-            "  files:\n    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {start}\n      duration:\n        nanoseconds: {duration}\n      message_count: {total}\n",
-            self.file_name
-        );
-        y += "  custom_data: ~\n  ros_distro: jazzy\n";
-        y
+        let file = FileStats {
+            name: self.file_name.clone(),
+            start,
+            duration: self.last.saturating_sub(start),
+            count: self.topics.values().map(|t| t.count).sum(),
+        };
+        metadata_yaml(&self.topics, &[file])
     }
 
     /// Finishes the MCAP, writes `metadata.yaml`, syncs, and renames the
@@ -578,6 +611,178 @@ impl Drop for BagWriter {
         if self.partial.exists() {
             let _ = std::fs::remove_dir_all(&self.partial);
         }
+    }
+}
+
+/// A message kept for a session bag: its topic, type, log time and CDR.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Buffered {
+    pub topic: String,
+    pub ty: BagType,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+impl Buffered {
+    pub fn new<T: Serialize>(topic: &str, ty: BagType, log_time: u64, message: &T) -> Self {
+        Self {
+            topic: topic.to_string(),
+            ty,
+            log_time,
+            data: encode_cdr(message),
+        }
+    }
+}
+
+/// A bag that grows by whole files, one per station, as rosbag2 splits
+/// them: each file is complete, synced and renamed into place before
+/// `append` returns, then `metadata.yaml` is replaced atomically. A crash
+/// leaves every appended file readable; `open` rebuilds the metadata from
+/// the files themselves.
+pub struct SessionBag {
+    dir: PathBuf,
+    topics: BTreeMap<String, TopicStats>,
+    files: Vec<FileStats>,
+}
+
+impl SessionBag {
+    pub fn open(dir: &Path) -> Result<Self, BagError> {
+        std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .map_err(|e| file_error(dir, e))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".mcap") && !n.starts_with('.'))
+            .collect();
+        names.sort();
+        let mut bag = Self {
+            dir: dir.to_path_buf(),
+            topics: BTreeMap::new(),
+            files: Vec::new(),
+        };
+        for name in names {
+            let path = dir.join(&name);
+            let (mut first, mut last, mut count) = (u64::MAX, 0, 0);
+            read(&path, |m| {
+                first = first.min(m.log_time);
+                last = last.max(m.log_time);
+                count += 1;
+                let known = [IMU_TYPE, ATTITUDE_TYPE, STAND_REFERENCE_TYPE];
+                let name = m.schema.map_or("", |s| s.0);
+                let entry = bag.topics.entry(m.topic.to_string()).or_insert(TopicStats {
+                    type_name: name.to_string(),
+                    hash: known
+                        .iter()
+                        .find(|t| t.name == name)
+                        .map_or("", |t| t.hash)
+                        .into(),
+                    count: 0,
+                });
+                entry.count += 1;
+                Ok(())
+            })?;
+            bag.files.push(FileStats {
+                name,
+                start: if count == 0 { 0 } else { first },
+                duration: last.saturating_sub(if count == 0 { 0 } else { first }),
+                count,
+            });
+        }
+        if !bag.files.is_empty() {
+            bag.write_metadata()?;
+        }
+        Ok(bag)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn write_metadata(&self) -> Result<(), BagError> {
+        let path = self.dir.join("metadata.yaml");
+        let text = metadata_yaml(&self.topics, &self.files);
+        crate::io::files::write_atomic(&path, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| file_error(&path, e))
+    }
+
+    /// Writes `messages` as the file `stem.mcap` (synced), then the metadata.
+    pub fn append(&mut self, stem: &str, messages: &[Buffered]) -> Result<(), BagError> {
+        let name = format!("{stem}.mcap");
+        let path = self.dir.join(&name);
+        let tmp = self.dir.join(format!(".{name}.tmp{}", std::process::id()));
+        let written = (|| -> Result<(), BagError> {
+            let file = std::fs::File::create(&tmp).map_err(|e| file_error(&tmp, e))?;
+            let mut writer = mcap::WriteOptions::new()
+                .profile("ros2")
+                .library("tiltcal")
+                .compression(Some(mcap::Compression::Zstd))
+                .create(BufWriter::new(file))
+                .map_err(|e| file_error(&tmp, e))?;
+            let mut channels: BTreeMap<&str, u16> = BTreeMap::new();
+            for m in messages {
+                let id = match channels.get(m.topic.as_str()) {
+                    Some(&id) => id,
+                    None => {
+                        let schema = m.ty.schema();
+                        let sid = writer
+                            .add_schema(m.ty.name, "ros2msg", schema.as_bytes())
+                            .map_err(|e| file_error(&tmp, e))?;
+                        let metadata = BTreeMap::from([
+                            ("offered_qos_profiles".to_string(), qos_yaml("")),
+                            ("topic_type_hash".to_string(), m.ty.hash.to_string()),
+                        ]);
+                        let id = writer
+                            .add_channel(sid, &m.topic, "cdr", &metadata)
+                            .map_err(|e| file_error(&tmp, e))?;
+                        channels.insert(&m.topic, id);
+                        id
+                    }
+                };
+                let header = mcap::records::MessageHeader {
+                    channel_id: id,
+                    sequence: 0,
+                    log_time: m.log_time,
+                    publish_time: m.log_time,
+                };
+                writer
+                    .write_to_known_channel(&header, &m.data)
+                    .map_err(|e| file_error(&tmp, e))?;
+            }
+            writer.finish().map_err(|e| file_error(&tmp, e))?;
+            let mut file = writer.into_inner();
+            file.flush().map_err(|e| file_error(&tmp, e))?;
+            file.get_ref().sync_all().map_err(|e| file_error(&tmp, e))?;
+            std::fs::rename(&tmp, &path).map_err(|e| file_error(&path, e))?;
+            std::fs::File::open(&self.dir)
+                .and_then(|d| d.sync_all())
+                .map_err(|e| file_error(&self.dir, e))
+        })();
+        if written.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+            return written;
+        }
+        let (first, last) = messages.iter().fold((u64::MAX, 0), |(f, l), m| {
+            (f.min(m.log_time), l.max(m.log_time))
+        });
+        let start = if messages.is_empty() { 0 } else { first };
+        self.files.retain(|f| f.name != name);
+        self.files.push(FileStats {
+            name,
+            start,
+            duration: last.saturating_sub(start),
+            count: messages.len() as u64,
+        });
+        for m in messages {
+            self.topics
+                .entry(m.topic.clone())
+                .or_insert(TopicStats {
+                    type_name: m.ty.name.to_string(),
+                    hash: m.ty.hash.to_string(),
+                    count: 0,
+                })
+                .count += 1;
+        }
+        self.write_metadata()
     }
 }
 

@@ -11,6 +11,9 @@ use crate::core::recorder::{
 use crate::core::refit::{self, RefitError, RefitGates};
 use crate::core::stations::TestRow;
 use crate::eval::evaluate::evaluate;
+use crate::io::bag::{
+    Buffered, IMU_TOPIC, IMU_TYPE, REFERENCE_TOPIC, STAND_REFERENCE_TYPE, SessionBag,
+};
 use crate::io::calfile::{self, CalibrationFileError};
 use crate::io::journal::{self, Journal, JournalError, JournalLock};
 use crate::io::requests::{Logged, Outcome, RequestLog, Service};
@@ -56,6 +59,9 @@ pub struct TumbleSettings {
     pub trusted_keys: Vec<String>,
     pub input_reliable: bool,
     pub input_depth: usize,
+    /// Also record each station's raw Imu and reference messages into a bag
+    /// beside the session journal.
+    pub record_bag: bool,
 }
 
 impl Default for TumbleSettings {
@@ -72,6 +78,7 @@ impl Default for TumbleSettings {
             trusted_keys: Vec::new(),
             input_reliable: false,
             input_depth: 50,
+            record_bag: false,
         }
     }
 }
@@ -126,6 +133,12 @@ impl NodeParams for TumbleSettings {
                 |s: &mut S| &mut s.recorder.no_data_timeout_s,
             )
             .range(0.01, 600.0),
+            Param::new(
+                "record_bag",
+                "Also record each station's raw messages into a bag beside the journal.",
+                |s: &mut S| &mut s.record_bag,
+            )
+            .read_only(),
         ]
         .into_iter()
         .chain(refit_params())
@@ -442,6 +455,20 @@ pub struct Recorder<Id> {
     problem: Option<String>,
     stand_settled: Option<bool>,
     log: Vec<(LogLevel, String)>,
+    /// With `record_bag`: the session's bag (opened at its first station),
+    /// the stand's last reference, and the station's messages so far.
+    bag: Option<SessionBag>,
+    last_reference: Option<Buffered>,
+    bag_buffer: Vec<Buffered>,
+}
+
+/// The session's bag beside its journal: `session-NNNN_bag`.
+pub fn session_bag_path(journal_dir: &Path, session: u32) -> PathBuf {
+    journal_dir.join(format!("session-{session:04}_bag"))
+}
+
+fn log_time_ns(now: f64) -> u64 {
+    (now.max(0.0) * 1e9).round() as u64
 }
 
 impl<Id> Recorder<Id> {
@@ -475,6 +502,9 @@ impl<Id> Recorder<Id> {
             last_refit: "none".into(),
             problem: None,
             stand_settled: None,
+            bag: None,
+            last_reference: None,
+            bag_buffer: Vec::new(),
             log: warnings
                 .into_iter()
                 .map(|w| (LogLevel::Warn, format!("journal: {w}")))
@@ -513,6 +543,46 @@ impl<Id> Recorder<Id> {
     /// The stand's latest reference.
     pub fn reference(&mut self, settled: bool) {
         self.stand_settled = Some(settled);
+    }
+
+    /// A raw Imu message at `now`: a sample, and with `record_bag` kept for
+    /// the station's bag while a station is recorded.
+    pub fn imu(&mut self, now: f64, imu: &Imu) {
+        let a = &imu.linear_acceleration;
+        self.sample(now, [a.x, a.y, a.z]);
+        if self.settings.record_bag && self.recording.is_some() {
+            self.bag_buffer
+                .push(Buffered::new(IMU_TOPIC, IMU_TYPE, log_time_ns(now), imu));
+        }
+    }
+
+    /// The stand's reference message at `now` (see `imu`).
+    pub fn stand(&mut self, now: f64, reference: &StandReference) {
+        self.reference(reference.settled);
+        if self.settings.record_bag {
+            let kept = Buffered::new(
+                REFERENCE_TOPIC,
+                STAND_REFERENCE_TYPE,
+                log_time_ns(now),
+                reference,
+            );
+            if self.recording.is_some() {
+                self.bag_buffer.push(kept.clone());
+            }
+            self.last_reference = Some(kept);
+        }
+    }
+
+    /// Writes the station's messages into the session's bag (synced).
+    fn write_station_bag(&mut self, station_id: u32) -> Result<(), String> {
+        let messages = std::mem::take(&mut self.bag_buffer);
+        if self.bag.is_none() {
+            let dir = session_bag_path(&self.journal_dir, self.session);
+            self.bag = Some(SessionBag::open(&dir).map_err(|e| e.to_string())?);
+        }
+        let bag = self.bag.as_mut().expect("opened above");
+        bag.append(&format!("station-{station_id:04}"), &messages)
+            .map_err(|e| e.to_string())
     }
 
     /// A `record_station` request; `key` identifies the request across
@@ -581,6 +651,8 @@ impl<Id> Recorder<Id> {
                 }
                 let rec = Recording::start(plan, &self.settings.recorder, now);
                 self.recording = Some((id, rec, key));
+                // The station's bag starts with the stand's last reference.
+                self.bag_buffer = self.last_reference.iter().cloned().collect();
                 None
             }
             Err(reason) => {
@@ -663,10 +735,13 @@ impl<Id> Recorder<Id> {
         let response = match self.journal.append(station) {
             Ok(()) => RecordStationResponse {
                 success: true,
-                message: format!(
-                    "station {station_id} recorded in session {} ({} raw samples)",
-                    self.session, recorded.raw_count
-                ),
+                message: {
+                    let note = self.station_bag_note(station_id);
+                    format!(
+                        "station {station_id} recorded in session {} ({} raw samples){note}",
+                        self.session, recorded.raw_count
+                    )
+                },
                 station_id,
                 mean,
                 spread: recorded.spread,
@@ -680,6 +755,27 @@ impl<Id> Recorder<Id> {
             }
         };
         Some((id, self.answered(&key, Service::RecordStation, response)))
+    }
+
+    /// With `record_bag`, the station's bag is written (synced) before the
+    /// reply; a failure is said in the reply and in diagnostics (the journal,
+    /// which `fit` reads, holds the station either way).
+    fn station_bag_note(&mut self, station_id: u32) -> String {
+        if !self.settings.record_bag {
+            return String::new();
+        }
+        match self.write_station_bag(station_id) {
+            Ok(()) => format!(
+                ", its messages in {}",
+                session_bag_path(&self.journal_dir, self.session).display()
+            ),
+            Err(e) => {
+                let m = format!("the station's bag was not written: {e}");
+                self.log.push((LogLevel::Error, m.clone()));
+                self.problem = Some(m.clone());
+                format!("; {m}")
+            }
+        }
     }
 
     /// A refit request: the job to run off the loop, or the refusal.
@@ -893,6 +989,7 @@ impl<Id> Recorder<Id> {
             Ok((j, _)) => {
                 self.journal = j;
                 self.session = next;
+                self.bag = None;
                 trigger(true, m)
             }
             Err(e) => {
@@ -1083,13 +1180,12 @@ async fn run(
         futures::select! {
             sample = imu_stream.select_next_some() => {
                 if let Ok((imu, _)) = sample {
-                    let a = &imu.linear_acceleration;
-                    recorder.sample(base.now(), [a.x, a.y, a.z]);
+                    recorder.imu(base.now(), &imu);
                 }
             }
             reference = ref_stream.select_next_some() => {
                 if let Ok((r, _)) = reference {
-                    recorder.reference(r.settled);
+                    recorder.stand(base.now(), &r);
                 }
             }
             request = record_s.select_next_some() => {
@@ -1184,6 +1280,65 @@ mod tests {
             t += 0.01;
         }
         None
+    }
+
+    /// With `record_bag`, each station's raw messages are a complete file of
+    /// the session's bag before the reply; a recorder killed after it (here:
+    /// dropped, its metadata removed) leaves a bag that reopens whole.
+    #[test]
+    fn record_bag_writes_each_station_into_the_session_bag_before_the_reply() {
+        let d = dir("record_bag");
+        let s = TumbleSettings {
+            record_bag: true,
+            ..settings(&d)
+        };
+        let mut r = Recorder::<u32>::open(s.clone()).unwrap();
+        let reference = StandReference {
+            inclination: 0.5,
+            toolface: 1.0,
+            settled: true,
+            ..Default::default()
+        };
+        r.stand(0.0, &reference);
+        let mut imu = Imu::default();
+        imu.linear_acceleration = Vector3 {
+            x: 4.0,
+            y: 1.0,
+            z: -8.0,
+        };
+        let mut done = None;
+        for station in 0..2 {
+            let t0 = 10.0 * station as f64;
+            assert!(
+                r.record(station, format!("k{station}"), &request(), t0)
+                    .is_none()
+            );
+            let mut t = t0;
+            while done.is_none() && t < t0 + 2.0 {
+                r.imu(t, &imu);
+                done = r.poll(t);
+                t += 0.01;
+            }
+            let (_, reply) = done.take().unwrap();
+            assert!(
+                reply.success && reply.message.contains("_bag"),
+                "{}",
+                reply.message
+            );
+        }
+        let bag = session_bag_path(&d.join("sessions"), 1);
+        let count = |topic: &str| {
+            let counts = crate::io::bag::read(&bag, |_| Ok(())).unwrap();
+            counts.get(topic).copied().unwrap_or(0)
+        };
+        assert_eq!(count(REFERENCE_TOPIC), 2, "one reference per station");
+        let imu_messages = count(IMU_TOPIC);
+        assert!(imu_messages >= 2 * 90, "{imu_messages}");
+        // The files are what counts: metadata lost in a crash is rebuilt.
+        drop(r);
+        std::fs::remove_file(bag.join("metadata.yaml")).unwrap();
+        SessionBag::open(&bag).unwrap();
+        assert_eq!(count(IMU_TOPIC), imu_messages);
     }
 
     #[test]
