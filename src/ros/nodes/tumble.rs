@@ -1300,11 +1300,13 @@ mod tests {
             ..Default::default()
         };
         r.stand(0.0, &reference);
-        let mut imu = Imu::default();
-        imu.linear_acceleration = Vector3 {
-            x: 4.0,
-            y: 1.0,
-            z: -8.0,
+        let imu = Imu {
+            linear_acceleration: Vector3 {
+                x: 4.0,
+                y: 1.0,
+                z: -8.0,
+            },
+            ..Default::default()
         };
         let mut done = None;
         for station in 0..2 {
