@@ -2,6 +2,9 @@
 //! write: Foxglove's mcap_ros2 and rosbags (from the venv of
 //! tests/peers/setup_venv.sh), driven by tests/peers/bags.py.
 
+mod common;
+
+use common::{ROOT, python, s, stderr, tiltcal};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -10,31 +13,6 @@ use tiltcal::app::bags::{SIMULATED_PERIOD_NS, SIMULATED_START_NS};
 use tiltcal::core::live::{LiveCorrector, LiveSettings};
 use tiltcal::io::messages::{Header, Imu, Time, Vector3, corrected_messages};
 use tiltcal::io::{calfile, csvio};
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn tiltcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .expect("tiltcal runs")
-}
-
-fn python() -> PathBuf {
-    static VENV: std::sync::Once = std::sync::Once::new();
-    VENV.call_once(|| {
-        let ok = Command::new("bash")
-            .arg(format!("{ROOT}/tests/peers/setup_venv.sh"))
-            .status()
-            .is_ok_and(|s| s.success());
-        assert!(
-            ok,
-            "tests/peers/setup_venv.sh failed: the bag readers cannot run"
-        );
-    });
-    Path::new(ROOT).join(".venv/bin/python")
-}
 
 fn bags_py(args: &[&str]) -> String {
     let out = Command::new(python())
@@ -48,21 +26,6 @@ fn bags_py(args: &[&str]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8(out.stdout).unwrap()
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// A message as bags.py prints it: floats as the hex of their bits.
@@ -81,18 +44,17 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// `tiltcal fit --input INPUT --output OUTPUT`, which must succeed.
+fn fit(input: &str, output: &Path) {
+    let o = tiltcal(&["fit", "--input", input, "--output", s(output)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 fn simulated(name: &str) -> PathBuf {
-    let d = dir(name);
+    let d = common::tmp(name);
     let o = tiltcal(&["simulate", "--seed", "3", "--output-dir", s(&d), "--bag"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        s(&d.join("fit.csv")),
-        "--output",
-        s(&d.join("cal.yaml")),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    fit(s(&d.join("fit.csv")), &d.join("cal.yaml"));
     d
 }
 
@@ -179,22 +141,8 @@ fn a_bag_written_by_mcap_ros2_fits_to_the_calibration_of_its_rows() {
     let stem = d.join("written");
     bags_py(&["write", s(&d.join("fit.csv")), s(&stem)]);
     let (from_bag, from_csv) = (d.join("from_bag.yaml"), d.join("from_csv.yaml"));
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        &format!("{}.mcap", s(&stem)),
-        "--output",
-        s(&from_bag),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        &format!("{}.csv", s(&stem)),
-        "--output",
-        s(&from_csv),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    fit(&format!("{}.mcap", s(&stem)), &from_bag);
+    fit(&format!("{}.csv", s(&stem)), &from_csv);
     let strip = |p: &Path| -> String {
         std::fs::read_to_string(p)
             .unwrap()
@@ -226,103 +174,69 @@ fn bad_bags_are_refused_naming_file_topic_and_message() {
         }
         assert!(!out.exists(), "no output after: {e}");
     };
-    // No such topic.
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        s(&fit_bag),
-        "--output",
-        s(&out),
-        "--imu-topic",
-        "/nope",
-    ]);
+    let fit_with = |args: &[&str]| {
+        let mut all = vec!["fit", "--output", s(&out)];
+        all.extend_from_slice(args);
+        tiltcal(&all)
+    };
+    let one_message = |name: &str, schema: &str, payload: &[u8]| {
+        let path = d.join(name);
+        let mut w = tiltcal::io::bag::BagWriter::create(&path).unwrap();
+        let imu = ("sensor_msgs/msg/Imu", "ros2msg", schema.as_bytes());
+        w.write_raw("/imu/data_raw", imu, "cdr", (1, 1), payload)
+            .unwrap();
+        w.finish().unwrap();
+        path
+    };
+    // No such topic; a topic of another type.
+    let o = fit_with(&["--input", s(&fit_bag), "--imu-topic", "/nope"]);
     refused(&o, &["fit_bag", "no topic /nope", "/imu/data_raw"]);
-    // A topic of another type.
-    let o = tiltcal(&[
-        "fit",
+    let o = fit_with(&[
         "--input",
         s(&fit_bag),
-        "--output",
-        s(&out),
         "--imu-topic",
         "/turntable/reference",
     ]);
-    refused(
-        &o,
-        &[
-            "topic /turntable/reference",
-            "of type tiltcal_msgs/msg/StandReference",
-        ],
-    );
-    // A schema that does not match: an Imu with other fields.
-    let wrong = d.join("wrong_schema");
-    let mut w = tiltcal::io::bag::BagWriter::create(&wrong).unwrap();
-    let schema = "float64 x\nfloat64 y\n";
-    w.write_raw(
-        "/imu/data_raw",
-        ("sensor_msgs/msg/Imu", "ros2msg", schema.as_bytes()),
-        "cdr",
-        (1, 1),
-        &[0, 1, 0, 0],
-    )
-    .unwrap();
-    w.finish().unwrap();
-    let o = tiltcal(&[
-        "fit",
-        "--reference-free",
-        "--input",
-        s(&wrong),
-        "--output",
-        s(&out),
-    ]);
+    let other_type = "of type tiltcal_msgs/msg/StandReference";
+    refused(&o, &["topic /turntable/reference", other_type]);
+    // A schema that does not match (an Imu with other fields), and a payload
+    // that cannot be decoded, which names its message.
+    let wrong = one_message("wrong_schema", "float64 x\nfloat64 y\n", &[0, 1, 0, 0]);
+    let o = fit_with(&["--reference-free", "--input", s(&wrong)]);
     refused(
         &o,
         &["wrong_schema", "topic /imu/data_raw", "does not match"],
     );
-    // A payload that cannot be decoded names its message.
-    let short = d.join("short_payload");
-    let mut w = tiltcal::io::bag::BagWriter::create(&short).unwrap();
-    let imu = tiltcal::io::bag::IMU_TYPE;
-    let text = imu.schema();
-    w.write_raw(
-        "/imu/data_raw",
-        (imu.name, "ros2msg", text.as_bytes()),
-        "cdr",
-        (1, 1),
-        &[0, 1, 0, 0, 1],
-    )
-    .unwrap();
-    w.finish().unwrap();
-    let o = tiltcal(&[
-        "fit",
-        "--reference-free",
-        "--input",
-        s(&short),
-        "--output",
-        s(&out),
-    ]);
+    let imu_schema = tiltcal::io::bag::IMU_TYPE.schema();
+    let short = one_message("short_payload", &imu_schema, &[0, 1, 0, 0, 1]);
+    let o = fit_with(&["--reference-free", "--input", s(&short)]);
     refused(&o, &["short_payload", "topic /imu/data_raw, message 0"]);
     // Truncated, corrupt and unknown compression.
-    let mcap = fit_bag.join("fit_bag_0.mcap");
-    let bytes = std::fs::read(&mcap).unwrap();
-    let truncated = d.join("truncated.mcap");
-    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
-    let o = tiltcal(&["fit", "--input", s(&truncated), "--output", s(&out)]);
-    refused(&o, &["truncated.mcap", "corrupt, truncated or unreadable"]);
+    let bytes = std::fs::read(fit_bag.join("fit_bag_0.mcap")).unwrap();
     let mut corrupt = bytes.clone();
     let middle = corrupt.len() / 3;
     for b in &mut corrupt[middle..middle + 64] {
         *b ^= 0x5a;
     }
-    let corrupt_path = d.join("corrupt.mcap");
-    std::fs::write(&corrupt_path, &corrupt).unwrap();
-    let o = tiltcal(&["fit", "--input", s(&corrupt_path), "--output", s(&out)]);
-    refused(&o, &["corrupt.mcap", "corrupt, truncated or unreadable"]);
-    let unknown = replace_all(&bytes, b"zstd", b"zzzz");
-    let unknown_path = d.join("unknown.mcap");
-    std::fs::write(&unknown_path, &unknown).unwrap();
-    let o = tiltcal(&["fit", "--input", s(&unknown_path), "--output", s(&out)]);
-    refused(&o, &["unknown.mcap", "zzzz"]);
+    let damaged = [
+        (
+            "truncated.mcap",
+            bytes[..bytes.len() / 2].to_vec(),
+            "corrupt, truncated or unreadable",
+        ),
+        ("corrupt.mcap", corrupt, "corrupt, truncated or unreadable"),
+        (
+            "unknown.mcap",
+            replace_all(&bytes, b"zstd", b"zzzz"),
+            "zzzz",
+        ),
+    ];
+    for (name, content, reason) in &damaged {
+        let path = d.join(name);
+        std::fs::write(&path, content).unwrap();
+        refused(&fit_with(&["--input", s(&path)]), &[name, reason]);
+    }
+    let truncated = d.join("truncated.mcap");
     // `correct` into a bag leaves nothing behind when the input is bad.
     let out_bag = d.join("out_bag");
     let o = tiltcal(&[

@@ -1,37 +1,17 @@
 //! The `tiltcal` command line end to end on files, good input and bad.
 
+mod common;
+
+use common::{s, stderr, tiltcal};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use tiltcal::core::calibration::Stage;
 use tiltcal::io::calfile;
 use tiltcal::io::csvio;
 
-fn tiltcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("tiltcal runs")
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// Simulates and fits once per test that needs a calibration.
 fn calibrated(name: &str) -> PathBuf {
-    let d = dir(name);
+    let d = common::tmp(name);
     let o = tiltcal(&["simulate", "--seed", "5", "--output-dir", s(&d)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = tiltcal(&[

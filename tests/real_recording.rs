@@ -3,9 +3,12 @@
 //! The bounds are imu_tk's own calibration of the same data (its paper's
 //! method, at g = 9.81744 m/s²): relative |g| error RMS 1.14e-4, max 2.57e-4.
 
+mod common;
+
+use common::{s, tiltcal};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::intervals::{DetectorSettings, detect};
 use tiltcal::core::reference_free::{fit, rms_and_max};
@@ -46,24 +49,6 @@ fn write_recording(path: &Path, times: &[f64], samples: &[Vector3<f64>]) {
     std::fs::write(path, text).unwrap();
 }
 
-fn tiltcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
-        .args(args)
-        .output()
-        .expect("tiltcal runs")
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -72,7 +57,7 @@ fn text(bytes: &[u8]) -> String {
 /// a service crew would run them.
 #[test]
 fn the_command_line_fits_checks_and_corrects_the_real_recording() {
-    let d = dir("xsens_cli");
+    let d = common::tmp("xsens_cli");
     let (times, samples) = xsens();
     let rec = d.join("xsens.csv");
     write_recording(&rec, &times, &samples);
@@ -161,7 +146,7 @@ fn the_command_line_fits_checks_and_corrects_the_real_recording() {
 /// why, and nothing is written.
 #[test]
 fn recordings_without_enough_rest_or_orientations_are_refused() {
-    let d = dir("xsens_bad");
+    let d = common::tmp("xsens_bad");
     let (times, samples) = xsens();
     let cal = d.join("cal.yaml");
     let fit = |rec: &Path| {

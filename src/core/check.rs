@@ -72,14 +72,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn at_rest(mean: Vector3<f64>) -> StaticInterval {
-        StaticInterval {
-            first: 0,
-            last: 99,
-            start_s: 0.0,
-            end_s: 1.0,
-            mean,
-            spread: Vector3::new(0.01, 0.01, 0.01),
-        }
+        StaticInterval::of_mean(mean, Vector3::repeat(0.01))
     }
 
     #[test]

@@ -48,6 +48,19 @@ impl StaticInterval {
     pub fn samples(&self) -> usize {
         self.last - self.first + 1
     }
+
+    /// 100 samples over the first second with this mean and spread: for
+    /// tests of what uses intervals.
+    pub fn of_mean(mean: Vector3<f64>, spread: Vector3<f64>) -> Self {
+        Self {
+            first: 0,
+            last: 99,
+            start_s: 0.0,
+            end_s: 1.0,
+            mean,
+            spread,
+        }
+    }
 }
 
 /// What the detector found, with the numbers it decided by.

@@ -289,14 +289,7 @@ mod tests {
     use super::*;
 
     fn interval(mean: Vector3<f64>) -> StaticInterval {
-        StaticInterval {
-            first: 0,
-            last: 99,
-            start_s: 0.0,
-            end_s: 1.0,
-            mean,
-            spread: Vector3::zeros(),
-        }
+        StaticInterval::of_mean(mean, Vector3::zeros())
     }
 
     /// A sensor in counts (zero, scale, non-orthogonality) turned to 24

@@ -33,6 +33,23 @@ pub fn tmp(name: &str) -> PathBuf {
 
 pub use tiltcal::app::process::Proc;
 
+/// Runs the `tiltcal` command line from the repository root.
+pub fn tiltcal(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tiltcal"))
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("tiltcal runs")
+}
+
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 /// The DDS environment of a process: its domain and RMW, localhost only.
 pub fn dds_env(cmd: &mut Command, domain: u16, rmw: &str) {
     cmd.env("ROS_DOMAIN_ID", domain.to_string())
@@ -133,7 +150,7 @@ pub fn offline_csv(cal: &Path, input: &Path, output: &Path) -> String {
     std::fs::read_to_string(output).unwrap()
 }
 
-/// The venv with cyclonedds: made by the test set-up itself, once.
+/// The venv with cyclonedds and the bag readers: made by the test set-up itself, once.
 pub fn python() -> PathBuf {
     static SETUP: std::sync::Once = std::sync::Once::new();
     SETUP.call_once(|| {
@@ -143,7 +160,7 @@ pub fn python() -> PathBuf {
             .expect("bash runs");
         assert!(
             status.success(),
-            "tests/peers/setup_venv.sh failed: the Cyclone DDS peer cannot run"
+            "tests/peers/setup_venv.sh failed: the Cyclone DDS peer and the bag readers cannot run"
         );
     });
     Path::new(ROOT).join(".venv/bin/python")

@@ -17,23 +17,27 @@ else
     echo "setup_venv: virtualenv already exists at $VENV"
 fi
 
-have="$("$PY" -c 'import importlib.metadata as m; print(m.version("cyclonedds"))' 2>/dev/null || true)"
-if [ "$have" = "$CYCLONEDDS_VERSION" ] && "$PY" -c 'import cyclonedds.domain, cyclonedds.idl' 2>/dev/null; then
-    echo "setup_venv: cyclonedds $have already installed"
-else
-    echo "setup_venv: installing cyclonedds==$CYCLONEDDS_VERSION (found: ${have:-none})"
-    "$PY" -m pip install --disable-pip-version-check -q "cyclonedds==$CYCLONEDDS_VERSION"
-    "$PY" -c 'import cyclonedds.domain, cyclonedds.idl' \
-        || { echo "setup_venv: cyclonedds import failed after install" >&2; exit 1; }
-    echo "setup_venv: installed cyclonedds $("$PY" -c 'import importlib.metadata as m; print(m.version("cyclonedds"))')"
-fi
-BAG_PACKAGES=("mcap==1.6.0" "mcap-ros2-support==0.6.0" "rosbags==0.11.9")
-if "$PY" -c 'import mcap, mcap_ros2, rosbags.rosbag2' 2>/dev/null; then
-    echo "setup_venv: bag readers already installed"
-else
-    echo "setup_venv: installing ${BAG_PACKAGES[*]}"
-    "$PY" -m pip install --disable-pip-version-check -q "${BAG_PACKAGES[@]}"
-    "$PY" -c 'import mcap, mcap_ros2, rosbags.rosbag2' \
-        || { echo "setup_venv: bag readers import failed after install" >&2; exit 1; }
-fi
+# install WHAT IMPORTS SPEC...: pip-installs the SPECs (name==version) unless
+# each is at its version and IMPORTS import.
+install() {
+    local what="$1" imports="$2"
+    shift 2
+    local missing=() spec have
+    for spec in "$@"; do
+        have="$("$PY" -c "import importlib.metadata as m; print(m.version('${spec%%==*}'))" 2>/dev/null || true)"
+        [ "$have" = "${spec##*==}" ] || missing+=("$spec")
+    done
+    if [ ${#missing[@]} -eq 0 ] && "$PY" -c "import $imports" 2>/dev/null; then
+        echo "setup_venv: $what already installed"
+        return
+    fi
+    echo "setup_venv: installing $*"
+    "$PY" -m pip install --disable-pip-version-check -q "$@"
+    "$PY" -c "import $imports" \
+        || { echo "setup_venv: $what import failed after install" >&2; exit 1; }
+}
+
+install "cyclonedds" "cyclonedds.domain, cyclonedds.idl" "cyclonedds==$CYCLONEDDS_VERSION"
+install "the bag readers" "mcap, mcap_ros2, rosbags.rosbag2" \
+    "mcap==1.6.0" "mcap-ros2-support==0.6.0" "rosbags==0.11.9"
 echo "setup_venv: ok ($PY)"
