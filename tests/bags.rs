@@ -271,3 +271,75 @@ fn replace_all(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
     }
     out
 }
+
+/// What a hostile or careless user tried on bags: topic collisions, stale
+/// partial bags of killed runs, equal log times, outputs in odd places, and
+/// simulate into a directory that has bags.
+#[test]
+fn careless_bag_use_is_refused_and_killed_runs_leave_nothing() {
+    let d = simulated("bags_careless");
+    let cal = d.join("cal.yaml");
+    let correct = |input: &Path, output: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "correct",
+            "--calibration",
+            s(&cal),
+            "--input",
+            s(input),
+            "--output",
+            s(output),
+        ];
+        args.extend_from_slice(extra);
+        tiltcal(&args)
+    };
+    // --keep-input of a bag that has an output topic would mix the two.
+    let first = d.join("first");
+    assert!(correct(&d.join("test_bag"), &first, &[]).status.success());
+    let o = correct(
+        &first,
+        &d.join("again"),
+        &["--imu-topic", "/imu/data_corrected", "--keep-input"],
+    );
+    let e = stderr(&o);
+    assert!(
+        o.status.code() == Some(1) && e.contains("--keep-input would mix"),
+        "{e}"
+    );
+    assert!(!d.join("again").exists());
+    // A stale partial bag of a killed run (a PID that is not running) is
+    // removed by the next run to the same output.
+    let stale = d.join(".out.partial-4000000000");
+    std::fs::create_dir_all(&stale).unwrap();
+    assert!(
+        correct(&d.join("test_bag"), &d.join("out"), &[])
+            .status
+            .success()
+    );
+    assert!(!stale.exists());
+    // Outputs named .mcap or inside the input are refused (2).
+    for output in [d.join("x.mcap"), d.join("test_bag").join("inner")] {
+        let o = correct(&d.join("test_bag"), &output, &[]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(!output.exists());
+    }
+    // Two Imu messages at one log time are named, not merged.
+    let twice = d.join("twice");
+    let mut w = tiltcal::io::bag::BagWriter::create(&twice).unwrap();
+    let imu = Imu::default();
+    for t in [1, 2, 2, 3] {
+        w.write("/imu/data_raw", &tiltcal::io::bag::IMU_TYPE, (t, t), &imu)
+            .unwrap();
+    }
+    w.finish().unwrap();
+    let o = tiltcal(&["check", "--calibration", s(&cal), "--input", s(&twice)]);
+    let e = stderr(&o);
+    assert!(
+        o.status.code() == Some(1) && e.contains("message 2") && e.contains("does not increase"),
+        "{e}"
+    );
+    // simulate --bag into a directory with bags changes nothing.
+    let before = std::fs::read(d.join("fit.csv")).unwrap();
+    let o = tiltcal(&["simulate", "--seed", "9", "--output-dir", s(&d), "--bag"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(std::fs::read(d.join("fit.csv")).unwrap(), before);
+}

@@ -147,7 +147,10 @@ fn the_id_hashes_the_content_not_the_text() {
         "/params/example_calibration.yaml"
     );
     let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(cal.record.format_version, 2);
+    assert_eq!(
+        cal.record.format_version,
+        tiltcal::core::record::FORMAT_VERSION
+    );
     // Another writer's layout of the same content (JSON is YAML, keys in
     // another order, numbers as JSON writes them) carries the same id.
     let mut tree: serde_json::Value = serde_json::to_value(&cal.record).unwrap();

@@ -8,7 +8,7 @@ mod common;
 use common::{s, tiltcal};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::intervals::{DetectorSettings, detect};
 use tiltcal::core::reference_free::{fit, rms_and_max};
@@ -168,7 +168,7 @@ fn recordings_without_enough_rest_or_orientations_are_refused() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
         err.contains("one.csv")
-            && err.contains("needs at least 9")
+            && err.contains("needs at least 12")
             && err.contains("has 1 distinct"),
         "{err}"
     );
@@ -235,4 +235,105 @@ fn the_xsens_recording_is_calibrated_as_well_as_imu_tk_does() {
         .collect();
     let (raw_rms, _) = rms_and_max(&raw);
     assert!(raw_rms > 10.0 * 1.14e-4, "{raw_rms:.3e}");
+}
+
+/// What a hostile or careless user tried: each refused with exit 1 or 2 in
+/// bounded time, nothing panics, and a device stays a device.
+#[test]
+fn absurd_settings_devices_and_units_are_refused_or_handled() {
+    let d = common::tmp("xsens_hostile");
+    let (times, samples) = xsens();
+    let rec = d.join("xsens.csv");
+    write_recording(&rec, &times, &samples);
+    let cal = d.join("cal.yaml");
+    let fit = |extra: &[&str]| {
+        let mut args = vec![
+            "fit",
+            "--reference-free",
+            "--input",
+            s(&rec),
+            "--output",
+            s(&cal),
+        ];
+        args.extend_from_slice(extra);
+        tiltcal(&args)
+    };
+    let code = |o: &Output| (o.status.code(), text(&o.stderr));
+    // Absurd detector settings: a bad command line (2), not a panic.
+    for bad in [
+        ["--window-s", "1e17"],
+        ["--threshold", "0"],
+        ["--min-interval-s", "NaN"],
+    ] {
+        let (c, err) = code(&fit(&bad));
+        assert_eq!(c, Some(2), "{bad:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(fit(&["--gravity-mps2", "9.81744"]).status.success());
+    // A report onto a device is written into it, never replacing it.
+    let o = tiltcal(&[
+        "check",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--report",
+        "/dev/null",
+    ]);
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(3),
+        "{}",
+        text(&o.stderr)
+    );
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    // Endless input (a device, a binary file) and key files are bounded.
+    let o = tiltcal(&["check", "--calibration", s(&cal), "--input", "/dev/zero"]);
+    let (c, err) = code(&o);
+    assert_eq!(c, Some(1), "{err}");
+    assert!(err.contains("a line longer than the limit"), "{err}");
+    let o = tiltcal(&[
+        "check",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--trusted-key",
+        "/dev/zero",
+    ]);
+    let (c, err) = code(&o);
+    assert!(c == Some(1) && err.contains("not a key file"), "{err}");
+    // Time in nanoseconds read as seconds is refused, not 869 intervals.
+    let ns: Vec<f64> = times.iter().map(|t| t * 1e9).collect();
+    let rec_ns = d.join("ns.csv");
+    write_recording(&rec_ns, &ns[..5000], &samples[..5000]);
+    let o = tiltcal(&[
+        "fit",
+        "--reference-free",
+        "--input",
+        s(&rec_ns),
+        "--output",
+        s(&d.join("ns.yaml")),
+    ]);
+    let (c, err) = code(&o);
+    assert!(
+        c == Some(1) && err.contains("is time_s in seconds"),
+        "{err}"
+    );
+    // A stand calibration (m/s²) on counts: a unit error, not a failed check.
+    let stand = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/params/example_calibration.yaml"
+    );
+    let o = tiltcal(&["check", "--calibration", stand, "--input", s(&rec)]);
+    let (c, err) = code(&o);
+    assert!(
+        c == Some(1) && err.contains("takes samples in m/s^2"),
+        "{err}"
+    );
 }

@@ -138,12 +138,12 @@ pub fn read_recording(path: &Path, topics: &BagTopics) -> Result<Recording, AppE
                 "a non-finite acceleration".into(),
             ));
         }
-        if recording
-            .times
-            .last()
-            .is_some_and(|&t| t >= time as f64 * 1e-9)
-        {
-            continue; // two messages at one log time: the first counts
+        if let Some(&before) = recording.times.last().filter(|&&t| t >= time as f64 * 1e-9) {
+            let reason = format!(
+                "log time {} s does not increase (the message before is at {before} s)",
+                time as f64 * 1e-9
+            );
+            return Err(message_error(path, &topics.imu, index, reason));
         }
         recording.times.push(time as f64 * 1e-9);
         recording.samples.push(a);
@@ -164,11 +164,39 @@ pub fn correct(
     topics: &BagTopics,
     keep_input: bool,
 ) -> Result<u64, AppError> {
+    let inside = std::fs::canonicalize(input)
+        .ok()
+        .zip(output.parent().and_then(|p| {
+            std::fs::canonicalize(if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            })
+            .ok()
+        }))
+        .is_some_and(|(i, o)| o.starts_with(&i));
+    if inside
+        || output
+            .extension()
+            .is_some_and(|e| e == "mcap" || e == "csv")
+    {
+        return Err(AppError::Argument(format!(
+            "--output {}: a bag is written as a new rosbag2 directory, not inside the input nor named .mcap or .csv",
+            output.display()
+        )));
+    }
     let id = cal.id().to_string();
     let mut live = LiveCorrector::new(Arc::new(cal), LiveSettings::default(), 0.0);
     let mut writer = BagWriter::create(output)?;
     let mut corrected = 0u64;
     let counts = bag::read(input, |m| {
+        if keep_input && [bag::ATTITUDE_TOPIC, bag::CORRECTED_TOPIC].contains(&m.topic) {
+            return Err(BagError::Topic {
+                path: input.display().to_string(),
+                topic: m.topic.into(),
+                reason: "the output writes this topic too: --keep-input would mix the two (correct without --keep-input)".into(),
+            });
+        }
         if keep_input {
             let schema = m.schema.unwrap_or(("", "", &[]));
             writer.write_raw(

@@ -87,9 +87,10 @@ enum Command {
         /// applied as the efpf stage.
         #[arg(long)]
         reference_free: bool,
-        /// The recording's unit, written into the calibration (reference-free).
-        #[arg(long, default_value = "counts", requires = "reference_free")]
-        input_unit: String,
+        /// The recording's unit, written into the calibration (reference-free;
+        /// default: m/s^2 for a bag, whose Imu messages are SI, counts for a CSV).
+        #[arg(long, requires = "reference_free")]
+        input_unit: Option<String>,
         /// Local gravity where the recording was made, m/s² (reference-free).
         #[arg(long, default_value_t = field::DEFAULT_GRAVITY_MPS2, requires = "reference_free")]
         gravity_mps2: f64,
@@ -130,7 +131,10 @@ enum Command {
         #[arg(long)]
         output_dir: PathBuf,
     },
-    /// Correct rows of ax,ay,az (m/s²); writes one row per input row, in order.
+    /// Correct rows of ax,ay,az (in the calibration's unit: m/s² for a stand
+    /// calibration); writes one row per input row, in order. A bag (rosbag2
+    /// directory or .mcap) is corrected into a new bag: attitude and
+    /// imu/data_corrected per Imu message.
     Correct {
         #[arg(long)]
         calibration: PathBuf,
@@ -391,6 +395,34 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
     .map(|_| ())
 }
 
+fn run_simulate(simulate: Command) -> Result<(), AppError> {
+    let Command::Simulate {
+        run: r,
+        output_dir,
+        bag,
+        stream_seconds,
+        stream_rate_hz,
+    } = simulate
+    else {
+        unreachable!("run_simulate is given a simulate")
+    };
+    if bag {
+        offline::bags_absent(&output_dir)?;
+    }
+    offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
+    if bag {
+        let stream = (stream_seconds, stream_rate_hz);
+        offline::simulate_bags(
+            &r.plan,
+            r.seed,
+            r.turntable.turntable(),
+            &output_dir,
+            stream,
+        )?;
+    }
+    Ok(())
+}
+
 fn run_check(check: Command) -> Result<(), AppError> {
     let Command::Check {
         calibration,
@@ -454,26 +486,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             };
             offline::correct(&files, stage.map(StageArg::stage), variant)
         }
-        Command::Simulate {
-            run: r,
-            output_dir,
-            bag,
-            stream_seconds,
-            stream_rate_hz,
-        } => {
-            offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
-            if bag {
-                let stream = (stream_seconds, stream_rate_hz);
-                offline::simulate_bags(
-                    &r.plan,
-                    r.seed,
-                    r.turntable.turntable(),
-                    &output_dir,
-                    stream,
-                )?;
-            }
-            Ok(())
-        }
+        simulate @ Command::Simulate { .. } => run_simulate(simulate),
         Command::Evaluate(s) => offline::evaluate(&s.calibration, &s.input, s.fit.as_deref()),
         Command::Report { scored: s, output } => {
             offline::report(&s.calibration, &s.input, s.fit.as_deref(), &output)

@@ -35,9 +35,12 @@ fn detect(
 ) -> Result<Detection, AppError> {
     let found =
         intervals::detect(&recording.times, &recording.samples, settings).map_err(|source| {
-            AppError::Recording {
-                path: path.to_path_buf(),
-                reason: source.to_string(),
+            match source {
+                intervals::DetectError::Setting { .. } => AppError::Argument(source.to_string()),
+                _ => AppError::Recording {
+                    path: path.to_path_buf(),
+                    reason: source.to_string(),
+                },
             }
         })?;
     eprintln!(
@@ -60,13 +63,25 @@ fn detect(
     Ok(found)
 }
 
+/// Local gravity on Earth, as the calibration's limits take it.
+fn check_gravity(gravity_mps2: f64) -> Result<(), AppError> {
+    let (lo, hi) = crate::core::calibration::limits::GRAVITY_MPS2;
+    if !(lo..=hi).contains(&gravity_mps2) {
+        return Err(AppError::Argument(format!(
+            "--gravity-mps2 {gravity_mps2} is outside [{lo}, {hi}] m/s²"
+        )));
+    }
+    Ok(())
+}
+
 /// What `tiltcal fit --reference-free` is given.
 pub struct FreeFitArgs<'a> {
     pub input: &'a Path,
     pub output: &'a Path,
     pub tool_serial: Option<String>,
     pub sign: Option<&'a Path>,
-    pub unit: String,
+    /// The recording's unit; none: m/s² for a bag (Imu is SI), counts otherwise.
+    pub unit: Option<String>,
     pub gravity_mps2: f64,
     pub detector: DetectorSettings,
     pub topics: BagTopics,
@@ -75,11 +90,19 @@ pub struct FreeFitArgs<'a> {
 /// `tiltcal fit --reference-free`: EF on the static intervals of a recording.
 pub fn fit_reference_free(args: &FreeFitArgs) -> Result<Calibration, AppError> {
     distinct_output(args.output, &[args.input])?;
-    let (lo, hi) = crate::core::calibration::limits::GRAVITY_MPS2;
-    if !(lo..=hi).contains(&args.gravity_mps2) {
+    check_gravity(args.gravity_mps2)?;
+    let unit = args.unit.clone().unwrap_or_else(|| {
+        if crate::io::bag::is_bag(args.input) {
+            "m/s^2"
+        } else {
+            "counts"
+        }
+        .to_string()
+    });
+    let max_unit = crate::core::calibration::limits::MAX_UNIT_CHARS;
+    if unit.trim().is_empty() || unit.chars().count() > max_unit {
         return Err(AppError::Argument(format!(
-            "--gravity-mps2 {} is outside [{lo}, {hi}] m/s²",
-            args.gravity_mps2
+            "--input-unit must name the unit in 1 to {max_unit} characters"
         )));
     }
     let key = args.sign.map(signing::load_signing_key).transpose()?;
@@ -92,7 +115,7 @@ pub fn fit_reference_free(args: &FreeFitArgs) -> Result<Calibration, AppError> {
     let options = FreeRecordOptions {
         created: now(),
         tool_serial: args.tool_serial.clone(),
-        unit: args.unit.clone(),
+        unit: unit.clone(),
         gravity_mps2: args.gravity_mps2,
         input_hash: input_hash(
             recording
@@ -122,12 +145,12 @@ pub fn fit_reference_free(args: &FreeFitArgs) -> Result<Calibration, AppError> {
     eprintln!(
         "  1 g = {:.6} {} (local gravity {} m/s²), zero [{:.4}, {:.4}, {:.4}] {}",
         1.0 / fit.g_per_unit,
-        args.unit,
+        unit,
         args.gravity_mps2,
         fit.zero.x,
         fit.zero.y,
         fit.zero.z,
-        args.unit
+        unit
     );
     eprintln!(
         "tiltcal: warning: {}",
@@ -170,21 +193,41 @@ fn check_line(k: usize, c: &IntervalCheck) -> String {
     )
 }
 
+/// Half of g off is no drift: the recording is in another unit than the
+/// calibration takes (m/s² against counts), and a failed check would mislead.
+fn refuse_another_unit(
+    args: &CheckArgs,
+    cal: &Calibration,
+    checks: &[IntervalCheck],
+) -> Result<(), AppError> {
+    let mut by_error: Vec<&IntervalCheck> = checks.iter().collect();
+    by_error.sort_by(|a, b| a.relative_error.abs().total_cmp(&b.relative_error.abs()));
+    match by_error.get(by_error.len() / 2) {
+        Some(median) if median.relative_error.abs() > 0.5 => Err(AppError::Recording {
+            path: args.input.to_path_buf(),
+            reason: format!(
+                "|g| is {:.6e} m/s² at the median interval against {} m/s²: the calibration takes samples in {}; is the recording in that unit?",
+                median.gravity_mps2,
+                args.gravity_mps2,
+                cal.input_unit()
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// `tiltcal check`: the G-total test on every static interval of a
 /// recording. Ok(true) when every interval passes.
 pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
     if let Some(report) = args.report {
         distinct_output(report, &[args.calibration, args.input])?;
     }
-    for (what, v) in [
-        ("--gravity-mps2", args.gravity_mps2),
-        ("--tolerance", args.tolerance),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(AppError::Argument(format!(
-                "{what} must be a positive number, is {v}"
-            )));
-        }
+    check_gravity(args.gravity_mps2)?;
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance < 1.0) {
+        return Err(AppError::Argument(format!(
+            "--tolerance must be in (0, 1), relative to g; is {}",
+            args.tolerance
+        )));
     }
     let keys = args
         .trusted
@@ -201,6 +244,7 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
     let recording = read_recording(args.input, &args.topics)?;
     let found = detect(args.input, &recording, &args.detector)?;
     let checks = check::g_total(&cal, &found.intervals, args.gravity_mps2, args.tolerance);
+    refuse_another_unit(args, &cal, &checks)?;
     println!(
         "G-total check of {} against {} m/s² within {} (relative), calibration {} (input in {})",
         display(args.input),

@@ -83,7 +83,14 @@ pub fn now() -> String {
 
 /// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
 pub fn read_fit(path: &Path) -> Result<Vec<FitRow>, AppError> {
-    let text = std::fs::read_to_string(path).map_err(AppError::read(path))?;
+    let limit = crate::io::limits::MAX_FIT_BYTES;
+    let text = crate::io::limits::read_bounded(path, limit).map_err(|e| match e {
+        crate::io::limits::LimitError::Io(e) => AppError::read(path)(e),
+        other => AppError::Recording {
+            path: path.to_path_buf(),
+            reason: other.to_string(),
+        },
+    })?;
     if journal::is_journal(&text) {
         let recovered = journal::parse(&display(path), &text)?;
         for w in &recovered.warnings {
@@ -359,6 +366,21 @@ pub fn report(
 
 fn mps2(v: f64) -> f64 {
     v * STANDARD_GRAVITY
+}
+
+/// Refuses `simulate --bag` before anything is written when a bag it would
+/// write exists: the CSVs and the bags would come from different seeds.
+pub fn bags_absent(dir: &Path) -> Result<(), AppError> {
+    for name in ["fit_bag", "test_bag", "stream_bag"] {
+        let path = dir.join(name);
+        if path.exists() {
+            return Err(AppError::Argument(format!(
+                "{} exists: simulate --bag writes new bags (remove it or choose another --output-dir)",
+                display(&path)
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `tiltcal simulate --bag`: DIR/fit_bag and DIR/test_bag, the rows of

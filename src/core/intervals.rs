@@ -67,7 +67,8 @@ impl StaticInterval {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
     pub intervals: Vec<StaticInterval>,
-    /// Norm of the per-axis variances at the floor (the 10th percentile).
+    /// Norm of the per-axis variances at the floor (the 10th percentile of
+    /// the windows that vary at all).
     pub floor: f64,
     /// `threshold * floor`: the norm below which a sample is static.
     pub limit: f64,
@@ -87,18 +88,46 @@ pub enum DetectError {
     },
     #[error("sample {index}: not a finite number")]
     NonFinite { index: usize },
-    #[error("{what} must be a positive finite number, is {value}")]
-    Setting { what: &'static str, value: f64 },
+    #[error("{what} must be a positive number up to {max}, is {value}")]
+    Setting {
+        what: &'static str,
+        value: f64,
+        max: f64,
+    },
+    #[error(
+        "the median sample period is {period_s:e} s, so the window of {window_s} s holds {samples:.1} samples (at least 3 are needed, and the period at least {MIN_PERIOD_S:e} s): is time_s in seconds?"
+    )]
+    Period {
+        period_s: f64,
+        window_s: f64,
+        samples: f64,
+    },
+    #[error("the recording does not vary at all: no noise floor to detect rest against")]
+    Constant,
 }
 
+/// Upper bounds of the settings: an hour's window, a threshold of a million
+/// times the floor, a day's interval.
+pub const MAX_WINDOW_S: f64 = 3600.0;
+pub const MAX_THRESHOLD: f64 = 1e6;
+pub const MAX_MIN_DURATION_S: f64 = 86_400.0;
+
+/// The shortest sample period taken for seconds: 10 MHz. Anything faster
+/// is a recording whose `time_s` is in another unit.
+pub const MIN_PERIOD_S: f64 = 1e-7;
+
 fn check_settings(s: &DetectorSettings) -> Result<(), DetectError> {
-    for (what, value) in [
-        ("the window (--window-s)", s.window_s),
-        ("the threshold (--threshold)", s.threshold),
-        ("the shortest interval", s.min_duration_s),
+    for (what, value, max) in [
+        ("the window (--window-s)", s.window_s, MAX_WINDOW_S),
+        ("the threshold (--threshold)", s.threshold, MAX_THRESHOLD),
+        (
+            "the shortest interval (--min-interval-s)",
+            s.min_duration_s,
+            MAX_MIN_DURATION_S,
+        ),
     ] {
-        if !(value.is_finite() && value > 0.0) {
-            return Err(DetectError::Setting { what, value });
+        if !(value.is_finite() && value > 0.0 && value <= max) {
+            return Err(DetectError::Setting { what, value, max });
         }
     }
     Ok(())
@@ -123,22 +152,60 @@ fn check_input(times: &[f64], samples: &[Vector3<f64>]) -> Result<(), DetectErro
 /// Norm of the per-axis variance over a centred window, for every sample
 /// (prefix sums; the window is clipped at the ends).
 fn variance_norms(samples: &[Vector3<f64>], half: usize) -> Vec<f64> {
-    // Centring on the first sample keeps the prefix sums well conditioned
-    // for raw counts far from zero.
-    let origin = samples[0];
-    let mut sum = vec![Vector3::zeros(); samples.len() + 1];
-    let mut sum_sq = vec![Vector3::zeros(); samples.len() + 1];
-    for (i, a) in samples.iter().enumerate() {
-        let d = a - origin;
-        sum[i + 1] = sum[i] + d;
-        sum_sq[i + 1] = sum_sq[i] + d.component_mul(&d);
+    // Prefix sums restart at every block of one window, each block centred
+    // on its first sample: raw counts far from zero stay well conditioned,
+    // and a wild sample (a glitch of 1e10) spoils only the windows near it,
+    // not every sum after it. A window spans at most two blocks.
+    let block = 2 * half + 1;
+    let n = samples.len();
+    let (mut sum, mut sum_sq) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+    for i in 0..n {
+        let start = i - i % block;
+        let d = samples[i] - samples[start];
+        let (s, q) = if i == start {
+            (Vector3::zeros(), Vector3::zeros())
+        } else {
+            (sum[i - 1], sum_sq[i - 1])
+        };
+        sum[i] = s + d;
+        sum_sq[i] = q + d.component_mul(&d);
     }
-    (0..samples.len())
+    // Sums over lo..=hi within one block, about that block's first sample.
+    let within = |lo: usize, hi: usize| {
+        let before = if lo.is_multiple_of(block) {
+            (Vector3::zeros(), Vector3::zeros())
+        } else {
+            (sum[lo - 1], sum_sq[lo - 1])
+        };
+        (
+            sum[hi] - before.0,
+            sum_sq[hi] - before.1,
+            (hi - lo + 1) as f64,
+        )
+    };
+    (0..n)
         .map(|i| {
-            let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(samples.len()));
-            let n = (hi - lo) as f64;
-            let mean = (sum[hi] - sum[lo]) / n;
-            let variance = (sum_sq[hi] - sum_sq[lo]) / n - mean.component_mul(&mean);
+            let (lo, hi) = (i.saturating_sub(half), (i + half).min(n - 1));
+            let edge = hi - hi % block;
+            let parts = if lo >= edge {
+                vec![(within(lo, hi), samples[edge])]
+            } else {
+                vec![
+                    (within(lo, edge - 1), samples[edge - block]),
+                    (within(edge, hi), samples[edge]),
+                ]
+            };
+            // Combine the parts about the first part's origin.
+            let origin = parts[0].1;
+            let (mut total, mut total_sq, mut count) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+            for ((s, q, m), at) in parts {
+                let shift = at - origin;
+                total += s + shift * m;
+                total_sq += q + 2.0 * shift.component_mul(&s) + shift.component_mul(&shift) * m;
+                count += m;
+            }
+            let mean = total / count;
+            let variance = total_sq / count - mean.component_mul(&mean);
             variance.map(|v| v.max(0.0)).norm()
         })
         .collect()
@@ -179,12 +246,25 @@ pub fn detect(
     let mut periods: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     periods.sort_by(f64::total_cmp);
     let period = periods[periods.len() / 2];
-    let window_samples = ((settings.window_s / period).round() as usize).max(3) | 1;
-    if n < 3 * window_samples {
+    let per_window = settings.window_s / period;
+    if period < MIN_PERIOD_S || per_window < 3.0 {
+        return Err(DetectError::Period {
+            period_s: period,
+            window_s: settings.window_s,
+            samples: per_window,
+        });
+    }
+    if per_window * 3.0 > n as f64 {
         return Err(DetectError::TooShort(n));
     }
+    let window_samples = (per_window.round() as usize) | 1;
     let norms = variance_norms(&samples[..n], window_samples / 2);
-    let mut sorted = norms.clone();
+    // The floor among windows that vary at all: a quantised sensor at rest
+    // can read the same count for a whole window.
+    let mut sorted: Vec<f64> = norms.iter().copied().filter(|&v| v > 0.0).collect();
+    if sorted.is_empty() {
+        return Err(DetectError::Constant);
+    }
     sorted.sort_by(f64::total_cmp);
     let floor = sorted[sorted.len() / 10];
     let limit = settings.threshold * floor;
@@ -246,6 +326,40 @@ mod tests {
         assert!((b.mean - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-3);
     }
 
+    /// The windowed variance is exact across block edges, and one wild
+    /// sample spoils only the windows around it.
+    #[test]
+    fn the_variance_survives_offsets_and_glitches() {
+        let samples: Vec<Vector3<f64>> = (0..1000)
+            .map(|i| Vector3::repeat(33_000.0 + ((i * 7919) % 13) as f64))
+            .collect();
+        let direct = |i: usize, half: usize| {
+            let (lo, hi) = (i.saturating_sub(half), (i + half).min(samples.len() - 1));
+            let part = &samples[lo..=hi];
+            let mean = part.iter().sum::<Vector3<f64>>() / part.len() as f64;
+            (part
+                .iter()
+                .map(|a| (a - mean).component_mul(&(a - mean)))
+                .sum::<Vector3<f64>>()
+                / part.len() as f64)
+                .norm()
+        };
+        let norms = variance_norms(&samples, 5);
+        for (i, norm) in norms.iter().enumerate() {
+            assert!(
+                (norm - direct(i, 5)).abs() < 1e-6 * direct(i, 5).max(1.0),
+                "{i}"
+            );
+        }
+        let mut glitched = samples.clone();
+        glitched[500] = Vector3::repeat(1e10);
+        let spoiled = variance_norms(&glitched, 5);
+        assert!(
+            (spoiled[100] - norms[100]).abs() < 1e-6 && (spoiled[900] - norms[900]).abs() < 1e-6
+        );
+        assert!(spoiled[500] > 1e15);
+    }
+
     #[test]
     fn bad_times_and_settings_are_refused_with_the_sample() {
         let samples = vec![Vector3::zeros(); 10];
@@ -260,13 +374,22 @@ mod tests {
                 before: 3.0
             }
         );
-        let bad = DetectorSettings {
-            window_s: f64::NAN,
-            ..Default::default()
-        };
-        assert!(matches!(
-            detect(&times, &samples, &bad),
-            Err(DetectError::Setting { .. })
-        ));
+        for window_s in [f64::NAN, 0.0, 1e17] {
+            let bad = DetectorSettings {
+                window_s,
+                ..Default::default()
+            };
+            assert!(matches!(
+                detect(&times, &samples, &bad),
+                Err(DetectError::Setting { .. })
+            ));
+        }
+        // Time in nanoseconds read as seconds: refused, not a window of 3.
+        let ns: Vec<f64> = (0..100_000).map(|i| i as f64 * 1e7).collect();
+        let varying: Vec<Vector3<f64>> = (0..100_000)
+            .map(|i| Vector3::repeat((i % 7) as f64))
+            .collect();
+        let e = detect(&ns, &varying, &DetectorSettings::default()).unwrap_err();
+        assert!(e.to_string().contains("is time_s in seconds"), "{e}");
     }
 }

@@ -15,8 +15,13 @@ use crate::core::lm::{self, Model, Observation, SolverReport};
 use crate::core::record::{CalibrationRecord, GlobalRecord, InputRecord, Statistics};
 use nalgebra::{DVector, Matrix3, Vector3};
 
-/// EF has 9 parameters; fewer orientations cannot determine it.
-pub const MIN_ORIENTATIONS: usize = 9;
+/// EF has 9 parameters; with 12 orientations the fit is overdetermined even
+/// with one held out, so that the held-out scores mean something.
+pub const MIN_ORIENTATIONS: usize = 12;
+
+/// Iterations of the refinement; from the algebraic start it converges in
+/// a handful.
+const MAX_ITERATIONS: usize = 50;
 
 /// Interval means closer in direction than this count as one orientation.
 pub const ORIENTATION_SEPARATION_DEG: f64 = 10.0;
@@ -129,7 +134,7 @@ fn refine(start: &DVector<f64>, points: &[Vector3<f64>]) -> (DVector<f64>, Solve
             input: *p,
         })
         .collect();
-    lm::minimise(&Sphere, start.clone(), &data, 100)
+    lm::minimise(&Sphere, start.clone(), &data, MAX_ITERATIONS)
 }
 
 fn residual(p: &DVector<f64>, point: &Vector3<f64>) -> f64 {
@@ -342,6 +347,6 @@ mod tests {
                 needed: MIN_ORIENTATIONS
             }
         );
-        assert!(e.to_string().contains("needs at least 9"), "{e}");
+        assert!(e.to_string().contains("needs at least 12"), "{e}");
     }
 }

@@ -153,6 +153,15 @@ fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
     let meta: serde_yaml::Value =
         serde_yaml::from_str(&text).map_err(|e| file_error(&meta_path, e))?;
     let info = &meta["rosbag2_bagfile_information"];
+    match info["version"].as_u64() {
+        Some(1..=9) => {}
+        other => {
+            return Err(file_error(
+                &meta_path,
+                format!("rosbag2 metadata version {other:?}: this tiltcal reads versions 1 to 9"),
+            ));
+        }
+    }
     let storage = info["storage_identifier"].as_str().unwrap_or("");
     if storage != "mcap" {
         return Err(file_error(
@@ -406,6 +415,31 @@ fn metadata_yaml(topics: &BTreeMap<String, TopicStats>, files: &[FileStats]) -> 
     y
 }
 
+/// Removes `.NAME.partial-PID` siblings left by writers that died (killed,
+/// interrupted) before they could clean up; a live writer's is kept.
+fn remove_stale_partials(target: &Path, name: &str) {
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let prefix = format!(".{name}.partial-");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.filter_map(|e| e.ok()) {
+        let file_name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = file_name.strip_prefix(&prefix) else {
+            continue;
+        };
+        let alive = pid
+            .parse::<u32>()
+            .is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists());
+        if !alive {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
 /// Writes a rosbag2 directory. Everything goes into a hidden sibling
 /// directory first, renamed into place by `finish`: a failure leaves no
 /// partial bag.
@@ -436,6 +470,7 @@ impl BagWriter {
             .and_then(|n| n.to_str())
             .ok_or_else(|| file_error(target, "not a directory name"))?
             .to_string();
+        remove_stale_partials(target, &name);
         let partial = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&partial);
         std::fs::create_dir_all(&partial).map_err(|e| file_error(&partial, e))?;

@@ -64,7 +64,7 @@ fn stream_table<E: From<CsvError>>(
 ) -> Result<u64, E> {
     let mut csv = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(crate::io::limits::LineLimited::new(reader));
     let header = csv
         .headers()
         .map_err(|e| CsvError::File {

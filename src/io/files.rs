@@ -30,6 +30,23 @@ pub fn write_atomic(
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
     let path = &resolve_links(path)?;
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a directory",
+            ));
+        }
+        // A device or a FIFO (/dev/null, a pipe) is written in place: it
+        // cannot be replaced atomically, and must never be replaced by a file.
+        Ok(m) if !m.is_file() => {
+            let file = std::fs::OpenOptions::new().write(true).open(path)?;
+            let mut w = std::io::BufWriter::new(&file);
+            write(&mut w)?;
+            return w.flush();
+        }
+        _ => {}
+    }
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())

@@ -24,6 +24,48 @@ pub enum LimitError {
     TooDeep { line: usize, limit: usize },
 }
 
+/// The longest line a CSV may have: a row of numbers is short; an endless
+/// line (a device, a binary file) is refused instead of filling memory.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Reads through, failing when a line runs past `MAX_LINE_BYTES`.
+pub struct LineLimited<R> {
+    inner: R,
+    since_newline: usize,
+}
+
+impl<R> LineLimited<R> {
+    pub fn new(inner: R) -> Self {
+        Self {
+            inner,
+            since_newline: 0,
+        }
+    }
+}
+
+impl<R: Read> Read for LineLimited<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            self.since_newline = if b == b'\n' {
+                0
+            } else {
+                self.since_newline + 1
+            };
+            if self.since_newline > MAX_LINE_BYTES {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("a line longer than the limit of {MAX_LINE_BYTES} bytes: not a CSV"),
+                ));
+            }
+        }
+        Ok(n)
+    }
+}
+
+/// The largest fit input (CSV or journal) read whole: 256 MiB.
+pub const MAX_FIT_BYTES: u64 = 256 << 20;
+
 /// The file's text, refused unread if it is larger than `limit` bytes.
 pub fn read_bounded(path: &Path, limit: u64) -> Result<String, LimitError> {
     let file = std::fs::File::open(path)?;

@@ -92,20 +92,27 @@ pub fn keygen(dir: &Path) -> Result<(PathBuf, PathBuf), SigningError> {
     Ok((private, public))
 }
 
+/// A PEM key file is a few hundred bytes; anything beyond this is not one.
+pub const MAX_KEY_BYTES: u64 = 64 * 1024;
+
+fn read_key(path: &Path) -> Result<String, SigningError> {
+    crate::io::limits::read_bounded(path, MAX_KEY_BYTES).map_err(|e| match e {
+        crate::io::limits::LimitError::Io(source) => SigningError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => key_error(path, format!("not a key file: {other}")),
+    })
+}
+
 pub fn load_signing_key(path: &Path) -> Result<SigningKey, SigningError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SigningError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_key(path)?;
     SigningKey::from_pkcs8_pem(&text)
         .map_err(|e| key_error(path, format!("not a PKCS#8 ed25519 private key: {e}")))
 }
 
 pub fn load_public_key(path: &Path) -> Result<VerifyingKey, SigningError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SigningError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_key(path)?;
     VerifyingKey::from_public_key_pem(&text)
         .map_err(|e| key_error(path, format!("not an ed25519 public key (SPKI PEM): {e}")))
 }
