@@ -539,6 +539,62 @@ fn ready_line(base: &NodeBase, corrector: &Corrector) -> String {
     )
 }
 
+/// A sample, and whatever else has queued up behind it, corrected and
+/// published without a round through the loop: under load that is most of
+/// the input.
+fn serve_samples(
+    w: &Wiring,
+    base: &NodeBase,
+    corrector: &mut Corrector,
+    sample: ros2_client::ReadResult<(Imu, ros2_client::MessageInfo)>,
+) {
+    corrector.set_time(base.now());
+    match sample {
+        Ok((imu, _info)) => publish(w, base, corrector.sample(imu)),
+        Err(_) => publish(w, base, corrector.undecodable()),
+    }
+    while let Ok(Some((imu, _))) = w.imu.take() {
+        corrector.set_time(base.now());
+        publish(w, base, corrector.sample(imu));
+    }
+}
+
+/// A finished load answered to everyone who asked for it; returns the next
+/// file to read, if one is queued.
+fn serve_loaded(
+    w: &Wiring,
+    base: &NodeBase,
+    corrector: &mut Corrector,
+    loads: &mut LoadQueue<LoadOrigin<RmwRequestId>>,
+    result: &Loaded,
+) -> Option<String> {
+    corrector.set_time(base.now());
+    let (origins, next) = loads.finished();
+    for origin in origins {
+        match corrector.loaded(origin, result) {
+            LoadReply::Trigger(id, response) => dds::reply(&w.reload, id, response),
+            LoadReply::Parameters(id, call) => {
+                base.serve_params(corrector, id, call);
+                corrector.unstage();
+            }
+            LoadReply::None => {}
+        }
+    }
+    next
+}
+
+/// What woke the node's loop.
+enum Wake<S, R, A, L> {
+    Sample(S),
+    Reload(R),
+    Announcement(A),
+    Loaded(L),
+    Event(BaseEvent),
+}
+
+/// Samples served in a row before one fair round of the loop's sources.
+const FAIR_AFTER: u32 = 64;
+
 async fn run(
     startup: Startup<CorrectSettings>,
     table: ParamTable<CorrectSettings>,
@@ -564,52 +620,52 @@ async fn run(
     let mut imu_stream = Box::pin(w.imu.async_stream());
     let mut updated_stream = Box::pin(w.updated.async_stream());
     let mut reload_stream = w.reload.receive_request_stream();
+    // Biased towards samples: a wake-up by a sample is served before any
+    // other source is polled, which keeps those polls off the latency path;
+    // one fair round after FAIR_AFTER samples in a row, so that a stream that
+    // never pauses cannot starve a stop or a service call.
+    macro_rules! next_wake {
+        ($select:ident) => {
+            futures::$select! {
+                s = imu_stream.select_next_some() => Wake::Sample(s),
+                r = reload_stream.select_next_some() => Wake::Reload(r),
+                a = updated_stream.select_next_some() => Wake::Announcement(a),
+                l = load_rx.recv().fuse() => Wake::Loaded(l),
+                e = events.next().fuse() => Wake::Event(e),
+            }
+        };
+    }
+    let mut in_a_row = 0;
     let why = loop {
-        futures::select! {
-            sample = imu_stream.select_next_some() => {
-                corrector.set_time(base.now());
-                match sample {
-                    Ok((imu, _info)) => publish(&w, &base, corrector.sample(imu)),
-                    Err(_) => publish(&w, &base, corrector.undecodable()),
-                }
-                // Whatever else has queued up is corrected now, without a round
-                // through the select: under load that is most of the input.
-                while let Ok(Some((imu, _))) = w.imu.take() {
-                    corrector.set_time(base.now());
-                    publish(&w, &base, corrector.sample(imu));
-                }
+        let wake = if in_a_row < FAIR_AFTER {
+            next_wake!(select_biased)
+        } else {
+            next_wake!(select)
+        };
+        in_a_row = u32::from(matches!(wake, Wake::Sample(_))) * (in_a_row + 1);
+        match wake {
+            Wake::Sample(sample) => serve_samples(&w, &base, &mut corrector, sample),
+            Wake::Reload(Ok((id, _))) => {
+                let origin = LoadOrigin::Service(id);
+                ask(&mut loads, corrector.calibration_file().to_string(), origin);
             }
-            request = reload_stream.select_next_some() => {
-                if let Ok((id, _)) = request {
-                    ask(&mut loads, corrector.calibration_file().to_string(), LoadOrigin::Service(id));
-                }
+            Wake::Announcement(Ok((id, _))) => {
+                base.log(
+                    LogLevel::Info,
+                    &format!("calibration/updated announces {id}"),
+                );
+                let origin = LoadOrigin::Announcement(id);
+                ask(&mut loads, corrector.calibration_file().to_string(), origin);
             }
-            announcement = updated_stream.select_next_some() => {
-                if let Ok((id, _)) = announcement {
-                    base.log(LogLevel::Info, &format!("calibration/updated announces {id}"));
-                    let origin = LoadOrigin::Announcement(id);
-                    ask(&mut loads, corrector.calibration_file().to_string(), origin);
-                }
-            }
-            loaded = load_rx.recv().fuse() => {
+            Wake::Reload(Err(_)) | Wake::Announcement(Err(_)) => {}
+            Wake::Loaded(loaded) => {
                 let Some(result) = loaded else { continue };
-                corrector.set_time(base.now());
-                let (origins, next) = loads.finished();
+                let next = serve_loaded(&w, &base, &mut corrector, &mut loads, &result);
                 if let Some(path) = next {
                     let _ = load_tx.send(path);
                 }
-                for origin in origins {
-                    match corrector.loaded(origin, &result) {
-                        LoadReply::Trigger(id, response) => dds::reply(&w.reload, id, response),
-                        LoadReply::Parameters(id, call) => {
-                            base.serve_params(&mut corrector, id, call);
-                            corrector.unstage();
-                        }
-                        LoadReply::None => {}
-                    }
-                }
             }
-            event = events.next().fuse() => match (corrector.set_time(base.now()), event).1 {
+            Wake::Event(event) => match (corrector.set_time(base.now()), event).1 {
                 BaseEvent::Stop(why) => break why,
                 BaseEvent::Param(id, call) => match corrector.wants_load(&call) {
                     Some(path) => ask(&mut loads, path, LoadOrigin::Parameters(id, call)),
