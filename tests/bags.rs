@@ -337,6 +337,28 @@ fn careless_bag_use_is_refused_and_killed_runs_leave_nothing() {
         o.status.code() == Some(1) && e.contains("message 2") && e.contains("does not increase"),
         "{e}"
     );
+    // Nothing is written inside an input bag: its recording stays whole.
+    let mcap = d.join("fit_bag").join("fit_bag_0.mcap");
+    let kept = std::fs::read(&mcap).unwrap();
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("fit_bag")),
+        "--output",
+        s(&mcap),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&mcap).unwrap(), kept);
+    // A metadata.yaml nested without end is refused before parsing.
+    let deep = d.join("deep");
+    std::fs::create_dir_all(&deep).unwrap();
+    std::fs::write(deep.join("metadata.yaml"), "[".repeat(100_000)).unwrap();
+    let o = tiltcal(&["check", "--calibration", s(&cal), "--input", s(&deep)]);
+    let e = stderr(&o);
+    assert!(
+        o.status.code() == Some(1) && e.contains("nested deeper"),
+        "{e}"
+    );
     // simulate --bag into a directory with bags changes nothing.
     let before = std::fs::read(d.join("fit.csv")).unwrap();
     let o = tiltcal(&["simulate", "--seed", "9", "--output-dir", s(&d), "--bag"]);

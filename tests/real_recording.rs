@@ -112,6 +112,8 @@ fn the_command_line_fits_checks_and_corrects_the_real_recording() {
         s(&rec),
         "--tolerance",
         "0.0005",
+        "--gravity-mps2",
+        "9.80665",
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o.stdout));
     assert!(
@@ -336,4 +338,105 @@ fn absurd_settings_devices_and_units_are_refused_or_handled() {
         c == Some(1) && err.contains("takes samples in m/s^2"),
         "{err}"
     );
+}
+
+/// The second hostile pass: outputs inside the input, one-sided tilts, an
+/// overflowing glitch, and `correct` in another unit.
+#[test]
+fn outputs_inside_inputs_narrow_tilts_and_wrong_units_are_refused() {
+    let d = common::tmp("xsens_second");
+    let (times, samples) = xsens();
+    let rec = d.join("xsens.csv");
+    write_recording(&rec, &times, &samples);
+    let cal = d.join("cal.yaml");
+    let fit = |input: &Path| {
+        tiltcal(&[
+            "fit",
+            "--reference-free",
+            "--input",
+            s(input),
+            "--output",
+            s(&cal),
+            "--gravity-mps2",
+            "9.81744",
+        ])
+    };
+    // A glitch whose square overflows is named, not a NaN in the table.
+    let mut glitched = samples.clone();
+    glitched[20_000] = Vector3::repeat(1e200);
+    let bad = d.join("glitch.csv");
+    write_recording(&bad, &times, &glitched);
+    let o = fit(&bad);
+    assert!(
+        o.status.code() == Some(1) && text(&o.stderr).contains("sample 20000"),
+        "{}",
+        text(&o.stderr)
+    );
+    // Tilts to one side only: the ellipsoid is not determined, refused.
+    let (mut t, mut a) = (Vec::new(), Vec::new());
+    // Two rings, at 30° and 60°, with a few counts of bias per station.
+    let mut lcg = 12345u64;
+    let mut jitter = || {
+        lcg = lcg
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (lcg >> 40) as f64 / (1u64 << 24) as f64 * 6.0 - 3.0
+    };
+    for k in 0..24 {
+        let incl = if k % 2 == 0 { 30f64 } else { 60f64 }.to_radians();
+        let face = k as f64 * 15f64.to_radians();
+        let g = Vector3::new(incl.sin() * face.cos(), incl.sin() * face.sin(), incl.cos()) * 4000.0;
+        let bias = Vector3::new(jitter(), jitter(), jitter());
+        for i in 0..300 {
+            t.push((k * 400 + i) as f64 * 0.01);
+            a.push(g + bias + Vector3::new(jitter(), jitter(), jitter()));
+        }
+    }
+    let narrow = d.join("narrow.csv");
+    write_recording(&narrow, &t, &a);
+    let o = fit(&narrow);
+    let err = text(&o.stderr);
+    assert!(
+        o.status.code() == Some(1) && err.contains("turn the tool through all directions"),
+        "{err}"
+    );
+    assert!(fit(&rec).status.success());
+    // `correct` of counts with a stand calibration (m/s²): a unit error, no output.
+    let stand = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/params/example_calibration.yaml"
+    );
+    let out = d.join("out.csv");
+    let o = tiltcal(&[
+        "correct",
+        "--calibration",
+        stand,
+        "--input",
+        s(&rec),
+        "--output",
+        s(&out),
+    ]);
+    let err = text(&o.stderr);
+    assert!(
+        o.status.code() == Some(1) && err.contains("takes samples in m/s^2"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // A stale temporary file of a killed run is removed by the next one.
+    let stale = d.join(".out.csv.tmp4000000000");
+    std::fs::write(&stale, "partial").unwrap();
+    let o = tiltcal(&[
+        "correct",
+        "--calibration",
+        s(&cal),
+        "--input",
+        s(&rec),
+        "--output",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(!stale.exists());
+    // `check` defaults to the calibration's own gravity.
+    let o = tiltcal(&["check", "--calibration", s(&cal), "--input", s(&rec)]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stdout));
 }

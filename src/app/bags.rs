@@ -178,7 +178,7 @@ pub fn correct(
     if inside
         || output
             .extension()
-            .is_some_and(|e| e == "mcap" || e == "csv")
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap") || e.eq_ignore_ascii_case("csv"))
     {
         return Err(AppError::Argument(format!(
             "--output {}: a bag is written as a new rosbag2 directory, not inside the input nor named .mcap or .csv",
@@ -188,7 +188,7 @@ pub fn correct(
     let id = cal.id().to_string();
     let mut live = LiveCorrector::new(Arc::new(cal), LiveSettings::default(), 0.0);
     let mut writer = BagWriter::create(output)?;
-    let mut corrected = 0u64;
+    let (mut corrected, mut far) = (0u64, 0u64);
     let counts = bag::read(input, |m| {
         if keep_input && [bag::ATTITUDE_TOPIC, bag::CORRECTED_TOPIC].contains(&m.topic) {
             return Err(BagError::Topic {
@@ -220,6 +220,7 @@ pub fn correct(
                 index: m.index,
                 reason: format!("not corrected: {}", why.reason()),
             })?;
+        far += u64::from((out.corrected.gravity_g.norm() - 1.0).abs() > 0.5);
         let (attitude, imu_out) = corrected_messages(imu, &out, &id, "");
         let times = (m.log_time, m.publish_time);
         writer.write(bag::ATTITUDE_TOPIC, &bag::ATTITUDE_TYPE, times, &attitude)?;
@@ -229,6 +230,9 @@ pub fn correct(
     })?;
     if corrected == 0 {
         return Err(bag::no_topic(input, &topics.imu, &counts).into());
+    }
+    if far * 2 > corrected {
+        return Err(super::other_unit(input, live.calibration(), far, corrected));
     }
     writer.finish()?;
     Ok(corrected)

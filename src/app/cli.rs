@@ -108,11 +108,12 @@ enum Command {
         calibration: PathBuf,
         #[arg(long)]
         input: PathBuf,
-        /// Local gravity, m/s².
-        #[arg(long, default_value_t = field::DEFAULT_GRAVITY_MPS2)]
-        gravity_mps2: f64,
+        /// Local gravity, m/s² (default: the calibration's own, 9.80665 for a
+        /// stand calibration).
+        #[arg(long)]
+        gravity_mps2: Option<f64>,
         /// Largest |(|g| - local g) / local g| that passes.
-        #[arg(long, default_value_t = 0.002)]
+        #[arg(long, default_value_t = field::CHECK_TOLERANCE)]
         tolerance: f64,
         #[command(flatten)]
         detector: DetectorArgs,
@@ -407,7 +408,7 @@ fn run_simulate(simulate: Command) -> Result<(), AppError> {
         unreachable!("run_simulate is given a simulate")
     };
     if bag {
-        offline::bags_absent(&output_dir)?;
+        offline::bags_absent(&output_dir, (stream_seconds, stream_rate_hz))?;
     }
     offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
     if bag {

@@ -138,6 +138,11 @@ pub fn fit_reference_free(args: &FreeFitArgs) -> Result<Calibration, AppError> {
     write_atomic(args.output, |w| w.write_all(yaml.as_bytes()))?;
     let (rms, max) = rms_and_max(&fit.residuals);
     let (held_rms, held_max) = rms_and_max(&fit.held_out);
+    if held_max > CHECK_TOLERANCE {
+        eprintln!(
+            "tiltcal: warning: an interval held out of the fit is {held_max:.2e} off: this calibration would fail `check` at its default tolerance of {CHECK_TOLERANCE}"
+        );
+    }
     eprintln!(
         "  {} orientations; relative |g| error rms {rms:.3e}, max {max:.3e}; each interval held out: rms {held_rms:.3e}, max {held_max:.3e}",
         fit.orientations
@@ -169,7 +174,7 @@ pub struct CheckArgs<'a> {
     pub calibration: &'a Path,
     pub input: &'a Path,
     pub trusted: &'a [PathBuf],
-    pub gravity_mps2: f64,
+    pub gravity_mps2: Option<f64>,
     pub tolerance: f64,
     pub detector: DetectorSettings,
     pub report: Option<&'a Path>,
@@ -199,6 +204,7 @@ fn refuse_another_unit(
     args: &CheckArgs,
     cal: &Calibration,
     checks: &[IntervalCheck],
+    gravity_mps2: f64,
 ) -> Result<(), AppError> {
     let mut by_error: Vec<&IntervalCheck> = checks.iter().collect();
     by_error.sort_by(|a, b| a.relative_error.abs().total_cmp(&b.relative_error.abs()));
@@ -208,7 +214,7 @@ fn refuse_another_unit(
             reason: format!(
                 "|g| is {:.6e} m/s² at the median interval against {} m/s²: the calibration takes samples in {}; is the recording in that unit?",
                 median.gravity_mps2,
-                args.gravity_mps2,
+                gravity_mps2,
                 cal.input_unit()
             ),
         }),
@@ -222,10 +228,12 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
     if let Some(report) = args.report {
         distinct_output(report, &[args.calibration, args.input])?;
     }
-    check_gravity(args.gravity_mps2)?;
-    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance < 1.0) {
+    if let Some(g) = args.gravity_mps2 {
+        check_gravity(g)?;
+    }
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0 && args.tolerance <= 0.5) {
         return Err(AppError::Argument(format!(
-            "--tolerance must be in (0, 1), relative to g; is {}",
+            "--tolerance must be in (0, 0.5], relative to g; is {}",
             args.tolerance
         )));
     }
@@ -243,12 +251,13 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
     }
     let recording = read_recording(args.input, &args.topics)?;
     let found = detect(args.input, &recording, &args.detector)?;
-    let checks = check::g_total(&cal, &found.intervals, args.gravity_mps2, args.tolerance);
-    refuse_another_unit(args, &cal, &checks)?;
+    let gravity_mps2 = args.gravity_mps2.unwrap_or(cal.mps2_per_g());
+    let checks = check::g_total(&cal, &found.intervals, gravity_mps2, args.tolerance);
+    refuse_another_unit(args, &cal, &checks, gravity_mps2)?;
     println!(
         "G-total check of {} against {} m/s² within {} (relative), calibration {} (input in {})",
         display(args.input),
-        args.gravity_mps2,
+        gravity_mps2,
         args.tolerance,
         cal.id(),
         cal.input_unit()
@@ -282,7 +291,7 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
             &recording.times,
             &recording.samples,
             &checks,
-            args.gravity_mps2,
+            gravity_mps2,
             args.tolerance,
         );
         write_atomic(report, |w| w.write_all(html.as_bytes()))?;
@@ -290,6 +299,9 @@ pub fn check(args: &CheckArgs) -> Result<bool, AppError> {
     }
     Ok(failed == 0)
 }
+
+/// `check`'s default tolerance, relative to g.
+pub const CHECK_TOLERANCE: f64 = 0.002;
 
 /// Standard gravity, the default of `--gravity-mps2`.
 pub const DEFAULT_GRAVITY_MPS2: f64 = STANDARD_GRAVITY;

@@ -62,7 +62,7 @@ pub enum AppError {
     #[error("the simulated sensor's truth: {0}")]
     Truth(serde_yaml::Error),
     /// An output that would overwrite an input: a bad command line.
-    #[error("--output {} is the input {}: choose another output", output.display(), input.display())]
+    #[error("the output {} is (or is inside) the input {}: choose another output", output.display(), input.display())]
     OutputIsInput { output: PathBuf, input: PathBuf },
     /// A check the command was asked to make did not pass.
     #[error("{0}")]
@@ -83,6 +83,23 @@ pub enum AppError {
     #[cfg(feature = "ros")]
     #[error(transparent)]
     Stand(#[from] stand::StandRunError),
+}
+
+/// The error for an input whose rows are mostly half a g or more off after
+/// the calibration: another unit than the one the calibration takes.
+pub fn other_unit(
+    input: &std::path::Path,
+    cal: &crate::core::calibration::Calibration,
+    far: u64,
+    rows: u64,
+) -> AppError {
+    AppError::Recording {
+        path: input.to_path_buf(),
+        reason: format!(
+            "{far} of {rows} samples are half a g or more off after the calibration: it takes samples in {}; is the input in that unit?",
+            cal.input_unit()
+        ),
+    }
 }
 
 impl AppError {

@@ -49,7 +49,18 @@ pub fn distinct_output(output: &Path, inputs: &[&Path]) -> Result<(), AppError> 
     };
     let out = resolved(output);
     for input in inputs {
-        if resolved(input) == out {
+        let input_path = resolved(input);
+        // A bag is a directory: nothing may be written inside it (nor inside
+        // the bag of an .mcap file given on its own).
+        let bag_dir = if input_path.is_dir() {
+            Some(input_path.clone())
+        } else {
+            input_path
+                .parent()
+                .filter(|d| d.join("metadata.yaml").exists())
+                .map(Path::to_path_buf)
+        };
+        if input_path == out || bag_dir.is_some_and(|d| out.starts_with(d)) {
             return Err(AppError::OutputIsInput {
                 output: output.to_path_buf(),
                 input: input.to_path_buf(),
@@ -277,7 +288,7 @@ fn correct_csv(
     // Row in, row out: memory does not grow with the file. A failure inside
     // is kept here and the partial output discarded by write_atomic.
     let mut failure: Option<AppError> = None;
-    let (mut rows, mut short) = (0u64, 0u64);
+    let (mut rows, mut short, mut far) = (0u64, 0u64, 0u64);
     let written = write_atomic(output, |w| {
         csvio::write_rows(w, &header, std::iter::empty())?;
         let streamed = csvio::for_each_accel_row(&display(input), file, |line, raw| {
@@ -292,6 +303,7 @@ fn correct_csv(
             }
             rows += 1;
             short += u64::from(c.stage < stage);
+            far += u64::from((c.gravity_g.norm() - 1.0).abs() > 0.5);
             let row = [
                 c.attitude.inclination.to_degrees(),
                 c.attitude.toolface.to_degrees(),
@@ -305,7 +317,13 @@ fn correct_csv(
                 source,
             })
         });
-        streamed.map(|_| ()).map_err(|e| {
+        // Most rows half a g off is no shock: the input is in another unit
+        // than the calibration takes, and its output would be nonsense.
+        let streamed = streamed.and_then(|n| match far * 2 > n {
+            true => Err(super::other_unit(input, cal, far, n)),
+            false => Ok(()),
+        });
+        streamed.map_err(|e| {
             failure = Some(e);
             std::io::Error::other("stopped")
         })
@@ -370,7 +388,13 @@ fn mps2(v: f64) -> f64 {
 
 /// Refuses `simulate --bag` before anything is written when a bag it would
 /// write exists: the CSVs and the bags would come from different seeds.
-pub fn bags_absent(dir: &Path) -> Result<(), AppError> {
+pub fn bags_absent(dir: &Path, (seconds, rate_hz): (f64, f64)) -> Result<(), AppError> {
+    let within = |v: f64, lo: f64, hi: f64| v.is_finite() && v >= lo && v <= hi;
+    if !within(seconds, 0.0, 86_400.0) || !within(rate_hz, 1.0, 100_000.0) {
+        return Err(AppError::Argument(format!(
+            "--stream-seconds {seconds} must be in [0, 86400] and --stream-rate-hz {rate_hz} in [1, 100000]"
+        )));
+    }
     for name in ["fit_bag", "test_bag", "stream_bag"] {
         let path = dir.join(name);
         if path.exists() {
@@ -411,12 +435,6 @@ pub fn simulate_bags(
         display(&dir.join("test_bag"))
     );
     if stream_seconds > 0.0 {
-        let valid = |v: f64, hi: f64| v.is_finite() && v > 0.0 && v <= hi;
-        if !valid(stream_seconds, 86_400.0) || !valid(stream_rate_hz, 100_000.0) {
-            return Err(AppError::Argument(format!(
-                "--stream-seconds {stream_seconds} and --stream-rate-hz {stream_rate_hz}: at most a day at 100 kHz"
-            )));
-        }
         let mut rng = crate::sim::rng::Rng::new(seed ^ 0x5eed);
         let n = super::bags::write_stream_bag(
             &dir.join("stream_bag"),

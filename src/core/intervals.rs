@@ -88,6 +88,10 @@ pub enum DetectError {
     },
     #[error("sample {index}: not a finite number")]
     NonFinite { index: usize },
+    #[error(
+        "sample {index}: beyond {MAX_SAMPLE_MAGNITUDE:e} in magnitude, more than any sensor reads"
+    )]
+    Implausible { index: usize },
     #[error("{what} must be a positive number up to {max}, is {value}")]
     Setting {
         what: &'static str,
@@ -133,10 +137,17 @@ fn check_settings(s: &DetectorSettings) -> Result<(), DetectError> {
     Ok(())
 }
 
+/// Larger than any sensor reads in any unit (a 32-bit counter is 4e9):
+/// squared it would overflow the variance.
+pub const MAX_SAMPLE_MAGNITUDE: f64 = 1e12;
+
 fn check_input(times: &[f64], samples: &[Vector3<f64>]) -> Result<(), DetectError> {
     for (index, (t, a)) in times.iter().zip(samples).enumerate() {
         if !t.is_finite() || !a.iter().all(|v| v.is_finite()) {
             return Err(DetectError::NonFinite { index });
+        }
+        if a.iter().any(|v| v.abs() > MAX_SAMPLE_MAGNITUDE) {
+            return Err(DetectError::Implausible { index });
         }
         if index > 0 && *t <= times[index - 1] {
             return Err(DetectError::TimeNotIncreasing {

@@ -22,6 +22,11 @@ pub const MIN_ORIENTATIONS: usize = 12;
 /// Iterations of the refinement; from the algebraic start it converges in
 /// a handful.
 const MAX_ITERATIONS: usize = 50;
+const HELD_OUT_ITERATIONS: usize = 5;
+
+/// The design's condition number (after normalising) beyond which the
+/// orientations do not span the sphere well enough: tilts on one side only.
+pub const MAX_CONDITION: f64 = 1e4;
 
 /// Interval means closer in direction than this count as one orientation.
 pub const ORIENTATION_SEPARATION_DEG: f64 = 10.0;
@@ -125,7 +130,11 @@ fn pack(s: &Matrix3<f64>, o: &Vector3<f64>) -> DVector<f64> {
     ])
 }
 
-fn refine(start: &DVector<f64>, points: &[Vector3<f64>]) -> (DVector<f64>, SolverReport) {
+fn refine(
+    start: &DVector<f64>,
+    points: &[Vector3<f64>],
+    iterations: usize,
+) -> (DVector<f64>, SolverReport) {
     let data: Vec<Observation<Vector3<f64>>> = points
         .iter()
         .map(|p| Observation {
@@ -134,7 +143,7 @@ fn refine(start: &DVector<f64>, points: &[Vector3<f64>]) -> (DVector<f64>, Solve
             input: *p,
         })
         .collect();
-    lm::minimise(&Sphere, start.clone(), &data, MAX_ITERATIONS)
+    lm::minimise(&Sphere, start.clone(), &data, iterations)
 }
 
 fn residual(p: &DVector<f64>, point: &Vector3<f64>) -> f64 {
@@ -177,6 +186,11 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
     if orientations < MIN_ORIENTATIONS {
         return Err(too_few(orientations));
     }
+    let narrow = |condition: f64| {
+        FreeFitError::Ellipsoid(format!(
+            "the orientations do not span the sphere (condition {condition:.3e}, at most {MAX_CONDITION:e}): turn the tool through all directions, upside down too"
+        ))
+    };
     // Normalise so that the algebraic fit is well conditioned in raw counts.
     let centre = means.iter().sum::<Vector3<f64>>() / means.len() as f64;
     let radius = means.iter().map(|m| (m - centre).norm()).sum::<f64>() / means.len() as f64;
@@ -185,10 +199,15 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
     }
     let points: Vec<Vector3<f64>> = means.iter().map(|m| (m - centre) / radius).collect();
     let (shape, offset, ef) = ellipsoid_fit(&points).map_err(|e| match e {
-        EfPfError::Ellipsoid(reason) | EfPfError::Plane(reason) => FreeFitError::Ellipsoid(reason),
+        EfPfError::Ellipsoid(reason) | EfPfError::Plane(reason) => FreeFitError::Ellipsoid(
+            format!("the orientations do not determine an ellipsoid ({reason}): turn the tool through all directions, upside down too"),
+        ),
     })?;
+    if ef.condition > MAX_CONDITION {
+        return Err(narrow(ef.condition));
+    }
     let start = pack(&shape, &offset);
-    let (params, solver) = refine(&start, &points);
+    let (params, solver) = refine(&start, &points, MAX_ITERATIONS);
     let (s, o) = unpack(&params);
     let positive = eigen(s).is_some_and(|e| e.eigenvalues.iter().all(|&l| l > 0.0));
     if !params.iter().all(|v| v.is_finite()) || !positive {
@@ -203,7 +222,9 @@ pub fn fit(intervals: &[StaticInterval]) -> Result<FreeFit, FreeFitError> {
                 .filter(|(i, _)| *i != k)
                 .map(|(_, p)| *p)
                 .collect();
-            residual(&refine(&params, &rest).0, &points[k])
+            // From the full solution, one interval less moves it a little:
+            // a few steps converge, and the whole stays fast for hundreds.
+            residual(&refine(&params, &rest, HELD_OUT_ITERATIONS).0, &points[k])
         })
         .collect();
     let det = s.determinant();

@@ -133,8 +133,9 @@ fn file_error(path: &Path, reason: impl ToString) -> BagError {
     }
 }
 
-/// The largest MCAP record (or chunk, compressed or not) read: 256 MiB.
-pub const MAX_RECORD_BYTES: usize = 256 << 20;
+/// The largest MCAP record (or chunk, compressed or not) read: 64 MiB
+/// (rosbag2 writes chunks of 768 KiB or 4 MiB).
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
 
 /// Whether `path` names a bag (a rosbag2 directory or an `.mcap` file)
 /// rather than a CSV.
@@ -150,15 +151,18 @@ fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
     let meta_path = path.join("metadata.yaml");
     let text = crate::io::limits::read_bounded(&meta_path, crate::io::limits::MAX_PLAN_BYTES)
         .map_err(|e| file_error(&meta_path, e))?;
+    crate::io::limits::check_yaml(&text, crate::io::limits::MAX_PLAN_BYTES)
+        .map_err(|e| file_error(&meta_path, e))?;
     let meta: serde_yaml::Value =
         serde_yaml::from_str(&text).map_err(|e| file_error(&meta_path, e))?;
     let info = &meta["rosbag2_bagfile_information"];
     match info["version"].as_u64() {
         Some(1..=9) => {}
         other => {
+            let version = other.map_or("missing".to_string(), |v| v.to_string());
             return Err(file_error(
                 &meta_path,
-                format!("rosbag2 metadata version {other:?}: this tiltcal reads versions 1 to 9"),
+                format!("rosbag2 metadata version {version}: this tiltcal reads versions 1 to 9"),
             ));
         }
     }

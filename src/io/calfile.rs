@@ -254,6 +254,25 @@ fn invalid(path: &str, e: InvalidRecord) -> CalibrationFileError {
     }
 }
 
+/// A parser's message, as a terminal should show it: control characters
+/// escaped, and at most 300 characters (a wrong file is quoted in it).
+fn printable(message: &str) -> String {
+    let clean: String = message
+        .chars()
+        .flat_map(|c| {
+            if c.is_control() && c != '\n' {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    match clean.char_indices().nth(300) {
+        Some((cut, _)) => format!("{}... (cut)", &clean[..cut]),
+        None => clean,
+    }
+}
+
 /// Parses, checks the version and the id, and validates. `path` is for messages.
 pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileError> {
     limits::check_yaml(text, limits::MAX_CALIBRATION_BYTES).map_err(|source| {
@@ -280,7 +299,7 @@ pub fn from_yaml(path: &str, text: &str) -> Result<Calibration, CalibrationFileE
     let record: CalibrationRecord =
         serde_yaml::from_str(text).map_err(|e| CalibrationFileError::Syntax {
             path: path.into(),
-            message: e.to_string(),
+            message: printable(&e.to_string()),
         })?;
     let expected = record.content_id();
     if record.id != expected {
