@@ -62,7 +62,7 @@ pub enum AppError {
     #[error("the simulated sensor's truth: {0}")]
     Truth(serde_yaml::Error),
     /// An output that would overwrite an input: a bad command line.
-    #[error("the output {} is (or is inside) the input {}: choose another output", output.display(), input.display())]
+    #[error("the output {} is the input {} or inside it: choose another output", output.display(), input.display())]
     OutputIsInput { output: PathBuf, input: PathBuf },
     /// A check the command was asked to make did not pass.
     #[error("{0}")]
