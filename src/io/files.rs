@@ -25,6 +25,14 @@ pub fn resolve_links(path: &Path) -> std::io::Result<std::path::PathBuf> {
     Err(std::io::Error::other("too many levels of symbolic links"))
 }
 
+/// A process id written as digits only.
+pub fn process_id(text: &str) -> Option<u32> {
+    if text.is_empty() || !text.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    text.parse().ok()
+}
+
 /// Removes `.NAME.tmpPID` files left by writers that were killed before
 /// they could clean up; a running writer's is kept.
 fn remove_stale_temps(dir: &Path, name: &str) {
@@ -34,13 +42,12 @@ fn remove_stale_temps(dir: &Path, name: &str) {
     };
     for entry in entries.filter_map(|e| e.ok()) {
         let file_name = entry.file_name().to_string_lossy().into_owned();
-        let Some(pid) = file_name.strip_prefix(&prefix) else {
+        // Only `.NAME.tmp` and digits: the temporary of another target
+        // whose name begins with ours (`out.csv.tmp5`) is not ours.
+        let Some(pid) = file_name.strip_prefix(&prefix).and_then(process_id) else {
             continue;
         };
-        let alive = pid
-            .parse::<u32>()
-            .is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists());
-        if !alive {
+        if !Path::new(&format!("/proc/{pid}")).exists() {
             let _ = std::fs::remove_file(entry.path());
         }
     }
@@ -101,6 +108,29 @@ pub fn write_atomic(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A killed writer's temporary is removed; another target's, whose name
+    /// begins with ours, and a running writer's are kept.
+    #[test]
+    fn only_dead_writers_temporaries_are_removed() {
+        let dir = std::env::temp_dir().join(format!("tiltcal-stale-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let dead = dir.join(".out.csv.tmp4000000000");
+        let other = dir.join(".out.csv.tmp5.tmp4000000000");
+        let running = dir.join(format!(".out.csv.tmp{}", std::process::id()));
+        for f in [&dead, &other] {
+            std::fs::write(f, "partial").unwrap();
+        }
+        remove_stale_temps(&dir, "out.csv");
+        assert!(!dead.exists() && other.exists());
+        std::fs::write(&running, "ours").unwrap();
+        remove_stale_temps(&dir, "out.csv");
+        assert!(running.exists());
+        assert_eq!(process_id("12a"), None);
+        assert_eq!(process_id("42"), Some(42));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn replaces_whole_and_leaves_nothing_on_failure() {
