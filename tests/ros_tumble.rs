@@ -566,8 +566,11 @@ fn requests_replayed_after_a_kill_are_answered_from_the_log_not_run_again() {
     // Three clears, each followed by a kill -9 and a restart: the same
     // client's reliable history reaches every new recorder (RustDDS readers
     // take it on matching); before the request log, sessions went 2 → 13.
+    // The same request is resent every 2 s (same sequence number, so the
+    // same key): on a loaded machine the first send may go to the killed
+    // recorder, which the peer still counts as matched until its lease ends.
     for round in 0..3 {
-        let clear = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/clear", "timeout_s": 20, "resend_s": 20}));
+        let clear = peer.call(json!({"cmd": "call_trigger", "service": "/tiltcal_tumble/clear", "timeout_s": 20, "resend_s": 2}));
         assert_eq!(clear["success"], json!(true), "round {round}: {clear}");
         tumble.kill9().expect("killed");
         tumble = start_tumble(135, &dir, &cal_path);
