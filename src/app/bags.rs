@@ -87,13 +87,9 @@ pub fn read_fit_rows(path: &Path, topics: &BagTopics) -> Result<Vec<FitRow>, App
                 ),
             )
         })?;
-        let a = Attitude::from_degrees(inclination_deg, toolface_deg);
         rows.push(FitRow {
             accel_g,
-            reference: Attitude {
-                inclination: a.inclination,
-                toolface: crate::core::attitude::wrap_toolface(a.toolface),
-            },
+            reference: crate::io::csvio::reference(inclination_deg, toolface_deg),
         });
     }
     if rows.is_empty() {
@@ -164,24 +160,13 @@ pub fn correct(
     topics: &BagTopics,
     keep_input: bool,
 ) -> Result<u64, AppError> {
-    let inside = std::fs::canonicalize(input)
-        .ok()
-        .zip(output.parent().and_then(|p| {
-            std::fs::canonicalize(if p.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                p
-            })
-            .ok()
-        }))
-        .is_some_and(|(i, o)| o.starts_with(&i));
-    if inside
-        || output
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("mcap") || e.eq_ignore_ascii_case("csv"))
+    // Outputs inside the input were refused before (offline::distinct_output).
+    if output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap") || e.eq_ignore_ascii_case("csv"))
     {
         return Err(AppError::Argument(format!(
-            "--output {}: a bag is written as a new rosbag2 directory, not inside the input nor named .mcap or .csv",
+            "--output {}: a bag is written as a new rosbag2 directory, not named .mcap or .csv",
             output.display()
         )));
     }

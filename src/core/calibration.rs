@@ -69,7 +69,13 @@ impl Corrected {
 
     /// Status against a near-vertical threshold and a relative |g| tolerance.
     pub fn status(&self, near_vertical: f64, gravity_tolerance: f64) -> Status {
-        if (self.gravity_g.norm() - 1.0).abs() > gravity_tolerance {
+        self.status_at(near_vertical, gravity_tolerance, 1.0)
+    }
+
+    /// `status` with |g| expected at `expected_g` (the site's gravity in the
+    /// calibration's g) instead of 1.
+    pub fn status_at(&self, near_vertical: f64, gravity_tolerance: f64, expected_g: f64) -> Status {
+        if (self.gravity_g.norm() / expected_g - 1.0).abs() > gravity_tolerance {
             Status::GravityOutOfRange
         } else if self.attitude.inclination < near_vertical
             || self.attitude.inclination > std::f64::consts::PI - near_vertical

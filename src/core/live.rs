@@ -178,11 +178,11 @@ impl LiveCorrector {
         }
         // |Ĝ| = 1 is the calibration's gravity; the site's may differ.
         let expected_g = self.settings.gravity_mps2 / mps2_per_g;
-        let status = Corrected {
-            gravity_g: corrected.gravity_g / expected_g,
-            ..corrected
-        }
-        .status(self.settings.near_vertical, self.settings.gravity_tolerance);
+        let status = corrected.status_at(
+            self.settings.near_vertical,
+            self.settings.gravity_tolerance,
+            expected_g,
+        );
         match status {
             Status::NearVertical => self.stats.near_vertical += 1,
             Status::GravityOutOfRange => {

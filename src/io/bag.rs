@@ -419,29 +419,47 @@ fn metadata_yaml(topics: &BTreeMap<String, TopicStats>, files: &[FileStats]) -> 
     y
 }
 
-/// Removes `.NAME.partial-PID` siblings left by writers that died (killed,
-/// interrupted) before they could clean up; a live writer's is kept.
-fn remove_stale_partials(target: &Path, name: &str) {
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let prefix = format!(".{name}.partial-");
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.filter_map(|e| e.ok()) {
-        let file_name = entry.file_name().to_string_lossy().into_owned();
-        let Some(pid) = file_name
-            .strip_prefix(&prefix)
-            .and_then(crate::io::files::process_id)
-        else {
-            continue;
-        };
-        if !Path::new(&format!("/proc/{pid}")).exists() {
-            let _ = std::fs::remove_dir_all(entry.path());
-        }
-    }
+type McapWriter = mcap::Writer<BufWriter<std::fs::File>>;
+
+/// A new MCAP file as rosbag2 writes it: profile `ros2`, zstd chunks.
+fn mcap_writer(path: &Path) -> Result<McapWriter, BagError> {
+    let file = std::fs::File::create(path).map_err(|e| file_error(path, e))?;
+    mcap::WriteOptions::new()
+        .profile("ros2")
+        .library("tiltcal")
+        .compression(Some(mcap::Compression::Zstd))
+        .create(BufWriter::new(file))
+        .map_err(|e| file_error(path, e))
+}
+
+/// A schema and a channel with rosbag2's channel metadata (the offered QoS,
+/// as metadata.yaml has it, and the type hash); `at` names the file in errors.
+fn add_channel(
+    writer: &mut McapWriter,
+    at: &Path,
+    topic: &str,
+    (name, encoding, text): (&str, &str, &[u8]),
+    message_encoding: &str,
+    hash: &str,
+) -> Result<u16, BagError> {
+    let schema_id = writer
+        .add_schema(name, encoding, text)
+        .map_err(|e| file_error(at, e))?;
+    let metadata = BTreeMap::from([
+        ("offered_qos_profiles".to_string(), qos_yaml("")),
+        ("topic_type_hash".to_string(), hash.to_string()),
+    ]);
+    writer
+        .add_channel(schema_id, topic, message_encoding, &metadata)
+        .map_err(|e| file_error(at, e))
+}
+
+/// The RIHS01 hash of a type we know by name; empty for others.
+fn known_hash(type_name: &str) -> &'static str {
+    [IMU_TYPE, ATTITUDE_TYPE, STAND_REFERENCE_TYPE]
+        .iter()
+        .find(|t| t.name == type_name)
+        .map_or("", |t| t.hash)
 }
 
 /// Writes a rosbag2 directory. Everything goes into a hidden sibling
@@ -474,19 +492,16 @@ impl BagWriter {
             .and_then(|n| n.to_str())
             .ok_or_else(|| file_error(target, "not a directory name"))?
             .to_string();
-        remove_stale_partials(target, &name);
+        let dir = match target.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        crate::io::files::remove_stale(dir, &format!(".{name}.partial-"));
         let partial = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&partial);
         std::fs::create_dir_all(&partial).map_err(|e| file_error(&partial, e))?;
         let file_name = format!("{name}_0.mcap");
-        let file =
-            std::fs::File::create(partial.join(&file_name)).map_err(|e| file_error(&partial, e))?;
-        let writer = mcap::WriteOptions::new()
-            .profile("ros2")
-            .library("tiltcal")
-            .compression(Some(mcap::Compression::Zstd))
-            .create(BufWriter::new(file))
-            .map_err(|e| file_error(&partial, e))?;
+        let writer = mcap_writer(&partial.join(&file_name))?;
         Ok(Self {
             target: target.to_path_buf(),
             partial,
@@ -510,23 +525,13 @@ impl BagWriter {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
-        let (name, encoding, text) = schema;
         let writer = self.writer.as_mut().expect("open until finish");
-        let schema_id = writer
-            .add_schema(name, encoding, text)
-            .map_err(|e| file_error(&self.partial, e))?;
-        let metadata = BTreeMap::from([
-            ("offered_qos_profiles".to_string(), qos_yaml("")),
-            ("topic_type_hash".to_string(), hash.to_string()),
-        ]);
-        let id = writer
-            .add_channel(schema_id, topic, message_encoding, &metadata)
-            .map_err(|e| file_error(&self.partial, e))?;
+        let id = add_channel(writer, &self.partial, topic, schema, message_encoding, hash)?;
         self.channels.insert(topic.to_string(), id);
         self.topics.insert(
             topic.to_string(),
             TopicStats {
-                type_name: name.to_string(),
+                type_name: schema.0.to_string(),
                 hash: hash.to_string(),
                 count: 0,
             },
@@ -543,11 +548,7 @@ impl BagWriter {
         times: (u64, u64),
         data: &[u8],
     ) -> Result<(), BagError> {
-        let hash = [IMU_TYPE, ATTITUDE_TYPE, STAND_REFERENCE_TYPE]
-            .iter()
-            .find(|t| t.name == schema.0)
-            .map_or("", |t| t.hash);
-        let id = self.channel(topic, schema, message_encoding, hash)?;
+        let id = self.channel(topic, schema, message_encoding, known_hash(schema.0))?;
         self.put(topic, id, times, data)
     }
 
@@ -706,15 +707,10 @@ impl SessionBag {
                 first = first.min(m.log_time);
                 last = last.max(m.log_time);
                 count += 1;
-                let known = [IMU_TYPE, ATTITUDE_TYPE, STAND_REFERENCE_TYPE];
                 let name = m.schema.map_or("", |s| s.0);
                 let entry = bag.topics.entry(m.topic.to_string()).or_insert(TopicStats {
                     type_name: name.to_string(),
-                    hash: known
-                        .iter()
-                        .find(|t| t.name == name)
-                        .map_or("", |t| t.hash)
-                        .into(),
+                    hash: known_hash(name).into(),
                     count: 0,
                 });
                 entry.count += 1;
@@ -750,29 +746,16 @@ impl SessionBag {
         let path = self.dir.join(&name);
         let tmp = self.dir.join(format!(".{name}.tmp{}", std::process::id()));
         let written = (|| -> Result<(), BagError> {
-            let file = std::fs::File::create(&tmp).map_err(|e| file_error(&tmp, e))?;
-            let mut writer = mcap::WriteOptions::new()
-                .profile("ros2")
-                .library("tiltcal")
-                .compression(Some(mcap::Compression::Zstd))
-                .create(BufWriter::new(file))
-                .map_err(|e| file_error(&tmp, e))?;
+            let mut writer = mcap_writer(&tmp)?;
             let mut channels: BTreeMap<&str, u16> = BTreeMap::new();
             for m in messages {
                 let id = match channels.get(m.topic.as_str()) {
                     Some(&id) => id,
                     None => {
-                        let schema = m.ty.schema();
-                        let sid = writer
-                            .add_schema(m.ty.name, "ros2msg", schema.as_bytes())
-                            .map_err(|e| file_error(&tmp, e))?;
-                        let metadata = BTreeMap::from([
-                            ("offered_qos_profiles".to_string(), qos_yaml("")),
-                            ("topic_type_hash".to_string(), m.ty.hash.to_string()),
-                        ]);
-                        let id = writer
-                            .add_channel(sid, &m.topic, "cdr", &metadata)
-                            .map_err(|e| file_error(&tmp, e))?;
+                        let text = m.ty.schema();
+                        let schema = (m.ty.name, "ros2msg", text.as_bytes());
+                        let id =
+                            add_channel(&mut writer, &tmp, &m.topic, schema, "cdr", m.ty.hash)?;
                         channels.insert(&m.topic, id);
                         id
                     }

@@ -140,7 +140,13 @@ fn accel(r: &[Option<f64>]) -> Vector3<f64> {
 }
 
 fn attitude(i: Option<f64>, t: Option<f64>) -> Attitude {
-    let a = Attitude::from_degrees(i.unwrap(), t.unwrap());
+    reference(i.unwrap(), t.unwrap())
+}
+
+/// A stand's reference in degrees as a fit row takes it (tool face wrapped
+/// to [0, 2π)); a bag's rows use it too, so both give the same calibration.
+pub fn reference(inclination_deg: f64, toolface_deg: f64) -> Attitude {
+    let a = Attitude::from_degrees(inclination_deg, toolface_deg);
     Attitude {
         inclination: a.inclination,
         toolface: wrap_toolface(a.toolface),

@@ -33,22 +33,26 @@ pub fn process_id(text: &str) -> Option<u32> {
     text.parse().ok()
 }
 
-/// Removes `.NAME.tmpPID` files left by writers that were killed before
-/// they could clean up; a running writer's is kept.
-fn remove_stale_temps(dir: &Path, name: &str) {
-    let prefix = format!(".{name}.tmp");
+/// Removes what writers that were killed before they could clean up left
+/// in `dir`: entries named `prefix` and a PID (digits) of a process that is
+/// gone, files or directories; a running writer's are kept, and so are
+/// another target's whose name begins with ours (`out.csv.tmp5...`).
+pub fn remove_stale(dir: &Path, prefix: &str) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for entry in entries.filter_map(|e| e.ok()) {
         let file_name = entry.file_name().to_string_lossy().into_owned();
-        // Only `.NAME.tmp` and digits: the temporary of another target
-        // whose name begins with ours (`out.csv.tmp5`) is not ours.
-        let Some(pid) = file_name.strip_prefix(&prefix).and_then(process_id) else {
+        let Some(pid) = file_name.strip_prefix(prefix).and_then(process_id) else {
             continue;
         };
         if !Path::new(&format!("/proc/{pid}")).exists() {
-            let _ = std::fs::remove_file(entry.path());
+            let path = entry.path();
+            let _ = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
         }
     }
 }
@@ -82,7 +86,7 @@ pub fn write_atomic(
     let name = path
         .file_name()
         .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "no file name"))?;
-    remove_stale_temps(dir, &name.to_string_lossy());
+    remove_stale(dir, &format!(".{}.tmp", name.to_string_lossy()));
     let tmp = dir.join(format!(
         ".{}.tmp{}",
         name.to_string_lossy(),
@@ -122,10 +126,10 @@ mod tests {
         for f in [&dead, &other] {
             std::fs::write(f, "partial").unwrap();
         }
-        remove_stale_temps(&dir, "out.csv");
+        remove_stale(&dir, ".out.csv.tmp");
         assert!(!dead.exists() && other.exists());
         std::fs::write(&running, "ours").unwrap();
-        remove_stale_temps(&dir, "out.csv");
+        remove_stale(&dir, ".out.csv.tmp");
         assert!(running.exists());
         assert_eq!(process_id("12a"), None);
         assert_eq!(process_id("42"), Some(42));
