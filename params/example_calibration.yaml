@@ -1,14 +1,14 @@
-# tiltcal calibration (format 3). Written by `tiltcal fit`; read by
+# tiltcal calibration (format 4). Written by `tiltcal fit`; read by
 # `tiltcal correct` and the tiltcal_correct node. Do not edit by hand: the id
 # is a hash of the content and a changed file is refused. Accelerations in g
 # (1 g = 9.80665 m/s²), angles in degrees unless a key says otherwise.
-# Schema version of this file; this tiltcal reads 3, 2 and 1.
-format_version: 3
+# Schema version of this file; this tiltcal reads 4, 3, 2 and 1.
+format_version: 4
 # First 16 hex digits of the SHA-256 of the canonical encoding of the content
 # without the id (README, the calibration file). Published as Attitude.calibration_id.
-id: ad977d1005f1ebf7
+id: 20018b774613daad
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-13T23:40:14Z
+created: 2026-12-14T02:11:52Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.
@@ -44,41 +44,41 @@ tumble:
   # Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each
   # [a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI.
   coefficients:
-  - - 0.00018462145864486698
-    - -0.000206358268985337
-    - -0.00012132169437916675
-  - - -3.1055627569386882e-6
-    - 7.367948952077875e-6
-    - -3.5808354572916418e-6
-  - - 1.7853412002740785e-6
-    - -2.200052256414299e-7
-    - -4.14555968421485e-6
-  - - 0.00007056807221418352
-    - 0.00016571755375664084
-    - -0.00007084459073720152
-  - - 1.7855062382688458e-6
-    - -0.000018659406147878447
-    - 7.848264014964239e-6
-  - - -0.000023562676148320783
-    - 0.000014217061215245083
-    - 0.000022024737810529185
-  - - 3.6734962562945917e-6
-    - -2.7825903219203587e-6
-    - -7.611354570513543e-6
-  - - 0.000030038063360183385
-    - -9.503031597782876e-6
-    - -0.000027064708591418252
-  - - -0.00025252642944849504
-    - 0.00022434773786212054
-    - 0.0002440044783497573
+  - - 0.00017497031814541877
+    - -0.00020191981530548667
+    - -0.00011304419858363846
+  - - -0.000012335350795761483
+    - 0.000010348896077377989
+    - 8.386602283004244e-6
+  - - -0.00001254847781884599
+    - 6.427414905881846e-6
+    - 0.000012908992177898265
+  - - 0.00007420786941930992
+    - 0.00016383658492674297
+    - -0.00007309805868623154
+  - - 0.000015698811714182856
+    - -0.0000259584595322848
+    - -6.257503425915614e-6
+  - - -0.00003038330857632144
+    - 0.000022264195409465846
+    - 0.00002905259686855457
+  - - 8.940007327719277e-6
+    - -6.593583665470061e-6
+    - -0.00001090135408247725
+  - - 0.000020318922951144423
+    - -4.888343266285125e-8
+    - -0.000022807550193183616
+  - - -0.0002538455121697865
+    - 0.00022555644770784066
+    - 0.0002449099779223465
   # [harmonics, leave-one-inclination-out error] for each count tried.
   cross_validation:
   - - 0
-    - 1.2823799176147501e-6
+    - 1.2815606480798031e-6
   - - 1
-    - 2.052091317252774e-8
+    - 8.09152291172945e-9
   - - 2
-    - 0.00044904055730108044
+    - 0.0001341306621534283
   # Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.
   band_inclinations_deg:
   - 1.7999999999999998
@@ -91,69 +91,69 @@ tumble:
   # Per band: its own fit minus the series (same nine numbers),
   # interpolated linearly in 1 - cos I between bands so each band gets exactly its fit.
   band_residuals:
-  - - 0.000012820762694068054
-    - 8.397282609358412e-6
-    - 0.000010179675132153815
-    - 0.00001561158483816681
-    - 0.000012505773779572973
-    - -4.109179173472756e-6
-    - -1.7000216504062415e-6
-    - -9.083580602958487e-9
-    - 5.621829464642309e-7
-  - - 0.000010533839777315065
-    - 0.000025720022278730375
-    - 8.076175734269932e-6
-    - -0.000060779159152841576
-    - 1.3486539297684227e-6
-    - 0.00001088662418631887
-    - 1.2040854667737227e-6
-    - 8.497056855803597e-7
-    - -6.303151027906202e-8
-  - - 0.000017339414886684034
-    - -0.000014203254511547069
-    - -1.6869184652716067e-6
-    - -0.000020554784437064777
-    - 9.50498784800231e-6
-    - 8.526254680590201e-6
-    - 1.3304218778288526e-7
-    - -5.130383843787071e-7
-    - -6.246434664637986e-7
-  - - -2.9544276356141205e-6
-    - 3.751612299318333e-6
-    - 5.844683014131774e-6
-    - -4.47481810962876e-6
-    - -6.621661994569066e-7
-    - 4.455629244639605e-6
-    - 6.503844485299058e-7
-    - -3.274526018001803e-7
-    - -6.91926215845449e-7
-  - - -8.569499337823645e-7
-    - -7.8957494899491e-7
-    - -1.6975968371727838e-6
-    - 4.0684303989915955e-6
-    - -6.454775551852969e-7
-    - -1.971200959290098e-6
-    - -2.969129752356626e-7
-    - -2.0239289895235835e-7
-    - 1.655854103179414e-6
-  - - 2.949279775414968e-7
-    - 2.1293171617997244e-7
-    - 4.62376200806306e-7
-    - -1.2071900841875027e-6
-    - 2.0522703691366076e-7
-    - 5.570424497334819e-7
-    - -3.837219115046857e-8
-    - 3.3896625402701086e-7
-    - -1.2578538083631946e-6
-  - - -1.6191367816448612e-7
-    - -1.0966909230636005e-7
-    - -2.3823391957658593e-7
-    - 6.379525279653583e-7
-    - -1.1048529461972515e-7
-    - -2.9010509287503885e-7
-    - 9.558942741170149e-8
-    - -2.7340894774628023e-7
-    - 8.388359026163896e-7
+  - - 0.00004337845650257397
+    - 0.0000313207975215823
+    - 0.000034393203947473284
+    - -0.000012845368293215603
+    - 0.00001130930837537785
+    - -5.775684873777827e-6
+    - -5.734373321683436e-7
+    - 1.735171757528118e-8
+    - 6.441515883207763e-7
+  - - -0.000018944245989973352
+    - 0.00001096490565467242
+    - -5.4920518097480075e-6
+    - -0.000028542652503550512
+    - -5.544870376294734e-6
+    - 6.49196383214778e-6
+    - -5.866577599356451e-7
+    - -4.940737780705049e-7
+    - 9.483589383428256e-10
+  - - 2.140627916421756e-6
+    - 1.031953434607082e-6
+    - 0.000014567074583312994
+    - -2.5520406009413494e-6
+    - 6.513121210015889e-6
+    - 8.459896972090898e-6
+    - 1.6106756168276742e-7
+    - 2.800868015734777e-7
+    - -5.863893412811414e-7
+  - - -8.029570333894763e-6
+    - -2.93819755888205e-6
+    - -4.056005070253731e-7
+    - -4.1337771716450956e-7
+    - -1.3315578743633072e-6
+    - 3.946847362840523e-6
+    - 1.3363948299249314e-6
+    - 2.160436482507608e-7
+    - -7.735419124401021e-7
+  - - 1.971254325361259e-6
+    - 4.5357184915978815e-8
+    - -1.0898568594269085e-6
+    - 1.2077945866937549e-6
+    - -6.74376923780447e-8
+    - -1.6978114331285753e-6
+    - -2.0646584186622515e-7
+    - 7.645027036719752e-8
+    - 1.357600232228999e-6
+  - - -5.168462650618074e-7
+    - 2.4924197304291073e-8
+    - 3.396268179100457e-7
+    - -3.7431510552382043e-7
+    - 3.3931660762673415e-8
+    - 4.773139020663103e-7
+    - -2.7747379752850114e-7
+    - -1.63992922590977e-7
+    - -9.484820330153828e-7
+  - - 2.62744604588469e-7
+    - -1.9191996320405395e-8
+    - -1.8191967340523735e-7
+    - 2.0041800941777086e-7
+    - -1.998684997312721e-8
+    - -2.481483994539105e-7
+    - 2.9314467978203267e-7
+    - 1.362685257895778e-7
+    - 6.114262144975177e-7
 # One entry per tumble inclination found in the fit data, ascending.
 bands:
   # The band's reference inclination, degrees, [0, 180].
@@ -199,15 +199,15 @@ bands:
         residual_rms: 3.898122188017382e-6
     # This band's own correction (L row-major, then m).
     correction:
-    - -0.000012625028810719918
-    - 0.000012543556406613971
-    - 0.000011614904489599667
-    - 0.0002495901568282388
-    - -4.112398909335772e-6
-    - -0.000012769995634909403
-    - -1.0468211003538529e-6
-    - 0.000019680514313148813
-    - -0.000020062844822201303
+    - 0.00001297779049543121
+    - 0.000029592665791498828
+    - 0.000028674450736490094
+    - 0.00022282217707781917
+    - 8.659165575116864e-7
+    - -0.000012993219956241398
+    - 1.4338200588832166e-6
+    - 0.00001957101289279958
+    - -0.000020063403052340354
   # Four tool-face quadrants, [0°, 90°), [90°, 180°), ...
   quadrants:
   - stations: 18
@@ -220,12 +220,12 @@ bands:
     three_point:
       matrix: null
       # Why the cell is absent (missing positions, not significant, singular); null if present.
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
     # Cell fitted with the band's other cells from every station (blended as applied),
     # shrunk by 1 - 1/F.
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -233,10 +233,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -244,10 +244,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -255,16 +255,16 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.65 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.91 < 2 (the cells explain no more than noise)'
   # RMS of |G - G_ref| over the band's stations after each stage, g.
   stage_rms:
     # After EF+PF.
     efpf_g: 0.00003372411597033956
     # After the tumble correction.
-    tumble_g: 0.000017765978304184543
+    tumble_g: 0.000017965798589058768
     # After balance with three-point cells (null if not used).
     three_point_g: null
     # After balance with all-station cells (null if not used).
@@ -273,6 +273,29 @@ bands:
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  # How the band's stage was chosen: its stations held out by tool-face blocks of
+  # 30° in turn, each candidate scored on the blocks it was not fitted to.
+  validation:
+    # Tool-face blocks that held stations.
+    folds: 12
+    # Per candidate: mean held-out angular residual² over its stated variance (sensor
+    # noise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations.
+    scores:
+    - candidate: efpf
+      score: 8.766488611098971
+      stations: 72
+    - candidate: tumble
+      score: 1.0235237380526827
+      stations: 72
+    - candidate: balance:all_stations
+      score: 1.0235237380526827
+      stations: 72
+    # The stage the band uses: efpf, tumble or balance (a later stage only where it
+    # beats the one before).
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.024 against 8.766); the balance cells were not fitted (see the quadrants)'
+    # The chosen stage's own error at this band beyond the stated ones, g (1σ).
+    calibration_sigma_g: 0.0
 - inclination_deg: 3.006
   stations: 72
   tumble:
@@ -304,15 +327,15 @@ bands:
         iterations: 3
         residual_rms: 3.364878937279303e-6
     correction:
-    - -0.000017281205848762582
-    - 0.000029784489617625867
-    - 9.424419069294286e-6
-    - 0.00017156331948808834
-    - -0.000015088004403383225
-    - 2.676436241226178e-6
-    - 1.6996766255898318e-6
-    - 0.000019978525434675503
-    - -0.000015754689961944805
+    - -0.00005154400924712208
+    - 9.404009246009984e-6
+    - -0.000010945004112872806
+    - 0.0002054430695756362
+    - -0.000016096947427364582
+    - -1.3425014251610674e-7
+    - 1.1971655427809967e-6
+    - 0.000018579992931414884
+    - -0.000015755261214728044
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -321,10 +344,10 @@ bands:
     - 75.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -332,10 +355,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -343,10 +366,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -354,18 +377,33 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.36 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.000030279885860617733
-    tumble_g: 0.000014975194998767254
+    tumble_g: 0.000015191705912498126
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 8.308170372333082
+      stations: 72
+    - candidate: tumble
+      score: 0.956272970421293
+      stations: 72
+    - candidate: balance:all_stations
+      score: 0.956272970421293
+      stations: 72
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (0.956 against 8.308); the balance cells were not fitted (see the quadrants)'
+    calibration_sigma_g: 0.0
 - inclination_deg: 4.806
   stations: 72
   tumble:
@@ -397,15 +435,15 @@ bands:
         iterations: 3
         residual_rms: 3.8241084302037155e-6
     correction:
-    - -0.000013836456471572056
-    - -0.00001026678360982069
-    - -4.6813306364548404e-7
-    - 0.00020921267836393476
-    - -6.645762499810741e-6
-    - 9.75934740948813e-7
-    - 3.96035460747231e-7
-    - 0.00001778786446914248
-    - -9.148890395341482e-6
+    - -0.00003357002869054941
+    - -2.882391090954899e-7
+    - 9.50495716940429e-6
+    - 0.00022879206339846062
+    - -4.179526402714869e-6
+    - 2.6965952682065087e-6
+    - 1.6173342862293035e-6
+    - 0.00001863943156375012
+    - -9.149394117389293e-6
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -414,10 +452,10 @@ bands:
     - 75.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -425,10 +463,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -436,10 +474,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -447,18 +485,33 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.64 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.000029587598512344204
-    tumble_g: 0.000017905625609557864
+    tumble_g: 0.00001806292265827799
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 9.213716584562707
+      stations: 72
+    - candidate: tumble
+      score: 1.0378749476101061
+      stations: 72
+    - candidate: balance:all_stations
+      score: 1.0378749476101061
+      stations: 72
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.038 against 9.214); the balance cells were not fitted (see the quadrants)'
+    calibration_sigma_g: 0.0
 - inclination_deg: 10.008
   stations: 72
   tumble:
@@ -490,15 +543,15 @@ bands:
         iterations: 3
         residual_rms: 4.186878478238391e-6
     correction:
-    - -0.000042635160158122076
-    - 7.279586152432632e-6
-    - 6.692927785655756e-6
-    - 0.00021697739084713952
-    - -0.000015888219302653813
-    - -1.2787355742799226e-6
-    - 2.6088723739785634e-7
-    - 0.00001564872324847473
-    - 0.000010120078751279133
+    - -0.00005155201717284993
+    - -3.6246548900833017e-6
+    - -4.381068196989812e-6
+    - 0.0002224346609193296
+    - -0.000012283673224183282
+    - 5.378763458900847e-7
+    - 1.8886505302784148e-6
+    - 0.000016523201357604917
+    - 0.000010067060702724669
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -507,10 +560,10 @@ bands:
     - 75.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -518,10 +571,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -529,10 +582,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -540,18 +593,33 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.23 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.00003768038897219664
-    tumble_g: 0.000018308671965137652
+    tumble_g: 0.000018556242815628257
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 11.545576326185271
+      stations: 72
+    - candidate: tumble
+      score: 1.007689170950918
+      stations: 72
+    - candidate: balance:all_stations
+      score: 1.007689170950918
+      stations: 72
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.008 against 11.546); the balance cells were not fitted (see the quadrants)'
+    calibration_sigma_g: 2.4798987313482575e-6
 - inclination_deg: 30.005999999999993
   stations: 72
   tumble:
@@ -583,15 +651,15 @@ bands:
         iterations: 3
         residual_rms: 9.768404486811692e-6
     correction:
-    - -0.000055608038155186
-    - 6.945649757797058e-7
-    - -2.1759300221955884e-6
-    - 0.0001827147162136722
-    - -0.000011093670222908392
-    - -2.2079191314924634e-6
-    - -2.839432454639955e-6
-    - 8.071492588213106e-6
-    - 0.00006543288430374126
+    - -0.00005444789461228643
+    - 8.659330764194011e-7
+    - -1.6166998886475011e-6
+    - 0.00018073807097703849
+    - -9.977271259827976e-6
+    - 1.7280060874125325e-6
+    - -2.427989854684969e-6
+    - 8.947198036702233e-6
+    - 0.00006531508975359779
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -600,10 +668,10 @@ bands:
     - 75.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -611,10 +679,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -622,10 +690,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -633,18 +701,33 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 0.85 < 2 (the cells explain no more than noise)'
+      reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.00009675519078052283
-    tumble_g: 0.000019627293788784567
+    tumble_g: 0.000019800615303499016
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 18.968154290749858
+      stations: 72
+    - candidate: tumble
+      score: 0.9700832569480772
+      stations: 72
+    - candidate: balance:all_stations
+      score: 0.9700832569480772
+      stations: 72
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (0.970 against 18.968); the balance cells were not fitted (see the quadrants)'
+    calibration_sigma_g: 1.6145686181486073e-6
 - inclination_deg: 59.994
   stations: 72
   tumble:
@@ -676,15 +759,15 @@ bands:
         iterations: 3
         residual_rms: 0.000014952041933908447
     correction:
-    - -0.00002334277832671816
-    - -2.308895349541613e-6
-    - -1.4522480821563716e-6
-    - 0.0000908851819250156
-    - -5.442769273916537e-7
-    - 3.1770153533378543e-6
-    - -4.347651290755045e-6
-    - 2.187344058891603e-6
-    - 0.00006971123083313156
+    - -0.000024417975527115383
+    - 1.275314201407393e-7
+    - 2.1842785252036194e-6
+    - 0.00009246575662554275
+    - -2.6676697511803976e-6
+    - 6.386887714317213e-6
+    - -4.075134982104798e-6
+    - 3.797603225687822e-7
+    - 0.00007009012264142325
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -693,10 +776,10 @@ bands:
     - 75.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
   - stations: 18
     balance_positions_deg:
     - 105.0
@@ -704,10 +787,10 @@ bands:
     - 165.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
   - stations: 18
     balance_positions_deg:
     - 195.0
@@ -715,10 +798,10 @@ bands:
     - 255.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
   - stations: 18
     balance_positions_deg:
     - 285.0
@@ -726,18 +809,33 @@ bands:
     - 345.0
     three_point:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
     all_stations:
       matrix: null
-      reason: 'not significant: F = 1.94 < 2 (the cells explain no more than noise)'
+      reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
   stage_rms:
     efpf_g: 0.00009403550571437008
-    tumble_g: 0.00002414452874338538
+    tumble_g: 0.0000243854378013741
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 12.899041287771874
+      stations: 72
+    - candidate: tumble
+      score: 1.1665687762254697
+      stations: 72
+    - candidate: balance:all_stations
+      score: 1.508053219715277
+      stations: 72
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.167 against 12.899); the balance cells do not beat the stage before (1.508)'
+    calibration_sigma_g: 6.708377775092253e-6
 - inclination_deg: 90.0
   stations: 36
   tumble:
@@ -769,15 +867,15 @@ bands:
         iterations: 3
         residual_rms: 0.000015976008638503908
     correction:
-    - 0.00006313785058753574
-    - -6.79606730653669e-6
-    - -2.5984524035173576e-6
-    - 3.6143400494736966e-7
-    - 9.523284958613358e-6
-    - -1.8280434306666366e-6
-    - -3.84226888680725e-6
-    - 2.6999458210188527e-6
-    - -7.68311519612135e-6
+    - 0.00006218886416636878
+    - -3.967940509077644e-6
+    - 1.7859468564703758e-7
+    - 1.3102287424961585e-6
+    - 9.421321438294115e-6
+    - -1.578860107220781e-6
+    - -1.66820207497594e-6
+    - -2.352358716249615e-6
+    - -8.324108032942506e-6
   quadrants:
   - stations: 9
     balance_positions_deg: []
@@ -813,12 +911,27 @@ bands:
       reason: stations do not determine the cells (singular)
   stage_rms:
     efpf_g: 0.000053378258597251796
-    tumble_g: 0.0000259935128764346
+    tumble_g: 0.00002676024225056447
     three_point_g: null
     all_stations_g: null
   notes:
   - balance (three_point) left out for this band
   - balance (all_stations) left out for this band
+  validation:
+    folds: 12
+    scores:
+    - candidate: efpf
+      score: 2.0987268337171168
+      stations: 36
+    - candidate: tumble
+      score: 1.259568674279422
+      stations: 36
+    - candidate: balance:all_stations
+      score: 1.259568674279422
+      stations: 36
+    chosen: tumble
+    reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.260 against 2.099); the balance cells were not fitted (see the quadrants)'
+    calibration_sigma_g: 9.1069731713597e-6
 # Fit statistics.
 statistics:
   # Input rows.
@@ -905,3 +1018,8 @@ statistics:
     - 0.9998580683041818
     rms_g: 0.0000159613334519796
   notes: []
+# The stand's positioning accuracy the references were weighted by, 1σ degrees:
+# inclination, tool face (format 4).
+stand_accuracy_deg:
+- 0.001
+- 0.001

@@ -209,8 +209,18 @@ fn bad_calibration_files_name_the_key() {
         .to_string();
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
-            good.replace("format_version: 3", "format_version: 7"),
+            good.replace("format_version: 4", "format_version: 7"),
             vec!["format_version", "version 7"],
+        ),
+        (
+            {
+                // A stand accuracy no stand has, with the id recomputed.
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
+                f.stand_accuracy_deg = Some([2.0, 0.001]);
+                calfile::to_yaml(&f.with_id())
+            },
+            vec!["stand_accuracy_deg", "0..1 degrees"],
         ),
         (
             good.replacen("noise_sigma_g:", "noise_sigma:", 1),

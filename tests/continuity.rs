@@ -162,3 +162,16 @@ fn the_id_hashes_the_content_not_the_text() {
     let back = calfile::from_yaml("json.yaml", &json).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(back.id(), cal.id());
 }
+
+#[test]
+fn a_format_3_file_still_loads_with_the_default_stand_accuracy() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/format3_calibration.yaml"
+    );
+    let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cal.record.format_version, 3);
+    assert_eq!(cal.id(), "ad977d1005f1ebf7");
+    assert!(cal.record.bands.iter().all(|b| b.validation.is_none()));
+    assert_eq!(cal.stand_accuracy().degrees(), [0.001, 0.001]);
+}

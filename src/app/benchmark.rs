@@ -1,32 +1,64 @@
-//! `tiltcal benchmark`: accuracy over many seeds, pooled, against the noise
-//! floor, with the stated bounds checked.
+//! `tiltcal benchmark`: accuracy over many seeds of one error-model family,
+//! against the noise floor and the family's exact-form reference, with the
+//! stated bounds checked on every seed on its own.
 
 use super::AppError;
-use super::offline::evaluation;
+use super::offline::{evaluation, score_exact};
 use crate::core::fit::{self, FitOptions};
-use crate::eval::bounds::{self, FULL};
+use crate::core::stations::StandAccuracy;
+use crate::eval::bounds::{self, Bounds, FULL};
 use crate::eval::evaluate::Evaluation;
 use crate::io::plan::Plan;
-use crate::sim::{ErrorModel, Turntable, experiment};
+use crate::sim::exact;
+use crate::sim::{ErrorModel, Family, Turntable, experiment};
+
+/// What one benchmark runs.
+#[derive(Debug, Clone)]
+pub struct BenchmarkSettings {
+    pub seeds: u64,
+    pub turntable: Turntable,
+    pub family: Family,
+    /// Per-sample noise, µg (1σ); the family's default where `None`.
+    pub noise_ug: Option<f64>,
+}
 
 /// Fits and evaluates `seeds` simulated runs of `plan`; prints the pooled
-/// tables and the checks. `Ok(true)` when every bound is met.
-pub fn run(plan: &Plan, seeds: u64, turntable: Turntable) -> Result<bool, AppError> {
-    let ideal = turntable == Turntable::Ideal;
+/// tables and the worst seed's checks. `Ok(true)` when every seed meets
+/// every bound.
+pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> {
+    let ideal = settings.turntable == Turntable::Ideal;
+    let correlated = settings.family == Family::C && !ideal;
+    let bounds = Bounds::stated(ideal, correlated);
+    let model = ErrorModel::family(settings.family, settings.noise_ug);
+    let stand = match settings.turntable {
+        Turntable::Ideal => StandAccuracy::EXACT,
+        Turntable::Real {
+            positioning_sigma_deg,
+            ..
+        } => StandAccuracy::from_degrees([positioning_sigma_deg; 2]),
+    };
     let mut total = Evaluation::default();
+    let mut per_seed = Vec::new();
     let start = std::time::Instant::now();
+    let seeds = settings.seeds;
     for seed in 0..seeds {
-        let run = experiment::simulate_run(plan, &ErrorModel::default(), turntable, seed);
+        let run = experiment::simulate_run(plan, &model, settings.turntable, seed);
         let rows = experiment::fit_rows(&run.fit);
-        let cal = fit::fit(&rows, &FitOptions::default()).map_err(|source| AppError::Fit {
+        let options = FitOptions {
+            stand_accuracy: stand,
+            ..FitOptions::default()
+        };
+        let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
             input: format!("seed {seed}"),
             source,
         })?;
-        total.merge(&evaluation(
-            &cal,
-            &experiment::test_rows(&run.test),
-            Some(&rows),
-        ));
+        let test = experiment::test_rows(&run.test);
+        let mut ev = evaluation(&cal, &test, Some(&rows));
+        if let Some(reference) = exact::fit(settings.family, &rows, stand, correlated) {
+            score_exact(&reference, &test, &mut ev);
+        }
+        per_seed.push(bounds::check(&ev, bounds));
+        total.merge(&ev);
         eprint!(
             "\rtiltcal benchmark: seed {}/{seeds}, {:.0} s",
             seed + 1,
@@ -35,14 +67,34 @@ pub fn run(plan: &Plan, seeds: u64, turntable: Turntable) -> Result<bool, AppErr
     }
     eprintln!();
     print!("{}", crate::eval::report::text(&total));
+    let failing: Vec<u64> = per_seed
+        .iter()
+        .zip(0..)
+        .filter(|(lines, _)| !lines.iter().all(|l| l.within()))
+        .map(|(_, seed)| seed)
+        .collect();
     println!(
-        "checks ({seeds} seeds, {} turntable, full pipeline = {}):",
+        "checks, worst seed at each inclination ({seeds} seeds, family {}, {} turntable, \
+         noise {} µg, full pipeline = {}; bounds: floor {}, exact {}, stage step {}):",
+        settings.family.name(),
         if ideal { "ideal" } else { "real" },
-        FULL.name()
+        model.noise_mg * 1e3,
+        FULL.name(),
+        bounds.floor.map_or("-".into(), |b| b.to_string()),
+        bounds.exact.map_or("-".into(), |b| b.to_string()),
+        bounds.step,
     );
-    let lines = bounds::check(&total, bounds::stated_bound(ideal));
-    for line in &lines {
+    let worst = bounds::worst(&per_seed);
+    for line in &worst {
         println!("{}", line.render());
     }
-    Ok(lines.iter().all(|l| l.within()))
+    println!(
+        "seeds missing a bound: {}",
+        if failing.is_empty() {
+            "none".to_string()
+        } else {
+            format!("{} of {seeds} ({failing:?})", failing.len())
+        }
+    );
+    Ok(failing.is_empty())
 }

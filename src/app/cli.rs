@@ -87,6 +87,11 @@ enum Command {
         /// applied as the efpf stage.
         #[arg(long)]
         reference_free: bool,
+        /// The stand's positioning accuracy, 1σ degrees, inclination and tool face
+        /// ("I,T", each 0 to 1): every station is weighted by its sensor noise plus
+        /// this carried into gravity. Default 0.001,0.001.
+        #[arg(long, value_name = "I,T", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
+        stand_accuracy_deg: Option<[f64; 2]>,
         /// The recording's unit, written into the calibration (reference-free;
         /// default: m/s^2 for a bag, whose Imu messages are SI, counts for a CSV).
         #[arg(long, requires = "reference_free")]
@@ -164,6 +169,8 @@ enum Command {
     Simulate {
         #[command(flatten)]
         run: SimulatedRun,
+        #[command(flatten)]
+        family: FamilyArgs,
         #[arg(long)]
         output_dir: PathBuf,
         /// Also the same data as rosbag2 bags (MCAP): DIR/fit_bag (imu/data_raw and
@@ -225,10 +232,72 @@ enum Command {
         plan: PathBuf,
         #[arg(long, value_enum, default_value = "real")]
         turntable: TurntableArg,
-        /// Exit with status 1 when a stated bound is missed.
+        #[command(flatten)]
+        family: FamilyArgs,
+        /// Exit with status 1 when a seed misses a stated bound: full pipeline
+        /// within 1.1x the floor (ideal stand) or 1.15x (real), within 1.05x the
+        /// exact-form reference (real; family c is judged by this alone), no stage
+        /// more than 2% worse than the one before, nor than the linear fit.
         #[arg(long)]
         check: bool,
     },
+}
+
+/// Which simulated error model, and how noisy.
+#[derive(clap::Args)]
+struct FamilyArgs {
+    /// Error-model family: a (eq. 3 with load drift), b (IEEE 1293 pendulous
+    /// model), c (a with 2T/3T tool-face terms and a stand with correlated errors).
+    #[arg(long, value_enum, default_value = "a")]
+    family: FamilyArg,
+    /// Sensor noise per sample, µg 1σ (5 to 20); default 10.
+    #[arg(long, value_parser = parse_noise_ug)]
+    noise_ug: Option<f64>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FamilyArg {
+    A,
+    B,
+    C,
+}
+
+impl FamilyArgs {
+    fn family(&self) -> crate::sim::Family {
+        match self.family {
+            FamilyArg::A => crate::sim::Family::A,
+            FamilyArg::B => crate::sim::Family::B,
+            FamilyArg::C => crate::sim::Family::C,
+        }
+    }
+}
+
+fn parse_stand_accuracy(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [i, t] = parts[..] else {
+        return Err(format!("`{s}` is not two numbers I,T (degrees)"));
+    };
+    let number = |v: &str| -> Result<f64, String> {
+        let x: f64 = v.parse().map_err(|e| format!("`{v}`: {e}"))?;
+        let max = crate::core::stations::StandAccuracy::MAX_DEG;
+        if x.is_finite() && (0.0..=max).contains(&x) {
+            Ok(x)
+        } else {
+            Err(format!(
+                "{v} degrees is outside 0..{max} (negative, non-finite or implausible)"
+            ))
+        }
+    };
+    Ok([number(i)?, number(t)?])
+}
+
+fn parse_noise_ug(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if (5.0..=20.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} µg is outside 5..20"))
+    }
 }
 
 /// The topics of a bag input (a rosbag2 directory or an .mcap file).
@@ -297,6 +366,23 @@ struct Scored {
     /// The fit set, to fit the linear baseline for comparison.
     #[arg(long)]
     fit: Option<PathBuf>,
+    /// With --fit: also fit this simulator family's exact model form to the fit
+    /// set (the achievable reference, column "exact"), weighted by the stand
+    /// accuracy the calibration states.
+    #[arg(long, value_enum, requires = "fit")]
+    family: Option<FamilyArg>,
+}
+
+impl Scored {
+    fn family(&self) -> Option<crate::sim::Family> {
+        self.family.map(|f| {
+            FamilyArgs {
+                family: f,
+                noise_ug: None,
+            }
+            .family()
+        })
+    }
 }
 
 #[derive(clap::Args)]
@@ -365,6 +451,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
         tool_serial,
         sign,
         reference_free,
+        stand_accuracy_deg,
         input_unit,
         gravity_mps2,
         detector,
@@ -379,6 +466,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
             &output,
             tool_serial,
             sign.as_deref(),
+            stand_accuracy_deg.map(crate::core::stations::StandAccuracy::from_degrees),
             &topics.topics(),
         )
         .map(|_| ());
@@ -399,6 +487,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
 fn run_simulate(simulate: Command) -> Result<(), AppError> {
     let Command::Simulate {
         run: r,
+        family,
         output_dir,
         bag,
         stream_seconds,
@@ -410,13 +499,21 @@ fn run_simulate(simulate: Command) -> Result<(), AppError> {
     if bag {
         offline::bags_absent(&output_dir, (stream_seconds, stream_rate_hz))?;
     }
-    offline::simulate(&r.plan, r.seed, r.turntable.turntable(), &output_dir)?;
+    let model = crate::sim::ErrorModel::family(family.family(), family.noise_ug);
+    offline::simulate(
+        &r.plan,
+        r.seed,
+        r.turntable.turntable(),
+        &model,
+        &output_dir,
+    )?;
     if bag {
         let stream = (stream_seconds, stream_rate_hz);
         offline::simulate_bags(
             &r.plan,
             r.seed,
             r.turntable.turntable(),
+            &model,
             &output_dir,
             stream,
         )?;
@@ -488,10 +585,16 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             offline::correct(&files, stage.map(StageArg::stage), variant)
         }
         simulate @ Command::Simulate { .. } => run_simulate(simulate),
-        Command::Evaluate(s) => offline::evaluate(&s.calibration, &s.input, s.fit.as_deref()),
-        Command::Report { scored: s, output } => {
-            offline::report(&s.calibration, &s.input, s.fit.as_deref(), &output)
+        Command::Evaluate(s) => {
+            offline::evaluate(&s.calibration, &s.input, s.fit.as_deref(), s.family())
         }
+        Command::Report { scored: s, output } => offline::report(
+            &s.calibration,
+            &s.input,
+            s.fit.as_deref(),
+            s.family(),
+            &output,
+        ),
         Command::Demo {
             output_dir,
             run: r,
@@ -510,10 +613,17 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             seeds,
             plan,
             turntable,
+            family,
             check,
         } => {
             let plan = offline::load_plan(&plan)?;
-            let ok = super::benchmark::run(&plan, seeds, turntable.turntable())?;
+            let settings = super::benchmark::BenchmarkSettings {
+                seeds,
+                turntable: turntable.turntable(),
+                family: family.family(),
+                noise_ug: family.noise_ug,
+            };
+            let ok = super::benchmark::run(&plan, &settings)?;
             if check && !ok {
                 return Err(AppError::Check("a bound was missed (see above)".into()));
             }

@@ -6,12 +6,12 @@ use crate::core::attitude::STANDARD_GRAVITY;
 use crate::core::balance::BalanceVariant;
 use crate::core::calibration::{Calibration, Stage};
 use crate::core::fit::{self, FitOptions};
-use crate::core::stations::{FitRow, TestRow};
+use crate::core::stations::{FitRow, StandAccuracy, TestRow};
 use crate::eval::baseline::LinearBaseline;
 use crate::eval::evaluate::{self, Evaluation};
 use crate::io::plan::Plan;
 use crate::io::{calfile, csvio, journal};
-use crate::sim::{ErrorModel, Turntable, experiment};
+use crate::sim::{ErrorModel, Family, Turntable, experiment};
 use std::io::Write;
 use std::path::Path;
 
@@ -139,6 +139,7 @@ pub fn fit(
     output: &Path,
     tool_serial: Option<String>,
     sign: Option<&Path>,
+    stand_accuracy: Option<StandAccuracy>,
     topics: &super::bags::BagTopics,
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
@@ -153,9 +154,11 @@ pub fn fit(
         rows.len(),
         display(input)
     );
+    let defaults = FitOptions::default();
     let options = FitOptions {
         created: now(),
         tool_serial,
+        stand_accuracy: stand_accuracy.unwrap_or(defaults.stand_accuracy),
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
         input: display(input),
@@ -348,15 +351,53 @@ pub fn evaluation(cal: &Calibration, test: &[TestRow], fit_rows: Option<&[FitRow
     evaluate::evaluate(cal, baseline.as_ref(), test)
 }
 
+/// Scores a fitted exact form on the test rows as `Method::Exact`.
+pub fn score_exact(fit: &crate::sim::exact::ExactFit, rows: &[TestRow], ev: &mut Evaluation) {
+    for row in rows {
+        let g = fit.sensor.invert(&row.accel_g);
+        ev.add(
+            row.reference.inclination.to_degrees(),
+            evaluate::Method::Exact,
+            crate::core::attitude::Attitude::from_gravity(&g),
+            row.truth,
+        );
+    }
+}
+
+/// `evaluation` with the exact-form reference of `family` fitted to the fit
+/// rows, weighted by the stand accuracy the calibration states.
+fn evaluation_with_reference(
+    cal: &Calibration,
+    test: &[TestRow],
+    fit_rows: Option<&[FitRow]>,
+    family: Option<Family>,
+) -> Evaluation {
+    let mut ev = evaluation(cal, test, fit_rows);
+    if let (Some(rows), Some(family)) = (fit_rows, family) {
+        let stand = cal.stand_accuracy();
+        let shared = family == Family::C && stand != StandAccuracy::EXACT;
+        match crate::sim::exact::fit(family, rows, stand, shared) {
+            Some(reference) => score_exact(&reference, test, &mut ev),
+            None => eprintln!(
+                "tiltcal: the exact-form reference could not be fitted (too few stations)"
+            ),
+        }
+    }
+    ev
+}
+
 /// `tiltcal evaluate`: the tables on stdout.
-pub fn evaluate(calibration: &Path, input: &Path, fit: Option<&Path>) -> Result<(), AppError> {
+pub fn evaluate(
+    calibration: &Path,
+    input: &Path,
+    fit: Option<&Path>,
+    family: Option<Family>,
+) -> Result<(), AppError> {
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
     let fit_rows = fit.map(read_fit).transpose()?;
-    print!(
-        "{}",
-        crate::eval::report::text(&evaluation(&cal, &test, fit_rows.as_deref()))
-    );
+    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
+    print!("{}", crate::eval::report::text(&ev));
     Ok(())
 }
 
@@ -365,6 +406,7 @@ pub fn report(
     calibration: &Path,
     input: &Path,
     fit: Option<&Path>,
+    family: Option<Family>,
     output: &Path,
 ) -> Result<(), AppError> {
     let inputs: Vec<&Path> = [Some(calibration), Some(input), fit]
@@ -375,7 +417,7 @@ pub fn report(
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
     let fit_rows = fit.map(read_fit).transpose()?;
-    let ev = evaluation(&cal, &test, fit_rows.as_deref());
+    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
     let html = crate::eval::report::html(&cal, &ev, &test, &display(input));
     write_atomic(output, |w| w.write_all(html.as_bytes()))?;
     eprintln!("tiltcal: report written to {}", display(output));
@@ -413,11 +455,12 @@ pub fn simulate_bags(
     plan: &Path,
     seed: u64,
     turntable: Turntable,
+    model: &ErrorModel,
     dir: &Path,
     (stream_seconds, stream_rate_hz): (f64, f64),
 ) -> Result<(), AppError> {
     let plan_data = load_plan(plan)?;
-    let run = experiment::simulate_run(&plan_data, &ErrorModel::default(), turntable, seed);
+    let run = experiment::simulate_run(&plan_data, model, turntable, seed);
     let accel = |a: nalgebra::Vector3<f64>| [mps2(a.x), mps2(a.y), mps2(a.z)];
     let fit_rows: Vec<_> = run
         .fit
@@ -453,13 +496,19 @@ pub fn simulate_bags(
 }
 
 /// `tiltcal simulate`: DIR/fit.csv, DIR/test.csv and DIR/truth.yaml.
-pub fn simulate(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<(), AppError> {
+pub fn simulate(
+    plan: &Path,
+    seed: u64,
+    turntable: Turntable,
+    model: &ErrorModel,
+    dir: &Path,
+) -> Result<(), AppError> {
     let plan_data = load_plan(plan)?;
     std::fs::create_dir_all(dir).map_err(|source| AppError::Create {
         path: dir.to_path_buf(),
         source,
     })?;
-    let run = experiment::simulate_run(&plan_data, &ErrorModel::default(), turntable, seed);
+    let run = experiment::simulate_run(&plan_data, model, turntable, seed);
     write_atomic(&dir.join("fit.csv"), |w| {
         csvio::write_rows(
             w,
@@ -509,7 +558,7 @@ pub fn simulate(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Res
 /// `tiltcal demo --offline`: simulate, fit, evaluate, report, on files.
 pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<(), AppError> {
     eprintln!("tiltcal demo: 1/4 simulating the plan (seed {seed})");
-    simulate(plan, seed, turntable, dir)?;
+    simulate(plan, seed, turntable, &ErrorModel::default(), dir)?;
     let (fit_csv, test_csv) = (dir.join("fit.csv"), dir.join("test.csv"));
     eprintln!("tiltcal demo: 2/4 fitting");
     let cal = fit(
@@ -517,6 +566,13 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
         &dir.join("calibration.yaml"),
         None,
         None,
+        Some(match turntable {
+            Turntable::Ideal => StandAccuracy::EXACT,
+            Turntable::Real {
+                positioning_sigma_deg,
+                ..
+            } => StandAccuracy::from_degrees([positioning_sigma_deg; 2]),
+        }),
         &super::bags::BagTopics::default(),
     )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");

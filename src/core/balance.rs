@@ -122,6 +122,9 @@ pub struct Residual {
     pub gravity: Vector3<f64>,
     /// Tumble-corrected minus reference.
     pub residual: Vector3<f64>,
+    /// `Wᵀ W` is the inverse of the residual's covariance (sensor noise of
+    /// the mean plus the stand's accuracy); the identity weighs all alike.
+    pub whiten: Matrix3<f64>,
 }
 
 /// Why a band or a quadrant has no balance cell.
@@ -145,6 +148,8 @@ pub enum CellError {
     TooFewStations { stations: usize, dof: usize },
     #[error("not significant: F = {f:.2} < {threshold} (the cells explain no more than noise)")]
     NotSignificant { f: f64, threshold: f64 },
+    #[error("not validated: on held-out tool-face blocks the cells do not beat the stage before")]
+    NotValidated,
 }
 
 /// Paper eq. 11 for one quadrant: finds its three balance points.
@@ -197,15 +202,20 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
     let mut b = DVector::<f64>::zeros(rows);
     for (j, r) in residuals.iter().enumerate() {
         let w = quadrant_weights(r.toolface_deg);
+        // Row `row` of the station's equations, whitened: Σ_k W[row,k] (dS G)_k.
         for (q, &wq) in w.iter().enumerate().filter(|(_, w)| **w > 0.0) {
             for row in 0..3 {
-                for col in 0..3 {
-                    a[(3 * j + row, 9 * q + 3 * row + col)] = wq * r.gravity[col];
+                for k in 0..3 {
+                    for col in 0..3 {
+                        a[(3 * j + row, 9 * q + 3 * k + col)] +=
+                            r.whiten[(row, k)] * wq * r.gravity[col];
+                    }
                 }
             }
         }
+        let wb = r.whiten * r.residual;
         for row in 0..3 {
-            b[3 * j + row] = r.residual[row];
+            b[3 * j + row] = wb[row];
         }
     }
     let svd = crate::core::efpf::svd(a).ok_or(CellError::Undetermined)?;
@@ -338,6 +348,7 @@ mod tests {
                     toolface_deg: t,
                     gravity: g,
                     residual: ds * g,
+                    whiten: Matrix3::identity(),
                 }
             })
             .collect();

@@ -11,6 +11,7 @@ use crate::core::efpf::Global;
 use crate::core::record::{CalibrationRecord, TumbleRecord};
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
+use crate::core::stations::StandAccuracy;
 use crate::core::tumble::Correction;
 use nalgebra::{Matrix3, Vector3};
 
@@ -211,6 +212,16 @@ impl Calibration {
     }
 
     /// Fitted without a stand: misalignment to the tool axes is not in it.
+    /// The stand accuracy the references were weighted by: the file's, or
+    /// the default for files written before format 4.
+    pub fn stand_accuracy(&self) -> StandAccuracy {
+        StandAccuracy::from_degrees(
+            self.record
+                .stand_accuracy_deg
+                .unwrap_or(StandAccuracy::DEFAULT_DEG),
+        )
+    }
+
     pub fn is_reference_free(&self) -> bool {
         self.record.input.as_ref().is_some_and(|i| i.reference_free)
     }
@@ -386,6 +397,56 @@ pub mod limits {
     /// Local gravity on Earth's surface is 9.76 to 9.84 m/s².
     pub const GRAVITY_MPS2: (f64, f64) = (9.7, 9.9);
     pub const MAX_UNIT_CHARS: usize = 32;
+}
+
+fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
+    let newer =
+        record.stand_accuracy_deg.is_some() || record.bands.iter().any(|b| b.validation.is_some());
+    if newer && record.format_version < crate::core::record::VALIDATION_FORMAT_VERSION {
+        return Err(invalid(
+            "stand_accuracy_deg",
+            format!(
+                "and bands[].validation appear only from format_version {}, the file says {}",
+                crate::core::record::VALIDATION_FORMAT_VERSION,
+                record.format_version
+            ),
+        ));
+    }
+    if let Some(a) = &record.stand_accuracy_deg {
+        finite("stand_accuracy_deg", a)?;
+        if a.iter().any(|v| *v < 0.0 || *v > StandAccuracy::MAX_DEG) {
+            return Err(invalid(
+                "stand_accuracy_deg",
+                format!("{a:?} must lie in 0..{} degrees", StandAccuracy::MAX_DEG),
+            ));
+        }
+    }
+    for (b, band) in record.bands.iter().enumerate() {
+        let Some(v) = &band.validation else { continue };
+        let key = |k: &str| format!("bands[{b}].validation.{k}");
+        if !["efpf", "tumble", "balance"].contains(&v.chosen.as_str()) {
+            return Err(invalid(
+                &key("chosen"),
+                format!("`{}` is no stage", v.chosen),
+            ));
+        }
+        let sigma = v.calibration_sigma_g;
+        if !sigma.is_finite() || !(0.0..=limits::NOISE_G.1).contains(&sigma) {
+            return Err(invalid(
+                &key("calibration_sigma_g"),
+                format!("{sigma} g must lie in 0..{} g", limits::NOISE_G.1),
+            ));
+        }
+        for s in &v.scores {
+            if !s.score.is_finite() || s.score < 0.0 {
+                return Err(invalid(
+                    &key("scores"),
+                    format!("score {} of {}", s.score, s.candidate),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn input_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
@@ -731,6 +792,7 @@ impl Calibration {
     pub fn from_record(record: CalibrationRecord) -> Result<Self, InvalidRecord> {
         all_finite(&record)?;
         input_of(&record)?;
+        validation_of(&record)?;
         band_reports(&record)?;
         let global = global_of(&record)?;
         let tumble = record.tumble.as_ref().map(tumble_of).transpose()?;

@@ -12,8 +12,9 @@ use crate::core::record::{
     self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
     QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
+use crate::core::record::{HeldOutScore, ValidationRecord};
 use crate::core::series;
-use crate::core::stations::{self, FitRow, Station, Tumble};
+use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
@@ -40,11 +41,34 @@ pub enum FitError {
 }
 
 /// What the caller supplies that the math cannot know.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct FitOptions {
     /// Creation time, RFC 3339.
     pub created: String,
     pub tool_serial: Option<String>,
+    /// How well the stand's references are known.
+    pub stand_accuracy: StandAccuracy,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            created: String::new(),
+            tool_serial: None,
+            stand_accuracy: StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG),
+        }
+    }
+}
+
+/// Tool-face blocks a band's stations are held out by, in turn: 30° each,
+/// so that a held-out station's neighbours are held out with it. (60°
+/// blocks took two thirds of a quadrant away from its balance cell, which
+/// then failed on what it had to extrapolate to, however real the term.)
+pub const FOLDS: usize = 12;
+
+fn fold_of(toolface: f64) -> usize {
+    let block = std::f64::consts::TAU / FOLDS as f64;
+    (toolface.rem_euclid(std::f64::consts::TAU) / block) as usize % FOLDS
 }
 
 fn rows_of(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -72,10 +96,35 @@ pub struct GlobalStage {
     /// Each station's mean after EF+PF, and its reference gravity.
     pub corrected: Vec<Vector3<f64>>,
     pub references: Vec<Vector3<f64>>,
+    pub stand: StandAccuracy,
+    /// Per station `W` with `Wᵀ W` the inverse of its covariance
+    /// (`StandAccuracy::covariance`), and the variances of its residual
+    /// along the inclination and the tool-face directions.
+    pub whiten: Vec<Matrix3<f64>>,
+    pub tangential_variances: Vec<(f64, f64)>,
     pub notes: Vec<String>,
 }
 
-pub fn global_stage(rows: &[FitRow]) -> Result<GlobalStage, FitError> {
+impl GlobalStage {
+    /// One station's residual `predicted - G_ref` along the inclination and
+    /// tool-face directions, each over its stated variance, averaged; and
+    /// the mean of their squares less that variance (g²).
+    fn held_out(&self, i: usize, predicted: &Vector3<f64>) -> (f64, f64) {
+        let a = self.stations[i].reference;
+        let (si, ci) = a.inclination.sin_cos();
+        let (st, ct) = a.toolface.sin_cos();
+        let r = predicted - self.references[i];
+        let along_i = Vector3::new(ci * ct, ci * st, si).dot(&r);
+        let along_t = Vector3::new(-st, ct, 0.0).dot(&r);
+        let (vi, vt) = self.tangential_variances[i];
+        (
+            (along_i * along_i / vi + along_t * along_t / vt) / 2.0,
+            (along_i * along_i - vi + along_t * along_t - vt) / 2.0,
+        )
+    }
+}
+
+pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage, FitError> {
     let mut notes = Vec::new();
     let stations = stations::group_stations(rows);
     let sets = stations::rotation_sets(&stations);
@@ -90,6 +139,27 @@ pub fn global_stage(rows: &[FitRow]) -> Result<GlobalStage, FitError> {
     };
     let corrected = stations.iter().map(|s| global.apply(&s.mean_g)).collect();
     let references = stations.iter().map(|s| s.reference.gravity()).collect();
+    let whiten = stations
+        .iter()
+        .map(|s| {
+            stand
+                .covariance(&s.reference, s.count, noise)
+                .cholesky()
+                .and_then(|c| c.l().try_inverse())
+                .unwrap_or_else(|| Matrix3::identity() / noise)
+        })
+        .collect();
+    let tangential_variances = stations
+        .iter()
+        .map(|s| {
+            let mean = noise * noise / s.count as f64;
+            let si = s.reference.inclination.sin();
+            (
+                mean + stand.inclination.powi(2),
+                mean + (stand.toolface * si).powi(2),
+            )
+        })
+        .collect();
     Ok(GlobalStage {
         stations,
         global,
@@ -98,6 +168,9 @@ pub fn global_stage(rows: &[FitRow]) -> Result<GlobalStage, FitError> {
         noise,
         corrected,
         references,
+        stand,
+        whiten,
+        tangential_variances,
         notes,
     })
 }
@@ -109,7 +182,93 @@ pub struct BandFit {
     pub quadrants: [usize; 4],
     /// Absent where the band cannot support the stage; see `notes`.
     pub fit: Option<TumbleFit>,
+    /// The held-out comparison with EF+PF; the tumble is used only where
+    /// it validated better.
+    pub validation: Option<TumbleValidation>,
     pub notes: Vec<String>,
+}
+
+impl BandFit {
+    /// The correction the live path uses at this band: the band's own where
+    /// it validated, none (EF+PF) where it did not.
+    fn used_correction(&self) -> Option<Correction> {
+        let fit = self.fit.as_ref()?;
+        Some(match &self.validation {
+            Some(v) if !v.kept => Correction::NONE,
+            _ => fit.correction,
+        })
+    }
+}
+
+/// EF+PF against the tumble on held-out tool-face blocks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TumbleValidation {
+    pub folds: usize,
+    /// (score, excess g²) summed over held-out stations, and their count.
+    pub efpf: (f64, f64),
+    pub tumble: (f64, f64),
+    pub stations: usize,
+    pub kept: bool,
+}
+
+/// The band's stations other than fold `k`, and fold `k`'s.
+fn split(g: &GlobalStage, t: &Tumble, k: usize) -> (Vec<usize>, Vec<usize>) {
+    t.stations
+        .iter()
+        .partition(|&&i| fold_of(g.stations[i].reference.toolface) != k)
+}
+
+fn covered_quadrants(g: &GlobalStage, stations: &[usize]) -> usize {
+    let mut q = [false; 4];
+    for &i in stations {
+        q[quadrant_of(g.stations[i].reference.toolface.to_degrees())] = true;
+    }
+    q.iter().filter(|&&c| c).count()
+}
+
+/// The tumble correction of `stations` by weighted least squares.
+fn weighted_tumble(g: &GlobalStage, stations: &[usize]) -> Option<Correction> {
+    let pick = |v: &[Vector3<f64>]| stations.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let whiten: Vec<_> = stations.iter().map(|&i| g.whiten[i]).collect();
+    tumble::weighted_correction(&pick(&g.corrected), &pick(&g.references), &whiten)
+}
+
+/// Scores EF+PF and the tumble on each tool-face block the tumble was not
+/// fitted to; `Err` says why the band cannot be validated.
+fn validate_tumble(g: &GlobalStage, t: &Tumble) -> Result<TumbleValidation, String> {
+    let mut v = TumbleValidation {
+        folds: 0,
+        efpf: (0.0, 0.0),
+        tumble: (0.0, 0.0),
+        stations: 0,
+        kept: false,
+    };
+    for k in 0..FOLDS {
+        let (train, test) = split(g, t, k);
+        if test.is_empty() {
+            continue;
+        }
+        if covered_quadrants(g, &train) < 3 {
+            return Err(format!(
+                "holding out tool-face block {k} leaves stations in fewer than 3 quadrants"
+            ));
+        }
+        let c = weighted_tumble(g, &train)
+            .ok_or_else(|| format!("the tumble without tool-face block {k} is singular"))?;
+        for &i in &test {
+            let e = g.held_out(i, &g.corrected[i]);
+            let u = g.held_out(i, &c.apply(&g.corrected[i]));
+            v.efpf = (v.efpf.0 + e.0, v.efpf.1 + e.1);
+            v.tumble = (v.tumble.0 + u.0, v.tumble.1 + u.1);
+        }
+        v.folds += 1;
+        v.stations += test.len();
+    }
+    if v.folds < 2 {
+        return Err("fewer than two tool-face blocks hold stations".into());
+    }
+    v.kept = v.tumble.0 < v.efpf.0;
+    Ok(v)
 }
 
 /// Why a band's tumble fit is not used.
@@ -158,9 +317,13 @@ fn tumble_band(
         .iter()
         .map(|&i| g.noise / (g.stations[i].count as f64).sqrt())
         .collect();
-    let fit = tumble::fit_tumble(t.inclination, &corrected, &toolfaces, &sigmas)
+    let mut fit = tumble::fit_tumble(t.inclination, &corrected, &toolfaces, &sigmas)
         .ok_or(BandError::SingularScale)?;
     converged(&fit)?;
+    // Eq. 4's axes are fitted one by one with the noise as weight; the
+    // correction used is the same model fitted with each station's whole
+    // covariance (the stand's accuracy included).
+    fit.correction = weighted_tumble(g, &t.stations).ok_or(BandError::SingularScale)?;
     Ok(fit)
 }
 
@@ -193,14 +356,29 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
             for &i in &t.stations {
                 quadrants[quadrant_of(g.stations[i].reference.toolface.to_degrees())] += 1;
             }
-            let (fit, notes) = match tumble_band(g, &t, &quadrants) {
+            let (fit, mut notes) = match tumble_band(g, &t, &quadrants) {
                 Ok(fit) => (Some(fit), vec![]),
                 Err(why) => (None, vec![why.to_string()]),
+            };
+            let validation = match fit.as_ref().map(|_| validate_tumble(g, &t)) {
+                Some(Ok(v)) => Some(v),
+                Some(Err(why)) => {
+                    notes.push(format!("tumble not validated, EF+PF kept: {why}"));
+                    Some(TumbleValidation {
+                        folds: 0,
+                        efpf: (0.0, 0.0),
+                        tumble: (0.0, 0.0),
+                        stations: 0,
+                        kept: false,
+                    })
+                }
+                None => None,
             };
             BandFit {
                 tumble: t,
                 quadrants,
                 fit,
+                validation,
                 notes,
             }
         })
@@ -213,11 +391,10 @@ pub fn series_stage(bands: &[BandFit], notes: &mut Vec<String>) -> Option<Tumble
     let fitted: Vec<(f64, usize, [f64; 9])> = bands
         .iter()
         .filter_map(|b| {
-            let f = b.fit.as_ref()?;
             Some((
                 b.tumble.inclination,
                 b.tumble.stations.len(),
-                f.correction.to_array(),
+                b.used_correction()?.to_array(),
             ))
         })
         .collect();
@@ -259,6 +436,120 @@ pub fn series_stage(bands: &[BandFit], notes: &mut Vec<String>) -> Option<Tumble
     })
 }
 
+/// The cells blended at a tool face as the live correction blends them.
+fn blended(cells: &[Matrix3<f64>; 4], toolface_deg: f64) -> Matrix3<f64> {
+    let w = balance::quadrant_weights(toolface_deg);
+    cells.iter().zip(w).map(|(c, w)| c * w).sum()
+}
+
+/// Held-out sums of one candidate: (score, excess g²), stations.
+type HeldOut = ((f64, f64), usize);
+
+/// The balance cells scored on each tool-face block they were not fitted
+/// to, on top of the stage before as it is used (the tumble where it
+/// validated, EF+PF where not).
+fn validate_balance(g: &GlobalStage, t: &Tumble, tumble_kept: bool) -> HeldOut {
+    let (mut sum, mut stations) = ((0.0, 0.0), 0);
+    for k in 0..FOLDS {
+        let (train, test) = split(g, t, k);
+        if test.is_empty() {
+            continue;
+        }
+        let before = if tumble_kept {
+            weighted_tumble(g, &train).unwrap_or(Correction::NONE)
+        } else {
+            Correction::NONE
+        };
+        let res: Vec<Residual> = train
+            .iter()
+            .map(|&i| Residual {
+                toolface_deg: g.stations[i].reference.toolface.to_degrees(),
+                gravity: g.references[i],
+                residual: before.apply(&g.corrected[i]) - g.references[i],
+                whiten: g.whiten[i],
+            })
+            .collect();
+        let cells = gated_cells(&res).1.ok();
+        for &i in &test {
+            let first = before.apply(&g.corrected[i]);
+            let predicted = match &cells {
+                Some(c) => {
+                    first - blended(c, g.stations[i].reference.toolface.to_degrees()) * first
+                }
+                None => first,
+            };
+            let s = g.held_out(i, &predicted);
+            sum = (sum.0 + s.0, sum.1 + s.1);
+        }
+        stations += test.len();
+    }
+    (sum, stations)
+}
+
+/// The band's validation record and whether its balance cells are used.
+fn validate_band(
+    g: &GlobalStage,
+    band: &BandFit,
+    cells_fitted: bool,
+) -> (Option<ValidationRecord>, bool) {
+    let Some(tv) = &band.validation else {
+        return (None, false);
+    };
+    let score = |candidate: &str, (s, _): (f64, f64), n: usize| HeldOutScore {
+        candidate: candidate.into(),
+        score: s / n.max(1) as f64,
+        stations: n,
+    };
+    let sigma = |(_, excess): (f64, f64), n: usize| (excess / n.max(1) as f64).max(0.0).sqrt();
+    if tv.folds == 0 {
+        let record = ValidationRecord {
+            folds: 0,
+            scores: vec![],
+            chosen: "efpf".into(),
+            reason: "the band's stations cannot be held out by tool-face blocks; the simpler stage is kept".into(),
+            calibration_sigma_g: 0.0,
+        };
+        return (Some(record), false);
+    }
+    let mut scores = vec![
+        score("efpf", tv.efpf, tv.stations),
+        score("tumble", tv.tumble, tv.stations),
+    ];
+    let before = if tv.kept { tv.tumble } else { tv.efpf };
+    let (balance, n) = validate_balance(g, &band.tumble, tv.kept);
+    scores.push(score("balance:all_stations", balance, n));
+    let keep = cells_fitted && balance.0 < before.0;
+    let (chosen, kept) = match (keep, tv.kept) {
+        (true, _) => ("balance", balance),
+        (false, true) => ("tumble", tv.tumble),
+        (false, false) => ("efpf", tv.efpf),
+    };
+    let reason = format!(
+        "held out by {} tool-face blocks of {}°: the tumble {} EF+PF ({:.3} against {:.3}); \
+         the balance cells {}",
+        tv.folds,
+        360 / FOLDS,
+        if tv.kept { "beats" } else { "does not beat" },
+        scores[1].score,
+        scores[0].score,
+        if !cells_fitted {
+            "were not fitted (see the quadrants)".to_string()
+        } else if keep {
+            format!("beat the stage before ({:.3})", scores[2].score)
+        } else {
+            format!("do not beat the stage before ({:.3})", scores[2].score)
+        },
+    );
+    let record = ValidationRecord {
+        folds: tv.folds,
+        scores,
+        chosen: chosen.into(),
+        reason,
+        calibration_sigma_g: sigma(kept, tv.stations),
+    };
+    (Some(record), keep)
+}
+
 /// RMS of what `cells`, blended as the live correction blends them, leave.
 fn after_cells(cells: &[Matrix3<f64>; 4], res: &[Residual]) -> f64 {
     rms(res.iter().map(|r| {
@@ -276,18 +567,29 @@ type Cells = (
 
 /// Both variants' cells of one band, through the significance gate.
 ///
-/// Gate (an F test): the cells' 36 numbers must explain more of the residual
-/// than the same number of noise directions would. The noise level comes
-/// from what the cells leave, so it includes what sample noise alone does
-/// not: a stand's positioning error per station.
+/// Gate (an F test), joined by the held-out validation (`validate_band`):
+/// the cells' 36 numbers must explain more of the whitened residual than the
+/// same number of noise directions would. The noise level comes from what
+/// the cells leave, so it includes what the stated errors miss. The F value
+/// also sets the shrinkage; the validation decides whether the band uses
+/// the cells at all.
 fn gated_cells(res: &[Residual]) -> Cells {
     let three: [_; 4] = std::array::from_fn(|q| balance::three_point_cell(q, res));
     let all = match balance::all_station_cells(res) {
         Ok(cells) => cells,
         Err(e) => return (three, Err(e)),
     };
-    let before: f64 = res.iter().map(|r| r.residual.norm_squared()).sum();
-    let left = after_cells(&all, res).powi(2) * res.len() as f64;
+    let before: f64 = res
+        .iter()
+        .map(|r| (r.whiten * r.residual).norm_squared())
+        .sum();
+    let left: f64 = res
+        .iter()
+        .map(|r| {
+            (r.whiten * (r.residual - blended(&all, r.toolface_deg) * (r.gravity + r.residual)))
+                .norm_squared()
+        })
+        .sum();
     let dof = (3 * res.len()).saturating_sub(36);
     let f = ((before - left) / 36.0) / (left / dof.max(1) as f64);
     let refused = if dof < 36 {
@@ -368,16 +670,25 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
                 toolface_deg: g.stations[i].reference.toolface.to_degrees(),
                 gravity: g.references[i],
                 residual: tumble_at(s, &g.corrected[i]).apply(&g.corrected[i]) - g.references[i],
+                whiten: g.whiten[i],
             })
             .collect()
     });
-    let cells: Cells = match &residuals {
+    let mut cells: Cells = match &residuals {
         Some(res) => gated_cells(res),
         None => (
             [(); 4].map(|_| Err(CellError::NoTumble)),
             Err(CellError::NoTumble),
         ),
     };
+    let (validation, keep_cells) = validate_band(g, &band, cells.1.is_ok());
+    if !keep_cells && cells.1.is_ok() {
+        // The paper's three-point cells cannot be held out (their three
+        // stations define them): they are used only where the band's
+        // all-station cells validated.
+        let refused = CellError::NotValidated;
+        cells = ([(); 4].map(|_| Err(refused.clone())), Err(refused));
+    }
     let three_ok: Option<[Matrix3<f64>; 4]> = cells
         .0
         .iter()
@@ -420,6 +731,7 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
         quadrants: quadrant_records(g, &band, &cells),
         stage_rms,
         notes,
+        validation,
     }
 }
 
@@ -433,7 +745,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         stations::check_fit_values(r.accel_g.into(), i.to_degrees(), t.to_degrees())
             .map_err(|source| FitError::Implausible { row, source })?;
     }
-    let mut g = global_stage(rows)?;
+    let mut g = global_stage(rows, options.stand_accuracy)?;
     let bands = tumble_stage(&g);
     if bands.is_empty() {
         g.notes.push(format!(
@@ -472,6 +784,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             notes: g.notes,
         },
         input: None,
+        stand_accuracy_deg: Some(options.stand_accuracy.degrees()),
         signature: None,
     }
     .with_id();

@@ -13,19 +13,53 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 3: the optional `input` block (the sensor's unit,
+/// The content's version. 4: the stand's accuracy and each band's held-out
+/// validation (`stand_accuracy_deg`, `bands[].validation`). 3: the optional `input` block (the sensor's unit,
 /// for stand-free calibrations). 2: the id hashes the canonical encoding.
 /// 1: the id hashed serde_yaml 0.9's text of the content (still read).
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Format 1, whose id is the hash of a serialiser's text; still loaded.
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 3] = [FORMAT_VERSION, 2, LEGACY_FORMAT_VERSION];
+pub const READABLE_FORMAT_VERSIONS: [u32; 4] = [FORMAT_VERSION, 3, 2, LEGACY_FORMAT_VERSION];
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;
+
+/// The first version with `stand_accuracy_deg` and `bands[].validation`.
+pub const VALIDATION_FORMAT_VERSION: u32 = 4;
+
+/// One candidate's score on stations it did not see.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeldOutScore {
+    /// `efpf`, `tumble`, `balance:all_stations` or `balance:three_point`.
+    pub candidate: String,
+    /// Mean of the held-out angular residuals squared over their stated
+    /// variance (sensor noise of the mean plus the stand's accuracy): about
+    /// 1 where a candidate leaves nothing but the stated errors.
+    pub score: f64,
+    /// Held-out stations scored.
+    pub stations: usize,
+}
+
+/// How a band's stages were chosen: by tool-face blocks held out in turn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidationRecord {
+    pub folds: usize,
+    pub scores: Vec<HeldOutScore>,
+    /// The stage the band uses: `efpf`, `tumble` or `balance`.
+    pub chosen: String,
+    /// Why, in a sentence.
+    pub reason: String,
+    /// The calibration's own error left at this band by the chosen stage,
+    /// g (1σ per tangential axis), from the held-out residuals beyond the
+    /// stated errors; 0 where none shows.
+    pub calibration_sigma_g: f64,
+}
 
 /// What the sensor's numbers are and how they become g. Absent: m/s², and
 /// |Ĝ| = 1 is standard gravity (a stand calibration).
@@ -113,6 +147,9 @@ pub struct BandRecord {
     /// RMS of |G - G_ref| over the band's stations after each stage, g.
     pub stage_rms: StageRms,
     pub notes: Vec<String>,
+    /// How the band's stage was chosen (format 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation: Option<ValidationRecord>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -142,6 +179,10 @@ pub struct CalibrationRecord {
     /// The sensor's unit; absent for m/s² (every stand calibration).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input: Option<InputRecord>,
+    /// The stand's positioning accuracy the fit weighted the references by,
+    /// 1σ degrees, inclination and tool face (format 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stand_accuracy_deg: Option<[f64; 2]>,
     /// An ed25519 signature of the canonical content (what the id hashes);
     /// absent from unsigned files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -260,6 +301,7 @@ impl CalibrationRecord {
                 notes: vec!["identity: no calibration fitted yet".into()],
             },
             input: None,
+            stand_accuracy_deg: None,
             signature: None,
         }
         .with_id()

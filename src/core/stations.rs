@@ -7,7 +7,7 @@
 //! inclination that go round in tool face are a tumble (a band).
 
 use crate::core::attitude::Attitude;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeMap;
 
 /// Reference angles closer than this (degrees) are the same stand position.
@@ -68,6 +68,52 @@ pub fn check_fit_values(
         });
     }
     Ok(())
+}
+
+/// The stand's positioning accuracy, 1σ in radians, in inclination and in
+/// tool face: how far the tool may be from where the encoders say.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandAccuracy {
+    pub inclination: f64,
+    pub toolface: f64,
+}
+
+impl StandAccuracy {
+    /// 0.001° in both, unless the user says otherwise.
+    pub const DEFAULT_DEG: [f64; 2] = [0.001, 0.001];
+    /// Beyond this a stand is not a reference (degrees).
+    pub const MAX_DEG: f64 = 1.0;
+    pub const EXACT: StandAccuracy = StandAccuracy {
+        inclination: 0.0,
+        toolface: 0.0,
+    };
+
+    pub fn from_degrees([inclination, toolface]: [f64; 2]) -> Self {
+        Self {
+            inclination: inclination.to_radians(),
+            toolface: toolface.to_radians(),
+        }
+    }
+
+    pub fn degrees(&self) -> [f64; 2] {
+        [self.inclination.to_degrees(), self.toolface.to_degrees()]
+    }
+
+    /// Covariance (g²) of a station mean of `samples` samples about its
+    /// reference gravity: the sensor noise of the mean, `σ²/n I`, plus the
+    /// references' error carried into gravity, `σ_I² ∂G/∂I ∂G/∂Iᵀ +
+    /// σ_T² ∂G/∂T ∂G/∂Tᵀ`, with `∂G/∂I = [cos I cos T, cos I sin T, sin I]`
+    /// and `∂G/∂T = sin I [-sin T, cos T, 0]`. Near vertical the tool-face
+    /// term vanishes and the inclination term lies in the radial direction.
+    pub fn covariance(&self, reference: &Attitude, samples: usize, noise_g: f64) -> Matrix3<f64> {
+        let (si, ci) = reference.inclination.sin_cos();
+        let (st, ct) = reference.toolface.sin_cos();
+        let d_i = Vector3::new(ci * ct, ci * st, si);
+        let d_t = Vector3::new(-si * st, si * ct, 0.0);
+        Matrix3::identity() * (noise_g * noise_g / samples.max(1) as f64)
+            + d_i * d_i.transpose() * self.inclination.powi(2)
+            + d_t * d_t.transpose() * self.toolface.powi(2)
+    }
 }
 
 /// Fit input: one sample with its stand reading.

@@ -26,7 +26,7 @@
 //! 3: linear in Ĝ, so it stays defined at vertical.
 
 use crate::core::lm::{self, Model, Observation, SolverReport};
-use nalgebra::{DVector, Matrix2, Matrix3x2, Vector2, Vector3};
+use nalgebra::{DVector, Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// x axis: `β + s K cos(θ + δ)`; params (β, K, δ).
@@ -161,6 +161,38 @@ pub fn correction_from_axes(axes: &[[f64; 3]; 3]) -> Option<Correction> {
         ),
         m: Vector3::new(m_xy.x, m_xy.y, m_z),
     })
+}
+
+/// The correction `G = Ĝ + L Ĝxy + m` by generalised least squares: each
+/// station's residual `Ĝ + L Ĝxy + m - G_ref` is weighted by its whole
+/// covariance through `whiten` (`Wᵀ W = C⁻¹`). Linear in the nine numbers,
+/// so one solve. Near vertical the stand's inclination error lies in the
+/// radial direction while the tool-face direction and |G| are known to the
+/// sensor noise; the weights let the fit take each from where it is known.
+pub fn weighted_correction(
+    corrected: &[Vector3<f64>],
+    references: &[Vector3<f64>],
+    whiten: &[Matrix3<f64>],
+) -> Option<Correction> {
+    let mut normal = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    let mut right = nalgebra::SVector::<f64, 9>::zeros();
+    for ((g, r), w) in corrected.iter().zip(references).zip(whiten) {
+        // Φ: the residual's derivative in (L row-major, m).
+        let mut phi = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+        for row in 0..3 {
+            phi[(row, 2 * row)] = g.x;
+            phi[(row, 2 * row + 1)] = g.y;
+            phi[(row, 6 + row)] = 1.0;
+        }
+        let a = w * phi;
+        let b = w * (r - g);
+        normal += a.transpose() * a;
+        right += a.transpose() * b;
+    }
+    let x = normal.cholesky()?.solve(&right);
+    x.iter()
+        .all(|v| v.is_finite())
+        .then(|| Correction::from_array(&std::array::from_fn(|k| x[k])))
 }
 
 /// Fits one tumble: `corrected` are EF+PF station means, `toolfaces` their

@@ -1,14 +1,51 @@
 //! The accuracy bounds the benchmark and the demo check, and the check of
-//! an evaluation against them: pure, from the pooled statistics.
+//! an evaluation against them: pure, from the statistics of one run.
 
 use crate::core::calibration::Stage;
 use crate::core::fit::DEFAULT_BALANCE_VARIANT;
 use crate::eval::evaluate::{Evaluation, Method};
 
-/// RMS over the noise floor that the full pipeline must reach at every
-/// inclination: on an ideal stand (exact references) and on a real one.
+/// RMS over the noise floor that the live demo's full pipeline must reach
+/// at every inclination: on an ideal stand (exact references) and a real one.
 pub fn stated_bound(ideal_stand: bool) -> f64 {
     if ideal_stand { 1.1 } else { 1.3 }
+}
+
+/// The benchmark's bounds, for every seed on its own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Full pipeline over the noise floor; `None` where the floor is not
+    /// what the data supports (family c's correlated stand).
+    pub floor: Option<f64>,
+    /// Full pipeline over the exact-form reference, where it is fitted.
+    pub exact: Option<f64>,
+    /// A stage over the one before, and the full pipeline over the linear fit.
+    pub step: f64,
+}
+
+impl Bounds {
+    /// Ideal stand: 1.1 × the floor. Real stand: 1.15 × the floor (1.05 ×
+    /// the exact form for a stand with correlated errors), and 1.05 × the
+    /// exact form. No stage more than 2% worse than the one before.
+    pub fn stated(ideal_stand: bool, correlated_stand: bool) -> Self {
+        match (ideal_stand, correlated_stand) {
+            (true, _) => Bounds {
+                floor: Some(1.1),
+                exact: None,
+                step: 1.02,
+            },
+            (false, false) => Bounds {
+                floor: Some(1.15),
+                exact: Some(1.05),
+                step: 1.02,
+            },
+            (false, true) => Bounds {
+                floor: None,
+                exact: Some(1.05),
+                step: 1.02,
+            },
+        }
+    }
 }
 
 /// The default full pipeline.
@@ -28,27 +65,43 @@ pub struct CheckLine {
     pub inclination_deg: f64,
     /// Full pipeline over the floor, dI and dT.
     pub full: (f64, f64),
-    pub bound: f64,
+    /// Full pipeline over the exact-form reference, where fitted.
+    pub exact: Option<(f64, f64)>,
+    pub bounds: Bounds,
     /// Each stage over the one before (later, earlier, dI, dT).
     pub chain: Vec<(Method, Method, f64, f64)>,
     /// Full pipeline over the 12-parameter linear baseline, where fitted.
     pub linear: Option<(f64, f64)>,
 }
 
+fn both_within((a, b): (f64, f64), bound: f64) -> bool {
+    a <= bound && b <= bound
+}
+
 impl CheckLine {
     pub fn within(&self) -> bool {
-        self.full.0 <= self.bound && self.full.1 <= self.bound
+        let b = &self.bounds;
+        b.floor.is_none_or(|f| both_within(self.full, f))
+            && b.exact
+                .is_none_or(|e| self.exact.is_some_and(|x| both_within(x, e)))
+            // Raw → EF+PF is not a claim: raw is no calibration.
+            && self
+                .chain
+                .iter()
+                .filter(|c| c.1 != Method::Stage(Stage::Raw))
+                .all(|c| both_within((c.2, c.3), b.step))
+            && self.linear.is_none_or(|l| both_within(l, b.step))
     }
 
     pub fn render(&self) -> String {
         let mut line = format!(
-            "  I {:7.3}: full/floor dI {:.3} dT {:.3} (bound {}) {}",
-            self.inclination_deg,
-            self.full.0,
-            self.full.1,
-            self.bound,
-            if self.within() { "ok" } else { "MISSED" }
+            "  I {:7.3}: full/floor dI {:.3} dT {:.3}",
+            self.inclination_deg, self.full.0, self.full.1,
         );
+        if let Some((di, dt)) = self.exact {
+            line += &format!("; full/exact {di:.3} {dt:.3}");
+        }
+        line += if self.within() { " ok" } else { " MISSED" };
         for (later, earlier, di, dt) in &self.chain {
             line += &format!("; {}/{} {di:.3} {dt:.3}", later.name(), earlier.name());
         }
@@ -59,13 +112,14 @@ impl CheckLine {
     }
 }
 
-/// The full pipeline against `bound` at every inclination with a floor.
-pub fn check(total: &Evaluation, bound: f64) -> Vec<CheckLine> {
+/// The full pipeline against `bounds` at every inclination with a floor.
+pub fn check(total: &Evaluation, bounds: Bounds) -> Vec<CheckLine> {
     let rms = |i: f64, m: Method| {
         total
             .get(i, m)
             .map(|c| (c.inclination.rms(), c.toolface.rms()))
     };
+    let ratio = |a: (f64, f64), b: (f64, f64)| (a.0 / b.0, a.1 / b.1);
     let mut lines = Vec::new();
     for i in total.inclinations_deg() {
         let (Some(floor), Some(best)) = (rms(i, Method::Floor), rms(i, FULL)) else {
@@ -75,16 +129,44 @@ pub fn check(total: &Evaluation, bound: f64) -> Vec<CheckLine> {
             .windows(2)
             .filter_map(|pair| {
                 let (a, b) = (rms(i, pair[0])?, rms(i, pair[1])?);
-                Some((pair[1], pair[0], b.0 / a.0, b.1 / a.1))
+                let (di, dt) = ratio(b, a);
+                Some((pair[1], pair[0], di, dt))
             })
             .collect();
         lines.push(CheckLine {
             inclination_deg: i,
-            full: (best.0 / floor.0, best.1 / floor.1),
-            bound,
+            full: ratio(best, floor),
+            exact: rms(i, Method::Exact).map(|e| ratio(best, e)),
+            bounds,
             chain,
-            linear: rms(i, Method::LinearBaseline).map(|l| (best.0 / l.0, best.1 / l.1)),
+            linear: rms(i, Method::LinearBaseline).map(|l| ratio(best, l)),
         });
     }
     lines
+}
+
+/// The worst of several runs' lines, inclination by inclination: each
+/// ratio is the largest any run had.
+pub fn worst(runs: &[Vec<CheckLine>]) -> Vec<CheckLine> {
+    let mut out: Vec<CheckLine> = Vec::new();
+    let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
+    for line in runs.iter().flatten() {
+        match out
+            .iter_mut()
+            .find(|l| l.inclination_deg == line.inclination_deg)
+        {
+            None => out.push(line.clone()),
+            Some(w) => {
+                w.full = max2(w.full, line.full);
+                w.exact = w.exact.zip(line.exact).map(|(a, b)| max2(a, b));
+                w.linear = w.linear.zip(line.linear).map(|(a, b)| max2(a, b));
+                for (c, d) in w.chain.iter_mut().zip(&line.chain) {
+                    c.2 = c.2.max(d.2);
+                    c.3 = c.3.max(d.3);
+                }
+            }
+        }
+    }
+    out.sort_by(|a, b| a.inclination_deg.total_cmp(&b.inclination_deg));
+    out
 }

@@ -14,6 +14,8 @@ pub enum Method {
     Stage(Stage),
     Balance(BalanceVariant),
     LinearBaseline,
+    /// The simulator's exact model form fitted to the same data.
+    Exact,
     Floor,
     /// What a live topic carried, before (`false`) or after a refit.
     Live {
@@ -27,6 +29,7 @@ impl Method {
             Method::Stage(s) => s.name().to_string(),
             Method::Balance(v) => format!("balance:{}", v.name()),
             Method::LinearBaseline => "linear12".into(),
+            Method::Exact => "exact".into(),
             Method::Floor => "floor".into(),
             Method::Live { after } => if *after { "live:after" } else { "live:before" }.into(),
         }
@@ -168,6 +171,7 @@ pub fn shown_methods(ev: &Evaluation) -> Vec<Method> {
         Method::Balance(BalanceVariant::ThreePoint),
         Method::Balance(BalanceVariant::AllStations),
         Method::LinearBaseline,
+        Method::Exact,
         Method::Live { after: false },
         Method::Live { after: true },
         Method::Floor,

@@ -47,7 +47,7 @@ const HEADER: &str = "# tiltcal calibration (format {version}). Written by `tilt
 const KEY_DOCS: &[(&str, &str)] = &[
     (
         "format_version",
-        "Schema version of this file; this tiltcal reads 3, 2 and 1.",
+        "Schema version of this file; this tiltcal reads 4, 3, 2 and 1.",
     ),
     (
         "input",
@@ -198,6 +198,27 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "After balance with all-station cells (null if not used).",
     ),
     ("notes", "What was left out and why."),
+    (
+        "validation",
+        "How the band's stage was chosen: its stations held out by tool-face blocks of\n30° in turn, each candidate scored on the blocks it was not fitted to.",
+    ),
+    ("folds", "Tool-face blocks that held stations."),
+    (
+        "scores",
+        "Per candidate: mean held-out angular residual² over its stated variance (sensor\nnoise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations.",
+    ),
+    (
+        "chosen",
+        "The stage the band uses: efpf, tumble or balance (a later stage only where it\nbeats the one before).",
+    ),
+    (
+        "calibration_sigma_g",
+        "The chosen stage's own error at this band beyond the stated ones, g (1σ).",
+    ),
+    (
+        "stand_accuracy_deg",
+        "The stand's positioning accuracy the references were weighted by, 1σ degrees:\ninclination, tool face (format 4).",
+    ),
     (
         "signature",
         "Optional ed25519 signature of the canonical content (what the id hashes),\nby `tiltcal fit --sign` or tiltcal_tumble's signing_key_file; checked where\ntrusted keys are set. Absent from unsigned files.",

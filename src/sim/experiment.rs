@@ -4,12 +4,14 @@ use crate::core::stations::FitRow;
 use crate::core::stations::TestRow;
 use crate::io::plan::Plan;
 use crate::sim::rng::Rng;
-use crate::sim::{self, ErrorModel, SensorTruth, SimSample, Turntable};
+use crate::sim::{self, CorrelatedStand, ErrorModel, Family, SensorTruth, SimSample, Turntable};
 
 /// Everything one seed produces.
 #[derive(Debug, Clone)]
 pub struct SimulatedRun {
     pub sensor: SensorTruth,
+    /// Family (c)'s shared stand errors, where drawn.
+    pub stand: Option<CorrelatedStand>,
     pub fit: Vec<SimSample>,
     pub test: Vec<SimSample>,
 }
@@ -22,21 +24,31 @@ pub fn simulate_run(
 ) -> SimulatedRun {
     let mut rng = Rng::new(seed);
     let sensor = SensorTruth::draw(model, &mut rng);
-    let fit = sim::simulate(
+    // Family (c)'s stand has shared errors; an ideal stand has none.
+    let mut stand = (model.family == Family::C && turntable != Turntable::Ideal)
+        .then(|| CorrelatedStand::draw(&mut rng));
+    let fit = sim::simulate_with(
         &sensor,
         turntable,
+        stand.as_mut(),
         &plan.fit_stations(),
         plan.samples_per_station,
         &mut rng,
     );
-    let test = sim::simulate(
+    let test = sim::simulate_with(
         &sensor,
         turntable,
+        stand.as_mut(),
         &plan.test_stations(),
         plan.samples_per_station,
         &mut rng,
     );
-    SimulatedRun { sensor, fit, test }
+    SimulatedRun {
+        sensor,
+        stand,
+        fit,
+        test,
+    }
 }
 
 pub fn fit_rows(samples: &[SimSample]) -> Vec<FitRow> {

@@ -26,6 +26,22 @@
 //! the load drift and cross-coupling; the defaults are those of a
 //! navigation-grade quartz-flex sensor in a tool housing (cross-coupling
 //! ±20 µg/g², load drift ±100 µg and ±200 ppm over 0..90°).
+//!
+//! That is family (a). Two more families, written so that no stage of the
+//! fit was designed around them (README: "Simulator families"):
+//!
+//! * (b) IEEE Std 1293's pendulous-accelerometer model on every axis. In the
+//!   misaligned, non-orthogonal sensing frame `a = N R G`, axis i with
+//!   pendulous axis p = i+1 and output axis o = i+2 (cyclic) reads
+//!   `E_i = K1_i (b_i + a_i + K2 a_i² + K3 a_i³ + Kip a_i a_p + Kio a_i a_o + δp a_p + δo a_o)`,
+//!   K2 ±5 µg/g², K3 ±2 µg/g³, Kip and Kio ±20 µg/g², δ ±0.5 mrad; bias and
+//!   scale drift with the loads in other shapes than (a)'s:
+//!   `b_i(I) = b0 + βr sin 2I + βa (1 - cos I)²` (±50 µg),
+//!   `K1_i(I) = 1 + k + κr sin² I + κa (1 - cos I)³` (±200 ppm).
+//! * (c) family (a) plus tool-face-periodic terms, 2T and 3T on every axis,
+//!   amplitudes up to 10 µg at any tilt (a case asymmetry that follows the
+//!   direction of the radial load, not its size); and a stand whose errors
+//!   are correlated (`CorrelatedStand`).
 
 use crate::core::attitude::Attitude;
 use crate::sim::rng::Rng;
@@ -34,6 +50,35 @@ use serde::{Deserialize, Serialize};
 
 const PPM: f64 = 1e-6;
 const MICRO_G: f64 = 1e-6;
+
+/// Which error model a simulated sensor follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    /// Eq. 3 with load drift and second-order terms (this module's first model).
+    #[default]
+    A,
+    /// IEEE Std 1293 pendulous model on every axis.
+    B,
+    /// (a) with 2T/3T tool-face terms and a stand with correlated errors.
+    C,
+}
+
+impl Family {
+    pub const ALL: [Family; 3] = [Family::A, Family::B, Family::C];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::A => "a",
+            Family::B => "b",
+            Family::C => "c",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Family> {
+        Family::ALL.into_iter().find(|f| f.name() == s)
+    }
+}
 
 /// Half-widths of the uniform error distributions (and the noise σ).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -48,6 +93,17 @@ pub struct ErrorModel {
     pub noise_mg: f64,
     pub load_bias_drift_ug: f64,
     pub load_scale_drift_ppm: f64,
+    #[serde(default)]
+    pub family: Family,
+    /// Family (b): K3, µg/g³.
+    #[serde(default)]
+    pub third_order_ug_per_g3: f64,
+    /// Family (b): cross-axis sensitivity δ, mrad.
+    #[serde(default)]
+    pub cross_axis_mrad: f64,
+    /// Family (c): 2T and 3T amplitudes, µg.
+    #[serde(default)]
+    pub periodic_ug: f64,
 }
 
 impl Default for ErrorModel {
@@ -62,6 +118,35 @@ impl Default for ErrorModel {
             noise_mg: 0.01,
             load_bias_drift_ug: 100.0,
             load_scale_drift_ppm: 200.0,
+            family: Family::A,
+            third_order_ug_per_g3: 0.0,
+            cross_axis_mrad: 0.0,
+            periodic_ug: 0.0,
+        }
+    }
+}
+
+impl ErrorModel {
+    /// The stated distributions of one family, with `noise_ug` per sample
+    /// (1σ, µg) where given.
+    pub fn family(family: Family, noise_ug: Option<f64>) -> Self {
+        let base = ErrorModel {
+            family,
+            noise_mg: noise_ug.map_or(0.01, |n| n * 1e-3),
+            ..ErrorModel::default()
+        };
+        match family {
+            Family::A => base,
+            Family::B => ErrorModel {
+                load_bias_drift_ug: 50.0,
+                third_order_ug_per_g3: 2.0,
+                cross_axis_mrad: 0.5,
+                ..base
+            },
+            Family::C => ErrorModel {
+                periodic_ug: 10.0,
+                ..base
+            },
         }
     }
 }
@@ -81,6 +166,17 @@ pub struct SensorTruth {
     pub scale_drift_radial: [f64; 3],
     pub scale_drift_axial: [f64; 3],
     pub noise_g: f64,
+    #[serde(default)]
+    pub family: Family,
+    /// Family (b): K3 per axis, g/g³.
+    #[serde(default)]
+    pub third_order: [f64; 3],
+    /// Family (b): δp, δo per axis, rad.
+    #[serde(default)]
+    pub cross_axis: [[f64; 2]; 3],
+    /// Family (c): per axis the cos 2T, sin 2T, cos 3T, sin 3T terms, g.
+    #[serde(default)]
+    pub periodic: [[f64; 4]; 3],
 }
 
 fn draw3(rng: &mut Rng, half_width: f64) -> [f64; 3] {
@@ -93,7 +189,7 @@ fn draw3(rng: &mut Rng, half_width: f64) -> [f64; 3] {
 
 impl SensorTruth {
     pub fn draw(model: &ErrorModel, rng: &mut Rng) -> Self {
-        Self {
+        let mut truth = Self {
             scale: draw3(rng, model.scale_ppm * PPM),
             bias_g: draw3(rng, model.bias_mg * 1e-3),
             non_orthogonality_rad: draw3(rng, model.non_orthogonality_deg.to_radians()),
@@ -108,7 +204,33 @@ impl SensorTruth {
             scale_drift_radial: draw3(rng, model.load_scale_drift_ppm * PPM),
             scale_drift_axial: draw3(rng, model.load_scale_drift_ppm * PPM),
             noise_g: model.noise_mg * 1e-3,
+            family: model.family,
+            third_order: [0.0; 3],
+            cross_axis: [[0.0; 2]; 3],
+            periodic: [[0.0; 4]; 3],
+        };
+        // Drawn after (a)'s numbers, so that family (a)'s seeds stay as they were.
+        match model.family {
+            Family::A => {}
+            Family::B => {
+                truth.third_order = draw3(rng, model.third_order_ug_per_g3 * MICRO_G);
+                let d = model.cross_axis_mrad * 1e-3;
+                truth.cross_axis = [0, 1, 2].map(|_| [rng.symmetric(d), rng.symmetric(d)]);
+            }
+            Family::C => {
+                truth.periodic = [0, 1, 2].map(|_| {
+                    let mut terms = [0.0; 4];
+                    for k in 0..2 {
+                        let amplitude = rng.uniform01() * model.periodic_ug * MICRO_G;
+                        let phase = rng.uniform01() * std::f64::consts::TAU;
+                        terms[2 * k] = amplitude * phase.cos();
+                        terms[2 * k + 1] = amplitude * phase.sin();
+                    }
+                    terms
+                });
+            }
         }
+        truth
     }
 
     /// A perfect sensor with the given noise, for tests.
@@ -125,7 +247,36 @@ impl SensorTruth {
             scale_drift_radial: [0.0; 3],
             scale_drift_axial: [0.0; 3],
             noise_g,
+            family: Family::A,
+            third_order: [0.0; 3],
+            cross_axis: [[0.0; 2]; 3],
+            periodic: [[0.0; 4]; 3],
         }
+    }
+
+    /// The numbers of this family's model, in a fixed order, for fitting
+    /// the exact form (the noise is not a model number).
+    pub fn model_numbers_mut(&mut self) -> Vec<&mut f64> {
+        let mut v: Vec<&mut f64> = Vec::new();
+        v.extend(self.scale.iter_mut());
+        v.extend(self.bias_g.iter_mut());
+        v.extend(self.non_orthogonality_rad.iter_mut());
+        v.extend(self.misalignment_rad.iter_mut());
+        v.extend(self.second_order.iter_mut());
+        v.extend(self.cross_coupling.iter_mut().flatten());
+        v.extend(self.bias_drift_radial_g.iter_mut());
+        v.extend(self.bias_drift_axial_g.iter_mut());
+        v.extend(self.scale_drift_radial.iter_mut());
+        v.extend(self.scale_drift_axial.iter_mut());
+        match self.family {
+            Family::A => {}
+            Family::B => {
+                v.extend(self.third_order.iter_mut());
+                v.extend(self.cross_axis.iter_mut().flatten());
+            }
+            Family::C => v.extend(self.periodic.iter_mut().flatten()),
+        }
+        v
     }
 
     fn rotation(&self) -> Matrix3<f64> {
@@ -166,10 +317,63 @@ impl SensorTruth {
         })
     }
 
+    /// Family (b): the pendulous model of every axis.
+    fn pendulous_output(&self, g: &Vector3<f64>) -> Vector3<f64> {
+        let norm = g.norm();
+        let (sin_i, cos_i) = (g.x.hypot(g.y) / norm, -g.z / norm);
+        let a = self.non_orthogonality() * self.rotation() * g;
+        Vector3::from_fn(|i, _| {
+            let (p, o) = ((i + 1) % 3, (i + 2) % 3);
+            let bias = self.bias_g[i]
+                + self.bias_drift_radial_g[i] * 2.0 * sin_i * cos_i
+                + self.bias_drift_axial_g[i] * (1.0 - cos_i).powi(2);
+            let scale = 1.0
+                + self.scale[i]
+                + self.scale_drift_radial[i] * sin_i * sin_i
+                + self.scale_drift_axial[i] * (1.0 - cos_i).powi(3);
+            let [k_ip, k_io] = self.cross_coupling[i];
+            let [d_p, d_o] = self.cross_axis[i];
+            scale
+                * (bias
+                    + a[i]
+                    + self.second_order[i] * a[i] * a[i]
+                    + self.third_order[i] * a[i].powi(3)
+                    + k_ip * a[i] * a[p]
+                    + k_io * a[i] * a[o]
+                    + d_p * a[p]
+                    + d_o * a[o])
+        })
+    }
+
+    /// Family (c): 2T and 3T terms of the radial load's direction.
+    fn periodic_terms(&self, g: &Vector3<f64>) -> Vector3<f64> {
+        let radial = g.x.hypot(g.y);
+        if radial == 0.0 {
+            return Vector3::zeros();
+        }
+        let (c1, s1) = (g.x / radial, g.y / radial);
+        let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
+        let (c3, s3) = (c2 * c1 - s2 * s1, s2 * c1 + c2 * s1);
+        Vector3::from_fn(|i, _| {
+            let p = &self.periodic[i];
+            p[0] * c2 + p[1] * s2 + p[2] * c3 + p[3] * s3
+        })
+    }
+
     /// Noiseless sensor output for true gravity `g` (in g).
     pub fn output(&self, g: &Vector3<f64>) -> Vector3<f64> {
-        let (s, b) = self.linear_terms(g);
-        s * (g + b) + self.second_order_terms(g)
+        match self.family {
+            Family::B => self.pendulous_output(g),
+            Family::A | Family::C => {
+                let (s, b) = self.linear_terms(g);
+                let out = s * (g + b) + self.second_order_terms(g);
+                if self.family == Family::C {
+                    out + self.periodic_terms(g)
+                } else {
+                    out
+                }
+            }
+        }
     }
 
     /// One noisy sample for true gravity `g` (in g): the output plus
@@ -181,6 +385,9 @@ impl SensorTruth {
     /// The exact inverse of `output`: the best any calibration can do with a
     /// noisy sample, which is what defines the noise floor.
     pub fn invert(&self, e: &Vector3<f64>) -> Vector3<f64> {
+        if self.family != Family::A {
+            return self.invert_newton(e);
+        }
         let mut g = Vector3::new(0.0, 0.0, -1.0);
         for _ in 0..50 {
             let (s, b) = self.linear_terms(&g);
@@ -194,6 +401,73 @@ impl SensorTruth {
             }
         }
         g
+    }
+
+    /// Newton's method with a finite-difference Jacobian, refreshed twice and
+    /// then held (the model is within 1% of linear).
+    fn invert_newton(&self, e: &Vector3<f64>) -> Vector3<f64> {
+        let jacobian = |g: &Vector3<f64>| {
+            let h = 1e-6;
+            let mut j = Matrix3::zeros();
+            for c in 0..3 {
+                let mut d = Vector3::zeros();
+                d[c] = h;
+                j.set_column(
+                    c,
+                    &((self.output(&(g + d)) - self.output(&(g - d))) / (2.0 * h)),
+                );
+            }
+            j.try_inverse().expect("sensor model near identity")
+        };
+        let mut g = *e;
+        let mut inverse = jacobian(&g);
+        for iteration in 0..60 {
+            let step = inverse * (e - self.output(&g));
+            g += step;
+            if step.norm() < 1e-16 {
+                break;
+            }
+            if iteration < 2 {
+                inverse = jacobian(&g);
+            }
+        }
+        g
+    }
+}
+
+/// Family (c)'s stand: errors shared by stations, on top of the per-station
+/// positioning error. A tilt-axis offset common to all stations at one
+/// commanded inclination (a tumble), and a 1T wobble of the tool-face axis
+/// that tilts the tool by `wobble cos(T + ψ)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrelatedStand {
+    pub tumble_offset_half_width_rad: f64,
+    pub wobble_rad: f64,
+    pub wobble_phase: f64,
+    /// Drawn offsets, by commanded inclination in µdeg.
+    pub offsets: std::collections::BTreeMap<i64, f64>,
+}
+
+impl CorrelatedStand {
+    /// Up to 0.0005° common offset and a wobble of up to 0.001°.
+    pub fn draw(rng: &mut Rng) -> Self {
+        Self {
+            tumble_offset_half_width_rad: 0.0005f64.to_radians(),
+            wobble_rad: rng.uniform01() * 0.001f64.to_radians(),
+            wobble_phase: rng.uniform01() * std::f64::consts::TAU,
+            offsets: Default::default(),
+        }
+    }
+
+    /// The inclination error the shared terms add at this station.
+    fn inclination_error(&mut self, commanded: Attitude, rng: &mut Rng) -> f64 {
+        let key = (commanded.inclination.to_degrees() * 1e6).round() as i64;
+        let half = self.tumble_offset_half_width_rad;
+        let offset = *self
+            .offsets
+            .entry(key)
+            .or_insert_with(|| rng.symmetric(half));
+        offset + self.wobble_rad * (commanded.toolface + self.wobble_phase).cos()
     }
 }
 
@@ -274,9 +548,28 @@ pub fn simulate(
     samples_per_station: usize,
     rng: &mut Rng,
 ) -> Vec<SimSample> {
+    simulate_with(sensor, turntable, None, stations, samples_per_station, rng)
+}
+
+/// As `simulate`, with a stand whose errors are correlated (family c).
+pub fn simulate_with(
+    sensor: &SensorTruth,
+    turntable: Turntable,
+    mut correlated: Option<&mut CorrelatedStand>,
+    stations: &[Attitude],
+    samples_per_station: usize,
+    rng: &mut Rng,
+) -> Vec<SimSample> {
     let mut out = Vec::with_capacity(stations.len() * samples_per_station);
     for (station, &commanded) in stations.iter().enumerate() {
-        let (reference, truth) = turntable.position(commanded, rng);
+        let (reference, mut truth) = turntable.position(commanded, rng);
+        if let Some(stand) = correlated.as_deref_mut() {
+            let tilted = Attitude {
+                inclination: truth.inclination + stand.inclination_error(commanded, rng),
+                toolface: truth.toolface,
+            };
+            truth = Attitude::from_gravity(&tilted.gravity());
+        }
         for _ in 0..samples_per_station {
             let accel_g = sensor.sample(&truth.gravity(), rng);
             out.push(SimSample {

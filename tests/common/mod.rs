@@ -107,7 +107,7 @@ pub fn calibration(dir: &Path, name: &str, seed: u64) -> (PathBuf, Vec<[f64; 3]>
         &fit_rows(&run.fit),
         &FitOptions {
             created: "2026-12-12T00:00:00Z".into(),
-            tool_serial: None,
+            ..FitOptions::default()
         },
     )
     .unwrap();

@@ -830,6 +830,7 @@ impl<Id> Recorder<Id> {
             options: FitOptions {
                 created,
                 tool_serial: Some(self.settings.tool_serial.clone()).filter(|s| !s.is_empty()),
+                ..FitOptions::default()
             },
             serial: self.refits,
             control,
