@@ -343,3 +343,45 @@ fn the_example_calibration_in_params_loads() {
     assert_eq!(cal.best_stage(), Stage::Balance.min(cal.best_stage()));
     assert!(cal.record.bands.len() >= 6, "fitted from the paper's plan");
 }
+
+#[test]
+fn an_implausible_stand_accuracy_is_refused_with_its_flag() {
+    let d = calibrated("stand_accuracy");
+    for bad in [
+        "-0.001,0.001",
+        "NaN,0.001",
+        "2,0.001",
+        "0.001",
+        "0.001,0.001,0",
+    ] {
+        let flag = format!("--stand-accuracy-deg={bad}");
+        let o = tiltcal(&[
+            "fit",
+            "--input",
+            s(&d.join("fit.csv")),
+            "--output",
+            s(&d.join("never.yaml")),
+            &flag,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("--stand-accuracy-deg"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!d.join("never.yaml").exists());
+    }
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("fit.csv")),
+        "--output",
+        s(&d.join("exact.yaml")),
+        "--stand-accuracy-deg",
+        "0,0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cal = calfile::load(s(&d.join("exact.yaml"))).unwrap();
+    assert_eq!(cal.record.stand_accuracy_deg, Some([0.0, 0.0]));
+    assert!(cal.record.bands.iter().any(|b| b.validation.is_some()));
+}
