@@ -13,7 +13,7 @@ fn ratios(family: Family, seed: u64) -> Vec<(f64, f64, f64)> {
     let model = ErrorModel::family(family, None);
     let run = experiment::simulate_run(&plan, &model, Turntable::Ideal, seed);
     let rows = experiment::fit_rows(&run.fit);
-    let fit = exact::fit(family, &rows, StandAccuracy::EXACT, false).unwrap();
+    let fit = exact::fit(family, &rows, StandAccuracy::EXACT).unwrap();
     assert!(
         (0.9..1.1).contains(&fit.whitened_rms),
         "family {family:?}: whitened rms {} after {} iterations",

@@ -3,13 +3,11 @@
 //! stated bounds checked on every seed on its own.
 
 use super::AppError;
-use super::offline::{evaluation, score_exact};
+use super::offline::evaluation_with_reference;
 use crate::core::fit::{self, FitOptions};
-use crate::core::stations::StandAccuracy;
 use crate::eval::bounds::{self, Bounds, FULL};
 use crate::eval::evaluate::Evaluation;
 use crate::io::plan::Plan;
-use crate::sim::exact;
 use crate::sim::{ErrorModel, Family, Turntable, experiment};
 
 /// What one benchmark runs.
@@ -27,16 +25,9 @@ pub struct BenchmarkSettings {
 /// every bound.
 pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> {
     let ideal = settings.turntable == Turntable::Ideal;
-    let correlated = settings.family == Family::C && !ideal;
-    let bounds = Bounds::stated(ideal, correlated);
+    let stand = settings.turntable.accuracy();
+    let bounds = Bounds::stated(ideal, settings.family.correlated_stand(stand));
     let model = ErrorModel::family(settings.family, settings.noise_ug);
-    let stand = match settings.turntable {
-        Turntable::Ideal => StandAccuracy::EXACT,
-        Turntable::Real {
-            positioning_sigma_deg,
-            ..
-        } => StandAccuracy::from_degrees([positioning_sigma_deg; 2]),
-    };
     let mut total = Evaluation::default();
     let mut per_seed = Vec::new();
     let start = std::time::Instant::now();
@@ -53,10 +44,7 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
             source,
         })?;
         let test = experiment::test_rows(&run.test);
-        let mut ev = evaluation(&cal, &test, Some(&rows));
-        if let Some(reference) = exact::fit(settings.family, &rows, stand, correlated) {
-            score_exact(&reference, &test, &mut ev);
-        }
+        let ev = evaluation_with_reference(&cal, &test, Some(&rows), Some(settings.family));
         per_seed.push(bounds::check(&ev, bounds));
         total.merge(&ev);
         eprint!(

@@ -262,13 +262,19 @@ enum FamilyArg {
     C,
 }
 
-impl FamilyArgs {
-    fn family(&self) -> crate::sim::Family {
-        match self.family {
+impl FamilyArg {
+    fn family(self) -> crate::sim::Family {
+        match self {
             FamilyArg::A => crate::sim::Family::A,
             FamilyArg::B => crate::sim::Family::B,
             FamilyArg::C => crate::sim::Family::C,
         }
+    }
+}
+
+impl FamilyArgs {
+    fn family(&self) -> crate::sim::Family {
+        self.family.family()
     }
 }
 
@@ -375,13 +381,7 @@ struct Scored {
 
 impl Scored {
     fn family(&self) -> Option<crate::sim::Family> {
-        self.family.map(|f| {
-            FamilyArgs {
-                family: f,
-                noise_ug: None,
-            }
-            .family()
-        })
+        self.family.map(FamilyArg::family)
     }
 }
 

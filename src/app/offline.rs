@@ -366,7 +366,7 @@ pub fn score_exact(fit: &crate::sim::exact::ExactFit, rows: &[TestRow], ev: &mut
 
 /// `evaluation` with the exact-form reference of `family` fitted to the fit
 /// rows, weighted by the stand accuracy the calibration states.
-fn evaluation_with_reference(
+pub fn evaluation_with_reference(
     cal: &Calibration,
     test: &[TestRow],
     fit_rows: Option<&[FitRow]>,
@@ -374,9 +374,7 @@ fn evaluation_with_reference(
 ) -> Evaluation {
     let mut ev = evaluation(cal, test, fit_rows);
     if let (Some(rows), Some(family)) = (fit_rows, family) {
-        let stand = cal.stand_accuracy();
-        let shared = family == Family::C && stand != StandAccuracy::EXACT;
-        match crate::sim::exact::fit(family, rows, stand, shared) {
+        match crate::sim::exact::fit(family, rows, cal.stand_accuracy()) {
             Some(reference) => score_exact(&reference, test, &mut ev),
             None => eprintln!(
                 "tiltcal: the exact-form reference could not be fitted (too few stations)"
@@ -566,13 +564,7 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
         &dir.join("calibration.yaml"),
         None,
         None,
-        Some(match turntable {
-            Turntable::Ideal => StandAccuracy::EXACT,
-            Turntable::Real {
-                positioning_sigma_deg,
-                ..
-            } => StandAccuracy::from_degrees([positioning_sigma_deg; 2]),
-        }),
+        Some(turntable.accuracy()),
         &super::bags::BagTopics::default(),
     )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");

@@ -35,6 +35,19 @@ impl Attitude {
         Vector3::new(si * ct, si * st, -ci)
     }
 
+    /// Unit vectors along which gravity moves when I and when T grow:
+    /// `∂G/∂I = [cos I cos T, cos I sin T, sin I]` and `[-sin T, cos T, 0]`
+    /// (`∂G/∂T` over sin I). An error's components along them are dI and
+    /// dT·sin I.
+    pub fn tangents(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let (si, ci) = self.inclination.sin_cos();
+        let (st, ct) = self.toolface.sin_cos();
+        (
+            Vector3::new(ci * ct, ci * st, si),
+            Vector3::new(-st, ct, 0.0),
+        )
+    }
+
     /// Inverse of eq. 1. The magnitude of `g` does not matter. Exactly on the
     /// axis (`gx = gy = 0`) tool face is undefined and reported as 0; the
     /// caller flags tool face unreliable below its near-vertical threshold.

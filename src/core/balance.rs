@@ -127,6 +127,21 @@ pub struct Residual {
     pub whiten: Matrix3<f64>,
 }
 
+impl Residual {
+    /// What is left after `cells`, blended as the live correction blends
+    /// them, correct this station: `G - dS G - G_ref`.
+    pub fn after(&self, cells: &[Matrix3<f64>; 4]) -> Vector3<f64> {
+        self.residual - blend(cells, self.toolface_deg) * (self.gravity + self.residual)
+    }
+}
+
+/// A band's four cells blended at a tool face as the live correction
+/// blends them.
+pub fn blend(cells: &[Matrix3<f64>; 4], toolface_deg: f64) -> Matrix3<f64> {
+    let w = quadrant_weights(toolface_deg);
+    cells.iter().zip(w).map(|(c, w)| c * w).sum()
+}
+
 /// Why a band or a quadrant has no balance cell.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CellError {

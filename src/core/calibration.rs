@@ -412,33 +412,33 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             ),
         ));
     }
-    if let Some(a) = &record.stand_accuracy_deg {
-        finite("stand_accuracy_deg", a)?;
-        if a.iter().any(|v| *v < 0.0 || *v > StandAccuracy::MAX_DEG) {
-            return Err(invalid(
-                "stand_accuracy_deg",
-                format!("{a:?} must lie in 0..{} degrees", StandAccuracy::MAX_DEG),
-            ));
-        }
+    // `all_finite` has refused every non-finite number before this.
+    if let Some(a) = &record.stand_accuracy_deg
+        && a.iter().any(|v| *v < 0.0 || *v > StandAccuracy::MAX_DEG)
+    {
+        return Err(invalid(
+            "stand_accuracy_deg",
+            format!("{a:?} must lie in 0..{} degrees", StandAccuracy::MAX_DEG),
+        ));
     }
     for (b, band) in record.bands.iter().enumerate() {
         let Some(v) = &band.validation else { continue };
         let key = |k: &str| format!("bands[{b}].validation.{k}");
-        if !["efpf", "tumble", "balance"].contains(&v.chosen.as_str()) {
+        if Stage::parse(&v.chosen).is_none_or(|s| s == Stage::Raw) {
             return Err(invalid(
                 &key("chosen"),
                 format!("`{}` is no stage", v.chosen),
             ));
         }
         let sigma = v.calibration_sigma_g;
-        if !sigma.is_finite() || !(0.0..=limits::NOISE_G.1).contains(&sigma) {
+        if !(0.0..=limits::NOISE_G.1).contains(&sigma) {
             return Err(invalid(
                 &key("calibration_sigma_g"),
                 format!("{sigma} g must lie in 0..{} g", limits::NOISE_G.1),
             ));
         }
         for s in &v.scores {
-            if !s.score.is_finite() || s.score < 0.0 {
+            if s.score < 0.0 {
                 return Err(invalid(
                     &key("scores"),
                     format!("score {} of {}", s.score, s.candidate),

@@ -5,7 +5,7 @@
 //! ([`balance_stage`]), and the record that holds them all.
 
 use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_of};
-use crate::core::calibration::{Calibration, InvalidRecord, TumbleSeries};
+use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries};
 use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
 use crate::core::lm::Termination;
 use crate::core::record::{
@@ -96,7 +96,6 @@ pub struct GlobalStage {
     /// Each station's mean after EF+PF, and its reference gravity.
     pub corrected: Vec<Vector3<f64>>,
     pub references: Vec<Vector3<f64>>,
-    pub stand: StandAccuracy,
     /// Per station `W` with `Wᵀ W` the inverse of its covariance
     /// (`StandAccuracy::covariance`), and the variances of its residual
     /// along the inclination and the tool-face directions.
@@ -110,12 +109,9 @@ impl GlobalStage {
     /// tool-face directions, each over its stated variance, averaged; and
     /// the mean of their squares less that variance (g²).
     fn held_out(&self, i: usize, predicted: &Vector3<f64>) -> (f64, f64) {
-        let a = self.stations[i].reference;
-        let (si, ci) = a.inclination.sin_cos();
-        let (st, ct) = a.toolface.sin_cos();
+        let (e_i, e_t) = self.stations[i].reference.tangents();
         let r = predicted - self.references[i];
-        let along_i = Vector3::new(ci * ct, ci * st, si).dot(&r);
-        let along_t = Vector3::new(-st, ct, 0.0).dot(&r);
+        let (along_i, along_t) = (e_i.dot(&r), e_t.dot(&r));
         let (vi, vt) = self.tangential_variances[i];
         (
             (along_i * along_i / vi + along_t * along_t / vt) / 2.0,
@@ -139,27 +135,20 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
     };
     let corrected = stations.iter().map(|s| global.apply(&s.mean_g)).collect();
     let references = stations.iter().map(|s| s.reference.gravity()).collect();
-    let whiten = stations
+    let (whiten, tangential_variances) = stations
         .iter()
         .map(|s| {
-            stand
-                .covariance(&s.reference, s.count, noise)
-                .cholesky()
-                .and_then(|c| c.l().try_inverse())
-                .unwrap_or_else(|| Matrix3::identity() / noise)
-        })
-        .collect();
-    let tangential_variances = stations
-        .iter()
-        .map(|s| {
-            let mean = noise * noise / s.count as f64;
-            let si = s.reference.inclination.sin();
+            let c = stand.covariance(&s.reference, s.count, noise);
+            let (e_i, e_t) = s.reference.tangents();
             (
-                mean + stand.inclination.powi(2),
-                mean + (stand.toolface * si).powi(2),
+                stations::whitening(&c).unwrap_or_else(|| Matrix3::identity() / noise),
+                (
+                    (e_i.transpose() * c * e_i)[0],
+                    (e_t.transpose() * c * e_t)[0],
+                ),
             )
         })
-        .collect();
+        .unzip();
     Ok(GlobalStage {
         stations,
         global,
@@ -168,7 +157,6 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
         noise,
         corrected,
         references,
-        stand,
         whiten,
         tangential_variances,
         notes,
@@ -201,9 +189,11 @@ impl BandFit {
 }
 
 /// EF+PF against the tumble on held-out tool-face blocks.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct TumbleValidation {
-    pub folds: usize,
+    /// Each tool-face block that held stations, with the tumble fitted
+    /// without it; empty where the band could not be validated.
+    pub folds: Vec<(usize, Correction)>,
     /// (score, excess g²) summed over held-out stations, and their count.
     pub efpf: (f64, f64),
     pub tumble: (f64, f64),
@@ -218,12 +208,13 @@ fn split(g: &GlobalStage, t: &Tumble, k: usize) -> (Vec<usize>, Vec<usize>) {
         .partition(|&&i| fold_of(g.stations[i].reference.toolface) != k)
 }
 
-fn covered_quadrants(g: &GlobalStage, stations: &[usize]) -> usize {
-    let mut q = [false; 4];
+/// Stations per tool-face quadrant.
+fn quadrant_counts(g: &GlobalStage, stations: &[usize]) -> [usize; 4] {
+    let mut quadrants = [0usize; 4];
     for &i in stations {
-        q[quadrant_of(g.stations[i].reference.toolface.to_degrees())] = true;
+        quadrants[quadrant_of(g.stations[i].reference.toolface.to_degrees())] += 1;
     }
-    q.iter().filter(|&&c| c).count()
+    quadrants
 }
 
 /// The tumble correction of `stations` by weighted least squares.
@@ -236,19 +227,18 @@ fn weighted_tumble(g: &GlobalStage, stations: &[usize]) -> Option<Correction> {
 /// Scores EF+PF and the tumble on each tool-face block the tumble was not
 /// fitted to; `Err` says why the band cannot be validated.
 fn validate_tumble(g: &GlobalStage, t: &Tumble) -> Result<TumbleValidation, String> {
-    let mut v = TumbleValidation {
-        folds: 0,
-        efpf: (0.0, 0.0),
-        tumble: (0.0, 0.0),
-        stations: 0,
-        kept: false,
-    };
+    let mut v = TumbleValidation::default();
     for k in 0..FOLDS {
         let (train, test) = split(g, t, k);
         if test.is_empty() {
             continue;
         }
-        if covered_quadrants(g, &train) < 3 {
+        if quadrant_counts(g, &train)
+            .iter()
+            .filter(|&&n| n > 0)
+            .count()
+            < 3
+        {
             return Err(format!(
                 "holding out tool-face block {k} leaves stations in fewer than 3 quadrants"
             ));
@@ -261,10 +251,10 @@ fn validate_tumble(g: &GlobalStage, t: &Tumble) -> Result<TumbleValidation, Stri
             v.efpf = (v.efpf.0 + e.0, v.efpf.1 + e.1);
             v.tumble = (v.tumble.0 + u.0, v.tumble.1 + u.1);
         }
-        v.folds += 1;
+        v.folds.push((k, c));
         v.stations += test.len();
     }
-    if v.folds < 2 {
+    if v.folds.len() < 2 {
         return Err("fewer than two tool-face blocks hold stations".into());
     }
     v.kept = v.tumble.0 < v.efpf.0;
@@ -352,10 +342,7 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
     stations::tumbles(&g.stations)
         .into_iter()
         .map(|t| {
-            let mut quadrants = [0usize; 4];
-            for &i in &t.stations {
-                quadrants[quadrant_of(g.stations[i].reference.toolface.to_degrees())] += 1;
-            }
+            let quadrants = quadrant_counts(g, &t.stations);
             let (fit, mut notes) = match tumble_band(g, &t, &quadrants) {
                 Ok(fit) => (Some(fit), vec![]),
                 Err(why) => (None, vec![why.to_string()]),
@@ -364,13 +351,7 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
                 Some(Ok(v)) => Some(v),
                 Some(Err(why)) => {
                     notes.push(format!("tumble not validated, EF+PF kept: {why}"));
-                    Some(TumbleValidation {
-                        folds: 0,
-                        efpf: (0.0, 0.0),
-                        tumble: (0.0, 0.0),
-                        stations: 0,
-                        kept: false,
-                    })
+                    Some(TumbleValidation::default())
                 }
                 None => None,
             };
@@ -436,10 +417,15 @@ pub fn series_stage(bands: &[BandFit], notes: &mut Vec<String>) -> Option<Tumble
     })
 }
 
-/// The cells blended at a tool face as the live correction blends them.
-fn blended(cells: &[Matrix3<f64>; 4], toolface_deg: f64) -> Matrix3<f64> {
-    let w = balance::quadrant_weights(toolface_deg);
-    cells.iter().zip(w).map(|(c, w)| c * w).sum()
+/// Station `i`'s balance-stage input: its stage-before output `corrected`
+/// minus its reference, with its weight.
+fn residual_of(g: &GlobalStage, i: usize, corrected: Vector3<f64>) -> Residual {
+    Residual {
+        toolface_deg: g.stations[i].reference.toolface.to_degrees(),
+        gravity: g.references[i],
+        residual: corrected - g.references[i],
+        whiten: g.whiten[i],
+    }
 }
 
 /// Held-out sums of one candidate: (score, excess g²), stations.
@@ -448,33 +434,25 @@ type HeldOut = ((f64, f64), usize);
 /// The balance cells scored on each tool-face block they were not fitted
 /// to, on top of the stage before as it is used (the tumble where it
 /// validated, EF+PF where not).
-fn validate_balance(g: &GlobalStage, t: &Tumble, tumble_kept: bool) -> HeldOut {
+fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> HeldOut {
     let (mut sum, mut stations) = ((0.0, 0.0), 0);
-    for k in 0..FOLDS {
+    for &(k, fold_tumble) in &tumble.folds {
         let (train, test) = split(g, t, k);
-        if test.is_empty() {
-            continue;
-        }
-        let before = if tumble_kept {
-            weighted_tumble(g, &train).unwrap_or(Correction::NONE)
+        let before = if tumble.kept {
+            fold_tumble
         } else {
             Correction::NONE
         };
         let res: Vec<Residual> = train
             .iter()
-            .map(|&i| Residual {
-                toolface_deg: g.stations[i].reference.toolface.to_degrees(),
-                gravity: g.references[i],
-                residual: before.apply(&g.corrected[i]) - g.references[i],
-                whiten: g.whiten[i],
-            })
+            .map(|&i| residual_of(g, i, before.apply(&g.corrected[i])))
             .collect();
         let cells = gated_cells(&res).1.ok();
         for &i in &test {
             let first = before.apply(&g.corrected[i]);
             let predicted = match &cells {
                 Some(c) => {
-                    first - blended(c, g.stations[i].reference.toolface.to_degrees()) * first
+                    first - balance::blend(c, g.stations[i].reference.toolface.to_degrees()) * first
                 }
                 None => first,
             };
@@ -501,11 +479,11 @@ fn validate_band(
         stations: n,
     };
     let sigma = |(_, excess): (f64, f64), n: usize| (excess / n.max(1) as f64).max(0.0).sqrt();
-    if tv.folds == 0 {
+    if tv.folds.is_empty() {
         let record = ValidationRecord {
             folds: 0,
             scores: vec![],
-            chosen: "efpf".into(),
+            chosen: Stage::EfPf.name().into(),
             reason: "the band's stations cannot be held out by tool-face blocks; the simpler stage is kept".into(),
             calibration_sigma_g: 0.0,
         };
@@ -516,18 +494,19 @@ fn validate_band(
         score("tumble", tv.tumble, tv.stations),
     ];
     let before = if tv.kept { tv.tumble } else { tv.efpf };
-    let (balance, n) = validate_balance(g, &band.tumble, tv.kept);
-    scores.push(score("balance:all_stations", balance, n));
+    let (balance, n) = validate_balance(g, &band.tumble, tv);
+    let all_stations = format!("balance:{}", BalanceVariant::AllStations.name());
+    scores.push(score(&all_stations, balance, n));
     let keep = cells_fitted && balance.0 < before.0;
     let (chosen, kept) = match (keep, tv.kept) {
-        (true, _) => ("balance", balance),
-        (false, true) => ("tumble", tv.tumble),
-        (false, false) => ("efpf", tv.efpf),
+        (true, _) => (Stage::Balance, balance),
+        (false, true) => (Stage::Tumble, tv.tumble),
+        (false, false) => (Stage::EfPf, tv.efpf),
     };
     let reason = format!(
         "held out by {} tool-face blocks of {}°: the tumble {} EF+PF ({:.3} against {:.3}); \
          the balance cells {}",
-        tv.folds,
+        tv.folds.len(),
         360 / FOLDS,
         if tv.kept { "beats" } else { "does not beat" },
         scores[1].score,
@@ -541,9 +520,9 @@ fn validate_band(
         },
     );
     let record = ValidationRecord {
-        folds: tv.folds,
+        folds: tv.folds.len(),
         scores,
-        chosen: chosen.into(),
+        chosen: chosen.name().into(),
         reason,
         calibration_sigma_g: sigma(kept, tv.stations),
     };
@@ -552,12 +531,7 @@ fn validate_band(
 
 /// RMS of what `cells`, blended as the live correction blends them, leave.
 fn after_cells(cells: &[Matrix3<f64>; 4], res: &[Residual]) -> f64 {
-    rms(res.iter().map(|r| {
-        let w = balance::quadrant_weights(r.toolface_deg);
-        let ds: Matrix3<f64> = cells.iter().zip(w).map(|(c, w)| c * w).sum();
-        let g = r.gravity + r.residual;
-        (g - ds * g - r.gravity).norm()
-    }))
+    rms(res.iter().map(|r| r.after(cells).norm()))
 }
 
 type Cells = (
@@ -585,10 +559,7 @@ fn gated_cells(res: &[Residual]) -> Cells {
         .sum();
     let left: f64 = res
         .iter()
-        .map(|r| {
-            (r.whiten * (r.residual - blended(&all, r.toolface_deg) * (r.gravity + r.residual)))
-                .norm_squared()
-        })
+        .map(|r| (r.whiten * r.after(&all)).norm_squared())
         .sum();
     let dof = (3 * res.len()).saturating_sub(36);
     let f = ((before - left) / 36.0) / (left / dof.max(1) as f64);
@@ -666,12 +637,7 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
     let residuals: Option<Vec<Residual>> = series.map(|s| {
         t.stations
             .iter()
-            .map(|&i| Residual {
-                toolface_deg: g.stations[i].reference.toolface.to_degrees(),
-                gravity: g.references[i],
-                residual: tumble_at(s, &g.corrected[i]).apply(&g.corrected[i]) - g.references[i],
-                whiten: g.whiten[i],
-            })
+            .map(|&i| residual_of(g, i, tumble_at(s, &g.corrected[i]).apply(&g.corrected[i])))
             .collect()
     });
     let mut cells: Cells = match &residuals {

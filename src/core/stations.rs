@@ -106,14 +106,18 @@ impl StandAccuracy {
     /// and `∂G/∂T = sin I [-sin T, cos T, 0]`. Near vertical the tool-face
     /// term vanishes and the inclination term lies in the radial direction.
     pub fn covariance(&self, reference: &Attitude, samples: usize, noise_g: f64) -> Matrix3<f64> {
-        let (si, ci) = reference.inclination.sin_cos();
-        let (st, ct) = reference.toolface.sin_cos();
-        let d_i = Vector3::new(ci * ct, ci * st, si);
-        let d_t = Vector3::new(-si * st, si * ct, 0.0);
+        let (d_i, along_t) = reference.tangents();
+        let d_t = along_t * reference.inclination.sin();
         Matrix3::identity() * (noise_g * noise_g / samples.max(1) as f64)
             + d_i * d_i.transpose() * self.inclination.powi(2)
             + d_t * d_t.transpose() * self.toolface.powi(2)
     }
+}
+
+/// `W` with `Wᵀ W = C⁻¹`: the inverse of the Cholesky factor of a
+/// covariance, which makes residuals of covariance `C` unit and independent.
+pub fn whitening(covariance: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    covariance.cholesky()?.l().try_inverse()
 }
 
 /// Fit input: one sample with its stand reading.
@@ -142,7 +146,9 @@ pub struct Station {
     pub count: usize,
 }
 
-fn key(angle_rad: f64) -> i64 {
+/// An angle as a whole number of `SAME_ANGLE_DEG`: equal keys are the same
+/// stand position.
+pub fn angle_key(angle_rad: f64) -> i64 {
     (angle_rad.to_degrees() / SAME_ANGLE_DEG).round() as i64
 }
 
@@ -152,7 +158,10 @@ pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
     let mut members: Vec<Vec<Vector3<f64>>> = Vec::new();
     let mut references = Vec::new();
     for row in rows {
-        let k = (key(row.reference.inclination), key(row.reference.toolface));
+        let k = (
+            angle_key(row.reference.inclination),
+            angle_key(row.reference.toolface),
+        );
         let n = *index.entry(k).or_insert_with(|| {
             members.push(Vec::new());
             references.push(row.reference);
@@ -272,7 +281,7 @@ pub fn tumbles(stations: &[Station]) -> Vec<Tumble> {
             }
             let mut faces: Vec<i64> = run
                 .iter()
-                .map(|&i| key(stations[i].reference.toolface))
+                .map(|&i| angle_key(stations[i].reference.toolface))
                 .collect();
             faces.sort();
             faces.dedup();

@@ -13,7 +13,7 @@
 
 use crate::core::attitude::Attitude;
 use crate::core::stations::{self, FitRow, StandAccuracy};
-use crate::sim::{Family, SensorTruth};
+use crate::sim::{CorrelatedStand, Family, SensorTruth};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
@@ -25,9 +25,6 @@ pub const MAX_ITERATIONS: usize = 50;
 pub struct ExactFit {
     /// The fitted model; `sensor.invert` is the reference's correction.
     pub sensor: SensorTruth,
-    /// Fitted shared stand errors (family c): offset per inclination, rad.
-    pub tumble_offsets: Vec<(f64, f64)>,
-    pub wobble: [f64; 2],
     pub iterations: usize,
     /// RMS of the whitened residuals: about 1 when the model and weights fit.
     pub whitened_rms: f64,
@@ -94,38 +91,34 @@ impl Problem<'_> {
     }
 }
 
-/// Fits `family`'s exact form to `rows`; with `shared_stand_errors` also
-/// each inclination's common tilt offset and the tool-face axis wobble.
-/// `None` when there are too few stations for the numbers.
-pub fn fit(
-    family: Family,
-    rows: &[FitRow],
-    stand: StandAccuracy,
-    shared_stand_errors: bool,
-) -> Option<ExactFit> {
+/// Fits `family`'s exact form to `rows`; where the family's stand has
+/// correlated errors, also each inclination's common tilt offset and the
+/// tool-face axis wobble. `None` when there are too few stations for the
+/// numbers.
+pub fn fit(family: Family, rows: &[FitRow], stand: StandAccuracy) -> Option<ExactFit> {
+    let shared_stand_errors = family.correlated_stand(stand);
     let stations = stations::group_stations(rows);
     let noise = stations::pooled_noise(&stations)?;
     let whiten = stations
         .iter()
-        .map(|s| {
-            let c = stand.covariance(&s.reference, s.count, noise);
-            c.cholesky().map(|l| l.l().try_inverse())?
-        })
+        .map(|s| stations::whitening(&stand.covariance(&s.reference, s.count, noise)))
         .collect::<Option<Vec<_>>>()?;
     let mut keys: BTreeMap<i64, usize> = BTreeMap::new();
     let offset_index: Vec<Option<usize>> = stations
         .iter()
         .map(|s| {
             shared_stand_errors.then(|| {
-                let key = (s.reference.inclination.to_degrees() * 1e6).round() as i64;
                 let next = keys.len();
-                *keys.entry(key).or_insert(next)
+                *keys
+                    .entry(stations::angle_key(s.reference.inclination))
+                    .or_insert(next)
             })
         })
         .collect();
     let mut start = SensorTruth::ideal(0.0);
     start.family = family;
     let sensor_numbers = start.model_numbers_mut().len();
+    let (offset_sigma, wobble_sigma) = CorrelatedStand::spread();
     let problem = Problem {
         family,
         stations: &stations,
@@ -133,10 +126,8 @@ pub fn fit(
         offset_index,
         offsets: keys.len(),
         sensor_numbers,
-        // U[-0.0005°, 0.0005°] per inclination; a wobble up to 0.001° at a
-        // random phase (the simulator's `CorrelatedStand`).
-        offset_sigma: 0.0005f64.to_radians() / 3f64.sqrt(),
-        wobble_sigma: 0.001f64.to_radians() / 6f64.sqrt(),
+        offset_sigma,
+        wobble_sigma,
     };
     let n = sensor_numbers
         + if shared_stand_errors {
@@ -148,26 +139,17 @@ pub fn fit(
         return None;
     }
     let (p, cost, residuals, iterations) = minimise(&problem, n);
-    let mut inclinations: Vec<(i64, usize)> = keys.into_iter().collect();
-    inclinations.sort_by_key(|k| k.1);
     Some(ExactFit {
         sensor: problem.sensor(&p),
-        tumble_offsets: inclinations
-            .iter()
-            .map(|&(key, k)| ((key as f64 / 1e6).to_radians(), p[sensor_numbers + k]))
-            .collect(),
-        wobble: if shared_stand_errors {
-            [p[n - 2], p[n - 1]]
-        } else {
-            [0.0; 2]
-        },
         iterations,
         whitened_rms: (cost / residuals as f64).sqrt(),
     })
 }
 
 /// Levenberg-Marquardt from zero: the numbers, the cost, the number of
-/// residuals and the iterations taken.
+/// residuals and the iterations taken. Not `core::lm`: that one takes
+/// scalar observations with analytic gradients, where this model has vector
+/// residuals and a Jacobian by columns of finite differences.
 fn minimise(problem: &Problem, n: usize) -> (Vec<f64>, f64, usize, usize) {
     let mut p = vec![0.0; n];
     let mut r = problem.residuals(&p);

@@ -4,7 +4,7 @@ use crate::core::stations::FitRow;
 use crate::core::stations::TestRow;
 use crate::io::plan::Plan;
 use crate::sim::rng::Rng;
-use crate::sim::{self, CorrelatedStand, ErrorModel, Family, SensorTruth, SimSample, Turntable};
+use crate::sim::{self, CorrelatedStand, ErrorModel, SensorTruth, SimSample, Turntable};
 
 /// Everything one seed produces.
 #[derive(Debug, Clone)]
@@ -25,7 +25,9 @@ pub fn simulate_run(
     let mut rng = Rng::new(seed);
     let sensor = SensorTruth::draw(model, &mut rng);
     // Family (c)'s stand has shared errors; an ideal stand has none.
-    let mut stand = (model.family == Family::C && turntable != Turntable::Ideal)
+    let mut stand = model
+        .family
+        .correlated_stand(turntable.accuracy())
         .then(|| CorrelatedStand::draw(&mut rng));
     let fit = sim::simulate_with(
         &sensor,

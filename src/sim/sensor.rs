@@ -44,6 +44,7 @@
 //!   are correlated (`CorrelatedStand`).
 
 use crate::core::attitude::Attitude;
+use crate::core::stations::StandAccuracy;
 use crate::sim::rng::Rng;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -77,6 +78,12 @@ impl Family {
 
     pub fn parse(s: &str) -> Option<Family> {
         Family::ALL.into_iter().find(|f| f.name() == s)
+    }
+
+    /// Whether this family's stand has errors shared by stations: (c) on a
+    /// stand that is not exact.
+    pub fn correlated_stand(self, stand: StandAccuracy) -> bool {
+        self == Family::C && stand != StandAccuracy::EXACT
     }
 }
 
@@ -444,16 +451,30 @@ pub struct CorrelatedStand {
     pub tumble_offset_half_width_rad: f64,
     pub wobble_rad: f64,
     pub wobble_phase: f64,
-    /// Drawn offsets, by commanded inclination in µdeg.
+    /// Drawn offsets, by commanded inclination (`stations::angle_key`).
     pub offsets: std::collections::BTreeMap<i64, f64>,
 }
 
 impl CorrelatedStand {
-    /// Up to 0.0005° common offset and a wobble of up to 0.001°.
+    /// The common offset is drawn from U[-this, this], degrees.
+    pub const TUMBLE_OFFSET_HALF_WIDTH_DEG: f64 = 0.0005;
+    /// The wobble's amplitude is drawn from U[0, this], degrees, its phase
+    /// uniformly.
+    pub const MAX_WOBBLE_DEG: f64 = 0.001;
+
+    /// The 1σ of one offset and of each of the wobble's cos/sin components,
+    /// radians, as these distributions give them.
+    pub fn spread() -> (f64, f64) {
+        (
+            Self::TUMBLE_OFFSET_HALF_WIDTH_DEG.to_radians() / 3f64.sqrt(),
+            Self::MAX_WOBBLE_DEG.to_radians() / 6f64.sqrt(),
+        )
+    }
+
     pub fn draw(rng: &mut Rng) -> Self {
         Self {
-            tumble_offset_half_width_rad: 0.0005f64.to_radians(),
-            wobble_rad: rng.uniform01() * 0.001f64.to_radians(),
+            tumble_offset_half_width_rad: Self::TUMBLE_OFFSET_HALF_WIDTH_DEG.to_radians(),
+            wobble_rad: rng.uniform01() * Self::MAX_WOBBLE_DEG.to_radians(),
             wobble_phase: rng.uniform01() * std::f64::consts::TAU,
             offsets: Default::default(),
         }
@@ -461,7 +482,7 @@ impl CorrelatedStand {
 
     /// The inclination error the shared terms add at this station.
     fn inclination_error(&mut self, commanded: Attitude, rng: &mut Rng) -> f64 {
-        let key = (commanded.inclination.to_degrees() * 1e6).round() as i64;
+        let key = crate::core::stations::angle_key(commanded.inclination);
         let half = self.tumble_offset_half_width_rad;
         let offset = *self
             .offsets
@@ -485,6 +506,17 @@ pub enum Turntable {
 }
 
 impl Turntable {
+    /// How well this stand's readings give the tool's attitude.
+    pub fn accuracy(&self) -> StandAccuracy {
+        match *self {
+            Turntable::Ideal => StandAccuracy::EXACT,
+            Turntable::Real {
+                positioning_sigma_deg,
+                ..
+            } => StandAccuracy::from_degrees([positioning_sigma_deg; 2]),
+        }
+    }
+
     /// The stand of the issue: 0.018° encoder counts, 0.001° positioning error.
     pub const REAL: Turntable = Turntable::Real {
         encoder_deg: 0.018,
