@@ -223,6 +223,47 @@ fn bad_calibration_files_name_the_key() {
             vec!["stand_accuracy_deg", "0..1 degrees"],
         ),
         (
+            {
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
+                f.stand_accuracy_deg = None;
+                calfile::to_yaml(&f.with_id())
+            },
+            vec!["stand_accuracy_deg", "is missing"],
+        ),
+        (
+            {
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
+                let v = f.bands[0].validation.as_mut().unwrap();
+                v.folds = 13;
+                calfile::to_yaml(&f.with_id())
+            },
+            vec!["bands[0].validation.folds", "13"],
+        ),
+        (
+            {
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
+                let v = f.bands[0].validation.as_mut().unwrap();
+                v.scores[0].candidate = "bogus".into();
+                calfile::to_yaml(&f.with_id())
+            },
+            vec!["bands[0].validation.scores[0]", "bogus"],
+        ),
+        (
+            {
+                let mut f: tiltcal::core::record::CalibrationRecord =
+                    serde_yaml::from_str(&good).unwrap();
+                for q in &mut f.bands[0].quadrants {
+                    q.all_stations.matrix = None;
+                }
+                f.bands[0].validation.as_mut().unwrap().chosen = "balance".into();
+                calfile::to_yaml(&f.with_id())
+            },
+            vec!["bands[0].validation.chosen", "no all-station cells"],
+        ),
+        (
             good.replacen("noise_sigma_g:", "noise_sigma:", 1),
             vec!["noise_sigma"],
         ),
@@ -342,6 +383,45 @@ fn the_example_calibration_in_params_loads() {
     let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(cal.best_stage(), Stage::Balance.min(cal.best_stage()));
     assert!(cal.record.bands.len() >= 6, "fitted from the paper's plan");
+}
+
+#[test]
+fn a_benchmark_of_no_seeds_is_refused_and_another_fit_set_is_warned_about() {
+    let o = tiltcal(&["benchmark", "--seeds", "0", "--check"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--seeds"), "{}", stderr(&o));
+    let d = calibrated("other_fit_set");
+    let other = d.join("other");
+    let o = tiltcal(&[
+        "simulate",
+        "--plan",
+        "params/short_plan.yaml",
+        "--seed",
+        "9",
+        "--output-dir",
+        s(&other),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let evaluate = |fit: &Path| {
+        tiltcal(&[
+            "evaluate",
+            "--calibration",
+            s(&d.join("cal.yaml")),
+            "--input",
+            s(&d.join("test.csv")),
+            "--fit",
+            s(fit),
+        ])
+    };
+    let o = evaluate(&other.join("fit.csv"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("input_hash differs"), "{}", stderr(&o));
+    let o = evaluate(&d.join("fit.csv"));
+    assert!(
+        o.status.success() && !stderr(&o).contains("input_hash"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -86,11 +86,12 @@ fn start_tumble(domain: u16, dir: &Path, cal: &Path) -> Proc {
     )
 }
 
-/// A station of 0.2 s of data in 4 averages: bins of 50 ms, so that a
-/// scheduling hiccup of a loaded CI machine does not read as a gap.
+/// A station of 0.4 s of data in 4 averages: bins of 100 ms, so that a
+/// scheduling hiccup of a loaded CI machine does not read as a gap (50 ms
+/// bins still did once, with the whole suite running).
 fn record(peer: &mut Peer, inclination_deg: f64, toolface_deg: f64, timeout_s: f64) -> Value {
     peer.call(json!({"cmd": "call_record_station", "inclination": inclination_deg.to_radians(),
-        "toolface": toolface_deg.to_radians(), "settle_time": 0.02, "duration": 0.2, "sample_count": 4, "timeout_s": timeout_s}))
+        "toolface": toolface_deg.to_radians(), "settle_time": 0.02, "duration": 0.4, "sample_count": 4, "timeout_s": timeout_s}))
 }
 
 /// Moves the stand and records there; returns the reply of the recorder.

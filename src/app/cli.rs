@@ -226,7 +226,8 @@ enum Command {
     Sequence(SequenceCli),
     /// Accuracy over many seeds: RMS of dI and dT per inclination against the noise floor.
     Benchmark {
-        #[arg(long, default_value_t = 20)]
+        /// Seeds to run, each checked on its own (at least 1).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
         seeds: u64,
         #[arg(long, default_value = "params/paper_plan.yaml")]
         plan: PathBuf,

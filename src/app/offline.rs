@@ -372,6 +372,15 @@ pub fn evaluation_with_reference(
     fit_rows: Option<&[FitRow]>,
     family: Option<Family>,
 ) -> Evaluation {
+    if let Some(rows) = fit_rows
+        && fit::rows_hash(rows) != cal.record.input_hash
+    {
+        eprintln!(
+            "tiltcal: warning: the fit rows are not the ones this calibration was fitted \
+             from (their input_hash differs): the linear12 and exact columns are fitted to \
+             other data"
+        );
+    }
     let mut ev = evaluation(cal, test, fit_rows);
     if let (Some(rows), Some(family)) = (fit_rows, family) {
         match crate::sim::exact::fit(family, rows, cal.stand_accuracy()) {

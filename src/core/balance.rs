@@ -193,10 +193,19 @@ pub fn three_point_cell(
     if !missing.is_empty() {
         return Err(CellError::MissingPositions(missing));
     }
+    // Three gravity vectors in one plane (a horizontal tool: G_z = 0) give a
+    // determinant of rounding size, and an inverse of 1e16: refused. At the
+    // lowest tumble inclination (0.5°) it is still about 1e-5.
+    if g.determinant().abs() < MIN_GRAVITY_DETERMINANT {
+        return Err(CellError::SingularGravity);
+    }
     g.try_inverse()
         .map(|g_inv| de * g_inv)
         .ok_or(CellError::SingularGravity)
 }
+
+/// Below this |det G| the three balance points do not span gravity.
+pub const MIN_GRAVITY_DETERMINANT: f64 = 1e-9;
 
 /// All four cells of a band fitted together from every station, with the
 /// blending of the live correction in the design.
@@ -372,6 +381,21 @@ mod tests {
             assert!((cell - ds).norm() < 1e-12);
         }
         let cells = all_station_cells(&residuals).unwrap();
+        // A horizontal tool: the balance points' gravity vectors lie in one
+        // plane, and the cell is refused rather than inverted.
+        let level: Vec<Residual> = (0..12)
+            .map(|k| {
+                let t = 15.0 + k as f64 * 30.0;
+                let g = Attitude::from_degrees(90.0, t).gravity();
+                Residual {
+                    toolface_deg: t,
+                    gravity: g,
+                    residual: ds * g,
+                    whiten: Matrix3::identity(),
+                }
+            })
+            .collect();
+        assert_eq!(three_point_cell(0, &level), Err(CellError::SingularGravity));
         for c in cells {
             assert!((c - ds).norm() < 1e-10, "{}", (c - ds).norm());
         }

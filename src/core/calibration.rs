@@ -400,16 +400,36 @@ pub mod limits {
 }
 
 fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
-    let newer =
-        record.stand_accuracy_deg.is_some() || record.bands.iter().any(|b| b.validation.is_some());
-    if newer && record.format_version < crate::core::record::VALIDATION_FORMAT_VERSION {
+    use crate::core::record::VALIDATION_FORMAT_VERSION;
+    let newer = if record.stand_accuracy_deg.is_some() {
+        Some("stand_accuracy_deg")
+    } else {
+        record
+            .bands
+            .iter()
+            .any(|b| b.validation.is_some())
+            .then_some("bands[].validation")
+    };
+    if let Some(key) = newer
+        && record.format_version < VALIDATION_FORMAT_VERSION
+    {
         return Err(invalid(
-            "stand_accuracy_deg",
+            key,
             format!(
-                "and bands[].validation appear only from format_version {}, the file says {}",
-                crate::core::record::VALIDATION_FORMAT_VERSION,
+                "appears only from format_version {VALIDATION_FORMAT_VERSION}, the file says {}",
                 record.format_version
             ),
+        ));
+    }
+    // A stand fit of format 4 says what its references were weighted by.
+    if record.format_version >= VALIDATION_FORMAT_VERSION
+        && record.input.is_none()
+        && !record.bands.is_empty()
+        && record.stand_accuracy_deg.is_none()
+    {
+        return Err(invalid(
+            "stand_accuracy_deg",
+            "is missing: a stand calibration of format 4 states the accuracy its references were weighted by",
         ));
     }
     // `all_finite` has refused every non-finite number before this.
@@ -422,28 +442,76 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
         ));
     }
     for (b, band) in record.bands.iter().enumerate() {
-        let Some(v) = &band.validation else { continue };
-        let key = |k: &str| format!("bands[{b}].validation.{k}");
-        if Stage::parse(&v.chosen).is_none_or(|s| s == Stage::Raw) {
-            return Err(invalid(
-                &key("chosen"),
-                format!("`{}` is no stage", v.chosen),
-            ));
+        if let Some(v) = &band.validation {
+            band_validation_of(b, band, v)?;
         }
-        let sigma = v.calibration_sigma_g;
-        if !(0.0..=limits::NOISE_G.1).contains(&sigma) {
-            return Err(invalid(
-                &key("calibration_sigma_g"),
-                format!("{sigma} g must lie in 0..{} g", limits::NOISE_G.1),
-            ));
-        }
-        for s in &v.scores {
-            if s.score < 0.0 {
-                return Err(invalid(
-                    &key("scores"),
-                    format!("score {} of {}", s.score, s.candidate),
-                ));
-            }
+    }
+    Ok(())
+}
+
+/// One band's validation record: a stage it can use, scores of known
+/// candidates for stations it has.
+fn band_validation_of(
+    b: usize,
+    band: &crate::core::record::BandRecord,
+    v: &crate::core::record::ValidationRecord,
+) -> Result<(), InvalidRecord> {
+    use crate::core::record::{VALIDATION_FOLDS, candidate};
+    let key = |k: &str| format!("bands[{b}].validation.{k}");
+    let chosen = Stage::parse(&v.chosen).filter(|s| *s != Stage::Raw);
+    let Some(chosen) = chosen else {
+        return Err(invalid(
+            &key("chosen"),
+            format!("`{}` is not efpf, tumble or balance", v.chosen),
+        ));
+    };
+    let has_cells = band
+        .quadrants
+        .iter()
+        .any(|q| q.all_stations.matrix.is_some());
+    if chosen == Stage::Balance && !has_cells {
+        return Err(invalid(
+            &key("chosen"),
+            "says balance, but the band has no all-station cells",
+        ));
+    }
+    if v.folds > VALIDATION_FOLDS {
+        return Err(invalid(
+            &key("folds"),
+            format!(
+                "{} is more than the {VALIDATION_FOLDS} tool-face blocks",
+                v.folds
+            ),
+        ));
+    }
+    let sigma = v.calibration_sigma_g;
+    if !(0.0..=limits::NOISE_G.1).contains(&sigma) {
+        return Err(invalid(
+            &key("calibration_sigma_g"),
+            format!("{sigma} g must lie in 0..{} g", limits::NOISE_G.1),
+        ));
+    }
+    for (k, s) in v.scores.iter().enumerate() {
+        let problem = if !candidate::ALL.contains(&s.candidate.as_str()) {
+            Some(format!(
+                "`{}` is no candidate ({:?})",
+                s.candidate,
+                candidate::ALL
+            ))
+        } else if v.scores[..k].iter().any(|t| t.candidate == s.candidate) {
+            Some(format!("`{}` is scored twice", s.candidate))
+        } else if s.score < 0.0 {
+            Some(format!("score {} of {} is negative", s.score, s.candidate))
+        } else if s.stations > band.stations {
+            Some(format!(
+                "{} held-out stations of {}, the band has {}",
+                s.stations, s.candidate, band.stations
+            ))
+        } else {
+            None
+        };
+        if let Some(reason) = problem {
+            return Err(invalid(&key(&format!("scores[{k}]")), reason));
         }
     }
     Ok(())

@@ -12,7 +12,7 @@ use crate::core::record::{
     self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
     QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
-use crate::core::record::{HeldOutScore, ValidationRecord};
+use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
@@ -64,7 +64,7 @@ impl Default for FitOptions {
 /// so that a held-out station's neighbours are held out with it. (60°
 /// blocks took two thirds of a quadrant away from its balance cell, which
 /// then failed on what it had to extrapolate to, however real the term.)
-pub const FOLDS: usize = 12;
+pub const FOLDS: usize = record::VALIDATION_FOLDS;
 
 fn fold_of(toolface: f64) -> usize {
     let block = std::f64::consts::TAU / FOLDS as f64;
@@ -490,13 +490,12 @@ fn validate_band(
         return (Some(record), false);
     }
     let mut scores = vec![
-        score("efpf", tv.efpf, tv.stations),
-        score("tumble", tv.tumble, tv.stations),
+        score(candidate::EFPF, tv.efpf, tv.stations),
+        score(candidate::TUMBLE, tv.tumble, tv.stations),
     ];
     let before = if tv.kept { tv.tumble } else { tv.efpf };
     let (balance, n) = validate_balance(g, &band.tumble, tv);
-    let all_stations = format!("balance:{}", BalanceVariant::AllStations.name());
-    scores.push(score(&all_stations, balance, n));
+    scores.push(score(candidate::BALANCE, balance, n));
     let keep = cells_fitted && balance.0 < before.0;
     let (chosen, kept) = match (keep, tv.kept) {
         (true, _) => (Stage::Balance, balance),
@@ -701,6 +700,14 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
     }
 }
 
+/// The calibration's `input_hash` of these rows.
+pub fn rows_hash(rows: &[FitRow]) -> String {
+    record::input_hash(rows.iter().flat_map(|r| {
+        let (a, i, t) = (r.accel_g, r.reference.inclination, r.reference.toolface);
+        [a.x, a.y, a.z, i, t]
+    }))
+}
+
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
     if rows.is_empty() {
         return Err(FitError::NoRows);
@@ -729,10 +736,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         format_version: record::FORMAT_VERSION,
         id: String::new(),
         created: options.created.clone(),
-        input_hash: record::input_hash(rows.iter().flat_map(|r| {
-            let (a, i, t) = (r.accel_g, r.reference.inclination, r.reference.toolface);
-            [a.x, a.y, a.z, i, t]
-        })),
+        input_hash: rows_hash(rows),
         tool_serial: options.tool_serial.clone(),
         noise_sigma_g: g.noise,
         balance_variant: DEFAULT_BALANCE_VARIANT,

@@ -31,6 +31,17 @@ pub const INPUT_FORMAT_VERSION: u32 = 3;
 /// The first version with `stand_accuracy_deg` and `bands[].validation`.
 pub const VALIDATION_FORMAT_VERSION: u32 = 4;
 
+/// Tool-face blocks of 30° a band's stations are held out by, in turn.
+pub const VALIDATION_FOLDS: usize = 12;
+
+/// The candidates a band's validation scores, by the names the file uses.
+pub mod candidate {
+    pub const EFPF: &str = "efpf";
+    pub const TUMBLE: &str = "tumble";
+    pub const BALANCE: &str = "balance:all_stations";
+    pub const ALL: [&str; 3] = [EFPF, TUMBLE, BALANCE];
+}
+
 /// One candidate's score on stations it did not see.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

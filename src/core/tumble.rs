@@ -25,6 +25,7 @@
 //! `G = Ĝ + L Ĝxy + m` (the update of S and b, eq. 8), with `L` 3×2 and `m`
 //! 3: linear in Ĝ, so it stays defined at vertical.
 
+use crate::core::attitude::Attitude;
 use crate::core::lm::{self, Model, Observation, SolverReport};
 use nalgebra::{DVector, Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -163,12 +164,22 @@ pub fn correction_from_axes(axes: &[[f64; 3]; 3]) -> Option<Correction> {
     })
 }
 
+/// How far (1σ, per station and tangential direction, rad) EF+PF's own
+/// direction is trusted: its errors are a few 1e-4 at worst. The tumble
+/// takes each station's direction from the references where they are
+/// better than this (0.001° is 1.7e-5) and from EF+PF where they are
+/// declared worse: references that cannot tell a tilt cannot move one.
+pub const GEOMETRY_SIGMA: f64 = 1e-3;
+
 /// The correction `G = Ĝ + L Ĝxy + m` by generalised least squares: each
 /// station's residual `Ĝ + L Ĝxy + m - G_ref` is weighted by its whole
-/// covariance through `whiten` (`Wᵀ W = C⁻¹`). Linear in the nine numbers,
-/// so one solve. Near vertical the stand's inclination error lies in the
-/// radial direction while the tool-face direction and |G| are known to the
-/// sensor noise; the weights let the fit take each from where it is known.
+/// covariance through `whiten` (`Wᵀ W = C⁻¹`), and the correction's
+/// tangential part at each station by `GEOMETRY_SIGMA` (a pseudo-observation
+/// that EF+PF's direction is right). |G| has no such prior: it needs no
+/// reference. Linear in the nine numbers, so one solve. Near vertical the
+/// stand's inclination error lies in the radial direction while the
+/// tool-face direction and |G| are known to the sensor noise; the weights
+/// let the fit take each from where it is known.
 pub fn weighted_correction(
     corrected: &[Vector3<f64>],
     references: &[Vector3<f64>],
@@ -186,7 +197,9 @@ pub fn weighted_correction(
         }
         let a = w * phi;
         let b = w * (r - g);
-        normal += a.transpose() * a;
+        let (e_i, e_t) = Attitude::from_gravity(r).tangents();
+        let tangential = (e_i * e_i.transpose() + e_t * e_t.transpose()) / GEOMETRY_SIGMA.powi(2);
+        normal += a.transpose() * a + phi.transpose() * tangential * phi;
         right += a.transpose() * b;
     }
     let x = normal.cholesky()?.solve(&right);
