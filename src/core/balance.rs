@@ -361,13 +361,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn three_point_cell_reproduces_its_residuals() {
-        let ds = Matrix3::new(1e-5, 2e-5, -1e-5, 3e-5, -2e-5, 1e-5, 5e-6, 1e-6, 2e-6);
-        let residuals: Vec<Residual> = (0..72)
-            .map(|k| {
-                let t = k as f64 * 5.0;
-                let g = Attitude::from_degrees(4.806, t).gravity();
+    /// Stations at `inclination_deg` and these tool faces whose residual is
+    /// exactly `ds G`.
+    fn residuals_of(
+        ds: &Matrix3<f64>,
+        inclination_deg: f64,
+        toolfaces: impl Iterator<Item = f64>,
+    ) -> Vec<Residual> {
+        toolfaces
+            .map(|t| {
+                let g = Attitude::from_degrees(inclination_deg, t).gravity();
                 Residual {
                     toolface_deg: t,
                     gravity: g,
@@ -375,7 +378,13 @@ mod tests {
                     whiten: Matrix3::identity(),
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn three_point_cell_reproduces_its_residuals() {
+        let ds = Matrix3::new(1e-5, 2e-5, -1e-5, 3e-5, -2e-5, 1e-5, 5e-6, 1e-6, 2e-6);
+        let residuals = residuals_of(&ds, 4.806, (0..72).map(|k| k as f64 * 5.0));
         for q in 0..4 {
             let cell = three_point_cell(q, &residuals).unwrap();
             assert!((cell - ds).norm() < 1e-12);
@@ -383,18 +392,7 @@ mod tests {
         let cells = all_station_cells(&residuals).unwrap();
         // A horizontal tool: the balance points' gravity vectors lie in one
         // plane, and the cell is refused rather than inverted.
-        let level: Vec<Residual> = (0..12)
-            .map(|k| {
-                let t = 15.0 + k as f64 * 30.0;
-                let g = Attitude::from_degrees(90.0, t).gravity();
-                Residual {
-                    toolface_deg: t,
-                    gravity: g,
-                    residual: ds * g,
-                    whiten: Matrix3::identity(),
-                }
-            })
-            .collect();
+        let level = residuals_of(&ds, 90.0, balance_positions_deg().into_iter());
         assert_eq!(three_point_cell(0, &level), Err(CellError::SingularGravity));
         for c in cells {
             assert!((c - ds).norm() < 1e-10, "{}", (c - ds).norm());
