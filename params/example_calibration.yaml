@@ -6,9 +6,9 @@
 format_version: 4
 # First 16 hex digits of the SHA-256 of the canonical encoding of the content
 # without the id (README, the calibration file). Published as Attitude.calibration_id.
-id: 20018b774613daad
+id: 70dd8a111b765133
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-14T02:11:52Z
+created: 2026-12-14T04:07:47Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.
@@ -44,41 +44,41 @@ tumble:
   # Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each
   # [a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI.
   coefficients:
-  - - 0.00017497031814541877
-    - -0.00020191981530548667
-    - -0.00011304419858363846
-  - - -0.000012335350795761483
-    - 0.000010348896077377989
-    - 8.386602283004244e-6
-  - - -0.00001254847781884599
-    - 6.427414905881846e-6
-    - 0.000012908992177898265
-  - - 0.00007420786941930992
-    - 0.00016383658492674297
-    - -0.00007309805868623154
-  - - 0.000015698811714182856
-    - -0.0000259584595322848
-    - -6.257503425915614e-6
-  - - -0.00003038330857632144
-    - 0.000022264195409465846
-    - 0.00002905259686855457
-  - - 8.940007327719277e-6
-    - -6.593583665470061e-6
-    - -0.00001090135408247725
-  - - 0.000020318922951144423
-    - -4.888343266285125e-8
-    - -0.000022807550193183616
-  - - -0.0002538455121697865
-    - 0.00022555644770784066
-    - 0.0002449099779223465
+  - - 0.00017496450442583734
+    - -0.00020194511025417247
+    - -0.00011303835893705385
+  - - -0.000012334353004626372
+    - 0.00001034786978684682
+    - 8.386289834845974e-6
+  - - -0.000012548958403448238
+    - 6.42814793259306e-6
+    - 0.000012908830781797203
+  - - 0.00007418740701849519
+    - 0.00016380816571074524
+    - -0.00007307662959169775
+  - - 0.00001568410185525312
+    - -0.000025946934905035622
+    - -6.245694229544564e-6
+  - - -0.000030378997711745834
+    - 0.00002225970962518126
+    - 0.00002904877767400728
+  - - 8.938238932026884e-6
+    - -6.592006825316002e-6
+    - -0.000010899486635320558
+  - - 0.000020320800021683393
+    - -5.119226066507239e-8
+    - -0.00002280927949527272
+  - - -0.0002538005924243818
+    - 0.00022551524705466825
+    - 0.0002448638502173018
   # [harmonics, leave-one-inclination-out error] for each count tried.
   cross_validation:
   - - 0
-    - 1.2815606480798031e-6
+    - 1.2811908261749187e-6
   - - 1
-    - 8.09152291172945e-9
+    - 8.084819202555112e-9
   - - 2
-    - 0.0001341306621534283
+    - 0.00013412874501139
   # Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.
   band_inclinations_deg:
   - 1.7999999999999998
@@ -91,69 +91,69 @@ tumble:
   # Per band: its own fit minus the series (same nine numbers),
   # interpolated linearly in 1 - cos I between bands so each band gets exactly its fit.
   band_residuals:
-  - - 0.00004337845650257397
-    - 0.0000313207975215823
-    - 0.000034393203947473284
-    - -0.000012845368293215603
-    - 0.00001130930837537785
-    - -5.775684873777827e-6
-    - -5.734373321683436e-7
-    - 1.735171757528118e-8
-    - 6.441515883207763e-7
-  - - -0.000018944245989973352
-    - 0.00001096490565467242
-    - -5.4920518097480075e-6
-    - -0.000028542652503550512
-    - -5.544870376294734e-6
-    - 6.49196383214778e-6
-    - -5.866577599356451e-7
-    - -4.940737780705049e-7
-    - 9.483589383428256e-10
-  - - 2.140627916421756e-6
-    - 1.031953434607082e-6
-    - 0.000014567074583312994
-    - -2.5520406009413494e-6
-    - 6.513121210015889e-6
-    - 8.459896972090898e-6
-    - 1.6106756168276742e-7
-    - 2.800868015734777e-7
-    - -5.863893412811414e-7
-  - - -8.029570333894763e-6
-    - -2.93819755888205e-6
-    - -4.056005070253731e-7
-    - -4.1337771716450956e-7
-    - -1.3315578743633072e-6
-    - 3.946847362840523e-6
-    - 1.3363948299249314e-6
-    - 2.160436482507608e-7
-    - -7.735419124401021e-7
-  - - 1.971254325361259e-6
-    - 4.5357184915978815e-8
-    - -1.0898568594269085e-6
-    - 1.2077945866937549e-6
-    - -6.74376923780447e-8
-    - -1.6978114331285753e-6
-    - -2.0646584186622515e-7
-    - 7.645027036719752e-8
-    - 1.357600232228999e-6
-  - - -5.168462650618074e-7
-    - 2.4924197304291073e-8
-    - 3.396268179100457e-7
-    - -3.7431510552382043e-7
-    - 3.3931660762673415e-8
-    - 4.773139020663103e-7
-    - -2.7747379752850114e-7
-    - -1.63992922590977e-7
-    - -9.484820330153828e-7
-  - - 2.62744604588469e-7
-    - -1.9191996320405395e-8
-    - -1.8191967340523735e-7
-    - 2.0041800941777086e-7
-    - -1.998684997312721e-8
-    - -2.481483994539105e-7
-    - 2.9314467978203267e-7
-    - 1.362685257895778e-7
-    - 6.114262144975177e-7
+  - - 0.00004338100857693007
+    - 0.000031320092371394765
+    - 0.00003439222752258971
+    - -0.000012830839299389317
+    - 0.000011312074941373963
+    - -5.7761189201865815e-6
+    - -5.733399719153713e-7
+    - 1.734136584940617e-8
+    - 6.418304482781909e-7
+  - - -0.000018929469558327043
+    - 0.000010964830366246209
+    - -5.492134473533721e-6
+    - -0.000028517655235268507
+    - -5.542333038493016e-6
+    - 6.491624593826147e-6
+    - -5.865928470296851e-7
+    - -4.9404298797674e-7
+    - -4.6177489003413176e-10
+  - - 2.1470138531369518e-6
+    - 1.0319471634704833e-6
+    - 0.00001456663383786874
+    - -2.536642336791752e-6
+    - 6.515292804886274e-6
+    - 8.459620961123582e-6
+    - 1.610622485657008e-7
+    - 2.801206484038217e-7
+    - -5.865848981871118e-7
+  - - -8.0239725344154e-6
+    - -2.9379889778624953e-6
+    - -4.056560672705696e-7
+    - -4.0335632651763834e-7
+    - -1.3303351431199474e-6
+    - 3.9467634379704925e-6
+    - 1.3362172713883207e-6
+    - 2.160741601304217e-7
+    - -7.707733834963698e-7
+  - - 1.9689618088177693e-6
+    - 4.5314108887591055e-8
+    - -1.089800402714225e-6
+    - 1.2033584737785154e-6
+    - -6.799482053864464e-8
+    - -1.697757427815309e-6
+    - -2.0649970651863112e-7
+    - 7.625309031968325e-8
+    - 1.3619145636662838e-6
+  - - -5.162003283892427e-7
+    - 2.493505388558397e-8
+    - 3.3961001456580637e-7
+    - -3.7305651909111555e-7
+    - 3.409006646141356e-8
+    - 4.772981439565706e-7
+    - -2.7737913224085317e-7
+    - -1.6381980184805236e-7
+    - -9.535599894521505e-7
+  - - 2.624084091979047e-7
+    - -1.919743871860749e-8
+    - -1.8191078504197541e-7
+    - 1.997615678961831e-7
+    - -2.0069522616423364e-8
+    - -2.481401110902608e-7
+    - 2.9306427550099574e-7
+    - 1.361470502429778e-7
+    - 6.152700681633013e-7
 # One entry per tumble inclination found in the fit data, ascending.
 bands:
   # The band's reference inclination, degrees, [0, 180].
@@ -199,15 +199,15 @@ bands:
         residual_rms: 3.898122188017382e-6
     # This band's own correction (L row-major, then m).
     correction:
-    - 0.00001297779049543121
-    - 0.000029592665791498828
-    - 0.000028674450736490094
-    - 0.00022282217707781917
-    - 8.659165575116864e-7
-    - -0.000012993219956241398
-    - 1.4338200588832166e-6
-    - 0.00001957101289279958
-    - -0.000020063403052340354
+    - 0.000012949429810782256
+    - 0.000029591922834093835
+    - 0.00002867372132243701
+    - 0.00022278851158212618
+    - 8.658631409415093e-7
+    - -0.000012993946672695173
+    - 1.4337837434551556e-6
+    - 0.000019570517604186404
+    - -0.00002006343367634538
   # Four tool-face quadrants, [0°, 90°), [90°, 180°), ...
   quadrants:
   - stations: 18
@@ -264,7 +264,7 @@ bands:
     # After EF+PF.
     efpf_g: 0.00003372411597033956
     # After the tumble correction.
-    tumble_g: 0.000017965798589058768
+    tumble_g: 0.00001796580026767189
     # After balance with three-point cells (null if not used).
     three_point_g: null
     # After balance with all-station cells (null if not used).
@@ -279,17 +279,28 @@ bands:
     # Tool-face blocks that held stations.
     folds: 12
     # Per candidate: mean held-out angular residual² over its stated variance (sensor
-    # noise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations.
+    # noise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations,
+    # and sigma_g: its own error beyond those, 1σ g along inclination and tool face
+    # (the live sigmas add it).
     scores:
     - candidate: efpf
-      score: 8.766488611098971
+      score: 8.76648861109897
       stations: 72
+      sigma_g:
+      - 0.00001162751289788157
+      - 0.000013948505970724426
     - candidate: tumble
-      score: 1.0235237380526827
+      score: 1.0235149359309916
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     - candidate: balance:all_stations
-      score: 1.0235237380526827
+      score: 1.0235149359309916
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     # The stage the band uses: efpf, tumble or balance (a later stage only where it
     # beats the one before).
     chosen: tumble
@@ -327,15 +338,15 @@ bands:
         iterations: 3
         residual_rms: 3.364878937279303e-6
     correction:
-    - -0.00005154400924712208
-    - 9.404009246009984e-6
-    - -0.000010945004112872806
-    - 0.0002054430695756362
-    - -0.000016096947427364582
-    - -1.3425014251610674e-7
-    - 1.1971655427809967e-6
-    - 0.000018579992931414884
-    - -0.000015755261214728044
+    - -0.000051560000444949986
+    - 9.403890485365833e-6
+    - -0.000010944843806856065
+    - 0.0002054203480836856
+    - -0.0000160969918980271
+    - -1.3495840892049027e-7
+    - 1.1971346604160612e-6
+    - 0.000018579504455358477
+    - -0.000015755314527632123
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -383,7 +394,7 @@ bands:
       reason: 'not significant: F = 0.81 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.000030279885860617733
-    tumble_g: 0.000015191705912498126
+    tumble_g: 0.00001519173179294871
     three_point_g: null
     all_stations_g: null
   notes:
@@ -395,15 +406,24 @@ bands:
     - candidate: efpf
       score: 8.308170372333082
       stations: 72
+      sigma_g:
+      - 8.420396596932787e-6
+      - 0.000013881950827143541
     - candidate: tumble
-      score: 0.956272970421293
+      score: 0.9562504425239854
       stations: 72
+      sigma_g:
+      - 0.0
+      - 8.991811444699888e-7
     - candidate: balance:all_stations
-      score: 0.956272970421293
+      score: 0.9562504425239854
       stations: 72
+      sigma_g:
+      - 0.0
+      - 8.991811444699888e-7
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (0.956 against 8.308); the balance cells were not fitted (see the quadrants)'
-    calibration_sigma_g: 0.0
+    calibration_sigma_g: 6.358170847698097e-7
 - inclination_deg: 4.806
   stations: 72
   tumble:
@@ -435,15 +455,15 @@ bands:
         iterations: 3
         residual_rms: 3.8241084302037155e-6
     correction:
-    - -0.00003357002869054941
-    - -2.882391090954899e-7
-    - 9.50495716940429e-6
-    - 0.00022879206339846062
-    - -4.179526402714869e-6
-    - 2.6965952682065087e-6
-    - 1.6173342862293035e-6
-    - 0.00001863943156375012
-    - -9.149394117389293e-6
+    - -0.00003359417322895428
+    - -2.882964488767319e-7
+    - 9.504752766694167e-6
+    - 0.00022876047534175795
+    - -4.179591158667566e-6
+    - 2.695840128635587e-6
+    - 1.6172883323700208e-6
+    - 0.000018638896886020757
+    - -9.149590404713857e-6
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -491,7 +511,7 @@ bands:
       reason: 'not significant: F = 1.00 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.000029587598512344204
-    tumble_g: 0.00001806292265827799
+    tumble_g: 0.000018062865678599382
     three_point_g: null
     all_stations_g: null
   notes:
@@ -501,14 +521,23 @@ bands:
     folds: 12
     scores:
     - candidate: efpf
-      score: 9.213716584562707
+      score: 9.213716584562711
       stations: 72
+      sigma_g:
+      - 0.000012008357414968574
+      - 0.000015320192270526383
     - candidate: tumble
-      score: 1.0378749476101061
+      score: 1.0378752180862774
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     - candidate: balance:all_stations
-      score: 1.0378749476101061
+      score: 1.0378752180862774
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.038 against 9.214); the balance cells were not fitted (see the quadrants)'
     calibration_sigma_g: 0.0
@@ -543,15 +572,15 @@ bands:
         iterations: 3
         residual_rms: 4.186878478238391e-6
     correction:
-    - -0.00005155201717284993
-    - -3.6246548900833017e-6
-    - -4.381068196989812e-6
-    - 0.0002224346609193296
-    - -0.000012283673224183282
-    - 5.378763458900847e-7
-    - 1.8886505302784148e-6
-    - 0.000016523201357604917
-    - 0.000010067060702724669
+    - -0.000051576128294030275
+    - -3.6245134909234127e-6
+    - -4.380910517560135e-6
+    - 0.00022239995720402218
+    - -0.00001228375881990491
+    - 5.37022037933054e-7
+    - 1.8885819577874064e-6
+    - 0.00001652253471636693
+    - 0.000010066158919102876
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -599,7 +628,7 @@ bands:
       reason: 'not significant: F = 0.97 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.00003768038897219664
-    tumble_g: 0.000018556242815628257
+    tumble_g: 0.000018556143758715655
     three_point_g: null
     all_stations_g: null
   notes:
@@ -609,17 +638,26 @@ bands:
     folds: 12
     scores:
     - candidate: efpf
-      score: 11.545576326185271
+      score: 11.545576326185275
       stations: 72
+      sigma_g:
+      - 0.000022913637593688196
+      - 0.000020453428360545937
     - candidate: tumble
-      score: 1.007689170950918
+      score: 1.0076964727956852
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     - candidate: balance:all_stations
-      score: 1.007689170950918
+      score: 1.0076964727956852
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.008 against 11.546); the balance cells were not fitted (see the quadrants)'
-    calibration_sigma_g: 2.4798987313482575e-6
+    calibration_sigma_g: 0.0
 - inclination_deg: 30.005999999999993
   stations: 72
   tumble:
@@ -651,15 +689,15 @@ bands:
         iterations: 3
         residual_rms: 9.768404486811692e-6
     correction:
-    - -0.00005444789461228643
-    - 8.659330764194011e-7
-    - -1.6166998886475011e-6
-    - 0.00018073807097703849
-    - -9.977271259827976e-6
-    - 1.7280060874125325e-6
-    - -2.427989854684969e-6
-    - 8.947198036702233e-6
-    - 0.00006531508975359779
+    - -0.000054474985239126496
+    - 8.658427991815967e-7
+    - -1.6165699478552676e-6
+    - 0.0001806992786790725
+    - -9.97665256130538e-6
+    - 1.726576445425665e-6
+    - -2.4274927210373412e-6
+    - 8.946013736521552e-6
+    - 0.00006530557713988078
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -707,7 +745,7 @@ bands:
       reason: 'not significant: F = 0.78 < 2 (the cells explain no more than noise)'
   stage_rms:
     efpf_g: 0.00009675519078052283
-    tumble_g: 0.000019800615303499016
+    tumble_g: 0.000019800706483255578
     three_point_g: null
     all_stations_g: null
   notes:
@@ -717,17 +755,26 @@ bands:
     folds: 12
     scores:
     - candidate: efpf
-      score: 18.968154290749858
+      score: 18.96815429074986
       stations: 72
+      sigma_g:
+      - 0.00007078274233584011
+      - 0.000041987995500972356
     - candidate: tumble
-      score: 0.9700832569480772
+      score: 0.9700798941952965
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     - candidate: balance:all_stations
-      score: 0.9700832569480772
+      score: 0.9700798941952965
       stations: 72
+      sigma_g:
+      - 0.0
+      - 0.0
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (0.970 against 18.968); the balance cells were not fitted (see the quadrants)'
-    calibration_sigma_g: 1.6145686181486073e-6
+    calibration_sigma_g: 0.0
 - inclination_deg: 59.994
   stations: 72
   tumble:
@@ -759,15 +806,15 @@ bands:
         iterations: 3
         residual_rms: 0.000014952041933908447
     correction:
-    - -0.000024417975527115383
-    - 1.275314201407393e-7
-    - 2.1842785252036194e-6
-    - 0.00009246575662554275
-    - -2.6676697511803976e-6
-    - 6.386887714317213e-6
-    - -4.075134982104798e-6
-    - 3.797603225687822e-7
-    - 0.00007009012264142325
+    - -0.000024430736101795408
+    - 1.277562578389196e-7
+    - 2.1840079524167544e-6
+    - 0.00009245089764402181
+    - -2.666231399978865e-6
+    - 6.385632202328198e-6
+    - -4.074402990543504e-6
+    - 3.7915836148263207e-7
+    - 0.00007006941501850507
   quadrants:
   - stations: 18
     balance_positions_deg:
@@ -815,7 +862,7 @@ bands:
       reason: 'not validated: on held-out tool-face blocks the cells do not beat the stage before'
   stage_rms:
     efpf_g: 0.00009403550571437008
-    tumble_g: 0.0000243854378013741
+    tumble_g: 0.00002438537768459361
     three_point_g: null
     all_stations_g: null
   notes:
@@ -825,17 +872,26 @@ bands:
     folds: 12
     scores:
     - candidate: efpf
-      score: 12.899041287771874
+      score: 12.899041287771878
       stations: 72
+      sigma_g:
+      - 0.00007772817272545018
+      - 0.00003265008047878098
     - candidate: tumble
-      score: 1.1665687762254697
+      score: 1.16654809600025
       stations: 72
+      sigma_g:
+      - 0.0
+      - 3.0073874849903566e-6
     - candidate: balance:all_stations
-      score: 1.508053219715277
+      score: 1.5079533733190575
       stations: 72
+      sigma_g:
+      - 0.000014747753475247247
+      - 0.0
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.167 against 12.899); the balance cells do not beat the stage before (1.508)'
-    calibration_sigma_g: 6.708377775092253e-6
+    calibration_sigma_g: 2.1265440842922375e-6
 - inclination_deg: 90.0
   stations: 36
   tumble:
@@ -867,15 +923,15 @@ bands:
         iterations: 3
         residual_rms: 0.000015976008638503908
     correction:
-    - 0.00006218886416636878
-    - -3.967940509077644e-6
-    - 1.7859468564703758e-7
-    - 1.3102287424961585e-6
-    - 9.421321438294115e-6
-    - -1.578860107220781e-6
-    - -1.66820207497594e-6
-    - -2.352358716249615e-6
-    - -8.324108032942506e-6
+    - 0.00006218855389798139
+    - -3.967260608499005e-6
+    - 1.7796159330698956e-7
+    - 1.3105389946936355e-6
+    - 9.418338103092134e-6
+    - -1.5783601488288152e-6
+    - -1.668183427792679e-6
+    - -2.3523324233463474e-6
+    - -8.321472138916698e-6
   quadrants:
   - stations: 9
     balance_positions_deg: []
@@ -911,7 +967,7 @@ bands:
       reason: stations do not determine the cells (singular)
   stage_rms:
     efpf_g: 0.000053378258597251796
-    tumble_g: 0.00002676024225056447
+    tumble_g: 0.000026760257596432064
     three_point_g: null
     all_stations_g: null
   notes:
@@ -923,15 +979,24 @@ bands:
     - candidate: efpf
       score: 2.0987268337171168
       stations: 36
+      sigma_g:
+      - 0.0
+      - 0.000023895420209536804
     - candidate: tumble
-      score: 1.259568674279422
+      score: 1.2595177081401048
       stations: 36
+      sigma_g:
+      - 0.0
+      - 9.991507858817893e-6
     - candidate: balance:all_stations
-      score: 1.259568674279422
+      score: 1.2595177081401048
       stations: 36
+      sigma_g:
+      - 0.0
+      - 9.991507858817893e-6
     chosen: tumble
     reason: 'held out by 12 tool-face blocks of 30°: the tumble beats EF+PF (1.260 against 2.099); the balance cells were not fitted (see the quadrants)'
-    calibration_sigma_g: 9.1069731713597e-6
+    calibration_sigma_g: 7.065062961248814e-6
 # Fit statistics.
 statistics:
   # Input rows.

@@ -175,3 +175,23 @@ fn a_format_3_file_still_loads_with_the_default_stand_accuracy() {
     assert!(cal.record.bands.iter().all(|b| b.validation.is_none()));
     assert_eq!(cal.stand_accuracy().degrees(), [0.001, 0.001]);
 }
+
+/// A format-4 file written before the candidates' `sigma_g` was kept still
+/// loads with its id, and its live sigmas are the noise alone.
+#[test]
+fn a_format_4_file_without_sigmas_still_loads_and_publishes_the_noise() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/format4_without_sigmas.yaml"
+    );
+    let cal = calfile::load(path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cal.record.format_version, 4);
+    assert!(cal.record.bands.iter().all(|b| {
+        b.validation
+            .as_ref()
+            .is_some_and(|v| v.scores.iter().all(|s| s.sigma_g.is_none()))
+    }));
+    let e = nalgebra::Vector3::new(0.3, 0.2, -0.93).normalize();
+    let c = cal.correct(&e, tiltcal::core::calibration::Stage::Balance);
+    assert_eq!(cal.sigmas(&c, cal.noise_g()), c.sigmas(cal.noise_g()));
+}

@@ -70,6 +70,13 @@ fn the_demo_calibrates_over_ros_and_the_live_attitude_meets_the_bound() {
         4,
         "three tumbles and the horizontal rotation"
     );
+    // The journal's rows are means; the live sigmas need one raw sample's
+    // noise, from the journal's spread: the simulated sensor's 10 µg.
+    let noise = cal.record.noise_sigma_g;
+    assert!(
+        (0.8e-5..1.25e-5).contains(&noise),
+        "noise_sigma_g {noise:e} g, the sensor's per-sample noise is 1e-5 g"
+    );
 }
 
 #[test]

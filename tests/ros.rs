@@ -24,8 +24,9 @@ fn index_of(a: &Value) -> usize {
     (a["sec"].as_u64().unwrap() * 1_000_000 + a["nanosec"].as_u64().unwrap() / 1000) as usize
 }
 
-/// `tiltcal correct` on the same samples: the offline reference.
-fn offline(dir: &Path, cal: &Path, samples: &[[f64; 3]]) -> Vec<(f64, f64)> {
+/// `tiltcal correct` on the same samples: the offline reference, in rad:
+/// inclination, tool face and their sigmas.
+fn offline(dir: &Path, cal: &Path, samples: &[[f64; 3]]) -> Vec<[f64; 4]> {
     let input = dir.join("raw.csv");
     write_samples(&input, samples);
     offline_csv(cal, &input, &dir.join("offline.csv"))
@@ -33,7 +34,7 @@ fn offline(dir: &Path, cal: &Path, samples: &[[f64; 3]]) -> Vec<(f64, f64)> {
         .skip(1)
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[0].to_radians(), v[1].to_radians())
+            [0, 1, 2, 3].map(|i| v[i].to_radians())
         })
         .collect()
 }
@@ -66,7 +67,7 @@ fn cyclone_peer_gets_the_offline_values_and_uses_the_services() {
     let reference = offline(&dir, &cal_path, samples);
     for a in &got {
         let k = index_of(a);
-        let (incl, tf) = reference[k];
+        let [incl, tf, sigma_i, sigma_t] = reference[k];
         assert!(
             (a["inclination"].as_f64().unwrap() - incl).abs() < 1e-12,
             "sample {k}: {a}"
@@ -75,6 +76,12 @@ fn cyclone_peer_gets_the_offline_values_and_uses_the_services() {
             (a["toolface"].as_f64().unwrap() - tf).abs() < 1e-12,
             "sample {k}: {a}"
         );
+        // The sigmas the node publishes are those `correct` writes: noise
+        // and the calibration's held-out error (more than the noise alone).
+        for (key, want) in [("inclination_sigma", sigma_i), ("toolface_sigma", sigma_t)] {
+            let got = a[key].as_f64().unwrap();
+            assert!((got - want).abs() <= 1e-9 * want, "sample {k} {key}: {a}");
+        }
         assert_eq!(a["calibration_id"], json!(cal.id()));
         assert_eq!(a["frame_id"], json!("imu_link"));
         assert_eq!(

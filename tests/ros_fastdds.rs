@@ -139,7 +139,9 @@ fn offline(cal: &Path, input: &Path, output: &Path) -> Vec<Reference> {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("inclination_deg,toolface_deg,gravity_mps2,band,quadrant,stage")
+        Some(
+            "inclination_deg,toolface_deg,inclination_sigma_deg,toolface_sigma_deg,gravity_mps2,band,quadrant,stage"
+        )
     );
     lines
         .map(|l| {
@@ -149,10 +151,10 @@ fn offline(cal: &Path, input: &Path, output: &Path) -> Vec<Reference> {
             Reference {
                 inclination: f(0).to_radians(),
                 toolface: f(1).to_radians(),
-                gravity: f(2),
-                band: u(3),
-                quadrant: u(4),
-                stage: u(5),
+                gravity: f(4),
+                band: u(5),
+                quadrant: u(6),
+                stage: u(7),
             }
         })
         .collect()

@@ -418,6 +418,7 @@ fn live_evaluation(
             let incl = s.reference.inclination.to_degrees();
             ev.add(incl, Method::Live { after }, s.attitude, s.truth);
             if after {
+                ev.add_standardized(incl, s.attitude, s.sigmas, s.truth);
                 let e = nalgebra::Vector3::from(s.raw_mps2) / STANDARD_GRAVITY;
                 let floor = Attitude::from_gravity(&sensor.invert(&e));
                 ev.add(incl, Method::Floor, floor, s.truth);

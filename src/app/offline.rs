@@ -93,7 +93,9 @@ pub fn now() -> String {
 }
 
 /// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
-pub fn read_fit(path: &Path) -> Result<Vec<FitRow>, AppError> {
+/// Fit rows from a CSV or a recorder's journal, and the noise of one raw
+/// sample where the rows are means (a journal's spread).
+pub fn read_fit(path: &Path) -> Result<(Vec<FitRow>, Option<f64>), AppError> {
     let limit = crate::io::limits::MAX_FIT_BYTES;
     let text = crate::io::limits::read_bounded(path, limit).map_err(|e| match e {
         crate::io::limits::LimitError::Io(e) => AppError::read(path)(e),
@@ -112,9 +114,12 @@ pub fn read_fit(path: &Path) -> Result<Vec<FitRow>, AppError> {
                 path: path.to_path_buf(),
             });
         }
-        return Ok(crate::core::recorder::fit_rows(&recovered.stations));
+        return Ok((
+            crate::core::recorder::fit_rows(&recovered.stations),
+            crate::core::recorder::sample_noise_g(&recovered.stations),
+        ));
     }
-    Ok(csvio::read_fit_rows(&display(path), text.as_bytes())?)
+    Ok((csvio::read_fit_rows(&display(path), text.as_bytes())?, None))
 }
 
 pub fn read_test(path: &Path) -> Result<Vec<TestRow>, AppError> {
@@ -144,8 +149,8 @@ pub fn fit(
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
     let key = sign.map(crate::io::signing::load_signing_key).transpose()?;
-    let rows = if crate::io::bag::is_bag(input) {
-        super::bags::read_fit_rows(input, topics)?
+    let (rows, sample_noise_g) = if crate::io::bag::is_bag(input) {
+        (super::bags::read_fit_rows(input, topics)?, None)
     } else {
         read_fit(input)?
     };
@@ -159,6 +164,7 @@ pub fn fit(
         created: now(),
         tool_serial,
         stand_accuracy: stand_accuracy.unwrap_or(defaults.stand_accuracy),
+        sample_noise_g,
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
         input: display(input),
@@ -204,6 +210,9 @@ fn fit_summary(cal: &Calibration) -> String {
                 .unwrap_or_else(|| "-".into()),
             b.notes.join("; ")
         );
+        if let Some(v) = &b.validation {
+            out += &format!("    {}\n", v.summary());
+        }
     }
     for n in &f.statistics.notes {
         out += &format!("  note: {n}\n");
@@ -283,6 +292,8 @@ fn correct_csv(
     let header = [
         "inclination_deg",
         "toolface_deg",
+        "inclination_sigma_deg",
+        "toolface_sigma_deg",
         "gravity_mps2",
         "band",
         "quadrant",
@@ -297,7 +308,16 @@ fn correct_csv(
         let streamed = csvio::for_each_accel_row(&display(input), file, |line, raw| {
             let c = cal.correct_with(&cal.to_g(&raw), stage, variant);
             let gravity = c.gravity_g.norm() * cal.mps2_per_g();
-            let outputs = [c.attitude.inclination, c.attitude.toolface, gravity];
+            // The sigmas tiltcal_correct publishes: per-sample noise and the
+            // calibration's own held-out error at this band and stage.
+            let (sigma_i, sigma_t) = cal.sigmas(&c, cal.noise_g());
+            let outputs = [
+                c.attitude.inclination,
+                c.attitude.toolface,
+                sigma_i,
+                sigma_t,
+                gravity,
+            ];
             if !outputs.iter().all(|v| v.is_finite()) {
                 return Err(AppError::NotFinite {
                     path: input.to_path_buf(),
@@ -310,6 +330,8 @@ fn correct_csv(
             let row = [
                 c.attitude.inclination.to_degrees(),
                 c.attitude.toolface.to_degrees(),
+                sigma_i.to_degrees(),
+                sigma_t.to_degrees(),
                 gravity,
                 c.band as f64,
                 c.quadrant as f64,
@@ -402,7 +424,7 @@ pub fn evaluate(
 ) -> Result<(), AppError> {
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
-    let fit_rows = fit.map(read_fit).transpose()?;
+    let fit_rows = fit.map(read_fit).transpose()?.map(|(rows, _)| rows);
     let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
     print!("{}", crate::eval::report::text(&ev));
     Ok(())
@@ -423,7 +445,7 @@ pub fn report(
     distinct_output(output, &inputs)?;
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
-    let fit_rows = fit.map(read_fit).transpose()?;
+    let fit_rows = fit.map(read_fit).transpose()?.map(|(rows, _)| rows);
     let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
     let html = crate::eval::report::html(&cal, &ev, &test, &display(input));
     write_atomic(output, |w| w.write_all(html.as_bytes()))?;
@@ -578,7 +600,7 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
     )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");
     let test = read_test(&test_csv)?;
-    let fit_rows = read_fit(&fit_csv)?;
+    let (fit_rows, _) = read_fit(&fit_csv)?;
     let ev = evaluation(&cal, &test, Some(&fit_rows));
     print!("{}", crate::eval::report::text(&ev));
     eprintln!("tiltcal demo: 4/4 writing the report");

@@ -8,7 +8,7 @@
 use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
 use crate::core::balance::{BalanceTable, BalanceVariant};
 use crate::core::efpf::Global;
-use crate::core::record::{CalibrationRecord, TumbleRecord};
+use crate::core::record::{CalibrationRecord, TumbleRecord, candidate};
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
 use crate::core::stations::StandAccuracy;
@@ -61,6 +61,8 @@ pub struct Corrected {
     pub quadrant: u8,
     /// The stage actually applied (a calibration may lack later stages).
     pub stage: Stage,
+    /// `1 - cos I` of the first pass, where the band lookups are made.
+    pub versine: f64,
 }
 
 impl Corrected {
@@ -89,9 +91,19 @@ impl Corrected {
 
     /// 1σ of inclination and tool face from the per-sample noise (g).
     pub fn sigmas(&self, noise_g: f64) -> (f64, f64) {
+        self.sigmas_with(noise_g, [0.0; 2])
+    }
+
+    /// 1σ of inclination and tool face from the per-sample noise and the
+    /// calibration's own error variance along inclination and tool face (g²).
+    pub fn sigmas_with(&self, noise_g: f64, calibration_variance: [f64; 2]) -> (f64, f64) {
         let g = self.gravity_g.norm().max(1e-12);
         let s = self.attitude.inclination.sin().abs().max(1e-12);
-        (noise_g / g, noise_g / (g * s))
+        let noise = noise_g * noise_g;
+        (
+            (noise + calibration_variance[0]).sqrt() / g,
+            (noise + calibration_variance[1]).sqrt() / (g * s),
+        )
     }
 }
 
@@ -177,6 +189,65 @@ pub struct Calibration {
     pub balance: [BalanceTable; 2],
     /// `1 - cos I` half way between neighbouring bands.
     pub band_edges: Vec<f64>,
+    /// The calibration's own error per band, as its validation held it out.
+    pub uncertainty: Uncertainty,
+}
+
+/// The calibration's own error variance (g², along inclination and tool
+/// face) at each validated band, for the stage a sample gets there:
+/// `[efpf I, efpf T, tumble I, tumble T, balance I, balance T]`, a stage
+/// above the band's chosen one taking the chosen one's (that is what the
+/// band applies). Interpolated in `1 - cos I` between bands like the
+/// tumble series, the nearest band's beyond them.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Uncertainty {
+    knots: Vec<f64>,
+    variances: Vec<[f64; 6]>,
+}
+
+impl Uncertainty {
+    pub fn from_record(record: &CalibrationRecord) -> Self {
+        let mut out = Self::default();
+        for band in &record.bands {
+            let Some(v) = &band.validation else { continue };
+            let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
+            let mut row = [0.0; 6];
+            for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
+                .into_iter()
+                .enumerate()
+            {
+                let name = match stage.min(chosen) {
+                    Stage::Balance => candidate::BALANCE,
+                    Stage::Tumble => candidate::TUMBLE,
+                    _ => candidate::EFPF,
+                };
+                let sigma = v
+                    .scores
+                    .iter()
+                    .find(|s| s.candidate == name)
+                    .and_then(|s| s.sigma_g)
+                    .unwrap_or([0.0; 2]);
+                row[2 * k] = sigma[0] * sigma[0];
+                row[2 * k + 1] = sigma[1] * sigma[1];
+            }
+            out.knots
+                .push(1.0 - band.inclination_deg.to_radians().cos());
+            out.variances.push(row);
+        }
+        out
+    }
+
+    /// The variance along inclination and tool face where `c` was corrected.
+    pub fn at(&self, c: &Corrected) -> [f64; 2] {
+        let k = match c.stage {
+            Stage::Raw => return [0.0; 2],
+            Stage::EfPf => 0,
+            Stage::Tumble => 2,
+            Stage::Balance => 4,
+        };
+        let v = series::piecewise_linear(&self.knots, &self.variances, c.versine);
+        [v[k], v[k + 1]]
+    }
 }
 
 impl Calibration {
@@ -186,6 +257,12 @@ impl Calibration {
 
     pub fn noise_g(&self) -> f64 {
         self.record.noise_sigma_g
+    }
+
+    /// 1σ of inclination and tool face of `c`: the per-sample noise
+    /// `noise_g` and the calibration's own error there.
+    pub fn sigmas(&self, c: &Corrected, noise_g: f64) -> (f64, f64) {
+        c.sigmas_with(noise_g, self.uncertainty.at(c))
     }
 
     /// A sample in the calibration's input unit (m/s² unless its `input`
@@ -327,6 +404,7 @@ impl Calibration {
         Corrected {
             gravity_g: g,
             attitude,
+            versine,
             // Bands are centred on their inclinations; the edges lie half way.
             band: self
                 .band_edges
@@ -502,6 +580,17 @@ fn band_validation_of(
             Some(format!("`{}` is scored twice", s.candidate))
         } else if s.score < 0.0 {
             Some(format!("score {} of {} is negative", s.score, s.candidate))
+        } else if let Some(bad) = s
+            .sigma_g
+            .into_iter()
+            .flatten()
+            .find(|v| !(0.0..=limits::NOISE_G.1).contains(v))
+        {
+            Some(format!(
+                "sigma_g {bad} of {} must lie in 0..{} g",
+                s.candidate,
+                limits::NOISE_G.1
+            ))
         } else if s.stations > band.stations {
             Some(format!(
                 "{} held-out stations of {}, the band has {}",
@@ -874,12 +963,14 @@ impl Calibration {
                     .cos()
             })
             .collect();
+        let uncertainty = Uncertainty::from_record(&record);
         let cal = Calibration {
             record,
             global,
             tumble,
             balance,
             band_edges,
+            uncertainty,
         };
         cal.self_check()?;
         Ok(cal)

@@ -46,7 +46,7 @@ pub fn g_total(
             .abs()
             .mean();
             let sigma_of_mean = spread_g / (interval.samples() as f64).sqrt();
-            let (inclination_sigma, toolface_sigma) = corrected.sigmas(sigma_of_mean);
+            let (inclination_sigma, toolface_sigma) = calibration.sigmas(&corrected, sigma_of_mean);
             let measured = corrected.gravity_g.norm() * calibration.mps2_per_g();
             let relative_error = (measured - gravity_mps2) / gravity_mps2;
             IntervalCheck {

@@ -48,6 +48,11 @@ pub struct FitOptions {
     pub tool_serial: Option<String>,
     /// How well the stand's references are known.
     pub stand_accuracy: StandAccuracy,
+    /// The noise of one raw sample (g) where the rows are means of many (a
+    /// recorder's journal keeps the raw spread beside them): what the live
+    /// sigmas need. `None`: the rows are raw samples, and their pooled
+    /// spread within stations is it.
+    pub sample_noise_g: Option<f64>,
 }
 
 impl Default for FitOptions {
@@ -56,6 +61,7 @@ impl Default for FitOptions {
             created: String::new(),
             tool_serial: None,
             stand_accuracy: StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG),
+            sample_noise_g: None,
         }
     }
 }
@@ -107,16 +113,20 @@ pub struct GlobalStage {
 impl GlobalStage {
     /// One station's residual `predicted - G_ref` along the inclination and
     /// tool-face directions, each over its stated variance, averaged; and
-    /// the mean of their squares less that variance (g²).
-    fn held_out(&self, i: usize, predicted: &Vector3<f64>) -> (f64, f64) {
+    /// each square less that variance (g²).
+    fn held_out(&self, i: usize, predicted: &Vector3<f64>) -> HeldOutSums {
         let (e_i, e_t) = self.stations[i].reference.tangents();
         let r = predicted - self.references[i];
         let (along_i, along_t) = (e_i.dot(&r), e_t.dot(&r));
         let (vi, vt) = self.tangential_variances[i];
-        (
-            (along_i * along_i / vi + along_t * along_t / vt) / 2.0,
-            (along_i * along_i - vi + along_t * along_t - vt) / 2.0,
-        )
+        HeldOutSums {
+            score: (along_i * along_i / vi + along_t * along_t / vt) / 2.0,
+            excess: [along_i * along_i - vi, along_t * along_t - vt],
+            // r² of a residual of variance v scatters by 2v²: what the
+            // stated errors alone would put into the excess.
+            excess_variance: [2.0 * vi * vi, 2.0 * vt * vt],
+            stations: 1,
+        }
     }
 }
 
@@ -194,11 +204,55 @@ pub struct TumbleValidation {
     /// Each tool-face block that held stations, with the tumble fitted
     /// without it; empty where the band could not be validated.
     pub folds: Vec<(usize, Correction)>,
-    /// (score, excess g²) summed over held-out stations, and their count.
-    pub efpf: (f64, f64),
-    pub tumble: (f64, f64),
-    pub stations: usize,
+    /// Held-out sums of EF+PF and of the fold tumbles.
+    pub efpf: HeldOutSums,
+    pub tumble: HeldOutSums,
     pub kept: bool,
+}
+
+/// One candidate's held-out sums: score, excess g² along inclination and
+/// tool face (with the variance the stated errors give it), and the
+/// stations they are summed over.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HeldOutSums {
+    pub score: f64,
+    pub excess: [f64; 2],
+    pub excess_variance: [f64; 2],
+    pub stations: usize,
+}
+
+impl std::ops::AddAssign for HeldOutSums {
+    fn add_assign(&mut self, other: Self) {
+        self.score += other.score;
+        for k in 0..2 {
+            self.excess[k] += other.excess[k];
+            self.excess_variance[k] += other.excess_variance[k];
+        }
+        self.stations += other.stations;
+    }
+}
+
+impl HeldOutSums {
+    /// The error beyond the stated ones, g² along inclination and tool
+    /// face. Where the stand's error dominates, the excess scatters by as
+    /// much as the noise of one sample: it is taken less one standard
+    /// error, so that scatter alone is not reported as an error of ours
+    /// (and a live sigma not inflated by it).
+    pub fn calibration_variance(&self) -> [f64; 2] {
+        let n = self.stations.max(1) as f64;
+        std::array::from_fn(|k| ((self.excess[k] - self.excess_variance[k].sqrt()) / n).max(0.0))
+    }
+
+    /// The file's record of these sums: the mean score, and the error
+    /// beyond the stated ones as 1σ along inclination and tool face.
+    fn record(&self, candidate: &str) -> HeldOutScore {
+        HeldOutScore {
+            candidate: candidate.into(),
+            score: self.score / self.stations.max(1) as f64,
+            stations: self.stations,
+            sigma_g: Some(self.calibration_variance().map(f64::sqrt)),
+        }
+    }
 }
 
 /// The band's stations other than fold `k`, and fold `k`'s.
@@ -246,18 +300,15 @@ fn validate_tumble(g: &GlobalStage, t: &Tumble) -> Result<TumbleValidation, Stri
         let c = weighted_tumble(g, &train)
             .ok_or_else(|| format!("the tumble without tool-face block {k} is singular"))?;
         for &i in &test {
-            let e = g.held_out(i, &g.corrected[i]);
-            let u = g.held_out(i, &c.apply(&g.corrected[i]));
-            v.efpf = (v.efpf.0 + e.0, v.efpf.1 + e.1);
-            v.tumble = (v.tumble.0 + u.0, v.tumble.1 + u.1);
+            v.efpf += g.held_out(i, &g.corrected[i]);
+            v.tumble += g.held_out(i, &c.apply(&g.corrected[i]));
         }
         v.folds.push((k, c));
-        v.stations += test.len();
     }
     if v.folds.len() < 2 {
         return Err("fewer than two tool-face blocks hold stations".into());
     }
-    v.kept = v.tumble.0 < v.efpf.0;
+    v.kept = v.tumble.score < v.efpf.score;
     Ok(v)
 }
 
@@ -428,14 +479,11 @@ fn residual_of(g: &GlobalStage, i: usize, corrected: Vector3<f64>) -> Residual {
     }
 }
 
-/// Held-out sums of one candidate: (score, excess g²), stations.
-type HeldOut = ((f64, f64), usize);
-
 /// The balance cells scored on each tool-face block they were not fitted
 /// to, on top of the stage before as it is used (the tumble where it
 /// validated, EF+PF where not).
-fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> HeldOut {
-    let (mut sum, mut stations) = ((0.0, 0.0), 0);
+fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> HeldOutSums {
+    let mut sum = HeldOutSums::default();
     for &(k, fold_tumble) in &tumble.folds {
         let (train, test) = split(g, t, k);
         let before = if tumble.kept {
@@ -456,12 +504,10 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
                 }
                 None => first,
             };
-            let s = g.held_out(i, &predicted);
-            sum = (sum.0 + s.0, sum.1 + s.1);
+            sum += g.held_out(i, &predicted);
         }
-        stations += test.len();
     }
-    (sum, stations)
+    sum
 }
 
 /// The band's validation record and whether its balance cells are used.
@@ -473,12 +519,6 @@ fn validate_band(
     let Some(tv) = &band.validation else {
         return (None, false);
     };
-    let score = |candidate: &str, (s, _): (f64, f64), n: usize| HeldOutScore {
-        candidate: candidate.into(),
-        score: s / n.max(1) as f64,
-        stations: n,
-    };
-    let sigma = |(_, excess): (f64, f64), n: usize| (excess / n.max(1) as f64).max(0.0).sqrt();
     if tv.folds.is_empty() {
         let record = ValidationRecord {
             folds: 0,
@@ -489,14 +529,14 @@ fn validate_band(
         };
         return (Some(record), false);
     }
-    let mut scores = vec![
-        score(candidate::EFPF, tv.efpf, tv.stations),
-        score(candidate::TUMBLE, tv.tumble, tv.stations),
-    ];
     let before = if tv.kept { tv.tumble } else { tv.efpf };
-    let (balance, n) = validate_balance(g, &band.tumble, tv);
-    scores.push(score(candidate::BALANCE, balance, n));
-    let keep = cells_fitted && balance.0 < before.0;
+    let balance = validate_balance(g, &band.tumble, tv);
+    let scores = vec![
+        tv.efpf.record(candidate::EFPF),
+        tv.tumble.record(candidate::TUMBLE),
+        balance.record(candidate::BALANCE),
+    ];
+    let keep = cells_fitted && balance.score < before.score;
     let (chosen, kept) = match (keep, tv.kept) {
         (true, _) => (Stage::Balance, balance),
         (false, true) => (Stage::Tumble, tv.tumble),
@@ -523,7 +563,10 @@ fn validate_band(
         scores,
         chosen: chosen.name().into(),
         reason,
-        calibration_sigma_g: sigma(kept, tv.stations),
+        calibration_sigma_g: {
+            let [along_i, along_t] = kept.calibration_variance();
+            ((along_i + along_t) / 2.0).sqrt()
+        },
     };
     (Some(record), keep)
 }
@@ -738,7 +781,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         created: options.created.clone(),
         input_hash: rows_hash(rows),
         tool_serial: options.tool_serial.clone(),
-        noise_sigma_g: g.noise,
+        noise_sigma_g: options.sample_noise_g.unwrap_or(g.noise),
         balance_variant: DEFAULT_BALANCE_VARIANT,
         global: GlobalRecord {
             matrix: rows_of(&g.global.matrix),

@@ -158,7 +158,9 @@ impl LiveCorrector {
         let corrected = self
             .calibration
             .correct(&self.calibration.to_g(&e), Stage::Balance);
-        let (inclination_sigma, toolface_sigma) = corrected.sigmas(self.calibration.noise_g());
+        let (inclination_sigma, toolface_sigma) = self
+            .calibration
+            .sigmas(&corrected, self.calibration.noise_g());
         let mps2_per_g = self.calibration.mps2_per_g();
         let g = corrected.gravity_g * mps2_per_g;
         let gravity_mps2 = corrected.gravity_g.norm() * mps2_per_g;

@@ -54,6 +54,11 @@ pub struct HeldOutScore {
     pub score: f64,
     /// Held-out stations scored.
     pub stations: usize,
+    /// The candidate's own error beyond the stated ones, 1σ along
+    /// inclination and along tool face (g); the live sigmas add it. Absent
+    /// in files written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_g: Option<[f64; 2]>,
 }
 
 /// How a band's stages were chosen: by tool-face blocks held out in turn.
@@ -70,6 +75,29 @@ pub struct ValidationRecord {
     /// g (1σ per tangential axis), from the held-out residuals beyond the
     /// stated errors; 0 where none shows.
     pub calibration_sigma_g: f64,
+}
+
+impl ValidationRecord {
+    /// One line: the stage chosen, each candidate's held-out score and the
+    /// chosen stage's own error, as `fit`, the `~/refit` reply and the
+    /// HTML report show it.
+    pub fn summary(&self) -> String {
+        if self.folds == 0 {
+            return format!("chosen {}: {}", self.chosen, self.reason);
+        }
+        let scores: Vec<String> = self
+            .scores
+            .iter()
+            .map(|s| format!("{} {:.3}", s.candidate, s.score))
+            .collect();
+        format!(
+            "chosen {} (held out by {} tool-face blocks: {}; own error {:.2} µg)",
+            self.chosen,
+            self.folds,
+            scores.join(", "),
+            self.calibration_sigma_g * 1e6
+        )
+    }
 }
 
 /// What the sensor's numbers are and how they become g. Absent: m/s², and

@@ -42,6 +42,21 @@ pub fn fit_rows(stations: &[RecordedStation]) -> Vec<FitRow> {
         .collect()
 }
 
+/// The noise of one raw sample (g), pooled from the stations' spreads: the
+/// rows are means of many, and their scatter is not what one live sample
+/// carries. `None` where no station kept a spread.
+pub fn sample_noise_g(stations: &[RecordedStation]) -> Option<f64> {
+    let spreads: Vec<f64> = stations
+        .iter()
+        .filter(|s| s.spread.iter().any(|&v| v > 0.0))
+        .flat_map(|s| s.spread)
+        .collect();
+    (!spreads.is_empty()).then(|| {
+        (spreads.iter().map(|v| v * v).sum::<f64>() / spreads.len() as f64).sqrt()
+            / STANDARD_GRAVITY
+    })
+}
+
 /// Why a station request is refused before recording.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RequestError {
@@ -303,6 +318,23 @@ mod tests {
             sample_count: 0,
             duration_s: 0.0,
         }
+    }
+
+    #[test]
+    fn the_raw_noise_comes_from_the_spread_not_the_scatter_of_the_means() {
+        let station = |spread: [f64; 3]| RecordedStation {
+            id: 0,
+            inclination_deg: 10.0,
+            toolface_deg: 0.0,
+            samples: vec![[0.0, 0.0, -STANDARD_GRAVITY]; 8],
+            spread,
+            request: String::new(),
+        };
+        let g = STANDARD_GRAVITY;
+        let noise = sample_noise_g(&[station([1e-4, 1e-4, 1e-4]), station([2e-4, 2e-4, 2e-4])]);
+        assert!((noise.unwrap() - (2.5e-8f64).sqrt() / g).abs() < 1e-15);
+        // Stations of an old journal without a spread say nothing.
+        assert_eq!(sample_noise_g(&[station([0.0; 3])]), None);
     }
 
     #[test]

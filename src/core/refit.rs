@@ -106,22 +106,9 @@ pub fn balance_position_error(
     ((sum / n.max(1) as f64).sqrt(), n)
 }
 
-pub fn refit(
-    stations: &[RecordedStation],
-    active: Option<&Calibration>,
-    gates: &RefitGates,
-    options: &FitOptions,
-) -> Result<RefitResult, RefitError> {
-    if stations.is_empty() {
-        return Err(RefitError::NoStations);
-    }
-    let rows = recorder::fit_rows(stations);
-    let cal = fit::fit(&rows, options)?;
-    if cal.best_stage() < Stage::Tumble {
-        return Err(RefitError::Coverage {
-            notes: cal.record.statistics.notes.join("; "),
-        });
-    }
+/// A line per band for the reply, with its held-out validation; refused
+/// where a band's tumble leaves more than the gate allows.
+fn band_lines(cal: &Calibration, gates: &RefitGates) -> Result<Vec<String>, RefitError> {
     let mut lines = Vec::new();
     for band in &cal.record.bands {
         let stages: Vec<&str> = [
@@ -154,8 +141,37 @@ pub fn refit(
         if !band.notes.is_empty() {
             line.push_str(&format!(" ({})", band.notes.join("; ")));
         }
+        if let Some(v) = &band.validation {
+            line.push_str(&format!(", {}", v.summary()));
+        }
         lines.push(line);
     }
+    Ok(lines)
+}
+
+pub fn refit(
+    stations: &[RecordedStation],
+    active: Option<&Calibration>,
+    gates: &RefitGates,
+    options: &FitOptions,
+) -> Result<RefitResult, RefitError> {
+    if stations.is_empty() {
+        return Err(RefitError::NoStations);
+    }
+    let rows = recorder::fit_rows(stations);
+    let options = FitOptions {
+        sample_noise_g: options
+            .sample_noise_g
+            .or_else(|| recorder::sample_noise_g(stations)),
+        ..options.clone()
+    };
+    let cal = fit::fit(&rows, &options)?;
+    if cal.best_stage() < Stage::Tumble {
+        return Err(RefitError::Coverage {
+            notes: cal.record.statistics.notes.join("; "),
+        });
+    }
+    let mut lines = band_lines(&cal, gates)?;
     let bands: Vec<f64> = cal.record.bands.iter().map(|b| b.inclination_deg).collect();
     let (new_err, n) = balance_position_error(&cal, stations, &bands);
     match active {

@@ -70,9 +70,9 @@ pub fn evaluate(coefficients: &[f64], inclination: f64) -> f64 {
 
 /// Linear interpolation of `values` over ascending `knots`, held constant
 /// beyond the ends; zeros when there are no knots.
-pub fn piecewise_linear(knots: &[f64], values: &[[f64; 9]], x: f64) -> [f64; 9] {
+pub fn piecewise_linear<const N: usize>(knots: &[f64], values: &[[f64; N]], x: f64) -> [f64; N] {
     match knots.iter().position(|&k| k > x) {
-        _ if knots.is_empty() => [0.0; 9],
+        _ if knots.is_empty() => [0.0; N],
         Some(0) => values[0],
         None => values[knots.len() - 1],
         Some(k) => {

@@ -21,32 +21,41 @@ pub struct Bounds {
     pub exact: Option<f64>,
     /// A stage over the one before, and the full pipeline over the linear fit.
     pub step: f64,
+    /// The range of the RMS of the full pipeline's error over its published
+    /// sigma, dI and dT.
+    pub standardized: (f64, f64),
 }
 
 impl Bounds {
     /// Ideal stand: 1.1 × the floor. Real stand: 1.15 × the floor (1.05 ×
     /// the exact form for a stand with correlated errors), and 1.05 × the
-    /// exact form. No stage more than 2% worse than the one before.
+    /// exact form. No stage more than 2% worse than the one before. The
+    /// error over the published sigma has an RMS within 0.9..1.1.
     pub fn stated(ideal_stand: bool, correlated_stand: bool) -> Self {
         match (ideal_stand, correlated_stand) {
             (true, _) => Bounds {
                 floor: Some(1.1),
                 exact: None,
                 step: 1.02,
+                standardized: STANDARDIZED,
             },
             (false, false) => Bounds {
                 floor: Some(1.15),
                 exact: Some(1.05),
                 step: 1.02,
+                standardized: STANDARDIZED,
             },
             (false, true) => Bounds {
                 floor: None,
                 exact: Some(1.05),
                 step: 1.02,
+                standardized: STANDARDIZED,
             },
         }
     }
 }
+
+const STANDARDIZED: (f64, f64) = (0.9, 1.1);
 
 /// The default full pipeline.
 pub const FULL: Method = Method::Balance(DEFAULT_BALANCE_VARIANT);
@@ -72,6 +81,8 @@ pub struct CheckLine {
     pub chain: Vec<(Method, Method, f64, f64)>,
     /// Full pipeline over the 12-parameter linear baseline, where fitted.
     pub linear: Option<(f64, f64)>,
+    /// RMS of the full pipeline's error over its published sigma, dI and dT.
+    pub standardized: Option<(f64, f64)>,
 }
 
 fn both_within((a, b): (f64, f64), bound: f64) -> bool {
@@ -91,6 +102,10 @@ impl CheckLine {
                 .filter(|c| c.1 != Method::Stage(Stage::Raw))
                 .all(|c| both_within((c.2, c.3), b.step))
             && self.linear.is_none_or(|l| both_within(l, b.step))
+            && self.standardized.is_none_or(|(di, dt)| {
+                let (low, high) = b.standardized;
+                [di, dt].iter().all(|z| (low..=high).contains(z))
+            })
     }
 
     pub fn render(&self) -> String {
@@ -107,6 +122,9 @@ impl CheckLine {
         }
         if let Some((di, dt)) = self.linear {
             line += &format!("; full/linear12 {di:.3} {dt:.3}");
+        }
+        if let Some((di, dt)) = self.standardized {
+            line += &format!("; error/sigma {di:.3} {dt:.3}");
         }
         line
     }
@@ -140,13 +158,14 @@ pub fn check(total: &Evaluation, bounds: Bounds) -> Vec<CheckLine> {
             bounds,
             chain,
             linear: rms(i, Method::LinearBaseline).map(|l| ratio(best, l)),
+            standardized: rms(i, Method::Standardized),
         });
     }
     lines
 }
 
 /// The worst of several runs' lines, inclination by inclination: each
-/// ratio is the largest any run had.
+/// ratio is the largest any run had (error/sigma: the farthest from 1).
 pub fn worst(runs: &[Vec<CheckLine>]) -> Vec<CheckLine> {
     let mut out: Vec<CheckLine> = Vec::new();
     let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
@@ -160,6 +179,18 @@ pub fn worst(runs: &[Vec<CheckLine>]) -> Vec<CheckLine> {
                 w.full = max2(w.full, line.full);
                 w.exact = w.exact.zip(line.exact).map(|(a, b)| max2(a, b));
                 w.linear = w.linear.zip(line.linear).map(|(a, b)| max2(a, b));
+                // The worst honesty is the farthest from 1, either way.
+                let farther = |a: f64, b: f64| {
+                    if (b - 1.0).abs() > (a - 1.0).abs() {
+                        b
+                    } else {
+                        a
+                    }
+                };
+                w.standardized = w
+                    .standardized
+                    .zip(line.standardized)
+                    .map(|(a, b)| (farther(a.0, b.0), farther(a.1, b.1)));
                 for (c, d) in w.chain.iter_mut().zip(&line.chain) {
                     c.2 = c.2.max(d.2);
                     c.3 = c.3.max(d.3);

@@ -21,6 +21,9 @@ pub enum Method {
     Live {
         after: bool,
     },
+    /// The full pipeline's error over the sigma it publishes (unitless):
+    /// RMS 1 where the sigmas are honest.
+    Standardized,
 }
 
 impl Method {
@@ -32,6 +35,7 @@ impl Method {
             Method::Exact => "exact".into(),
             Method::Floor => "floor".into(),
             Method::Live { after } => if *after { "live:after" } else { "live:before" }.into(),
+            Method::Standardized => "error/sigma".into(),
         }
     }
 }
@@ -100,6 +104,24 @@ impl Evaluation {
             .push(angle_difference(got.toolface, truth.toolface));
     }
 
+    /// The error of `got` over the sigmas published with it.
+    pub fn add_standardized(
+        &mut self,
+        inclination_deg: f64,
+        got: Attitude,
+        sigmas: (f64, f64),
+        truth: Attitude,
+    ) {
+        let cell = self
+            .cells
+            .entry((inclination_key(inclination_deg), Method::Standardized))
+            .or_default();
+        cell.inclination
+            .push((got.inclination - truth.inclination) / sigmas.0);
+        cell.toolface
+            .push(angle_difference(got.toolface, truth.toolface) / sigmas.1);
+    }
+
     pub fn merge(&mut self, other: &Evaluation) {
         for (k, c) in &other.cells {
             let e = self.cells.entry(*k).or_default();
@@ -146,6 +168,10 @@ pub fn evaluate(
         for variant in BalanceVariant::ALL {
             let got = cal.correct_with(&row.accel_g, Stage::Balance, variant);
             ev.add(incl, Method::Balance(variant), got.attitude, row.truth);
+            if variant == cal.default_variant() {
+                let sigmas = cal.sigmas(&got, cal.noise_g());
+                ev.add_standardized(incl, got.attitude, sigmas, row.truth);
+            }
         }
         if let Some(b) = baseline {
             ev.add(
@@ -244,6 +270,27 @@ pub fn table_ratios(ev: &Evaluation, angle: Angle) -> Option<(Vec<String>, Vec<V
         rows.push(row);
     }
     Some((header, rows))
+}
+
+/// RMS of the full pipeline's error over its published sigma per
+/// inclination, dI and dT; `None` where it was not scored.
+pub fn table_standardized(ev: &Evaluation) -> Option<(Vec<String>, Vec<Vec<String>>)> {
+    let header = ["I (deg)", "dI/sigma", "dT/sigma"]
+        .map(String::from)
+        .to_vec();
+    let rows: Vec<Vec<String>> = ev
+        .inclinations_deg()
+        .into_iter()
+        .filter_map(|i| {
+            let c = ev.get(i, Method::Standardized)?;
+            Some(vec![
+                format!("{i:.3}"),
+                format!("{:.3}", c.inclination.rms()),
+                format!("{:.3}", c.toolface.rms()),
+            ])
+        })
+        .collect();
+    (!rows.is_empty()).then_some((header, rows))
 }
 
 /// Plain-text rendering of a table, columns aligned.

@@ -6,7 +6,9 @@ use crate::core::attitude::angle_difference;
 use crate::core::calibration::{Calibration, Stage};
 use crate::core::check::IntervalCheck;
 use crate::core::stations::TestRow;
-use crate::eval::evaluate::{Angle, Evaluation, render_text, table_mean_sigma, table_ratios};
+use crate::eval::evaluate::{
+    Angle, Evaluation, render_text, table_mean_sigma, table_ratios, table_standardized,
+};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
@@ -128,6 +130,7 @@ fn bands_section(cal: &Calibration) -> String {
         "tumble rms (g)",
         "three_point rms (g)",
         "all_stations rms (g)",
+        "held-out validation",
         "notes",
     ]
     .iter()
@@ -145,6 +148,9 @@ fn bands_section(cal: &Calibration) -> String {
                 opt(b.stage_rms.tumble_g),
                 opt(b.stage_rms.three_point_g),
                 opt(b.stage_rms.all_stations_g),
+                b.validation
+                    .as_ref()
+                    .map_or_else(|| "-".into(), |v| v.summary()),
                 b.notes.join("; "),
             ]
         })
@@ -216,6 +222,10 @@ pub fn html(cal: &Calibration, ev: &Evaluation, rows: &[TestRow], source: &str) 
             s.push_str(&html_table(&h, &r));
         }
     }
+    if let Some((h, r)) = table_standardized(ev) {
+        s.push_str("<h2>Error over the published sigma (RMS; 1 where the sigmas are honest)</h2>");
+        s.push_str(&html_table(&h, &r));
+    }
     s.push_str(&curves_section(cal, rows));
     s.push_str("</body></html>\n");
     s
@@ -235,6 +245,14 @@ pub fn text(ev: &Evaluation) -> String {
             );
             s.push_str(&render_text(&h, &r));
         }
+        s.push('\n');
+    }
+    if let Some((h, r)) = table_standardized(ev) {
+        let _ = writeln!(
+            s,
+            "error over the published sigma, full pipeline (RMS; 1.000 = honest sigmas)"
+        );
+        s.push_str(&render_text(&h, &r));
         s.push('\n');
     }
     s

@@ -205,7 +205,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ("folds", "Tool-face blocks that held stations."),
     (
         "scores",
-        "Per candidate: mean held-out angular residual² over its stated variance (sensor\nnoise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations.",
+        "Per candidate: mean held-out angular residual² over its stated variance (sensor\nnoise of the mean plus the stand's accuracy; about 1 leaves nothing else), stations,\nand sigma_g: its own error beyond those, 1σ g along inclination and tool face\n(the live sigmas add it).",
     ),
     (
         "chosen",

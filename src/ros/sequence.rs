@@ -277,6 +277,8 @@ pub struct LiveSample {
     pub reference: Attitude,
     pub truth: Attitude,
     pub attitude: Attitude,
+    /// The sigmas published with it (rad): inclination, tool face.
+    pub sigmas: (f64, f64),
     pub calibration_id: String,
     pub raw_mps2: [f64; 3],
 }
@@ -376,10 +378,11 @@ pub async fn measure(
         out.extend(
             pairs
                 .into_iter()
-                .map(|(attitude, raw_mps2, calibration_id)| LiveSample {
+                .map(|(attitude, sigmas, raw_mps2, calibration_id)| LiveSample {
                     reference,
                     truth,
                     attitude,
+                    sigmas,
                     calibration_id,
                     raw_mps2,
                 }),
@@ -394,7 +397,7 @@ async fn collect(
     att: &mut Stream<'_, super::msgs::Attitude>,
     raws: &mut Stream<'_, Imu>,
     wanted: usize,
-) -> Vec<(Attitude, [f64; 3], String)> {
+) -> Vec<(Attitude, (f64, f64), [f64; 3], String)> {
     let mut by_stamp: std::collections::HashMap<(i32, u32), [f64; 3]> = Default::default();
     let mut ids = Vec::new();
     let until = Instant::now() + Duration::from_secs(10);
@@ -408,7 +411,8 @@ async fn collect(
                 // Skip samples stamped before the truth was read.
                 if let Some(raw) = by_stamp.remove(&(a.header.stamp.sec, a.header.stamp.nanosec)) {
                     let got = Attitude { inclination: a.inclination, toolface: a.toolface };
-                    ids.push((got, raw, a.calibration_id.clone()));
+                    let sigmas = (a.inclination_sigma, a.toolface_sigma);
+                    ids.push((got, sigmas, raw, a.calibration_id.clone()));
                 }
             }
             _ = tokio::time::sleep(Duration::from_millis(200)) => {}

@@ -1,0 +1,123 @@
+//! The sigmas published with each corrected sample carry the calibration's
+//! own error as its held-out validation measured it, not the noise alone.
+
+use std::collections::BTreeMap;
+use tiltcal::core::attitude::angle_difference;
+use tiltcal::core::calibration::Stage;
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
+use tiltcal::sim::{ErrorModel, Turntable};
+
+/// Sums of squared error over sigma per band inclination (key: mdeg), dI
+/// and dT: with the calibration's error (`[0]`) and with the noise alone
+/// (`[1]`), and the samples summed.
+type Sums = BTreeMap<i64, ([[f64; 2]; 2], f64)>;
+
+fn add_seed(seed: u64, out: &mut Sums) {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, seed);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let test = test_rows(&run.test);
+    for band in cal.record.bands.iter().map(|b| b.inclination_deg) {
+        let (sums, n) = out.entry((band * 1000.0).round() as i64).or_default();
+        for row in test
+            .iter()
+            .filter(|r| (r.reference.inclination.to_degrees() - band).abs() < 1e-3)
+        {
+            let got = cal.correct(&row.accel_g, Stage::Balance);
+            let error = [
+                got.attitude.inclination - row.truth.inclination,
+                angle_difference(got.attitude.toolface, row.truth.toolface),
+            ];
+            let with = cal.sigmas(&got, cal.noise_g());
+            let without = got.sigmas(cal.noise_g());
+            for (k, (s_with, s_without)) in [(with.0, without.0), (with.1, without.1)]
+                .into_iter()
+                .enumerate()
+            {
+                sums[0][k] += (error[k] / s_with).powi(2);
+                sums[1][k] += (error[k] / s_without).powi(2);
+            }
+            *n += 1.0;
+        }
+    }
+}
+
+/// Band (degrees), RMS of error over sigma with the calibration's error
+/// and with the noise alone, over `seeds` pooled.
+fn standardized(seeds: std::ops::RangeInclusive<u64>) -> Vec<(f64, [f64; 2], [f64; 2])> {
+    let mut sums = Sums::new();
+    for seed in seeds {
+        add_seed(seed, &mut sums);
+    }
+    sums.into_iter()
+        .filter(|(_, (_, n))| *n > 0.0)
+        .map(|(band, (s, n))| {
+            let rms = |s: [f64; 2]| s.map(|v| (v / n).sqrt());
+            (band as f64 / 1000.0, rms(s[0]), rms(s[1]))
+        })
+        .collect()
+}
+
+/// At every band a test sample shares, the RMS of error over the
+/// published sigma lies within 0.9..1.1; with the noise alone as sigma it
+/// does not everywhere. Three seeds pooled: 288 samples of one seed put a
+/// standard error of 4% on the RMS of even an exact sigma.
+#[test]
+fn published_sigmas_are_honest_at_every_band_and_the_noise_alone_is_not() {
+    let lines = standardized(1..=3);
+    for (band, with, without) in &lines {
+        eprintln!("band {band:7.3}°: error/sigma {with:.3?}, noise alone {without:.3?}");
+    }
+    assert!(lines.len() >= 5, "bands with test samples: {lines:?}");
+    for (band, with, _) in &lines {
+        for z in with {
+            assert!(
+                (0.9..=1.1).contains(z),
+                "band {band}°: error/sigma {with:?}"
+            );
+        }
+    }
+    assert!(
+        lines
+            .iter()
+            .any(|(_, _, without)| without.iter().any(|z| *z > 1.1)),
+        "the noise alone should understate somewhere: {lines:?}"
+    );
+}
+
+/// Each stage publishes its own held-out error: EF+PF's, much larger at
+/// 30°, is not hidden behind the full pipeline's; a stage above the one a
+/// band chose publishes the chosen one's, since that is what it applies.
+#[test]
+fn each_stage_publishes_its_own_error() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let band = cal
+        .record
+        .bands
+        .iter()
+        .find(|b| (b.inclination_deg - 30.006).abs() < 1e-6)
+        .unwrap();
+    let chosen = band.validation.as_ref().unwrap().chosen.clone();
+    assert_eq!(chosen, "tumble", "seed 1 keeps no cells at 30°");
+    let row = test_rows(&run.test)
+        .into_iter()
+        .find(|r| (r.reference.inclination.to_degrees() - 30.006).abs() < 1e-3)
+        .unwrap();
+    let sigmas = |stage| {
+        let c = cal.correct(&row.accel_g, stage);
+        cal.sigmas(&c, cal.noise_g())
+    };
+    let (efpf, tumble, full) = (
+        sigmas(Stage::EfPf),
+        sigmas(Stage::Tumble),
+        sigmas(Stage::Balance),
+    );
+    assert!(efpf.0 > 2.0 * tumble.0, "{efpf:?} against {tumble:?}");
+    assert_eq!(tumble, full);
+}
