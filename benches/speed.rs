@@ -37,7 +37,10 @@ fn main() {
             let mut acc = 0.0;
             for _ in 0..20 {
                 for e in &samples {
-                    acc += cal.correct(black_box(e), stage).attitude.toolface;
+                    let c = cal.correct(black_box(e), stage);
+                    // The live path publishes the sigmas with every sample.
+                    let (sigma_i, sigma_t) = cal.sigmas(&c, cal.noise_g());
+                    acc += c.attitude.toolface + sigma_i + sigma_t;
                 }
             }
             black_box(acc);
@@ -45,7 +48,7 @@ fn main() {
         }
         let (lo, mid, hi) = median(per_sample);
         println!(
-            "correct ({:>7}) per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
+            "correct ({:>7}) with sigmas per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
             stage.name(),
             20 * samples.len()
         );

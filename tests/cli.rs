@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{s, stderr, tiltcal};
+use common::{ROOT, s, stderr, tiltcal, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use tiltcal::core::calibration::Stage;
@@ -108,10 +108,15 @@ fn fit_then_correct_matches_the_library_row_for_row() {
 fn fit_accepts_rows_in_any_order_with_extra_columns() {
     let d = calibrated("order");
     let text = std::fs::read_to_string(d.join("fit.csv")).unwrap();
-    let mut lines: Vec<&str> = text.lines().collect();
+    // The stand's declaration stays first; rows and columns move.
+    let (comments, rest): (Vec<&str>, Vec<&str>) = text.lines().partition(|l| l.starts_with('#'));
+    let mut lines = rest;
     let header = lines.remove(0);
     lines.reverse();
-    let shuffled: String = std::iter::once(format!("note,{header}"))
+    let shuffled: String = comments
+        .iter()
+        .map(|c| c.to_string())
+        .chain(std::iter::once(format!("note,{header}")))
         .chain(lines.iter().map(|l| format!("x,{l}")))
         .map(|l| l + "\n")
         .collect();
@@ -464,4 +469,67 @@ fn an_implausible_stand_accuracy_is_refused_with_its_flag() {
     let cal = calfile::load(s(&d.join("exact.yaml"))).unwrap();
     assert_eq!(cal.record.stand_accuracy_deg, Some([0.0, 0.0]));
     assert!(cal.record.bands.iter().any(|b| b.validation.is_some()));
+}
+
+/// `simulate` declares its stand in the fit CSV (0 for an ideal turntable,
+/// the plan's statement for a real one); `fit` uses the declaration unless
+/// the flag says otherwise, and refuses a bad one naming its line.
+#[test]
+fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
+    let d = tmp("declared");
+    let plan = d.join("plan.yaml");
+    let paper = std::fs::read_to_string(format!("{ROOT}/params/short_plan.yaml")).unwrap();
+    std::fs::write(
+        &plan,
+        format!("{paper}\nstand_accuracy_deg: [0.002, 0.0005]\n"),
+    )
+    .unwrap();
+    let fit_to = |turntable: &str, flag: Option<&str>, name: &str| {
+        let out = d.join(turntable);
+        let o = tiltcal(&[
+            "simulate",
+            "--plan",
+            s(&plan),
+            "--turntable",
+            turntable,
+            "--seed",
+            "3",
+            "--output-dir",
+            s(&out),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let (cal, input) = (out.join(name), out.join("fit.csv"));
+        let mut args = vec!["fit", "--input", s(&input), "--output", s(&cal)];
+        args.extend(flag.iter().flat_map(|f| ["--stand-accuracy-deg", f]));
+        let o = tiltcal(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        (
+            calfile::load(s(&cal)).unwrap().record.stand_accuracy_deg,
+            stderr(&o),
+        )
+    };
+    let (ideal, said) = fit_to("ideal", None, "cal.yaml");
+    assert_eq!(ideal, Some([0.0, 0.0]));
+    assert!(said.contains("the file's declaration"), "{said}");
+    let (real, _) = fit_to("real", None, "cal.yaml");
+    assert_eq!(real, Some([0.002, 0.0005]));
+    let (flagged, said) = fit_to("real", Some("0.003,0.003"), "flag.yaml");
+    assert_eq!(flagged, Some([0.003, 0.003]));
+    assert!(said.contains("--stand-accuracy-deg"), "{said}");
+    let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();
+    std::fs::write(d.join("bad.csv"), csv.replacen("0.002, 0.0005", "-1, 0", 1)).unwrap();
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&d.join("bad.csv")),
+        "--output",
+        s(&d.join("never.yaml")),
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains("bad.csv:1") && stderr(&o).contains("stand_accuracy_deg"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("never.yaml").exists());
 }

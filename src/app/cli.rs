@@ -89,7 +89,9 @@ enum Command {
         reference_free: bool,
         /// The stand's positioning accuracy, 1σ degrees, inclination and tool face
         /// ("I,T", each 0 to 1): every station is weighted by its sensor noise plus
-        /// this carried into gravity. Default 0.001,0.001.
+        /// this carried into gravity. Wins over what the CSV declares in a leading
+        /// `# stand_accuracy_deg: I, T` (tiltcal simulate writes it: 0 for an
+        /// ideal turntable, else the plan's); default 0.001,0.001.
         #[arg(long, value_name = "I,T", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
         stand_accuracy_deg: Option<[f64; 2]>,
         /// The recording's unit, written into the calibration (reference-free;
@@ -284,18 +286,9 @@ fn parse_stand_accuracy(s: &str) -> Result<[f64; 2], String> {
     let [i, t] = parts[..] else {
         return Err(format!("`{s}` is not two numbers I,T (degrees)"));
     };
-    let number = |v: &str| -> Result<f64, String> {
-        let x: f64 = v.parse().map_err(|e| format!("`{v}`: {e}"))?;
-        let max = crate::core::stations::StandAccuracy::MAX_DEG;
-        if x.is_finite() && (0.0..=max).contains(&x) {
-            Ok(x)
-        } else {
-            Err(format!(
-                "{v} degrees is outside 0..{max} (negative, non-finite or implausible)"
-            ))
-        }
-    };
-    Ok([number(i)?, number(t)?])
+    let number = |v: &str| -> Result<f64, String> { v.parse().map_err(|e| format!("`{v}`: {e}")) };
+    let degrees = [number(i)?, number(t)?];
+    crate::core::stations::StandAccuracy::checked_degrees(&degrees).map(|a| a.degrees())
 }
 
 fn parse_noise_ug(s: &str) -> Result<f64, String> {

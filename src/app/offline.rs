@@ -93,9 +93,19 @@ pub fn now() -> String {
 }
 
 /// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
-/// Fit rows from a CSV or a recorder's journal, and the noise of one raw
-/// sample where the rows are means (a journal's spread).
-pub fn read_fit(path: &Path) -> Result<(Vec<FitRow>, Option<f64>), AppError> {
+/// What `fit` reads from its input besides the rows.
+#[derive(Debug, Default)]
+pub struct FitInput {
+    pub rows: Vec<FitRow>,
+    /// The noise of one raw sample where the rows are means (a journal's spread).
+    pub sample_noise_g: Option<f64>,
+    /// The stand accuracy the file declares (`# stand_accuracy_deg: I, T`).
+    pub stand_accuracy: Option<StandAccuracy>,
+}
+
+/// Fit rows from a CSV or a recorder's journal, with what the file says
+/// of itself.
+pub fn read_fit(path: &Path) -> Result<FitInput, AppError> {
     let limit = crate::io::limits::MAX_FIT_BYTES;
     let text = crate::io::limits::read_bounded(path, limit).map_err(|e| match e {
         crate::io::limits::LimitError::Io(e) => AppError::read(path)(e),
@@ -114,12 +124,17 @@ pub fn read_fit(path: &Path) -> Result<(Vec<FitRow>, Option<f64>), AppError> {
                 path: path.to_path_buf(),
             });
         }
-        return Ok((
-            crate::core::recorder::fit_rows(&recovered.stations),
-            crate::core::recorder::sample_noise_g(&recovered.stations),
-        ));
+        return Ok(FitInput {
+            rows: crate::core::recorder::fit_rows(&recovered.stations),
+            sample_noise_g: crate::core::recorder::sample_noise_g(&recovered.stations),
+            stand_accuracy: None,
+        });
     }
-    Ok((csvio::read_fit_rows(&display(path), text.as_bytes())?, None))
+    Ok(FitInput {
+        rows: csvio::read_fit_rows(&display(path), text.as_bytes())?,
+        sample_noise_g: None,
+        stand_accuracy: csvio::declared_stand_accuracy(&display(path), &text)?,
+    })
 }
 
 pub fn read_test(path: &Path) -> Result<Vec<TestRow>, AppError> {
@@ -149,8 +164,15 @@ pub fn fit(
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
     let key = sign.map(crate::io::signing::load_signing_key).transpose()?;
-    let (rows, sample_noise_g) = if crate::io::bag::is_bag(input) {
-        (super::bags::read_fit_rows(input, topics)?, None)
+    let FitInput {
+        rows,
+        sample_noise_g,
+        stand_accuracy: declared,
+    } = if crate::io::bag::is_bag(input) {
+        FitInput {
+            rows: super::bags::read_fit_rows(input, topics)?,
+            ..FitInput::default()
+        }
     } else {
         read_fit(input)?
     };
@@ -160,10 +182,23 @@ pub fn fit(
         display(input)
     );
     let defaults = FitOptions::default();
+    let source = match (stand_accuracy, declared) {
+        (Some(_), _) => "--stand-accuracy-deg",
+        (None, Some(_)) => "the file's declaration",
+        (None, None) => "the default",
+    };
+    let [i, t] = stand_accuracy
+        .or(declared)
+        .unwrap_or(defaults.stand_accuracy)
+        .degrees();
+    eprintln!("tiltcal: references weighted by a stand accuracy of {i}°, {t}° 1σ ({source})");
     let options = FitOptions {
         created: now(),
         tool_serial,
-        stand_accuracy: stand_accuracy.unwrap_or(defaults.stand_accuracy),
+        // The flag wins over what the file declares, which wins over the default.
+        stand_accuracy: stand_accuracy
+            .or(declared)
+            .unwrap_or(defaults.stand_accuracy),
         sample_noise_g,
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
@@ -424,7 +459,7 @@ pub fn evaluate(
 ) -> Result<(), AppError> {
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
-    let fit_rows = fit.map(read_fit).transpose()?.map(|(rows, _)| rows);
+    let fit_rows = fit.map(read_fit).transpose()?.map(|f| f.rows);
     let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
     print!("{}", crate::eval::report::text(&ev));
     Ok(())
@@ -445,7 +480,7 @@ pub fn report(
     distinct_output(output, &inputs)?;
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
-    let fit_rows = fit.map(read_fit).transpose()?.map(|(rows, _)| rows);
+    let fit_rows = fit.map(read_fit).transpose()?.map(|f| f.rows);
     let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
     let html = crate::eval::report::html(&cal, &ev, &test, &display(input));
     write_atomic(output, |w| w.write_all(html.as_bytes()))?;
@@ -538,7 +573,16 @@ pub fn simulate(
         source,
     })?;
     let run = experiment::simulate_run(&plan_data, model, turntable, seed);
+    // What the stand says of itself travels with its rows: the plan's
+    // statement, else the simulated stand's own (0 on an ideal one).
+    let declared = match turntable {
+        Turntable::Ideal => StandAccuracy::EXACT,
+        Turntable::Real { .. } => plan_data
+            .stand_accuracy()
+            .unwrap_or_else(|| turntable.accuracy()),
+    };
     write_atomic(&dir.join("fit.csv"), |w| {
+        writeln!(w, "{}", csvio::stand_accuracy_comment(&declared))?;
         csvio::write_rows(
             w,
             &["ax", "ay", "az", "inclination_deg", "toolface_deg"],
@@ -600,7 +644,7 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
     )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");
     let test = read_test(&test_csv)?;
-    let (fit_rows, _) = read_fit(&fit_csv)?;
+    let fit_rows = read_fit(&fit_csv)?.rows;
     let ev = evaluation(&cal, &test, Some(&fit_rows));
     print!("{}", crate::eval::report::text(&ev));
     eprintln!("tiltcal demo: 4/4 writing the report");

@@ -88,6 +88,27 @@ impl StandAccuracy {
         toolface: 0.0,
     };
 
+    /// Degrees as a user gives them, checked: each finite and in
+    /// 0..MAX_DEG (a stand that is not known to better than 1° is no
+    /// reference). The error says which value and why.
+    pub fn checked_degrees(values: &[f64]) -> Result<Self, String> {
+        let [i, t] = values[..] else {
+            return Err(format!(
+                "{values:?} is not two values [inclination, tool face] (degrees)"
+            ));
+        };
+        for v in [i, t] {
+            if !(v.is_finite() && (0.0..=Self::MAX_DEG).contains(&v)) {
+                return Err(format!(
+                    "{v} degrees is outside 0..{} (negative, non-finite or implausible)",
+                    Self::MAX_DEG
+                ));
+            }
+        }
+        // -0 is 0: the file says what the user meant.
+        Ok(Self::from_degrees([i.abs(), t.abs()]))
+    }
+
     pub fn from_degrees([inclination, toolface]: [f64; 2]) -> Self {
         Self {
             inclination: inclination.to_radians(),

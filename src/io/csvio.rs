@@ -4,7 +4,7 @@
 
 use crate::core::attitude::{Attitude, STANDARD_GRAVITY, wrap_toolface};
 use crate::core::stations::TestRow;
-use crate::core::stations::{FitRow, check_fit_values};
+use crate::core::stations::{FitRow, StandAccuracy, check_fit_values};
 use nalgebra::Vector3;
 use std::io::Read;
 use thiserror::Error;
@@ -64,6 +64,7 @@ fn stream_table<E: From<CsvError>>(
 ) -> Result<u64, E> {
     let mut csv = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
+        .comment(Some(b'#'))
         .from_reader(crate::io::limits::LineLimited::new(reader));
     let header = csv
         .headers()
@@ -163,6 +164,41 @@ fn short(v: f64) -> String {
     } else {
         format!("{v:e}")
     }
+}
+
+/// The comment a stand's export (or `tiltcal simulate`) puts before the
+/// header to say how well its references are known.
+pub const STAND_ACCURACY_COMMENT: &str = "# stand_accuracy_deg:";
+
+/// The declaration line for `accuracy`.
+pub fn stand_accuracy_comment(accuracy: &StandAccuracy) -> String {
+    let [i, t] = accuracy.degrees();
+    format!("{STAND_ACCURACY_COMMENT} {i}, {t}")
+}
+
+/// The stand accuracy a fit CSV declares in its leading comments, if it
+/// does; a bad value is refused naming the line.
+pub fn declared_stand_accuracy(path: &str, text: &str) -> Result<Option<StandAccuracy>, CsvError> {
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .take_while(|(_, l)| l.starts_with('#'))
+    {
+        let Some(rest) = line.strip_prefix(STAND_ACCURACY_COMMENT) else {
+            continue;
+        };
+        let values: Result<Vec<f64>, _> = rest.split(',').map(|v| v.trim().parse()).collect();
+        let checked = values
+            .map_err(|e| format!("`{}`: {e}", rest.trim()))
+            .and_then(|v| StandAccuracy::checked_degrees(&v));
+        return checked.map(Some).map_err(|reason| CsvError::Value {
+            path: path.into(),
+            line: n as u64 + 1,
+            column: "stand_accuracy_deg".into(),
+            reason,
+        });
+    }
+    Ok(None)
 }
 
 /// Rows for `tiltcal fit`.

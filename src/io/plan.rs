@@ -2,6 +2,7 @@
 //! the held-out test set.
 
 use crate::core::attitude::Attitude;
+use crate::core::stations::StandAccuracy;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -115,8 +116,23 @@ pub struct Sweep {
 #[serde(deny_unknown_fields)]
 pub struct Plan {
     pub samples_per_station: usize,
+    /// The stand's positioning accuracy, 1σ degrees [inclination, tool
+    /// face], that a fit of this plan's stations weights them by (below
+    /// `fit --stand-accuracy-deg` and the recorder's parameter).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stand_accuracy_deg: Option<Vec<f64>>,
     pub fit: Vec<Sweep>,
     pub test: Vec<Sweep>,
+}
+
+/// `path:line` of the top-level `key` in `text`, or `path` where not found.
+fn key_line(path: &str, text: &str, key: &str) -> String {
+    text.lines()
+        .position(|l| {
+            l.strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with(':'))
+        })
+        .map_or_else(|| path.to_string(), |n| format!("{path}:{}", n + 1))
 }
 
 impl Plan {
@@ -131,7 +147,21 @@ impl Plan {
             source,
         })?;
         plan.validate(path)?;
+        if let Some(values) = &plan.stand_accuracy_deg {
+            StandAccuracy::checked_degrees(values).map_err(|reason| PlanError::Invalid {
+                path: key_line(path, text, "stand_accuracy_deg"),
+                key: "stand_accuracy_deg".into(),
+                reason,
+            })?;
+        }
         Ok(plan)
+    }
+
+    /// The stand accuracy the plan states, checked when it was read.
+    pub fn stand_accuracy(&self) -> Option<StandAccuracy> {
+        self.stand_accuracy_deg
+            .as_ref()
+            .and_then(|v| StandAccuracy::checked_degrees(v).ok())
     }
 
     fn validate(&self, path: &str) -> Result<(), PlanError> {
@@ -243,5 +273,26 @@ mod tests {
         let unknown = text.replace("samples_per_station", "samples");
         let err = Plan::from_yaml("p.yaml", &unknown).unwrap_err().to_string();
         assert!(err.contains("samples"), "{err}");
+    }
+
+    #[test]
+    fn a_stand_accuracy_in_a_plan_is_checked_and_refused_with_its_line() {
+        let text = "samples_per_station: 2\nfit:\n  - name: a\n    inclinations_deg: [1.8]\n    toolfaces_deg: [0, 90]\ntest:\n  - name: b\n    inclinations_deg: [2]\n    toolfaces_deg: [1, 2]\n";
+        assert_eq!(
+            Plan::from_yaml("p.yaml", text).unwrap().stand_accuracy(),
+            None
+        );
+        let good = format!("{text}stand_accuracy_deg: [0.002, 0.0005]\n");
+        let plan = Plan::from_yaml("p.yaml", &good).unwrap();
+        let [i, t] = plan.stand_accuracy().unwrap().degrees();
+        assert!((i - 0.002).abs() < 1e-15 && (t - 0.0005).abs() < 1e-15);
+        for bad in ["[-0.001, 0.001]", "[.nan, 0.001]", "[2, 0.001]", "[0.001]"] {
+            let text = format!("{text}stand_accuracy_deg: {bad}\n");
+            let err = Plan::from_yaml("p.yaml", &text).unwrap_err().to_string();
+            assert!(
+                err.contains("p.yaml:10") && err.contains("stand_accuracy_deg"),
+                "{bad}: {err}"
+            );
+        }
     }
 }

@@ -117,6 +117,18 @@ impl ParamType for Vec<String> {
     }
 }
 
+impl ParamType for Vec<f64> {
+    fn to_value(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.clone())
+    }
+    fn from_value(value: &ParamValue) -> Self {
+        match value {
+            ParamValue::DoubleArray(a) => a.clone(),
+            _ => Vec::new(),
+        }
+    }
+}
+
 impl ParamType for String {
     fn to_value(&self) -> ParamValue {
         ParamValue::String(self.clone())
@@ -186,6 +198,10 @@ impl<S: 'static> Param<S> {
     ) -> Result<ParamValue, ParamError> {
         let value = match (default, value) {
             (ParamValue::Double(_), ParamValue::Integer(i)) => ParamValue::Double(*i as f64),
+            // `[0, 0]` is a double array to a user.
+            (ParamValue::DoubleArray(_), ParamValue::IntegerArray(a)) => {
+                ParamValue::DoubleArray(a.iter().map(|&i| i as f64).collect())
+            }
             (a, b) if std::mem::discriminant(a) == std::mem::discriminant(b) => b.clone(),
             (a, b) => {
                 return Err(ParamError::WrongType {

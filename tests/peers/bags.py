@@ -98,7 +98,8 @@ def write(fit_csv, out):
 
     start, period, move = 1_767_225_600_000_000_000, 10_000_000, 200_000_000
     with open(fit_csv) as f:
-        rows = list(csv.DictReader(f))
+        # A leading `# stand_accuracy_deg:` line is tiltcal's comment, not a row.
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
     with open(out + ".mcap", "wb") as f, open(out + ".csv", "w", newline="") as c:
         equivalent = csv.writer(c)
         equivalent.writerow(["ax", "ay", "az", "inclination_deg", "toolface_deg"])

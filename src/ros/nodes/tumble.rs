@@ -9,7 +9,7 @@ use crate::core::recorder::{
     self, RecordedStation, RecorderSettings, Recording, StationRequest, fit_rows,
 };
 use crate::core::refit::{self, RefitError, RefitGates};
-use crate::core::stations::TestRow;
+use crate::core::stations::{StandAccuracy, TestRow};
 use crate::eval::evaluate::evaluate;
 use crate::io::bag::{
     Buffered, IMU_TOPIC, IMU_TYPE, REFERENCE_TOPIC, STAND_REFERENCE_TYPE, SessionBag,
@@ -62,6 +62,9 @@ pub struct TumbleSettings {
     /// Also record each station's raw Imu and reference messages into a bag
     /// beside the session journal.
     pub record_bag: bool,
+    /// The stand's positioning accuracy a refit weights the stations by,
+    /// 1σ degrees [inclination, tool face].
+    pub stand_accuracy_deg: Vec<f64>,
 }
 
 impl Default for TumbleSettings {
@@ -79,6 +82,7 @@ impl Default for TumbleSettings {
             input_reliable: false,
             input_depth: 50,
             record_bag: false,
+            stand_accuracy_deg: StandAccuracy::DEFAULT_DEG.to_vec(),
         }
     }
 }
@@ -148,6 +152,20 @@ impl NodeParams for TumbleSettings {
         ))
         .collect()
     }
+
+    fn validate(&self) -> Result<(), ParamError> {
+        StandAccuracy::checked_degrees(&self.stand_accuracy_deg)
+            .map(|_| ())
+            .map_err(|reason| ParamError::refused("stand_accuracy_deg", reason))
+    }
+}
+
+impl TumbleSettings {
+    /// The stand accuracy a refit uses (checked when it was set).
+    pub fn stand_accuracy(&self) -> StandAccuracy {
+        StandAccuracy::checked_degrees(&self.stand_accuracy_deg)
+            .unwrap_or(StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG))
+    }
 }
 
 /// The parameters of refits: gates, time limit, signing.
@@ -166,6 +184,11 @@ fn refit_params() -> Vec<Param<TumbleSettings>> {
                 |s: &mut S| &mut s.gates.margin,
             )
             .range(-1.0, 10.0),
+            Param::new(
+                "stand_accuracy_deg",
+                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this.",
+                |s: &mut S| &mut s.stand_accuracy_deg,
+            ),
             Param::new(
                 "tool_serial",
                 "Tool serial number written into the calibration.",
@@ -830,6 +853,7 @@ impl<Id> Recorder<Id> {
             options: FitOptions {
                 created,
                 tool_serial: Some(self.settings.tool_serial.clone()).filter(|s| !s.is_empty()),
+                stand_accuracy: self.settings.stand_accuracy(),
                 ..FitOptions::default()
             },
             serial: self.refits,
@@ -1281,6 +1305,37 @@ mod tests {
             t += 0.01;
         }
         None
+    }
+
+    /// The recorder's stand accuracy reaches its refits, and a bad one is
+    /// refused at start and when set, naming the parameter.
+    #[test]
+    fn the_stand_accuracy_parameter_is_checked_and_used() {
+        use crate::ros::args::ParamValue;
+        let table = ParamTable::<TumbleSettings>::default();
+        let given = |v: ParamValue| {
+            table.settings(&std::collections::BTreeMap::from([(
+                "stand_accuracy_deg".to_string(),
+                v,
+            )]))
+        };
+        let s = given(ParamValue::IntegerArray(vec![0, 0])).unwrap();
+        assert_eq!(s.stand_accuracy(), StandAccuracy::EXACT);
+        let s = given(ParamValue::DoubleArray(vec![0.002, 0.001])).unwrap();
+        assert!((s.stand_accuracy().degrees()[0] - 0.002).abs() < 1e-15);
+        for bad in [
+            vec![-0.001, 0.0],
+            vec![f64::NAN, 0.0],
+            vec![1.5, 0.0],
+            vec![0.001],
+        ] {
+            let e = given(ParamValue::DoubleArray(bad.clone())).unwrap_err();
+            assert!(e.to_string().contains("stand_accuracy_deg"), "{bad:?}: {e}");
+        }
+        assert_eq!(
+            TumbleSettings::default().stand_accuracy().degrees(),
+            StandAccuracy::DEFAULT_DEG
+        );
     }
 
     /// With `record_bag`, each station's raw messages are a complete file of
