@@ -212,6 +212,12 @@ fn bad_calibration_files_name_the_key() {
         .find(|l| l.starts_with("id:"))
         .unwrap()
         .to_string();
+    // The first band's validation edited, the id made to match.
+    let validation = |edit: &dyn Fn(&mut tiltcal::core::record::ValidationRecord)| {
+        let mut f: tiltcal::core::record::CalibrationRecord = serde_yaml::from_str(&good).unwrap();
+        edit(f.bands[0].validation.as_mut().unwrap());
+        calfile::to_yaml(&f.with_id())
+    };
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
             good.replace("format_version: 4", "format_version: 7"),
@@ -237,24 +243,27 @@ fn bad_calibration_files_name_the_key() {
             vec!["stand_accuracy_deg", "is missing"],
         ),
         (
-            {
-                let mut f: tiltcal::core::record::CalibrationRecord =
-                    serde_yaml::from_str(&good).unwrap();
-                let v = f.bands[0].validation.as_mut().unwrap();
-                v.folds = 13;
-                calfile::to_yaml(&f.with_id())
-            },
+            validation(&|v| v.folds = 13),
             vec!["bands[0].validation.folds", "13"],
         ),
         (
-            {
-                let mut f: tiltcal::core::record::CalibrationRecord =
-                    serde_yaml::from_str(&good).unwrap();
-                let v = f.bands[0].validation.as_mut().unwrap();
-                v.scores[0].candidate = "bogus".into();
-                calfile::to_yaml(&f.with_id())
-            },
+            validation(&|v| v.scores[0].candidate = "bogus".into()),
             vec!["bands[0].validation.scores[0]", "bogus"],
+        ),
+        (
+            validation(&|v| v.folds = 0),
+            vec!["bands[0].validation.folds", "scores are given"],
+        ),
+        (
+            validation(&|v| {
+                let chosen = v.chosen.clone();
+                v.scores.retain(|s| !s.candidate.starts_with(&chosen));
+            }),
+            vec!["bands[0].validation.scores", "no score of the chosen"],
+        ),
+        (
+            validation(&|v| v.scores[1].sigma_g = Some([2.0, 0.0])),
+            vec!["bands[0].validation.scores[1]", "sigma_g"],
         ),
         (
             {

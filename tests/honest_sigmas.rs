@@ -121,3 +121,40 @@ fn each_stage_publishes_its_own_error() {
     assert!(efpf.0 > 2.0 * tumble.0, "{efpf:?} against {tumble:?}");
     assert_eq!(tumble, full);
 }
+
+/// Beyond the last band nothing was validated: the sigma grows to the
+/// largest EF+PF error of any band instead of keeping the last band's
+/// (error over sigma reached 11 at 150° when it did). At vertical the
+/// tool-face sigma is half a turn at most.
+#[test]
+fn beyond_the_last_band_the_sigma_grows_and_at_vertical_it_is_capped() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let fit_part = &text[..text.find("\ntest:").unwrap()];
+    let beyond = format!(
+        "{fit_part}\ntest:\n  - name: beyond\n    inclinations_deg: [105, 120, 150, 170]\n    toolfaces_deg: {{from: 5, to: 335, step: 30}}\n"
+    );
+    let plan = Plan::from_yaml("beyond.yaml", &beyond).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let mut sums: BTreeMap<i64, ([f64; 2], f64)> = BTreeMap::new();
+    for row in test_rows(&run.test) {
+        let got = cal.correct(&row.accel_g, Stage::Balance);
+        let (si, st) = cal.sigmas(&got, cal.noise_g());
+        let di = got.attitude.inclination - row.truth.inclination;
+        let dt = angle_difference(got.attitude.toolface, row.truth.toolface);
+        let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
+        let e = sums.entry(key).or_default();
+        e.0[0] += (di / si).powi(2);
+        e.0[1] += (dt / st).powi(2);
+        e.1 += 1.0;
+    }
+    for (key, (s, n)) in &sums {
+        let z = s.map(|v| (v / n).sqrt());
+        eprintln!("I {:.3}: error/sigma {z:.3?}", *key as f64 / 1000.0);
+        assert!(z.iter().all(|z| *z < 1.6), "I {key} mdeg: {z:?}");
+    }
+    let vertical = cal.correct(&nalgebra::Vector3::new(0.0, 0.0, -1.0), Stage::Raw);
+    let (_, toolface) = cal.sigmas(&vertical, cal.noise_g());
+    assert!(toolface <= std::f64::consts::PI, "{toolface}");
+}

@@ -6,7 +6,7 @@ use super::AppError;
 use super::offline::evaluation_with_reference;
 use crate::core::fit::{self, FitOptions};
 use crate::eval::bounds::{self, Bounds, FULL};
-use crate::eval::evaluate::Evaluation;
+use crate::eval::evaluate::{Evaluation, Method};
 use crate::io::plan::Plan;
 use crate::sim::{ErrorModel, Family, Turntable, experiment};
 
@@ -84,5 +84,34 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
             format!("{} of {seeds} ({failing:?})", failing.len())
         }
     );
-    Ok(failing.is_empty())
+    let honest = print_pooled_honesty(&total, bounds, seeds);
+    Ok(failing.is_empty() && honest)
+}
+
+/// The error over the published sigma, all seeds pooled, beside what the
+/// exact model reaches over the noise alone; whether it is within bounds.
+fn print_pooled_honesty(total: &Evaluation, bounds: Bounds, seeds: u64) -> bool {
+    let pooled = bounds::check(total, bounds);
+    let (low, high) = bounds.standardized;
+    println!(
+        "error over the published sigma, {seeds} seeds pooled (bound {low}..{high}; floor/sigma: the exact model's error over the noise alone):"
+    );
+    let floor_z = |i: f64| {
+        total
+            .get(i, Method::FloorStandardized)
+            .map_or("-".into(), |c| {
+                format!("{:.3} {:.3}", c.inclination.rms(), c.toolface.rms())
+            })
+    };
+    for line in &pooled {
+        if let Some((di, dt)) = line.standardized {
+            println!(
+                "  I {:7.3}: error/sigma dI {di:.3} dT {dt:.3}; floor/sigma {} {}",
+                line.inclination_deg,
+                floor_z(line.inclination_deg),
+                if line.honest() { "ok" } else { "MISSED" }
+            );
+        }
+    }
+    pooled.iter().all(|l| l.honest())
 }

@@ -114,6 +114,15 @@ pub fn read_fit(path: &Path) -> Result<FitInput, AppError> {
             reason: other.to_string(),
         },
     })?;
+    if journal::is_journal_behind_comments(&text) {
+        return Err(AppError::Recording {
+            path: path.to_path_buf(),
+            reason: "a recorder's journal with lines before its header: a journal is read as \
+                     the recorder wrote it (its rows are checked), so remove them; give the \
+                     stand accuracy with --stand-accuracy-deg"
+                .into(),
+        });
+    }
     if journal::is_journal(&text) {
         let recovered = journal::parse(&display(path), &text)?;
         for w in &recovered.warnings {
@@ -124,9 +133,17 @@ pub fn read_fit(path: &Path) -> Result<FitInput, AppError> {
                 path: path.to_path_buf(),
             });
         }
+        let sample_noise_g = crate::core::recorder::sample_noise_g(&recovered.stations);
+        if sample_noise_g.is_none() {
+            eprintln!(
+                "tiltcal: warning: {}: no station keeps its raw spread: the noise is pooled from \
+                 its rows, which are means, so the live sigmas will be too small",
+                display(path)
+            );
+        }
         return Ok(FitInput {
             rows: crate::core::recorder::fit_rows(&recovered.stations),
-            sample_noise_g: crate::core::recorder::sample_noise_g(&recovered.stations),
+            sample_noise_g,
             stand_accuracy: None,
         });
     }
@@ -191,7 +208,11 @@ pub fn fit(
         .or(declared)
         .unwrap_or(defaults.stand_accuracy)
         .degrees();
-    eprintln!("tiltcal: references weighted by a stand accuracy of {i}°, {t}° 1σ ({source})");
+    eprintln!(
+        "tiltcal: references weighted by a stand accuracy of {}°, {}° 1σ ({source})",
+        csvio::short(i),
+        csvio::short(t)
+    );
     let options = FitOptions {
         created: now(),
         tool_serial,

@@ -100,9 +100,10 @@ impl Corrected {
         let g = self.gravity_g.norm().max(1e-12);
         let s = self.attitude.inclination.sin().abs().max(1e-12);
         let noise = noise_g * noise_g;
+        // At vertical tool face is undefined: its sigma is capped at half a turn.
         (
             (noise + calibration_variance[0]).sqrt() / g,
-            (noise + calibration_variance[1]).sqrt() / (g * s),
+            ((noise + calibration_variance[1]).sqrt() / (g * s)).min(std::f64::consts::PI),
         )
     }
 }
@@ -203,7 +204,17 @@ pub struct Calibration {
 pub struct Uncertainty {
     knots: Vec<f64>,
     variances: Vec<[f64; 6]>,
+    /// Beyond the last band nothing was validated: every stage there gets
+    /// the largest EF+PF variance of any band (what no validated correction
+    /// leaves), never less than the last band's own, reached linearly over
+    /// the `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
+    beyond: [f64; 6],
+    beyond_knot: f64,
 }
+
+/// Inclination past the last band over which its error grows to the
+/// extrapolated one.
+pub const BEYOND_RAMP_DEG: f64 = 15.0;
 
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
@@ -234,6 +245,16 @@ impl Uncertainty {
                 .push(1.0 - band.inclination_deg.to_radians().cos());
             out.variances.push(row);
         }
+        let widest = out
+            .variances
+            .iter()
+            .fold([0.0f64; 2], |w, v| [w[0].max(v[0]), w[1].max(v[1])]);
+        let last_band = record.bands.iter().rfind(|b| b.validation.is_some());
+        if let (Some(last), Some(band)) = (out.variances.last(), last_band) {
+            out.beyond = std::array::from_fn(|k| last[k].max(widest[k % 2]));
+            let ramp_end = (band.inclination_deg + BEYOND_RAMP_DEG).min(180.0);
+            out.beyond_knot = 1.0 - ramp_end.to_radians().cos();
+        }
         out
     }
 
@@ -245,7 +266,13 @@ impl Uncertainty {
             Stage::Tumble => 2,
             Stage::Balance => 4,
         };
-        let v = series::piecewise_linear(&self.knots, &self.variances, c.versine);
+        let v = match (self.knots.last(), self.variances.last()) {
+            (Some(&last), Some(row)) if c.versine > last => {
+                let t = ((c.versine - last) / (self.beyond_knot - last).max(1e-12)).min(1.0);
+                std::array::from_fn(|q| row[q] + t * (self.beyond[q] - row[q]))
+            }
+            _ => series::piecewise_linear(&self.knots, &self.variances, c.versine),
+        };
         [v[k], v[k + 1]]
     }
 }
@@ -553,6 +580,20 @@ fn band_validation_of(
             "says balance, but the band has no all-station cells",
         ));
     }
+    let chosen_name = match chosen {
+        Stage::Balance => candidate::BALANCE,
+        Stage::Tumble => candidate::TUMBLE,
+        _ => candidate::EFPF,
+    };
+    if v.folds == 0 && !v.scores.is_empty() {
+        return Err(invalid(&key("folds"), "is 0, yet scores are given"));
+    }
+    if v.folds > 0 && !v.scores.iter().any(|s| s.candidate == chosen_name) {
+        return Err(invalid(
+            &key("scores"),
+            format!("hold no score of the chosen `{chosen_name}`"),
+        ));
+    }
     if v.folds > VALIDATION_FOLDS {
         return Err(invalid(
             &key("folds"),
@@ -562,48 +603,61 @@ fn band_validation_of(
             ),
         ));
     }
+    // A candidate's held-out error may be large (wrong references): up to
+    // what a stage may leave at all.
     let sigma = v.calibration_sigma_g;
-    if !(0.0..=limits::NOISE_G.1).contains(&sigma) {
+    if !(0.0..=limits::STAGE_RMS_G).contains(&sigma) {
         return Err(invalid(
             &key("calibration_sigma_g"),
-            format!("{sigma} g must lie in 0..{} g", limits::NOISE_G.1),
+            format!("{sigma:e} g must lie in 0..{} g", limits::STAGE_RMS_G),
         ));
     }
     for (k, s) in v.scores.iter().enumerate() {
-        let problem = if !candidate::ALL.contains(&s.candidate.as_str()) {
-            Some(format!(
-                "`{}` is no candidate ({:?})",
-                s.candidate,
-                candidate::ALL
-            ))
-        } else if v.scores[..k].iter().any(|t| t.candidate == s.candidate) {
-            Some(format!("`{}` is scored twice", s.candidate))
-        } else if s.score < 0.0 {
-            Some(format!("score {} of {} is negative", s.score, s.candidate))
-        } else if let Some(bad) = s
-            .sigma_g
-            .into_iter()
-            .flatten()
-            .find(|v| !(0.0..=limits::NOISE_G.1).contains(v))
-        {
-            Some(format!(
-                "sigma_g {bad} of {} must lie in 0..{} g",
-                s.candidate,
-                limits::NOISE_G.1
-            ))
-        } else if s.stations > band.stations {
-            Some(format!(
-                "{} held-out stations of {}, the band has {}",
-                s.stations, s.candidate, band.stations
-            ))
-        } else {
-            None
-        };
+        let problem = score_problem(&v.scores[..k], s, band.stations);
         if let Some(reason) = problem {
             return Err(invalid(&key(&format!("scores[{k}]")), reason));
         }
     }
     Ok(())
+}
+
+/// What is wrong with one held-out score, given the scores before it and
+/// the band's station count.
+fn score_problem(
+    before: &[crate::core::record::HeldOutScore],
+    s: &crate::core::record::HeldOutScore,
+    band_stations: usize,
+) -> Option<String> {
+    use crate::core::record::candidate;
+    if !candidate::ALL.contains(&s.candidate.as_str()) {
+        Some(format!(
+            "`{}` is no candidate ({:?})",
+            s.candidate,
+            candidate::ALL
+        ))
+    } else if before.iter().any(|t| t.candidate == s.candidate) {
+        Some(format!("`{}` is scored twice", s.candidate))
+    } else if s.score < 0.0 {
+        Some(format!("score {} of {} is negative", s.score, s.candidate))
+    } else if let Some(bad) = s
+        .sigma_g
+        .into_iter()
+        .flatten()
+        .find(|v| !(0.0..=limits::STAGE_RMS_G).contains(v))
+    {
+        Some(format!(
+            "sigma_g {bad:e} of {} must lie in 0..{} g",
+            s.candidate,
+            limits::STAGE_RMS_G
+        ))
+    } else if s.stations > band_stations {
+        Some(format!(
+            "{} held-out stations of {}, the band has {}",
+            s.stations, s.candidate, band_stations
+        ))
+    } else {
+        None
+    }
 }
 
 fn input_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {

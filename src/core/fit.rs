@@ -38,6 +38,10 @@ pub enum FitError {
     Global(#[from] EfPfError),
     #[error("the fitted calibration failed validation: {0}")]
     Invalid(#[from] InvalidRecord),
+    #[error(
+        "the per-sample noise from the stations' spread (spread_x..z) is {0:e} g, outside (0, 0.01] g: the spreads are implausible"
+    )]
+    SampleNoise(f64),
 }
 
 /// What the caller supplies that the math cannot know.
@@ -65,6 +69,10 @@ impl Default for FitOptions {
         }
     }
 }
+
+/// A held-out score (residual² over its stated variance, about 1 when the
+/// stated errors are all) beyond which a band's references are suspect.
+pub const IMPLAUSIBLE_HELD_OUT_SCORE: f64 = 100.0;
 
 /// Tool-face blocks a band's stations are held out by, in turn: 30° each,
 /// so that a held-out station's neighbours are held out with it. (60°
@@ -727,6 +735,19 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
             ));
         }
     }
+    // Every candidate far beyond the stated errors on stations it did not
+    // see: the references disagree with the sensor, not the model.
+    if let Some(best) = validation
+        .as_ref()
+        .and_then(|v| v.scores.iter().map(|s| s.score).min_by(f64::total_cmp))
+        && best > IMPLAUSIBLE_HELD_OUT_SCORE
+    {
+        notes.push(format!(
+            "warning: the best held-out score is {best:.0} (about 1 is expected): this band's \
+             references disagree with the sensor far beyond the stated stand accuracy; check \
+             its reference angles, or the stand accuracy"
+        ));
+    }
     BandRecord {
         inclination_deg: t.inclination.to_degrees(),
         stations: t.stations.len(),
@@ -754,6 +775,11 @@ pub fn rows_hash(rows: &[FitRow]) -> String {
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
     if rows.is_empty() {
         return Err(FitError::NoRows);
+    }
+    if let Some(n) = options.sample_noise_g
+        && !(n > 0.0 && n <= crate::core::calibration::limits::NOISE_G.1)
+    {
+        return Err(FitError::SampleNoise(n));
     }
     // Plausible input first: a fit of absurd numbers would only overflow.
     for (row, r) in rows.iter().enumerate() {

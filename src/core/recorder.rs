@@ -51,9 +51,13 @@ pub fn sample_noise_g(stations: &[RecordedStation]) -> Option<f64> {
         .filter(|s| s.spread.iter().any(|&v| v > 0.0))
         .flat_map(|s| s.spread)
         .collect();
+    // Scaled by the largest, so that neither 1e300 nor 1e-300 over- or
+    // underflows on the way.
+    let largest = spreads.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     (!spreads.is_empty()).then(|| {
-        (spreads.iter().map(|v| v * v).sum::<f64>() / spreads.len() as f64).sqrt()
-            / STANDARD_GRAVITY
+        let mean_square =
+            spreads.iter().map(|v| (v / largest).powi(2)).sum::<f64>() / spreads.len() as f64;
+        largest * mean_square.sqrt() / STANDARD_GRAVITY
     })
 }
 
@@ -335,6 +339,11 @@ mod tests {
         assert!((noise.unwrap() - (2.5e-8f64).sqrt() / g).abs() < 1e-15);
         // Stations of an old journal without a spread say nothing.
         assert_eq!(sample_noise_g(&[station([0.0; 3])]), None);
+        // Neither overflow nor underflow on the way: the fit then refuses
+        // the number with the spreads named.
+        let huge = sample_noise_g(&[station([1e300; 3])]).unwrap();
+        let tiny = sample_noise_g(&[station([1e-300; 3])]).unwrap();
+        assert!(huge.is_finite() && tiny > 0.0);
     }
 
     #[test]

@@ -102,10 +102,15 @@ impl CheckLine {
                 .filter(|c| c.1 != Method::Stage(Stage::Raw))
                 .all(|c| both_within((c.2, c.3), b.step))
             && self.linear.is_none_or(|l| both_within(l, b.step))
-            && self.standardized.is_none_or(|(di, dt)| {
-                let (low, high) = b.standardized;
-                [di, dt].iter().all(|z| (low..=high).contains(z))
-            })
+    }
+
+    /// The error over the published sigma within its range. Checked on
+    /// many seeds pooled, not per seed: the RMS of 288 samples has a
+    /// standard error of 4% even for an exact sigma.
+    pub fn honest(&self) -> bool {
+        let (low, high) = self.bounds.standardized;
+        self.standardized
+            .is_none_or(|(di, dt)| [di, dt].iter().all(|z| (low..=high).contains(z)))
     }
 
     pub fn render(&self) -> String {

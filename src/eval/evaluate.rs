@@ -24,6 +24,9 @@ pub enum Method {
     /// The full pipeline's error over the sigma it publishes (unitless):
     /// RMS 1 where the sigmas are honest.
     Standardized,
+    /// The exact sensor model's error over the noise alone: how close to 1
+    /// an honest sigma can come on these samples.
+    FloorStandardized,
 }
 
 impl Method {
@@ -36,6 +39,7 @@ impl Method {
             Method::Floor => "floor".into(),
             Method::Live { after } => if *after { "live:after" } else { "live:before" }.into(),
             Method::Standardized => "error/sigma".into(),
+            Method::FloorStandardized => "floor/sigma".into(),
         }
     }
 }
@@ -112,9 +116,21 @@ impl Evaluation {
         sigmas: (f64, f64),
         truth: Attitude,
     ) {
+        self.add_over(inclination_deg, Method::Standardized, got, sigmas, truth);
+    }
+
+    /// The error of `got` over `sigmas`, as `method`.
+    fn add_over(
+        &mut self,
+        inclination_deg: f64,
+        method: Method,
+        got: Attitude,
+        sigmas: (f64, f64),
+        truth: Attitude,
+    ) {
         let cell = self
             .cells
-            .entry((inclination_key(inclination_deg), Method::Standardized))
+            .entry((inclination_key(inclination_deg), method))
             .or_default();
         cell.inclination
             .push((got.inclination - truth.inclination) / sigmas.0);
@@ -183,6 +199,9 @@ pub fn evaluate(
         }
         if let Some(f) = row.floor {
             ev.add(incl, Method::Floor, f, row.truth);
+            let noise = cal.noise_g();
+            let sigmas = (noise, noise / f.inclination.sin().abs().max(1e-12));
+            ev.add_over(incl, Method::FloorStandardized, f, sigmas, row.truth);
         }
     }
     ev

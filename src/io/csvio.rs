@@ -158,7 +158,7 @@ const ACCEL: [&str; 3] = ["ax", "ay", "az"];
 const REFERENCE: [&str; 5] = ["ax", "ay", "az", "inclination_deg", "toolface_deg"];
 
 /// A number as a reader would write it: plain, or in exponent form when huge or tiny.
-fn short(v: f64) -> String {
+pub fn short(v: f64) -> String {
     if v == 0.0 || (1e-4..1e9).contains(&v.abs()) {
         format!("{v}")
     } else {
@@ -173,32 +173,53 @@ pub const STAND_ACCURACY_COMMENT: &str = "# stand_accuracy_deg:";
 /// The declaration line for `accuracy`.
 pub fn stand_accuracy_comment(accuracy: &StandAccuracy) -> String {
     let [i, t] = accuracy.degrees();
-    format!("{STAND_ACCURACY_COMMENT} {i}, {t}")
+    format!("{STAND_ACCURACY_COMMENT} {}, {}", short(i), short(t))
 }
 
-/// The stand accuracy a fit CSV declares in its leading comments, if it
-/// does; a bad value is refused naming the line.
+/// The stand accuracy a fit CSV declares in a comment line (anywhere, as
+/// the reader skips every `#` line), if it does. Spacing and case of the
+/// key are free; a bad value, a comment that names the key but is no
+/// declaration, or a second declaration is refused naming the line.
 pub fn declared_stand_accuracy(path: &str, text: &str) -> Result<Option<StandAccuracy>, CsvError> {
-    for (n, line) in text
-        .lines()
-        .enumerate()
-        .take_while(|(_, l)| l.starts_with('#'))
-    {
-        let Some(rest) = line.strip_prefix(STAND_ACCURACY_COMMENT) else {
+    let refuse = |line: usize, reason: String| CsvError::Value {
+        path: path.into(),
+        line: line as u64,
+        column: "stand_accuracy_deg".into(),
+        reason,
+    };
+    let mut found: Option<(usize, StandAccuracy)> = None;
+    for (n, line) in text.lines().enumerate() {
+        let Some(body) = line.trim_start_matches('\u{feff}').strip_prefix('#') else {
             continue;
         };
-        let values: Result<Vec<f64>, _> = rest.split(',').map(|v| v.trim().parse()).collect();
-        let checked = values
-            .map_err(|e| format!("`{}`: {e}", rest.trim()))
-            .and_then(|v| StandAccuracy::checked_degrees(&v));
-        return checked.map(Some).map_err(|reason| CsvError::Value {
-            path: path.into(),
-            line: n as u64 + 1,
-            column: "stand_accuracy_deg".into(),
-            reason,
-        });
+        let body = body.trim();
+        let lower = body.to_ascii_lowercase();
+        if !lower.contains("stand_accuracy") {
+            continue;
+        }
+        let values = lower
+            .strip_prefix("stand_accuracy_deg")
+            .and_then(|rest| rest.trim_start().strip_prefix(':'))
+            .ok_or_else(|| {
+                refuse(
+                    n + 1,
+                    format!("`{body}` is no declaration: write `{STAND_ACCURACY_COMMENT} I, T`"),
+                )
+            })?;
+        let values: Result<Vec<f64>, _> = values.split(',').map(|v| v.trim().parse()).collect();
+        let accuracy = values
+            .map_err(|e| format!("`{body}`: {e}"))
+            .and_then(|v| StandAccuracy::checked_degrees(&v))
+            .map_err(|reason| refuse(n + 1, reason))?;
+        if let Some((first, _)) = found {
+            return Err(refuse(
+                n + 1,
+                format!("a second declaration (the first is on line {})", first + 1),
+            ));
+        }
+        found = Some((n, accuracy));
     }
-    Ok(None)
+    Ok(found.map(|(_, a)| a))
 }
 
 /// Rows for `tiltcal fit`.
@@ -370,6 +391,49 @@ pub fn write_row(out: &mut impl std::io::Write, row: &[f64]) -> std::io::Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stand_declaration_is_found_wherever_it_is_written_and_never_dropped() {
+        let rows = "ax,ay,az,inclination_deg,toolface_deg\n0,0,-9.8,0,0\n";
+        let found =
+            |text: &str| declared_stand_accuracy("f.csv", text).map(|a| a.map(|a| a.degrees()));
+        assert_eq!(found(rows).unwrap(), None);
+        for text in [
+            format!("# stand_accuracy_deg: 0.002, 0.001\n{rows}"),
+            format!("\u{feff}# stand_accuracy_deg: 0.002, 0.001\n{rows}"),
+            format!("\n#stand_accuracy_deg:0.002,0.001\n{rows}"),
+            format!("# Stand_Accuracy_Deg : 0.002 , 0.001\n{rows}"),
+            format!("{rows}# stand_accuracy_deg: 0.002, 0.001\n"),
+        ] {
+            let [i, t] = found(&text).unwrap().unwrap_or_else(|| panic!("{text:?}"));
+            assert!(
+                (i - 0.002).abs() < 1e-15 && (t - 0.001).abs() < 1e-15,
+                "{text:?}"
+            );
+        }
+        for (text, line, why) in [
+            (
+                format!(
+                    "# stand_accuracy_deg: 0.001, 0.001\n# stand_accuracy_deg: 0.5, 0.5\n{rows}"
+                ),
+                2,
+                "second declaration",
+            ),
+            (format!("# stand_accuracy 0.5\n{rows}"), 1, "no declaration"),
+            (format!("# stand_accuracy_deg: -1, 0\n{rows}"), 1, "outside"),
+        ] {
+            let e = found(&text).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("f.csv:{line}")) && e.contains(why),
+                "{e}"
+            );
+        }
+        // What simulate writes reads back, and stays short for tiny values.
+        let tiny = StandAccuracy::from_degrees([1e-320, 0.001]);
+        let line = stand_accuracy_comment(&tiny);
+        assert!(line.len() < 60, "{line}");
+        assert!(found(&format!("{line}\n{rows}")).unwrap().is_some());
+    }
 
     #[test]
     fn columns_by_name_extras_ignored() {

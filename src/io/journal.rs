@@ -231,6 +231,8 @@ enum RowError {
     Number(String),
     #[error("`{0}` is not a count")]
     Count(String),
+    #[error("spread `{0}` is negative")]
+    Spread(String),
     #[error("row {sample} of station {station} where row {due} of station {due_station} was due")]
     Sequence {
         sample: usize,
@@ -263,6 +265,10 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, RowError> {
         f[i].parse::<u64>()
             .map_err(|_| RowError::Count(f[i].into()))
     };
+    let spread = [num(8)?, num(9)?, num(10)?];
+    if let Some(k) = (0..3).find(|&k| spread[k] < 0.0) {
+        return Err(RowError::Spread(f[8 + k].into()));
+    }
     Ok(Row {
         accel: [num(0)?, num(1)?, num(2)?],
         inclination_deg: num(3)?,
@@ -270,7 +276,7 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, RowError> {
         station: int(5)? as u32,
         sample: int(6)? as usize,
         samples: int(7)? as usize,
-        spread: [num(8)?, num(9)?, num(10)?],
+        spread,
         request: f[11].to_string(),
     })
 }
@@ -278,6 +284,16 @@ fn parse_row(line: &str, complete: bool) -> Result<Row, RowError> {
 /// Whether a file's first line is the journal header.
 pub fn is_journal(text: &str) -> bool {
     text.lines().next() == Some(HEADER)
+}
+
+/// A journal with lines put before its header (a comment added by hand):
+/// read as a CSV it would escape the journal's row checks.
+pub fn is_journal_behind_comments(text: &str) -> bool {
+    text.lines()
+        .map(|l| l.trim_start_matches('\u{feff}'))
+        .find(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        == Some(HEADER)
+        && !is_journal(text)
 }
 
 /// An open session journal: appends are synced before they return.
@@ -502,6 +518,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("j:2:") && e.contains("check"), "{e}");
+    }
+
+    /// A negative spread (which the recorder never writes) is no journal
+    /// row; a journal behind hand-added comments is told apart from a CSV.
+    #[test]
+    fn negative_spreads_and_comments_before_the_header_are_recognised() {
+        let mut bad = station(0);
+        bad.spread = [-1.0, 1e-4, 0.0];
+        let text = format!("{HEADER}\n{}{}", encode(&station(1)), encode(&bad));
+        let e = parse("j", &text).unwrap_err().to_string();
+        assert!(e.contains("j:10") && e.contains("negative"), "{e}");
+        let good = format!("{HEADER}\n{}", encode(&station(0)));
+        assert!(is_journal(&good) && !is_journal_behind_comments(&good));
+        let commented = format!("# stand_accuracy_deg: 0.5, 0.5\n\n{good}");
+        assert!(!is_journal(&commented) && is_journal_behind_comments(&commented));
+        assert!(!is_journal_behind_comments("# x\nax,ay,az\n"));
     }
 
     #[test]
