@@ -495,17 +495,14 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     .unwrap();
     let fit_to = |turntable: &str, flag: Option<&str>, name: &str| {
         let out = d.join(turntable);
-        let o = tiltcal(&[
-            "simulate",
-            "--plan",
-            s(&plan),
-            "--turntable",
-            turntable,
-            "--seed",
-            "3",
-            "--output-dir",
-            s(&out),
-        ]);
+        let place = ["--plan", s(&plan), "--output-dir", s(&out)];
+        let o = tiltcal(
+            &[
+                &["simulate", "--turntable", turntable, "--seed", "3"],
+                &place[..],
+            ]
+            .concat(),
+        );
         assert!(o.status.success(), "{}", stderr(&o));
         let (cal, input) = (out.join(name), out.join("fit.csv"));
         let mut args = vec!["fit", "--input", s(&input), "--output", s(&cal)];
@@ -527,13 +524,8 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     assert!(said.contains("--stand-accuracy-deg"), "{said}");
     let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();
     std::fs::write(d.join("bad.csv"), csv.replacen("0.002, 0.0005", "-1, 0", 1)).unwrap();
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        s(&d.join("bad.csv")),
-        "--output",
-        s(&d.join("never.yaml")),
-    ]);
+    let (bad, never) = (d.join("bad.csv"), d.join("never.yaml"));
+    let o = tiltcal(&["fit", "--input", s(&bad), "--output", s(&never)]);
     assert_ne!(o.status.code(), Some(0));
     assert!(
         stderr(&o).contains("bad.csv:1") && stderr(&o).contains("stand_accuracy_deg"),
