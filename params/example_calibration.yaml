@@ -6,9 +6,9 @@
 format_version: 4
 # First 16 hex digits of the SHA-256 of the canonical encoding of the content
 # without the id (README, the calibration file). Published as Attitude.calibration_id.
-id: 70dd8a111b765133
+id: a438b9eddb60032b
 # When the fit ran, RFC 3339 UTC.
-created: 2026-12-14T04:07:47Z
+created: 2026-12-14T04:43:41Z
 # SHA-256 of the fit input (every row's ax, ay, az, inclination, tool face, in order).
 input_hash: 4e161b75c3943f13c8b214ff9a5d37eca9577a60fffde963b377100e6c6aadbe
 # Serial number of the tool, if given to `tiltcal fit --tool-serial`; null otherwise.
@@ -39,7 +39,8 @@ global:
   - -0.0007672403720646708
 # Tumble correction across inclination, G = Ĝ + L·Ĝxy + m; null if no tumble was fitted.
 tumble:
-  # Sine/cosine harmonics of I in each series (0..3), chosen by cross-validation.
+  # Sine/cosine harmonics of I in each series (0..3), the count whose interpolant
+  # best predicts a band left out (see cross_validation).
   harmonics: 1
   # Nine series, in order L00 L01 L10 L11 L20 L21 m_x m_y m_z; each
   # [a0, a1, b1, a2, b2, ...] for a0 + Σ a_k cos kI + b_k sin kI.
@@ -71,14 +72,16 @@ tumble:
   - - -0.0002538005924243818
     - 0.00022551524705466825
     - 0.0002448638502173018
-  # [harmonics, leave-one-inclination-out error] for each count tried.
+  # [harmonics, held-out score] for each count tried: each interior band left out in
+  # turn, the other bands' interpolant scored on its stations (residual² over the
+  # stated variance; about 1 where it predicts the band to the stated errors).
   cross_validation:
   - - 0
-    - 1.2811908261749187e-6
+    - 1.2279704144610673
   - - 1
-    - 8.084819202555112e-9
+    - 0.9621140289195464
   - - 2
-    - 0.00013412874501139
+    - 284.702879060333
   # Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.
   band_inclinations_deg:
   - 1.7999999999999998

@@ -158,3 +158,23 @@ fn beyond_the_last_band_the_sigma_grows_and_at_vertical_it_is_capped() {
     let (_, toolface) = cal.sigmas(&vertical, cal.noise_g());
     assert!(toolface <= std::f64::consts::PI, "{toolface}");
 }
+
+/// The harmonic count across inclination is the one whose interpolant best
+/// predicts a band left out, scored on that band's stations against their
+/// references: a score of about 1 says the interpolation between bands is
+/// as good as the stated errors, and a count that overfits scores far worse.
+#[test]
+fn the_harmonic_count_is_chosen_by_leaving_a_band_out() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let tumble = cal.record.tumble.as_ref().unwrap();
+    let scores = &tumble.cross_validation;
+    eprintln!("harmonics {}, scores {scores:?}", tumble.harmonics);
+    assert!(scores.len() >= 3, "{scores:?}");
+    let best = scores.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    assert_eq!(best.0, tumble.harmonics);
+    assert!(best.1 < 1.2, "{scores:?}");
+    assert!(scores.iter().any(|s| s.1 > 10.0 * best.1), "{scores:?}");
+}

@@ -425,55 +425,129 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
         .collect()
 }
 
-/// Stage 3, across inclination (Fig. 5): the bands' corrections as sine and
-/// cosine series of I, with what the series leaves at each band.
-pub fn series_stage(bands: &[BandFit], notes: &mut Vec<String>) -> Option<TumbleRecord> {
-    let fitted: Vec<(f64, usize, [f64; 9])> = bands
-        .iter()
-        .filter_map(|b| {
-            Some((
-                b.tumble.inclination,
-                b.tumble.stations.len(),
-                b.used_correction()?.to_array(),
-            ))
-        })
-        .collect();
-    if fitted.is_empty() {
-        return None;
-    }
-    let incl: Vec<f64> = fitted.iter().map(|f| f.0).collect();
-    let columns: Vec<Vec<f64>> = (0..9)
-        .map(|q| fitted.iter().map(|f| f.2[q]).collect())
-        .collect();
-    // L multiplies Ĝxy (∝ sin I), so its error counts in proportion.
-    let weights: Vec<Vec<f64>> = (0..9)
+/// The bands' used corrections as the series fit takes them: inclination,
+/// weight of each of the nine numbers, the numbers, and the band.
+struct SeriesInput {
+    inclination: f64,
+    weights: [f64; 9],
+    values: [f64; 9],
+    band: usize,
+}
+
+/// The series of `harmonics` through `inputs`, with what it leaves at each
+/// of them: the tumble correction as the live path interpolates it.
+fn interpolant(inputs: &[&SeriesInput], harmonics: usize) -> Option<TumbleRecord> {
+    let incl: Vec<f64> = inputs.iter().map(|f| f.inclination).collect();
+    let coefficients = (0..9)
         .map(|q| {
-            fitted
-                .iter()
-                .map(|f| f.1 as f64 * if q < 6 { f.0.sin().powi(2) } else { 1.0 })
-                .collect()
+            let values: Vec<f64> = inputs.iter().map(|f| f.values[q]).collect();
+            let weights: Vec<f64> = inputs.iter().map(|f| f.weights[q]).collect();
+            series::fit(&incl, &values, &weights, harmonics)
         })
-        .collect();
-    let (harmonics, cv) =
-        series::choose_harmonics(&incl, &columns, &weights, series::MAX_HARMONICS);
-    let Some(coefficients) = (0..9)
-        .map(|q| series::fit(&incl, &columns[q], &weights[q], harmonics))
-        .collect::<Option<Vec<Vec<f64>>>>()
-    else {
-        notes.push("tumble series left out: singular fit across inclination".into());
-        return None;
-    };
-    let band_residuals = fitted
+        .collect::<Option<Vec<Vec<f64>>>>()?;
+    let band_residuals = inputs
         .iter()
-        .map(|f| std::array::from_fn(|q| f.2[q] - series::evaluate(&coefficients[q], f.0)))
+        .map(|f| {
+            std::array::from_fn(|q| f.values[q] - series::evaluate(&coefficients[q], f.inclination))
+        })
         .collect();
     Some(TumbleRecord {
         harmonics,
         coefficients,
-        cross_validation: cv,
+        cross_validation: Vec::new(),
         band_inclinations_deg: incl.iter().map(|i| i.to_degrees()).collect(),
         band_residuals,
     })
+}
+
+/// Each harmonic count scored by leaving one interior band out in turn:
+/// the interpolant of the other bands applied to the left-out band's
+/// stations, scored against their references with their stated variance
+/// (as the bands' own validation scores). End bands are not left out: the
+/// series is for interpolating, and an end would score extrapolation.
+fn leave_one_band_out(
+    g: &GlobalStage,
+    bands: &[BandFit],
+    inputs: &[SeriesInput],
+) -> Vec<(usize, f64)> {
+    let mut order: Vec<usize> = (0..inputs.len()).collect();
+    order.sort_by(|&a, &b| inputs[a].inclination.total_cmp(&inputs[b].inclination));
+    let interior = &order[1..order.len().saturating_sub(1).max(1)];
+    let mut scores = Vec::new();
+    for harmonics in 0..=series::MAX_HARMONICS {
+        // Without one band, the fit needs 2h+1 bands plus one spare.
+        if inputs.len() < 2 * harmonics + 3 {
+            break;
+        }
+        let mut sums = HeldOutSums::default();
+        for &out in interior {
+            let kept: Vec<&SeriesInput> = order
+                .iter()
+                .filter(|&&k| k != out)
+                .map(|&k| &inputs[k])
+                .collect();
+            let Some(record) = interpolant(&kept, harmonics) else {
+                continue;
+            };
+            let live = TumbleSeries::from_record(&record);
+            for &i in &bands[inputs[out].band].tumble.stations {
+                let first = g.corrected[i];
+                sums += g.held_out(i, &tumble_at(&live, &first).apply(&first));
+            }
+        }
+        if sums.stations > 0 {
+            scores.push((harmonics, sums.score / sums.stations as f64));
+        }
+    }
+    scores
+}
+
+/// Stage 3, across inclination (Fig. 5): the bands' corrections as sine and
+/// cosine series of I, with what the series leaves at each band. The
+/// harmonic count is the one whose interpolant best predicts a band left
+/// out, on that band's stations.
+pub fn series_stage(
+    g: &GlobalStage,
+    bands: &[BandFit],
+    notes: &mut Vec<String>,
+) -> Option<TumbleRecord> {
+    let inputs: Vec<SeriesInput> = bands
+        .iter()
+        .enumerate()
+        .filter_map(|(band, b)| {
+            let inclination = b.tumble.inclination;
+            let n = b.tumble.stations.len() as f64;
+            // L multiplies Ĝxy (∝ sin I), so its error counts in proportion.
+            let weights = std::array::from_fn(|q| {
+                n * if q < 6 {
+                    inclination.sin().powi(2)
+                } else {
+                    1.0
+                }
+            });
+            Some(SeriesInput {
+                inclination,
+                weights,
+                values: b.used_correction()?.to_array(),
+                band,
+            })
+        })
+        .collect();
+    if inputs.is_empty() {
+        return None;
+    }
+    let scores = leave_one_band_out(g, bands, &inputs);
+    let harmonics = scores
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |s| s.0);
+    let all: Vec<&SeriesInput> = inputs.iter().collect();
+    let Some(mut record) = interpolant(&all, harmonics) else {
+        notes.push("tumble series left out: singular fit across inclination".into());
+        return None;
+    };
+    record.cross_validation = scores;
+    Some(record)
 }
 
 /// Station `i`'s balance-stage input: its stage-before output `corrected`
@@ -795,7 +869,9 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             stations::MIN_TUMBLE_TOOLFACES
         ));
     }
-    let series = series_stage(&bands, &mut g.notes);
+    let mut notes = Vec::new();
+    let series = series_stage(&g, &bands, &mut notes);
+    g.notes.extend(notes);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
         .into_iter()

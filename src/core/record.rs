@@ -130,7 +130,10 @@ pub struct TumbleRecord {
     pub harmonics: usize,
     /// Nine series (L row-major, then m), each `[a0, a1, b1, a2, b2, ...]`.
     pub coefficients: Vec<Vec<f64>>,
-    /// Cross-validation error for each harmonic count tried.
+    /// Each harmonic count tried with its leave-one-band-out score: the
+    /// other bands' interpolant on the left-out band's stations, mean
+    /// residual² over the stated variance (files before format 4's
+    /// validation hold a parameter-space error here instead).
     pub cross_validation: Vec<(usize, f64)>,
     /// Band inclinations (degrees, ascending) and, per band, its own fit
     /// minus the series, interpolated linearly (in `1 - cos I`) between bands.

@@ -82,59 +82,6 @@ pub fn piecewise_linear<const N: usize>(knots: &[f64], values: &[[f64; N]], x: f
     }
 }
 
-/// Sum over left-out inclinations of the weighted squared prediction error,
-/// for all series together. `columns[q][i]` is quantity q at inclination i.
-pub fn cross_validation_error(
-    inclinations: &[f64],
-    columns: &[Vec<f64>],
-    weights: &[Vec<f64>],
-    harmonics: usize,
-) -> Option<f64> {
-    let mut total = 0.0;
-    // Only interior inclinations are left out: the series is for interpolating
-    // between test inclinations, and scoring an end point would score extrapolation.
-    let mut order: Vec<usize> = (0..inclinations.len()).collect();
-    order.sort_by(|&a, &b| inclinations[a].total_cmp(&inclinations[b]));
-    let interior = order.len().saturating_sub(1);
-    for &out in order.iter().take(interior).skip(1) {
-        let keep: Vec<usize> = (0..inclinations.len()).filter(|&i| i != out).collect();
-        let incl: Vec<f64> = keep.iter().map(|&i| inclinations[i]).collect();
-        for (values, w) in columns.iter().zip(weights) {
-            let v: Vec<f64> = keep.iter().map(|&i| values[i]).collect();
-            let ww: Vec<f64> = keep.iter().map(|&i| w[i]).collect();
-            let c = fit(&incl, &v, &ww, harmonics)?;
-            total += w[out] * (evaluate(&c, inclinations[out]) - values[out]).powi(2);
-        }
-    }
-    Some(total)
-}
-
-/// The harmonic count with the least cross-validation error, at most
-/// `max_harmonics`, with at least one spare degree of freedom in each fold.
-pub fn choose_harmonics(
-    inclinations: &[f64],
-    columns: &[Vec<f64>],
-    weights: &[Vec<f64>],
-    max_harmonics: usize,
-) -> (usize, Vec<(usize, f64)>) {
-    let mut scores = Vec::new();
-    for h in 0..=max_harmonics {
-        // Leaving one out keeps n-1 points; the fit needs 2h+1 of them plus one spare.
-        if inclinations.len() < 2 * h + 3 {
-            break;
-        }
-        if let Some(e) = cross_validation_error(inclinations, columns, weights, h) {
-            scores.push((h, e));
-        }
-    }
-    let best = scores
-        .iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|s| s.0)
-        .unwrap_or(0);
-    (best, scores)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,13 +100,6 @@ mod tests {
             .collect();
         let vals: Vec<f64> = incl.iter().map(|&i| truth(i)).collect();
         let w = vec![1.0; incl.len()];
-        let (h, _) = choose_harmonics(
-            &incl,
-            std::slice::from_ref(&vals),
-            std::slice::from_ref(&w),
-            3,
-        );
-        assert_eq!(h, 2);
         let c = fit(&incl, &vals, &w, 2).unwrap();
         for d in [2.4, 7.0, 45.0, 75.0] {
             let i = f64::to_radians(d);

@@ -109,7 +109,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "harmonics",
-        "Sine/cosine harmonics of I in each series (0..3), chosen by cross-validation.",
+        "Sine/cosine harmonics of I in each series (0..3), the count whose interpolant\nbest predicts a band left out (see cross_validation).",
     ),
     (
         "coefficients",
@@ -117,7 +117,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "cross_validation",
-        "[harmonics, leave-one-inclination-out error] for each count tried.",
+        "[harmonics, held-out score] for each count tried: each interior band left out in\nturn, the other bands' interpolant scored on its stations (residual² over the\nstated variance; about 1 where it predicts the band to the stated errors).",
     ),
     (
         "band_inclinations_deg",
