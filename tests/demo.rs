@@ -287,3 +287,61 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
         "what was recorded stays"
     );
 }
+
+/// A plan's stand accuracy reaches the recorder's refits: `tiltcal sequence`
+/// sets the recorder's parameter where it is not set, and a parameter the
+/// recorder was given wins over the plan (and is said to).
+#[test]
+fn a_plans_stand_accuracy_reaches_the_recorder_unless_its_parameter_is_set() {
+    let dir = tmp("plan_stand");
+    let (_sim, tumble) = stack(138, &dir);
+    let tiny = "samples_per_station: 2\nfit:\n  - name: two\n    inclinations_deg: [10]\n    toolfaces_deg: [0, 90]\ntest:\n  - name: one\n    inclinations_deg: [10]\n    toolfaces_deg: [45]\n";
+    let run = |name: &str, stand: &str| {
+        let plan = dir.join(name);
+        std::fs::write(&plan, format!("{tiny}stand_accuracy_deg: {stand}\n")).unwrap();
+        let args = [
+            "--plan",
+            plan.to_str().unwrap(),
+            "--settle",
+            "0.02",
+            "--duration",
+            "0.1",
+        ];
+        let o = sequence(138, &args)
+            .args(["--no-refit", "--move-timeout", "10"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let first = run("p1.yaml", "[0.002, 0.0005]");
+    assert!(
+        first.contains("stand_accuracy_deg set to the plan's [0.002, 0.0005]"),
+        "{first}"
+    );
+    // Now set: a plan that says otherwise does not change it.
+    let second = run("p2.yaml", "[0.003, 0.003]");
+    assert!(
+        second.contains("[0.002, 0.0005] wins over the plan's [0.003, 0.003]"),
+        "{second}"
+    );
+    drop(tumble);
+    // A recorder given the parameter at start keeps it against the plan.
+    let given = start_node(
+        TUMBLE,
+        138,
+        RMW,
+        &[
+            "-p",
+            &format!("journal_dir:={}", dir.join("sessions2").display()),
+            "-p",
+            "stand_accuracy_deg:=[0.004, 0.001]",
+        ],
+    );
+    let third = run("p3.yaml", "[0.002, 0.0005]");
+    assert!(
+        third.contains("[0.004, 0.001] wins over the plan's"),
+        "{third}"
+    );
+    drop(given);
+}

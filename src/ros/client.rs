@@ -174,14 +174,32 @@ pub struct StandServices {
     pub move_to: Service<MoveToRequest, MoveToResponse>,
     pub record: Service<RecordStationRequest, RecordStationResponse>,
     pub refit: Service<TriggerRequest, TriggerResponse>,
+    /// The recorder's parameters (rcl_interfaces).
+    pub get_parameters: Service<
+        ros2_client::rcl_interfaces::GetParametersRequest,
+        ros2_client::rcl_interfaces::GetParametersResponse,
+    >,
+    pub set_parameters: Service<
+        ros2_client::rcl_interfaces::SetParametersRequest,
+        ros2_client::rcl_interfaces::SetParametersResponse,
+    >,
 }
 
 impl StandServices {
     pub fn new(client: &mut RosClient, move_to: &str, recorder: &str) -> Result<Self, ClientError> {
+        let parameters = |s: &str| format!("{recorder}/{s}");
         Ok(Self {
             move_to: client.service(move_to, MOVE_TO)?,
             record: client.service(&format!("{recorder}/record_station"), RECORD_STATION)?,
             refit: client.service(&format!("{recorder}/refit"), TRIGGER)?,
+            get_parameters: client.service(
+                &parameters("get_parameters"),
+                ("rcl_interfaces", "GetParameters"),
+            )?,
+            set_parameters: client.service(
+                &parameters("set_parameters"),
+                ("rcl_interfaces", "SetParameters"),
+            )?,
         })
     }
 }

@@ -34,6 +34,8 @@ pub enum SequenceError {
     Client(#[from] ClientError),
     #[error("test position {index}: {reason}")]
     Position { index: usize, reason: String },
+    #[error("the recorder: {0}")]
+    Recorder(String),
 }
 
 /// How a sequence records.
@@ -219,6 +221,63 @@ fn show(done: usize, total: usize, started: Instant, last_spread: Option<f64>) {
                 .trim_start_matches('\r')
                 .trim_end()
         );
+    }
+}
+
+/// The plan's stand accuracy for the recorder's refits: set as its
+/// parameter `stand_accuracy_deg` where that is not set, since a parameter
+/// given to the recorder wins over the plan. Says what it did.
+pub async fn carry_stand_accuracy(
+    client: &RosClient,
+    services: &StandServices,
+    plan_deg: [f64; 2],
+    timeout: Duration,
+) -> Result<String, SequenceError> {
+    use ros2_client::ParameterValue;
+    use ros2_client::rcl_interfaces::{GetParametersRequest, SetParametersRequest};
+    const NAME: &str = "stand_accuracy_deg";
+    let request = GetParametersRequest {
+        names: vec![NAME.into()],
+    };
+    let got = services
+        .get_parameters
+        .call(&client.node, request, timeout)
+        .await?;
+    let current = match got.values.first().map(|v| ParameterValue::from(v.clone())) {
+        Some(ParameterValue::DoubleArray(v)) => v,
+        other => {
+            return Err(SequenceError::Recorder(format!(
+                "its parameter {NAME} is {other:?}, not a double array: is it a tiltcal_tumble?"
+            )));
+        }
+    };
+    if !current.is_empty() {
+        return Ok(if current == plan_deg {
+            format!("the recorder's {NAME} {current:?} is the plan's")
+        } else {
+            format!(
+                "the recorder's {NAME} {current:?} wins over the plan's {plan_deg:?} (a parameter given to it)"
+            )
+        });
+    }
+    let request = SetParametersRequest {
+        parameter: vec![ros2_client::parameters::raw::Parameter {
+            name: NAME.into(),
+            value: ParameterValue::DoubleArray(plan_deg.to_vec()).into(),
+        }],
+    };
+    let set = services
+        .set_parameters
+        .call(&client.node, request, timeout)
+        .await?;
+    match set.results.first() {
+        Some(r) if r.successful => Ok(format!(
+            "the recorder's {NAME} set to the plan's {plan_deg:?}"
+        )),
+        other => Err(SequenceError::Recorder(format!(
+            "setting its {NAME} to the plan's {plan_deg:?} was refused: {}",
+            other.map_or("no answer", |r| r.reason.as_str())
+        ))),
     }
 }
 

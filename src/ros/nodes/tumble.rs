@@ -82,7 +82,7 @@ impl Default for TumbleSettings {
             input_reliable: false,
             input_depth: 50,
             record_bag: false,
-            stand_accuracy_deg: StandAccuracy::DEFAULT_DEG.to_vec(),
+            stand_accuracy_deg: Vec::new(),
         }
     }
 }
@@ -154,6 +154,9 @@ impl NodeParams for TumbleSettings {
     }
 
     fn validate(&self) -> Result<(), ParamError> {
+        if self.stand_accuracy_deg.is_empty() {
+            return Ok(());
+        }
         StandAccuracy::checked_degrees(&self.stand_accuracy_deg)
             .map(|_| ())
             .map_err(|reason| ParamError::refused("stand_accuracy_deg", reason))
@@ -161,7 +164,8 @@ impl NodeParams for TumbleSettings {
 }
 
 impl TumbleSettings {
-    /// The stand accuracy a refit uses (checked when it was set).
+    /// The stand accuracy a refit uses (checked when it was set): the
+    /// default where the parameter is empty (not set).
     pub fn stand_accuracy(&self) -> StandAccuracy {
         StandAccuracy::checked_degrees(&self.stand_accuracy_deg)
             .unwrap_or(StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG))
@@ -186,7 +190,7 @@ fn refit_params() -> Vec<Param<TumbleSettings>> {
             .range(-1.0, 10.0),
             Param::new(
                 "stand_accuracy_deg",
-                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this.",
+                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
                 |s: &mut S| &mut s.stand_accuracy_deg,
             ),
             Param::new(
