@@ -30,7 +30,14 @@ fn main() {
         "the timed calibration must have balance cells"
     );
 
-    for stage in [Stage::EfPf, Stage::Tumble, Stage::Balance] {
+    // The live path publishes the sigmas with every sample; without them
+    // in the same run, to show what they cost.
+    for (stage, sigmas) in [
+        (Stage::EfPf, true),
+        (Stage::Tumble, true),
+        (Stage::Balance, true),
+        (Stage::Balance, false),
+    ] {
         let mut per_sample = Vec::new();
         for _ in 0..31 {
             let start = Instant::now();
@@ -38,9 +45,11 @@ fn main() {
             for _ in 0..20 {
                 for e in &samples {
                     let c = cal.correct(black_box(e), stage);
-                    // The live path publishes the sigmas with every sample.
-                    let (sigma_i, sigma_t) = cal.sigmas(&c, cal.noise_g());
-                    acc += c.attitude.toolface + sigma_i + sigma_t;
+                    acc += c.attitude.toolface;
+                    if sigmas {
+                        let (sigma_i, sigma_t) = cal.sigmas(&c, cal.noise_g());
+                        acc += sigma_i + sigma_t;
+                    }
                 }
             }
             black_box(acc);
@@ -48,8 +57,9 @@ fn main() {
         }
         let (lo, mid, hi) = median(per_sample);
         println!(
-            "correct ({:>7}) with sigmas per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
+            "correct ({:>7}) {} sigmas per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
             stage.name(),
+            if sigmas { "with" } else { "without" },
             20 * samples.len()
         );
     }

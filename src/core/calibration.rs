@@ -97,13 +97,16 @@ impl Corrected {
     /// 1σ of inclination and tool face from the per-sample noise and the
     /// calibration's own error variance along inclination and tool face (g²).
     pub fn sigmas_with(&self, noise_g: f64, calibration_variance: [f64; 2]) -> (f64, f64) {
-        let g = self.gravity_g.norm().max(1e-12);
-        let s = self.attitude.inclination.sin().abs().max(1e-12);
+        // |g| sin I is the radial component: no trigonometry on the live path.
+        let v = &self.gravity_g;
+        let radial_sq = v.x * v.x + v.y * v.y;
+        let g = (radial_sq + v.z * v.z).sqrt().max(1e-12);
+        let radial = radial_sq.sqrt().max(1e-12);
         let noise = noise_g * noise_g;
         // At vertical tool face is undefined: its sigma is capped at half a turn.
         (
             (noise + calibration_variance[0]).sqrt() / g,
-            ((noise + calibration_variance[1]).sqrt() / (g * s)).min(std::f64::consts::PI),
+            ((noise + calibration_variance[1]).sqrt() / radial).min(std::f64::consts::PI),
         )
     }
 }
@@ -266,14 +269,31 @@ impl Uncertainty {
             Stage::Tumble => 2,
             Stage::Balance => 4,
         };
-        let v = match (self.knots.last(), self.variances.last()) {
-            (Some(&last), Some(row)) if c.versine > last => {
-                let t = ((c.versine - last) / (self.beyond_knot - last).max(1e-12)).min(1.0);
-                std::array::from_fn(|q| row[q] + t * (self.beyond[q] - row[q]))
-            }
-            _ => series::piecewise_linear(&self.knots, &self.variances, c.versine),
+        let x = c.versine;
+        // Only the two numbers of this stage are interpolated.
+        let between = |a: &[f64; 6], b: &[f64; 6], t: f64| {
+            [
+                a[k] + t * (b[k] - a[k]),
+                a[k + 1] + t * (b[k + 1] - a[k + 1]),
+            ]
         };
-        [v[k], v[k + 1]]
+        match self.knots.iter().position(|&knot| knot > x) {
+            _ if self.knots.is_empty() => [0.0; 2],
+            Some(0) => [self.variances[0][k], self.variances[0][k + 1]],
+            Some(j) => {
+                let (lo, hi) = (self.knots[j - 1], self.knots[j]);
+                between(
+                    &self.variances[j - 1],
+                    &self.variances[j],
+                    (x - lo) / (hi - lo),
+                )
+            }
+            None => {
+                let last = self.knots[self.knots.len() - 1];
+                let t = ((x - last) / (self.beyond_knot - last).max(1e-12)).min(1.0);
+                between(&self.variances[self.knots.len() - 1], &self.beyond, t)
+            }
+        }
     }
 }
 
