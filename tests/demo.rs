@@ -322,7 +322,9 @@ fn a_plans_stand_accuracy_reaches_the_recorder_unless_its_parameter_is_set() {
     // Now set: a plan that says otherwise does not change it.
     let second = run("p2.yaml", "[0.003, 0.003]");
     assert!(
-        second.contains("[0.002, 0.0005] wins over the plan's [0.003, 0.003]"),
+        second.contains(
+            "[0.002, 0.0005] (given at its start or set before) wins over the plan's [0.003, 0.003]"
+        ),
         "{second}"
     );
     drop(tumble);
@@ -340,7 +342,7 @@ fn a_plans_stand_accuracy_reaches_the_recorder_unless_its_parameter_is_set() {
     );
     let third = run("p3.yaml", "[0.002, 0.0005]");
     assert!(
-        third.contains("[0.004, 0.001] wins over the plan's"),
+        third.contains("[0.004, 0.001] (given at its start or set before) wins"),
         "{third}"
     );
     drop(given);

@@ -103,15 +103,34 @@ fn print_pooled_honesty(total: &Evaluation, bounds: Bounds, seeds: u64) -> bool 
                 format!("{:.3} {:.3}", c.inclination.rms(), c.toolface.rms())
             })
     };
+    // Below this many samples per inclination the RMS itself scatters by
+    // more than a quarter of the band's half-width: no verdict.
+    const JUDGED_SAMPLES: usize = 2000;
+    let mut honest = true;
     for line in &pooled {
-        if let Some((di, dt)) = line.standardized {
-            println!(
-                "  I {:7.3}: error/sigma dI {di:.3} dT {dt:.3}; floor/sigma {} {}",
-                line.inclination_deg,
-                floor_z(line.inclination_deg),
-                if line.honest() { "ok" } else { "MISSED" }
-            );
-        }
+        let (Some((di, dt)), Some(cell)) = (
+            line.standardized,
+            total.get(line.inclination_deg, Method::Standardized),
+        ) else {
+            continue;
+        };
+        let n = cell.inclination.n;
+        let verdict = if n < JUDGED_SAMPLES {
+            format!(
+                "not judged ({n} samples: standard error {:.0}%)",
+                100.0 / (2.0 * n as f64).sqrt()
+            )
+        } else if line.honest() {
+            "ok".into()
+        } else {
+            honest = false;
+            "MISSED".into()
+        };
+        println!(
+            "  I {:7.3}: error/sigma dI {di:.3} dT {dt:.3} {verdict}; floor/sigma {}",
+            line.inclination_deg,
+            floor_z(line.inclination_deg),
+        );
     }
-    pooled.iter().all(|l| l.honest())
+    honest
 }

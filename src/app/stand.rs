@@ -78,14 +78,16 @@ pub fn run(args: SequenceArgs) -> Result<(), StandRunError> {
         let name = format!("tiltcal_sequence_{}", std::process::id());
         let mut ros = RosClient::new(&env, &name)?;
         let services = StandServices::new(&mut ros, &args.move_to, &args.recorder)?;
-        if let Some(accuracy) = args.plan.stand_accuracy() {
-            let said = sequence::carry_stand_accuracy(
-                &ros,
-                &services,
-                accuracy.degrees(),
-                options.move_timeout,
-            )
-            .await?;
+        // The plan's degrees as written (checked when it was read).
+        if let Some([i, t]) = args
+            .plan
+            .stand_accuracy_deg
+            .as_deref()
+            .map(|v| [v[0], v[1]])
+        {
+            let said =
+                sequence::carry_stand_accuracy(&ros, &services, [i, t], options.move_timeout)
+                    .await?;
             eprintln!("tiltcal sequence: {said}");
         }
         let report = sequence::run(&ros, &services, &stations, &done, &options, true).await?;

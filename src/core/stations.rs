@@ -287,6 +287,27 @@ pub struct Tumble {
 
 /// Inclinations at which the tool went round in tool face.
 pub fn tumbles(stations: &[Station]) -> Vec<Tumble> {
+    inclination_groups(stations)
+        .into_iter()
+        .filter(|(_, faces)| *faces >= MIN_TUMBLE_TOOLFACES)
+        .map(|(tumble, _)| tumble)
+        .collect()
+}
+
+/// Inclinations that look meant as tumbles (more tool faces than a
+/// rotation set's four) but have fewer than a tumble needs: degrees and
+/// their distinct tool faces, for the fit's notes.
+pub fn short_tumbles(stations: &[Station]) -> Vec<(f64, usize)> {
+    inclination_groups(stations)
+        .into_iter()
+        .filter(|(_, faces)| (5..MIN_TUMBLE_TOOLFACES).contains(faces))
+        .map(|(t, faces)| (t.inclination.to_degrees(), faces))
+        .collect()
+}
+
+/// Stations by inclination where tool face is a rotation, with the count
+/// of distinct tool faces of each.
+fn inclination_groups(stations: &[Station]) -> Vec<(Tumble, usize)> {
     let items = stations
         .iter()
         .enumerate()
@@ -306,10 +327,11 @@ pub fn tumbles(stations: &[Station]) -> Vec<Tumble> {
                 .collect();
             faces.sort();
             faces.dedup();
-            (faces.len() >= MIN_TUMBLE_TOOLFACES).then_some(Tumble {
+            let tumble = Tumble {
                 inclination,
                 stations: run,
-            })
+            };
+            Some((tumble, faces.len()))
         })
         .collect()
 }
@@ -348,5 +370,17 @@ mod tests {
         let incl: Vec<f64> = t.iter().map(|t| t.inclination.to_degrees()).collect();
         assert_eq!(incl.len(), 2, "{incl:?}");
         assert!((incl[0] - 3.006).abs() < 1e-9 && (incl[1] - 90.0).abs() < 1e-9);
+        // Rotation sets' four tool faces per inclination are not short tumbles.
+        assert!(short_tumbles(&stations).is_empty());
+    }
+
+    #[test]
+    fn a_tumble_with_too_few_tool_faces_is_named_not_dropped_silently() {
+        let rows: Vec<FitRow> = (0..6).map(|k| row(20.0, k as f64 * 60.0)).collect();
+        let stations = group_stations(&rows);
+        assert!(tumbles(&stations).is_empty());
+        let short = short_tumbles(&stations);
+        assert_eq!(short.len(), 1);
+        assert!((short[0].0 - 20.0).abs() < 1e-9 && short[0].1 == 6);
     }
 }

@@ -198,9 +198,12 @@ impl<S: 'static> Param<S> {
     ) -> Result<ParamValue, ParamError> {
         let value = match (default, value) {
             (ParamValue::Double(_), ParamValue::Integer(i)) => ParamValue::Double(*i as f64),
-            // `[0, 0]` is a double array to a user.
+            // `[0, 0]` is a double array to a user, and `[]` any empty one.
             (ParamValue::DoubleArray(_), ParamValue::IntegerArray(a)) => {
                 ParamValue::DoubleArray(a.iter().map(|&i| i as f64).collect())
+            }
+            (ParamValue::DoubleArray(_), ParamValue::StringArray(a)) if a.is_empty() => {
+                ParamValue::DoubleArray(Vec::new())
             }
             (a, b) if std::mem::discriminant(a) == std::mem::discriminant(b) => b.clone(),
             (a, b) => {

@@ -236,27 +236,34 @@ pub async fn carry_stand_accuracy(
     use ros2_client::ParameterValue;
     use ros2_client::rcl_interfaces::{GetParametersRequest, SetParametersRequest};
     const NAME: &str = "stand_accuracy_deg";
-    let request = GetParametersRequest {
-        names: vec![NAME.into()],
-    };
-    let got = services
-        .get_parameters
-        .call(&client.node, request, timeout)
-        .await?;
-    let current = match got.values.first().map(|v| ParameterValue::from(v.clone())) {
-        Some(ParameterValue::DoubleArray(v)) => v,
-        other => {
-            return Err(SequenceError::Recorder(format!(
+    let read = || async {
+        let request = GetParametersRequest {
+            names: vec![NAME.into()],
+        };
+        let got = services
+            .get_parameters
+            .call(&client.node, request, timeout)
+            .await?;
+        match got.values.first().map(|v| ParameterValue::from(v.clone())) {
+            Some(ParameterValue::DoubleArray(v)) => Ok(v),
+            other => Err(SequenceError::Recorder(format!(
                 "its parameter {NAME} is {other:?}, not a double array: is it a tiltcal_tumble?"
-            )));
+            ))),
         }
     };
+    let same = |v: &[f64]| {
+        v.len() == 2
+            && v.iter()
+                .zip(plan_deg)
+                .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1e-9))
+    };
+    let current = read().await?;
     if !current.is_empty() {
-        return Ok(if current == plan_deg {
+        return Ok(if same(&current) {
             format!("the recorder's {NAME} {current:?} is the plan's")
         } else {
             format!(
-                "the recorder's {NAME} {current:?} wins over the plan's {plan_deg:?} (a parameter given to it)"
+                "the recorder's {NAME} {current:?} (given at its start or set before) wins over the plan's {plan_deg:?}"
             )
         });
     }
@@ -270,15 +277,21 @@ pub async fn carry_stand_accuracy(
         .set_parameters
         .call(&client.node, request, timeout)
         .await?;
-    match set.results.first() {
-        Some(r) if r.successful => Ok(format!(
-            "the recorder's {NAME} set to the plan's {plan_deg:?}"
-        )),
-        other => Err(SequenceError::Recorder(format!(
+    if let Some(r) = set.results.first().filter(|r| !r.successful) {
+        return Err(SequenceError::Recorder(format!(
             "setting its {NAME} to the plan's {plan_deg:?} was refused: {}",
-            other.map_or("no answer", |r| r.reason.as_str())
-        ))),
+            r.reason
+        )));
     }
+    // Read back: another sequence may have set it in between.
+    let now = read().await?;
+    Ok(if same(&now) {
+        format!("the recorder's {NAME} set to the plan's {plan_deg:?}")
+    } else {
+        format!(
+            "the recorder's {NAME} is {now:?}, set by someone else in between: it wins over the plan's {plan_deg:?}"
+        )
+    })
 }
 
 /// Moves, records and retries; stops at a stand that no longer answers.

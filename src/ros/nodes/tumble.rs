@@ -1325,6 +1325,9 @@ mod tests {
         };
         let s = given(ParamValue::IntegerArray(vec![0, 0])).unwrap();
         assert_eq!(s.stand_accuracy(), StandAccuracy::EXACT);
+        // `[]` (read as a string array) is "not set".
+        let s = given(ParamValue::StringArray(vec![])).unwrap();
+        assert_eq!(s.stand_accuracy().degrees(), StandAccuracy::DEFAULT_DEG);
         let s = given(ParamValue::DoubleArray(vec![0.002, 0.001])).unwrap();
         assert!((s.stand_accuracy().degrees()[0] - 0.002).abs() < 1e-15);
         for bad in [
