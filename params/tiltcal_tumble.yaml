@@ -39,6 +39,10 @@ tiltcal_tumble:
     # be at the session's balance positions, as a fraction. Default 0.05,
     # range [-1, 10].
     improvement_margin: 0.05
+    # The stand's positioning accuracy a refit weights every station by, 1σ
+    # degrees [inclination, tool face], each 0 to 1. Default []: not set
+    # (0.001; `tiltcal sequence` sets it from a plan's stand_accuracy_deg).
+    stand_accuracy_deg: []
     # Serial number of the tool, written into the calibration. Default "".
     tool_serial: ""
     # A refit still fitting after this long is cancelled (it can no longer

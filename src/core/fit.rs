@@ -15,7 +15,7 @@ use crate::core::record::{
 use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
-use crate::core::tumble::{self, Correction, Information, TumbleFit};
+use crate::core::tumble::{self, Correction, TumbleFit};
 use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
@@ -286,7 +286,7 @@ fn quadrant_counts(g: &GlobalStage, stations: &[usize]) -> [usize; 4] {
 }
 
 /// The tumble correction of `stations` by weighted least squares.
-fn weighted_tumble(g: &GlobalStage, stations: &[usize]) -> Option<(Correction, Information)> {
+fn weighted_tumble(g: &GlobalStage, stations: &[usize]) -> Option<Correction> {
     let pick = |v: &[Vector3<f64>]| stations.iter().map(|&i| v[i]).collect::<Vec<_>>();
     let whiten: Vec<_> = stations.iter().map(|&i| g.whiten[i]).collect();
     tumble::weighted_correction(&pick(&g.corrected), &pick(&g.references), &whiten)
@@ -311,7 +311,7 @@ fn validate_tumble(g: &GlobalStage, t: &Tumble) -> Result<TumbleValidation, Stri
                 "holding out tool-face block {k} leaves stations in fewer than 3 quadrants"
             ));
         }
-        let (c, _) = weighted_tumble(g, &train)
+        let c = weighted_tumble(g, &train)
             .ok_or_else(|| format!("the tumble without tool-face block {k} is singular"))?;
         for &i in &test {
             v.efpf += g.held_out(i, &g.corrected[i]);
@@ -378,10 +378,7 @@ fn tumble_band(
     // Eq. 4's axes are fitted one by one with the noise as weight; the
     // correction used is the same model fitted with each station's whole
     // covariance (the stand's accuracy included).
-    let (correction, information) =
-        weighted_tumble(g, &t.stations).ok_or(BandError::SingularScale)?;
-    fit.correction = correction;
-    fit.information = Some(information);
+    fit.correction = weighted_tumble(g, &t.stations).ok_or(BandError::SingularScale)?;
     Ok(fit)
 }
 
@@ -441,8 +438,6 @@ struct SeriesInput {
     weights: [f64; 9],
     values: [f64; 9],
     band: usize,
-    /// The band's own fit's information, where the band uses its own fit.
-    information: Option<Information>,
 }
 
 /// The series of `harmonics` through `inputs`, with what it leaves at each
@@ -536,18 +531,11 @@ pub fn series_stage(
                     1.0
                 }
             });
-            let used = b.used_correction()?;
-            let information = b
-                .fit
-                .as_ref()
-                .filter(|f| f.correction == used)
-                .and_then(|f| f.information);
             Some(SeriesInput {
                 inclination,
                 weights,
-                values: used.to_array(),
+                values: b.used_correction()?.to_array(),
                 band,
-                information,
             })
         })
         .collect();
@@ -565,48 +553,7 @@ pub fn series_stage(
         return None;
     };
     record.cross_validation = scores;
-    let factors = shrink_band_residuals(&mut record, &inputs);
-    if !factors.is_empty() {
-        let each: Vec<String> = factors
-            .iter()
-            .map(|(deg, f)| format!("{deg:.3}° ×{f:.2}"))
-            .collect();
-        notes.push(format!(
-            "band residuals shrunk toward the series by how far they stand out of their own fit's error: {}",
-            each.join(", ")
-        ));
-    }
     Some(record)
-}
-
-/// What the series leaves at a band is the band's fit less a smooth curve:
-/// where it is no larger than the fit's own estimation error (χ² of the
-/// nine numbers over their covariance about 9), it is mostly the stand's
-/// and the sensor's noise at that band's stations, and passing the live
-/// correction exactly through it carries that noise to every sample there.
-/// Each residual is shrunk toward the series by the positive-part
-/// James-Stein factor `1 - (9 - 2)/χ²`: kept where it stands out of its
-/// noise, dropped where it does not.
-/// Returns each band's inclination (degrees) and factor.
-fn shrink_band_residuals(record: &mut TumbleRecord, inputs: &[SeriesInput]) -> Vec<(f64, f64)> {
-    let mut factors = Vec::new();
-    for (residual, input) in record.band_residuals.iter_mut().zip(inputs) {
-        let Some(information) = input.information else {
-            continue;
-        };
-        let r = nalgebra::SVector::<f64, 9>::from_column_slice(residual);
-        let chi2 = (r.transpose() * information * r)[(0, 0)];
-        let factor = if chi2 > 0.0 {
-            (1.0 - 7.0 / chi2).max(0.0)
-        } else {
-            0.0
-        };
-        for v in residual.iter_mut() {
-            *v *= factor;
-        }
-        factors.push((input.inclination.to_degrees(), factor));
-    }
-    factors
 }
 
 /// Station `i`'s balance-stage input: its stage-before output `corrected`
@@ -988,7 +935,6 @@ mod tests {
                 axis(Termination::CostStalled),
             ],
             correction: Correction::from_array(&[0.0; 9]),
-            information: None,
         };
         assert!(converged(&fit(Termination::Converged)).is_ok());
         let e = converged(&fit(Termination::MaxIterations))

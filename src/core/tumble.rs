@@ -92,13 +92,7 @@ pub struct AxisFit {
 pub struct TumbleFit {
     pub axes: [AxisFit; 3],
     pub correction: Correction,
-    /// The information (inverse covariance) of the correction's nine
-    /// numbers from the weighted fit, where it was made.
-    pub information: Option<Information>,
 }
-
-/// Information matrix of a correction's nine numbers (L row-major, then m).
-pub type Information = nalgebra::SMatrix<f64, 9, 9>;
 
 /// `G = Ĝ + L Ĝxy + m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -186,13 +180,11 @@ pub const GEOMETRY_SIGMA: f64 = 1e-3;
 /// stand's inclination error lies in the radial direction while the
 /// tool-face direction and |G| are known to the sensor noise; the weights
 /// let the fit take each from where it is known.
-/// With the correction, its information matrix (the normal matrix of the
-/// whitened problem: the inverse of the nine numbers' covariance).
 pub fn weighted_correction(
     corrected: &[Vector3<f64>],
     references: &[Vector3<f64>],
     whiten: &[Matrix3<f64>],
-) -> Option<(Correction, Information)> {
+) -> Option<Correction> {
     let mut normal = nalgebra::SMatrix::<f64, 9, 9>::zeros();
     let mut right = nalgebra::SVector::<f64, 9>::zeros();
     for ((g, r), w) in corrected.iter().zip(references).zip(whiten) {
@@ -211,12 +203,9 @@ pub fn weighted_correction(
         right += a.transpose() * b;
     }
     let x = normal.cholesky()?.solve(&right);
-    x.iter().all(|v| v.is_finite()).then(|| {
-        (
-            Correction::from_array(&std::array::from_fn(|k| x[k])),
-            normal,
-        )
-    })
+    x.iter()
+        .all(|v| v.is_finite())
+        .then(|| Correction::from_array(&std::array::from_fn(|k| x[k])))
 }
 
 /// Fits one tumble: `corrected` are EF+PF station means, `toolfaces` their
@@ -270,7 +259,6 @@ pub fn fit_tumble(
     Some(TumbleFit {
         axes: [x, y, z],
         correction,
-        information: None,
     })
 }
 
