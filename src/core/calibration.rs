@@ -202,7 +202,8 @@ pub struct Calibration {
 /// `[efpf I, efpf T, tumble I, tumble T, balance I, balance T]`, a stage
 /// above the band's chosen one taking the chosen one's (that is what the
 /// band applies). Interpolated in `1 - cos I` between bands like the
-/// tumble series, the nearest band's beyond them.
+/// tumble series; the first band's below it, and past the last band
+/// rising to `beyond`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Uncertainty {
     knots: Vec<f64>,
