@@ -438,6 +438,20 @@ fn a_benchmark_of_no_seeds_is_refused_and_another_fit_set_is_warned_about() {
     );
 }
 
+/// A recorder name that is no ROS name is refused by the flag, before any
+/// DDS is set up.
+#[test]
+fn a_bad_recorder_name_is_refused_with_its_flag() {
+    let plan = format!("{ROOT}/params/short_plan.yaml");
+    let o = tiltcal(&["sequence", "--plan", &plan, "--recorder", "/9bad"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--recorder") && stderr(&o).contains("not a ROS name"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[test]
 fn an_implausible_stand_accuracy_is_refused_with_its_flag() {
     let d = calibrated("stand_accuracy");

@@ -291,6 +291,28 @@ fn parse_stand_accuracy(s: &str) -> Result<[f64; 2], String> {
     crate::core::stations::StandAccuracy::checked_degrees(&degrees).map(|a| a.degrees())
 }
 
+/// A ROS name made absolute: tokens of letters, digits and `_`, none
+/// starting with a digit, joined by `/`.
+fn absolute_ros_name(s: &str) -> Result<String, String> {
+    let name = if s.starts_with('/') {
+        s.to_string()
+    } else {
+        format!("/{s}")
+    };
+    let tokens: Vec<&str> = name[1..].split('/').collect();
+    let bad = tokens.iter().find(|t| {
+        t.is_empty()
+            || t.starts_with(|c: char| c.is_ascii_digit())
+            || !t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    });
+    match bad {
+        Some(t) => Err(format!(
+            "`{s}` is not a ROS name: `{t}` must be letters, digits and _, not starting with a digit"
+        )),
+        None => Ok(name),
+    }
+}
+
 fn parse_noise_ug(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
     if (5.0..=20.0).contains(&v) {
@@ -383,11 +405,12 @@ impl Scored {
 struct SequenceCli {
     #[arg(long)]
     plan: PathBuf,
-    /// The stand's move_to service.
-    #[arg(long, default_value = "/tiltcal_sim/move_to")]
+    /// The stand's move_to service (a relative name is taken from /).
+    #[arg(long, default_value = "/tiltcal_sim/move_to", value_parser = absolute_ros_name)]
     move_to: String,
-    /// The recorder node (its record_station and refit services).
-    #[arg(long, default_value = "/tiltcal_tumble")]
+    /// The recorder node (its record_station, refit and parameter services;
+    /// a relative name is taken from /).
+    #[arg(long, default_value = "/tiltcal_tumble", value_parser = absolute_ros_name)]
     recorder: String,
     /// The recorder's journal_dir, to skip stations already recorded.
     #[arg(long)]
@@ -696,4 +719,19 @@ fn sequence(a: SequenceCli) -> Result<(), AppError> {
 #[cfg(not(feature = "ros"))]
 fn sequence(_: SequenceCli) -> Result<(), AppError> {
     Err(AppError::NeedsRos("sequence"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ros_names_are_made_absolute_and_bad_ones_refused() {
+        assert_eq!(absolute_ros_name("other11").unwrap(), "/other11");
+        assert_eq!(absolute_ros_name("/a/b_c").unwrap(), "/a/b_c");
+        for bad in ["/9bad", "~/x", "/a//b", "/a b", "/"] {
+            let e = absolute_ros_name(bad).unwrap_err();
+            assert!(e.contains("not a ROS name"), "{bad}: {e}");
+        }
+    }
 }
