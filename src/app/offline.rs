@@ -92,7 +92,6 @@ pub fn now() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
-/// Fit rows from a CSV file or a recorder's journal (it has a `check` column).
 /// What `fit` reads from its input besides the rows.
 #[derive(Debug, Default)]
 pub struct FitInput {
@@ -103,8 +102,8 @@ pub struct FitInput {
     pub stand_accuracy: Option<StandAccuracy>,
 }
 
-/// Fit rows from a CSV or a recorder's journal, with what the file says
-/// of itself.
+/// Fit rows from a CSV or a recorder's journal (it has a `check` column),
+/// with what the file says of itself.
 pub fn read_fit(path: &Path) -> Result<FitInput, AppError> {
     let limit = crate::io::limits::MAX_FIT_BYTES;
     let text = crate::io::limits::read_bounded(path, limit).map_err(|e| match e {
@@ -199,15 +198,13 @@ pub fn fit(
         display(input)
     );
     let defaults = FitOptions::default();
-    let source = match (stand_accuracy, declared) {
-        (Some(_), _) => "--stand-accuracy-deg",
-        (None, Some(_)) => "the file's declaration",
-        (None, None) => "the default",
+    // The flag wins over what the file declares, which wins over the default.
+    let (accuracy, source) = match (stand_accuracy, declared) {
+        (Some(a), _) => (a, "--stand-accuracy-deg"),
+        (None, Some(a)) => (a, "the file's declaration"),
+        (None, None) => (defaults.stand_accuracy, "the default"),
     };
-    let [i, t] = stand_accuracy
-        .or(declared)
-        .unwrap_or(defaults.stand_accuracy)
-        .degrees();
+    let [i, t] = accuracy.degrees();
     eprintln!(
         "tiltcal: references weighted by a stand accuracy of {}°, {}° 1σ ({source})",
         csvio::short(i),
@@ -216,10 +213,7 @@ pub fn fit(
     let options = FitOptions {
         created: now(),
         tool_serial,
-        // The flag wins over what the file declares, which wins over the default.
-        stand_accuracy: stand_accuracy
-            .or(declared)
-            .unwrap_or(defaults.stand_accuracy),
+        stand_accuracy: accuracy,
         sample_noise_g,
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {

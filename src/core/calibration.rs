@@ -220,6 +220,15 @@ pub struct Uncertainty {
 /// extrapolated one.
 pub const BEYOND_RAMP_DEG: f64 = 15.0;
 
+/// The validation candidate that scores what `stage` applies at a band.
+fn candidate_of(stage: Stage) -> &'static str {
+    match stage {
+        Stage::Balance => candidate::BALANCE,
+        Stage::Tumble => candidate::TUMBLE,
+        Stage::EfPf | Stage::Raw => candidate::EFPF,
+    }
+}
+
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
         let mut out = Self::default();
@@ -231,11 +240,7 @@ impl Uncertainty {
                 .into_iter()
                 .enumerate()
             {
-                let name = match stage.min(chosen) {
-                    Stage::Balance => candidate::BALANCE,
-                    Stage::Tumble => candidate::TUMBLE,
-                    _ => candidate::EFPF,
-                };
+                let name = candidate_of(stage.min(chosen));
                 let sigma = v
                     .scores
                     .iter()
@@ -558,14 +563,9 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             "is missing: a stand calibration of format 4 states the accuracy its references were weighted by",
         ));
     }
-    // `all_finite` has refused every non-finite number before this.
-    if let Some(a) = &record.stand_accuracy_deg
-        && a.iter().any(|v| *v < 0.0 || *v > StandAccuracy::MAX_DEG)
-    {
-        return Err(invalid(
-            "stand_accuracy_deg",
-            format!("{a:?} must lie in 0..{} degrees", StandAccuracy::MAX_DEG),
-        ));
+    if let Some(a) = &record.stand_accuracy_deg {
+        StandAccuracy::checked_degrees(a)
+            .map_err(|reason| invalid("stand_accuracy_deg", reason))?;
     }
     for (b, band) in record.bands.iter().enumerate() {
         if let Some(v) = &band.validation {
@@ -582,7 +582,7 @@ fn band_validation_of(
     band: &crate::core::record::BandRecord,
     v: &crate::core::record::ValidationRecord,
 ) -> Result<(), InvalidRecord> {
-    use crate::core::record::{VALIDATION_FOLDS, candidate};
+    use crate::core::record::VALIDATION_FOLDS;
     let key = |k: &str| format!("bands[{b}].validation.{k}");
     let chosen = Stage::parse(&v.chosen).filter(|s| *s != Stage::Raw);
     let Some(chosen) = chosen else {
@@ -601,11 +601,7 @@ fn band_validation_of(
             "says balance, but the band has no all-station cells",
         ));
     }
-    let chosen_name = match chosen {
-        Stage::Balance => candidate::BALANCE,
-        Stage::Tumble => candidate::TUMBLE,
-        _ => candidate::EFPF,
-    };
+    let chosen_name = candidate_of(chosen);
     if v.folds == 0 && !v.scores.is_empty() {
         return Err(invalid(&key("folds"), "is 0, yet scores are given"));
     }

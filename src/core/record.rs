@@ -46,7 +46,7 @@ pub mod candidate {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HeldOutScore {
-    /// `efpf`, `tumble`, `balance:all_stations` or `balance:three_point`.
+    /// One of `candidate::ALL`: `efpf`, `tumble` or `balance:all_stations`.
     pub candidate: String,
     /// Mean of the held-out angular residuals squared over their stated
     /// variance (sensor noise of the mean plus the stand's accuracy): about

@@ -100,7 +100,7 @@ impl StandAccuracy {
         for v in [i, t] {
             if !(v.is_finite() && (0.0..=Self::MAX_DEG).contains(&v)) {
                 return Err(format!(
-                    "{v} degrees is outside 0..{} (negative, non-finite or implausible)",
+                    "{v} degrees is outside 0..{} degrees (negative, non-finite or implausible)",
                     Self::MAX_DEG
                 ));
             }

@@ -32,30 +32,19 @@ impl Bounds {
     /// exact form. No stage more than 2% worse than the one before. The
     /// error over the published sigma has an RMS within 0.9..1.1.
     pub fn stated(ideal_stand: bool, correlated_stand: bool) -> Self {
-        match (ideal_stand, correlated_stand) {
-            (true, _) => Bounds {
-                floor: Some(1.1),
-                exact: None,
-                step: 1.02,
-                standardized: STANDARDIZED,
-            },
-            (false, false) => Bounds {
-                floor: Some(1.15),
-                exact: Some(1.05),
-                step: 1.02,
-                standardized: STANDARDIZED,
-            },
-            (false, true) => Bounds {
-                floor: None,
-                exact: Some(1.05),
-                step: 1.02,
-                standardized: STANDARDIZED,
-            },
+        let (floor, exact) = match (ideal_stand, correlated_stand) {
+            (true, _) => (Some(1.1), None),
+            (false, false) => (Some(1.15), Some(1.05)),
+            (false, true) => (None, Some(1.05)),
+        };
+        Bounds {
+            floor,
+            exact,
+            step: 1.02,
+            standardized: (0.9, 1.1),
         }
     }
 }
-
-const STANDARDIZED: (f64, f64) = (0.9, 1.1);
 
 /// The default full pipeline.
 pub const FULL: Method = Method::Balance(DEFAULT_BALANCE_VARIANT);
