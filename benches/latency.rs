@@ -233,6 +233,10 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
                     }
                 }
                 done.store(true, Ordering::SeqCst);
+                // Handed back, not dropped: a DataWriter dropped right after
+                // its last write can take its unsent samples with it (the
+                // last 1-3 of a round went missing so, from relay and node).
+                publisher
             })
         };
         let mut latencies = Vec::with_capacity(total);
@@ -252,7 +256,7 @@ fn run(pid: u32, samples: &[[f64; 3]], rate_hz: f64, seconds: f64) -> RunResult 
                 _ => {}
             }
         }
-        sender.join().unwrap();
+        let _publisher_kept_until_the_replies_are_in = sender.join().unwrap();
         let elapsed = t0.elapsed().as_secs_f64();
         let (cpu1, rss) = usage(pid);
         latencies.sort_by(f64::total_cmp);

@@ -432,3 +432,45 @@ fn status_where(peer: &mut Peer, key: &str, value: &str, seconds: u64) -> Option
     }
     None
 }
+
+/// SIGTERM ends the corrector within a second while a peer floods it as fast
+/// as it can publish: the sample loop gives its other sources a fair round
+/// every few dozen samples, however long the queue.
+#[test]
+fn sigterm_ends_the_corrector_within_a_second_under_a_flood() {
+    let dir = tmp("flooded");
+    let (cal_path, samples) = calibration(&dir, "cal.yaml", 18);
+    let cal_arg = format!("calibration_file:={}", cal_path.display());
+    let mut node = start_node(NODE, 118, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
+    let mut listener = Peer::start(118);
+    listener.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
+    let flood: Vec<[f64; 3]> = samples.iter().cycle().take(200_000).copied().collect();
+    let feeder = std::thread::spawn(move || {
+        let mut peer = Peer::start(118);
+        peer.call(
+            json!({"cmd": "publish_imu", "topic": "/imu/data_raw", "samples": flood,
+            "rate_hz": 1e7, "frame_id": "imu_link", "reliable": false, "match_timeout_s": 20}),
+        )
+    });
+    // Stop it once the flood is being corrected.
+    let corrected = collect(&mut listener, 500).len();
+    assert!(corrected >= 500, "{corrected} of the flood corrected");
+    let stopped = Instant::now();
+    Command::new("kill")
+        .args(["-TERM", &node.pid().to_string()])
+        .status()
+        .unwrap();
+    while node.child_mut().try_wait().unwrap().is_none() {
+        assert!(
+            stopped.elapsed() < Duration::from_secs(1),
+            "still running 1 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let published = feeder.join().unwrap();
+    let elapsed = published["elapsed_s"].as_f64().unwrap_or(0.0);
+    assert!(
+        elapsed > stopped.elapsed().as_secs_f64(),
+        "the flood ({elapsed} s) outlasted the stop: {published}"
+    );
+}

@@ -539,24 +539,37 @@ fn ready_line(base: &NodeBase, corrector: &Corrector) -> String {
     )
 }
 
-/// A sample, and whatever else has queued up behind it, corrected and
-/// published without a round through the loop: under load that is most of
-/// the input.
+type ImuRead = ros2_client::ReadResult<(Imu, ros2_client::MessageInfo)>;
+
+/// A sample, and up to `limit` in all of what has queued up behind it,
+/// corrected and published without a round through the loop: under load that
+/// is most of the input. Returns how many were served. The queue is read from
+/// the stream, not with `take()`: each `take()` first drains the reader's
+/// notification socket, system calls per sample that the stream does not need.
 fn serve_samples(
     w: &Wiring,
     base: &NodeBase,
     corrector: &mut Corrector,
-    sample: ros2_client::ReadResult<(Imu, ros2_client::MessageInfo)>,
-) {
-    corrector.set_time(base.now());
-    match sample {
-        Ok((imu, _info)) => publish(w, base, corrector.sample(imu)),
-        Err(_) => publish(w, base, corrector.undecodable()),
-    }
-    while let Ok(Some((imu, _))) = w.imu.take() {
+    first: ImuRead,
+    queued: &mut (impl futures::Stream<Item = ImuRead> + Unpin),
+    limit: u32,
+) -> u32 {
+    let mut next = Some(first);
+    let mut served = 0;
+    while let Some(sample) = next {
         corrector.set_time(base.now());
-        publish(w, base, corrector.sample(imu));
+        match sample {
+            Ok((imu, _info)) => publish(w, base, corrector.sample(imu)),
+            Err(_) => publish(w, base, corrector.undecodable()),
+        }
+        served += 1;
+        // Polled without the loop's waker; the loop polls the stream again
+        // with its own before it sleeps, so no wake-up is lost.
+        next = (served < limit)
+            .then(|| queued.next().now_or_never().flatten())
+            .flatten();
     }
+    served
 }
 
 /// A finished load answered to everyone who asked for it; returns the next
@@ -592,8 +605,51 @@ enum Wake<S, R, A, L> {
     Event(BaseEvent),
 }
 
-/// Samples served in a row before one fair round of the loop's sources.
+/// Samples served before one fair round of the loop's sources.
 const FAIR_AFTER: u32 = 64;
+
+/// Samples served since the last fair round, within one wake-up or across
+/// several.
+#[derive(Default)]
+struct SampleStreak(u32);
+
+impl SampleStreak {
+    /// Whether this round must be fair; a fair round starts a new streak.
+    fn fair_round(&mut self) -> bool {
+        let fair = self.0 >= FAIR_AFTER;
+        if fair {
+            self.0 = 0;
+        }
+        fair
+    }
+
+    /// How many samples this wake-up may serve.
+    fn room(&self) -> u32 {
+        FAIR_AFTER.saturating_sub(self.0).max(1)
+    }
+
+    fn served(&mut self, count: u32) {
+        self.0 += count;
+    }
+}
+
+/// The node on DDS, wired, with its corrector, and said ready.
+fn start(
+    startup: &Startup<CorrectSettings>,
+    table: &ParamTable<CorrectSettings>,
+    calibration: Calibration,
+    trusted: Vec<ed25519_dalek::VerifyingKey>,
+) -> Result<(NodeBase, Wiring, Corrector), NodeError> {
+    let mut base = NodeBase::start(startup, table)?;
+    let w = wire(&mut base, &startup.settings)?;
+    let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
+    corrector.trust(trusted);
+    base.log(LogLevel::Info, &ready_line(&base, &corrector));
+    if let Some((level, line)) = reference_free_warning(corrector.live.calibration()) {
+        base.log(level, &line);
+    }
+    Ok((base, w, corrector))
+}
 
 async fn run(
     startup: Startup<CorrectSettings>,
@@ -601,14 +657,7 @@ async fn run(
     calibration: Calibration,
     trusted: Vec<ed25519_dalek::VerifyingKey>,
 ) -> Result<(), NodeError> {
-    let mut base = NodeBase::start(&startup, &table)?;
-    let w = wire(&mut base, &startup.settings)?;
-    let mut corrector = Corrector::new(startup.settings.clone(), calibration, base.now());
-    corrector.trust(trusted.clone());
-    base.log(LogLevel::Info, &ready_line(&base, &corrector));
-    if let Some((level, line)) = reference_free_warning(corrector.live.calibration()) {
-        base.log(level, &line);
-    }
+    let (base, w, mut corrector) = start(&startup, &table, calibration, trusted.clone())?;
     let (load_tx, mut load_rx) = load_worker(trusted);
     let mut loads = LoadQueue::<LoadOrigin<RmwRequestId>>::default();
     let ask = |loads: &mut LoadQueue<_>, path: String, origin| {
@@ -622,7 +671,7 @@ async fn run(
     let mut reload_stream = w.reload.receive_request_stream();
     // Biased towards samples: a wake-up by a sample is served before any
     // other source is polled, which keeps those polls off the latency path;
-    // one fair round after FAIR_AFTER samples in a row, so that a stream that
+    // one fair round after every FAIR_AFTER samples, so that a stream that
     // never pauses cannot starve a stop or a service call.
     macro_rules! next_wake {
         ($select:ident) => {
@@ -635,16 +684,25 @@ async fn run(
             }
         };
     }
-    let mut in_a_row = 0;
+    let mut streak = SampleStreak::default();
     let why = loop {
-        let wake = if in_a_row < FAIR_AFTER {
-            next_wake!(select_biased)
-        } else {
+        let wake = if streak.fair_round() {
             next_wake!(select)
+        } else {
+            next_wake!(select_biased)
         };
-        in_a_row = u32::from(matches!(wake, Wake::Sample(_))) * (in_a_row + 1);
         match wake {
-            Wake::Sample(sample) => serve_samples(&w, &base, &mut corrector, sample),
+            Wake::Sample(sample) => {
+                let room = streak.room();
+                streak.served(serve_samples(
+                    &w,
+                    &base,
+                    &mut corrector,
+                    sample,
+                    &mut imu_stream,
+                    room,
+                ));
+            }
             Wake::Reload(Ok((id, _))) => {
                 let origin = LoadOrigin::Service(id);
                 ask(&mut loads, corrector.calibration_file().to_string(), origin);
