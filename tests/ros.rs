@@ -434,8 +434,9 @@ fn status_where(peer: &mut Peer, key: &str, value: &str, seconds: u64) -> Option
 }
 
 /// SIGTERM ends the corrector within a second while a peer floods it as fast
-/// as it can publish: the sample loop gives its other sources a fair round
-/// every few dozen samples, however long the queue.
+/// as it can publish. (The Python peer does not outrun the node, so the
+/// queue still empties now and then; the fair round every 64 samples, with
+/// its yield to tokio's signal driver, is for a queue that never does.)
 #[test]
 fn sigterm_ends_the_corrector_within_a_second_under_a_flood() {
     let dir = tmp("flooded");
@@ -467,10 +468,9 @@ fn sigterm_ends_the_corrector_within_a_second_under_a_flood() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    let published = feeder.join().unwrap();
-    let elapsed = published["elapsed_s"].as_f64().unwrap_or(0.0);
     assert!(
-        elapsed > stopped.elapsed().as_secs_f64(),
-        "the flood ({elapsed} s) outlasted the stop: {published}"
+        !feeder.is_finished(),
+        "the flood ended before the node stopped: nothing was tested"
     );
+    feeder.join().unwrap();
 }

@@ -614,11 +614,15 @@ const FAIR_AFTER: u32 = 64;
 struct SampleStreak(u32);
 
 impl SampleStreak {
-    /// Whether this round must be fair; a fair round starts a new streak.
-    fn fair_round(&mut self) -> bool {
+    /// Whether this round must be fair; a fair round starts a new streak,
+    /// after a yield: a queue that never empties never lets the loop wait,
+    /// and tokio reads signals and timers (SIGTERM, the diagnostics tick)
+    /// and runs the spinner only while the task waits.
+    async fn fair_round(&mut self) -> bool {
         let fair = self.0 >= FAIR_AFTER;
         if fair {
             self.0 = 0;
+            tokio::task::yield_now().await;
         }
         fair
     }
@@ -671,8 +675,9 @@ async fn run(
     let mut reload_stream = w.reload.receive_request_stream();
     // Biased towards samples: a wake-up by a sample is served before any
     // other source is polled, which keeps those polls off the latency path;
-    // one fair round after every FAIR_AFTER samples, so that a stream that
-    // never pauses cannot starve a stop or a service call.
+    // one fair round, after a yield to tokio's drivers, every FAIR_AFTER
+    // samples, so that a stream that never pauses cannot starve a stop, the
+    // diagnostics tick or a service call.
     macro_rules! next_wake {
         ($select:ident) => {
             futures::$select! {
@@ -686,7 +691,7 @@ async fn run(
     }
     let mut streak = SampleStreak::default();
     let why = loop {
-        let wake = if streak.fair_round() {
+        let wake = if streak.fair_round().await {
             next_wake!(select)
         } else {
             next_wake!(select_biased)
