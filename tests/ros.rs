@@ -439,23 +439,42 @@ fn status_where(peer: &mut Peer, key: &str, value: &str, seconds: u64) -> Option
 /// its yield to tokio's signal driver, is for a queue that never does.)
 #[test]
 fn sigterm_ends_the_corrector_within_a_second_under_a_flood() {
-    let dir = tmp("flooded");
+    sigterm_under_load(118, 200_000, 1e7, false);
+}
+
+/// ... and while a reliable subscriber of `attitude` holds its one sample
+/// and never reads: once the send window is full, every publish waits its
+/// 100 ms, and the sample loop still gives way within 20 ms and a publish.
+#[test]
+fn sigterm_ends_the_corrector_within_a_second_behind_a_stalled_subscriber() {
+    sigterm_under_load(119, 60_000, 5000.0, true);
+}
+
+fn sigterm_under_load(domain: u16, count: usize, rate_hz: f64, stalled_subscriber: bool) {
+    let dir = tmp(&format!("flooded{domain}"));
     let (cal_path, samples) = calibration(&dir, "cal.yaml", 18);
     let cal_arg = format!("calibration_file:={}", cal_path.display());
-    let mut node = start_node(NODE, 118, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
-    let mut listener = Peer::start(118);
+    let mut node = start_node(NODE, domain, "rmw_cyclonedds_cpp", &["-p", &cal_arg]);
+    let mut listener = Peer::start(domain);
     listener.call(json!({"cmd": "subscribe_attitude", "topic": "/attitude"}));
-    let flood: Vec<[f64; 3]> = samples.iter().cycle().take(200_000).copied().collect();
+    if stalled_subscriber {
+        listener.call(json!({"cmd": "stall_attitude", "topic": "/attitude"}));
+    }
+    let flood: Vec<[f64; 3]> = samples.iter().cycle().take(count).copied().collect();
     let feeder = std::thread::spawn(move || {
-        let mut peer = Peer::start(118);
+        let mut peer = Peer::start(domain);
         peer.call(
             json!({"cmd": "publish_imu", "topic": "/imu/data_raw", "samples": flood,
-            "rate_hz": 1e7, "frame_id": "imu_link", "reliable": false, "match_timeout_s": 20}),
+            "rate_hz": rate_hz, "frame_id": "imu_link", "reliable": false, "match_timeout_s": 20}),
         )
     });
-    // Stop it once the flood is being corrected.
+    // Stop it once the flood is being corrected (behind a stalled subscriber,
+    // once some 8,192 outputs have filled the window).
     let corrected = collect(&mut listener, 500).len();
     assert!(corrected >= 500, "{corrected} of the flood corrected");
+    if stalled_subscriber {
+        std::thread::sleep(Duration::from_secs(4));
+    }
     let stopped = Instant::now();
     Command::new("kill")
         .args(["-TERM", &node.pid().to_string()])

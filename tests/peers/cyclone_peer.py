@@ -11,7 +11,7 @@ stdout (flushed).  Blank lines are ignored (no reply).  Logs go to stderr.
 If a command carries an "id" field it is echoed in the reply.  Non-finite floats
 (NaN, inf) are sent as null so the output is strict JSON.
 
-Commands (Peer.cmd_*): publish_imu, subscribe_attitude, collect_attitude,
+Commands (Peer.cmd_*): publish_imu, subscribe_attitude, stall_attitude, collect_attitude,
 call_trigger, get_parameters, set_parameters, ping, quit.  Beyond the fields
 the tests rely on, replies may carry extras: publish_imu "elapsed_s",
 "matched" and, when reliable, "acked" (wait_for_acks, "ack_timeout_s", default
@@ -695,6 +695,19 @@ class Peer:
                             qos_attitude_reader(bool(c.get("reliable", True))), attitude_to_dict)
             self.collectors[dds_topic] = col
         self.last_collector = col
+        return {"ok": True}
+
+    def cmd_stall_attitude(self, c):
+        """{"cmd":"stall_attitude","topic":"/attitude"}: a reliable reader that
+        holds one sample and never takes it, like a frozen subscriber: the
+        writer's send window fills."""
+        dds_topic = topic_dds_name(c.get("topic", "/attitude"))
+        qos = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)),
+                  Policy.History.KeepAll,
+                  Policy.ResourceLimits(max_samples=1, max_instances=1, max_samples_per_instance=1),
+                  Policy.Durability.Volatile, XCDR1)
+        self.stalled = getattr(self, "stalled", [])
+        self.stalled.append(DataReader(self.ents.dp, self.ents.topic(dds_topic, Attitude_), qos=qos))
         return {"ok": True}
 
     def cmd_collect_attitude(self, c):

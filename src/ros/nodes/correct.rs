@@ -223,6 +223,10 @@ pub struct Corrector {
     staged: Option<Result<Calibration, String>>,
     /// Keys one of which must have signed every calibration (none: any).
     trusted: Vec<ed25519_dalek::VerifyingKey>,
+    /// Outputs the transport refused since the last log of them, and when
+    /// that was.
+    unpublished_since: u64,
+    unpublished_logged_at: Option<f64>,
 }
 
 fn seconds_since_rfc3339(created: &str) -> Option<f64> {
@@ -245,7 +249,29 @@ impl Corrector {
             log: Vec::new(),
             staged: None,
             trusted: Vec::new(),
+            unpublished_since: 0,
+            unpublished_logged_at: None,
         }
+    }
+
+    /// An output the transport refused, typically because a reliable
+    /// subscriber stopped reading and the send window is full: counted, and
+    /// the text returned at most once a second, with the count since.
+    pub fn unpublished(&mut self, topic: &str, error: &str) -> Option<String> {
+        self.unpublished_since += 1;
+        if self
+            .unpublished_logged_at
+            .is_some_and(|t| self.now - t < 1.0)
+        {
+            return None;
+        }
+        let text = format!(
+            "{} output sample(s) not published, the last on {topic}: {error} (a reliable subscriber that does not read fills the send window)",
+            self.unpublished_since
+        );
+        self.unpublished_logged_at = Some(self.now);
+        self.unpublished_since = 0;
+        Some(text)
     }
 
     /// Drops a staged file that its call did not use (it failed its checks).
@@ -508,12 +534,14 @@ fn wire(base: &mut NodeBase, s: &CorrectSettings) -> Result<Wiring, NodeError> {
     })
 }
 
-fn publish(w: &Wiring, base: &NodeBase, out: SampleOutcome) {
+fn publish(w: &Wiring, base: &NodeBase, corrector: &mut Corrector, out: SampleOutcome) {
     match out {
         SampleOutcome::Published(messages) => {
             let (attitude, corrected) = *messages;
-            if let Err(e) = w.attitude.publish(attitude) {
-                base.log(LogLevel::Warn, &format!("cannot publish attitude: {e:?}"));
+            if let Err(e) = w.attitude.publish(attitude)
+                && let Some(text) = corrector.unpublished("attitude", &e.to_string())
+            {
+                base.log(LogLevel::Warn, &text);
             }
             // A write with no matched reader still wakes the DDS event loop
             // and fills the writer's cache, for nothing: on a 2-core stand
@@ -541,35 +569,42 @@ fn ready_line(base: &NodeBase, corrector: &Corrector) -> String {
 
 type ImuRead = ros2_client::ReadResult<(Imu, ros2_client::MessageInfo)>;
 
-/// A sample, and up to `limit` in all of what has queued up behind it,
-/// corrected and published without a round through the loop: under load that
-/// is most of the input. Returns how many were served. The queue is read from
-/// the stream, not with `take()`: each `take()` first drains the reader's
-/// notification socket, system calls per sample that the stream does not need.
+/// A sample, and what has queued up behind it as far as the streak has room
+/// (FAIR_AFTER samples, BATCH_BUDGET_S seconds), corrected and published
+/// without a round through the loop: under load that is most of the input.
+/// The queue is read from the stream, not with `take()`: each
+/// `take()` first drains the reader's notification socket, system calls per
+/// sample that the stream does not need.
 fn serve_samples(
     w: &Wiring,
     base: &NodeBase,
     corrector: &mut Corrector,
     first: ImuRead,
     queued: &mut (impl futures::Stream<Item = ImuRead> + Unpin),
-    limit: u32,
-) -> u32 {
+    streak: &mut SampleStreak,
+) {
+    let limit = streak.room();
     let mut next = Some(first);
     let mut served = 0;
+    let started = base.now();
     while let Some(sample) = next {
         corrector.set_time(base.now());
-        match sample {
-            Ok((imu, _info)) => publish(w, base, corrector.sample(imu)),
-            Err(_) => publish(w, base, corrector.undecodable()),
-        }
+        let out = match sample {
+            Ok((imu, _info)) => corrector.sample(imu),
+            Err(_) => corrector.undecodable(),
+        };
+        publish(w, base, corrector, out);
         served += 1;
+        // A publish can block (up to 100 ms on a full send window), so the
+        // batch ends on time as well as on count.
+        let in_budget = base.now() - started < BATCH_BUDGET_S;
         // Polled without the loop's waker; the loop polls the stream again
         // with its own before it sleeps, so no wake-up is lost.
-        next = (served < limit)
+        next = (served < limit && in_budget)
             .then(|| queued.next().now_or_never().flatten())
             .flatten();
     }
-    served
+    streak.served(served, base.now() - started >= BATCH_BUDGET_S);
 }
 
 /// A finished load answered to everyone who asked for it; returns the next
@@ -608,6 +643,9 @@ enum Wake<S, R, A, L> {
 /// Samples served before one fair round of the loop's sources.
 const FAIR_AFTER: u32 = 64;
 
+/// Seconds of serving samples before one fair round, however few were served.
+const BATCH_BUDGET_S: f64 = 0.02;
+
 /// Samples served since the last fair round, within one wake-up or across
 /// several.
 #[derive(Default)]
@@ -632,8 +670,13 @@ impl SampleStreak {
         FAIR_AFTER.saturating_sub(self.0).max(1)
     }
 
-    fn served(&mut self, count: u32) {
-        self.0 += count;
+    /// `count` more served; out of time, the next round is fair.
+    fn served(&mut self, count: u32, out_of_time: bool) {
+        self.0 = if out_of_time {
+            FAIR_AFTER
+        } else {
+            self.0 + count
+        };
     }
 }
 
@@ -697,16 +740,8 @@ async fn run(
             next_wake!(select_biased)
         };
         match wake {
-            Wake::Sample(sample) => {
-                let room = streak.room();
-                streak.served(serve_samples(
-                    &w,
-                    &base,
-                    &mut corrector,
-                    sample,
-                    &mut imu_stream,
-                    room,
-                ));
+            Wake::Sample(s) => {
+                serve_samples(&w, &base, &mut corrector, s, &mut imu_stream, &mut streak)
             }
             Wake::Reload(Ok((id, _))) => {
                 let origin = LoadOrigin::Service(id);
@@ -765,6 +800,22 @@ mod tests {
             z: a[2],
         };
         m
+    }
+
+    #[test]
+    fn refused_outputs_are_counted_and_logged_once_a_second() {
+        let mut c = Corrector::new(CorrectSettings::default(), identity(1e-5), 0.0);
+        let first = c.unpublished("attitude", "full").unwrap();
+        assert!(
+            first.starts_with("1 output sample(s) not published"),
+            "{first}"
+        );
+        c.set_time(0.5);
+        assert_eq!(c.unpublished("attitude", "full"), None);
+        assert_eq!(c.unpublished("attitude", "full"), None);
+        c.set_time(1.2);
+        let later = c.unpublished("attitude", "full").unwrap();
+        assert!(later.starts_with("3 output sample(s)"), "{later}");
     }
 
     #[test]
