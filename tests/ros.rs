@@ -7,7 +7,8 @@
 mod common;
 
 use common::{
-    Peer, ROOT, calibration, dds_env, offline_csv, reliable_input, start_node, tmp, write_samples,
+    Peer, ROOT, assert_stops_within_a_second_of_sigterm, calibration, dds_env, offline_csv,
+    reliable_input, start_node, tmp, write_samples,
 };
 use serde_json::{Value, json};
 use std::io::{BufRead, Write};
@@ -475,18 +476,7 @@ fn sigterm_under_load(domain: u16, count: usize, rate_hz: f64, stalled_subscribe
     if stalled_subscriber {
         std::thread::sleep(Duration::from_secs(4));
     }
-    let stopped = Instant::now();
-    Command::new("kill")
-        .args(["-TERM", &node.pid().to_string()])
-        .status()
-        .unwrap();
-    while node.child_mut().try_wait().unwrap().is_none() {
-        assert!(
-            stopped.elapsed() < Duration::from_secs(1),
-            "still running 1 s after SIGTERM"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    assert_stops_within_a_second_of_sigterm(&mut node);
     assert!(
         !feeder.is_finished(),
         "the flood ended before the node stopped: nothing was tested"

@@ -540,18 +540,7 @@ fn an_absurd_journal_refuses_the_refit_at_once_and_sigterm_ends_the_node() {
         );
     }
     // SIGTERM ends it within a second.
-    let stopped = Instant::now();
-    std::process::Command::new("kill")
-        .args(["-TERM", &tumble.pid().to_string()])
-        .status()
-        .unwrap();
-    while tumble.child_mut().try_wait().unwrap().is_none() {
-        assert!(
-            stopped.elapsed() < Duration::from_secs(1),
-            "still running 1 s after SIGTERM"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    common::assert_stops_within_a_second_of_sigterm(&mut tumble);
 }
 
 #[test]

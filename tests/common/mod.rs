@@ -65,6 +65,22 @@ pub fn start_node(bin: &str, domain: u16, rmw: &str, ros_args: &[&str]) -> Proc 
     start_node_ready(bin, domain, rmw, ros_args).0
 }
 
+/// Sends SIGTERM to `node` and asserts that it has exited within a second.
+pub fn assert_stops_within_a_second_of_sigterm(node: &mut Proc) {
+    let stopped = Instant::now();
+    Command::new("kill")
+        .args(["-TERM", &node.pid().to_string()])
+        .status()
+        .unwrap();
+    while node.child_mut().try_wait().unwrap().is_none() {
+        assert!(
+            stopped.elapsed() < Duration::from_secs(1),
+            "still running 1 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// `start_node`, also returning the node's "ready" line.
 pub fn start_node_ready(bin: &str, domain: u16, rmw: &str, ros_args: &[&str]) -> (Proc, String) {
     let name = Path::new(bin)

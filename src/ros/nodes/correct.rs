@@ -215,18 +215,35 @@ pub struct Corrector {
     pub live: LiveCorrector,
     /// The node's clock, set by the caller before each event.
     now: f64,
-    invalid_logged_at: Option<f64>,
-    invalid_since: u64,
+    invalid_log: EverySecond,
     /// Log lines for the node to write, drained after each event.
     log: Vec<(LogLevel, String)>,
     /// A calibration read off the loop for the parameter call being served.
     staged: Option<Result<Calibration, String>>,
     /// Keys one of which must have signed every calibration (none: any).
     trusted: Vec<ed25519_dalek::VerifyingKey>,
-    /// Outputs the transport refused since the last log of them, and when
-    /// that was.
-    unpublished_since: u64,
-    unpublished_logged_at: Option<f64>,
+    /// Outputs the transport refused.
+    unpublished_log: EverySecond,
+}
+
+/// Events counted and logged at most once a second, with the count since
+/// the last log.
+#[derive(Default)]
+struct EverySecond {
+    since: u64,
+    logged_at: Option<f64>,
+}
+
+impl EverySecond {
+    /// One more event at `now`: the count to log, when it is time to log.
+    fn count(&mut self, now: f64) -> Option<u64> {
+        self.since += 1;
+        if self.logged_at.is_some_and(|t| now - t < 1.0) {
+            return None;
+        }
+        self.logged_at = Some(now);
+        Some(std::mem::take(&mut self.since))
+    }
 }
 
 fn seconds_since_rfc3339(created: &str) -> Option<f64> {
@@ -244,13 +261,11 @@ impl Corrector {
             table: ParamTable::default(),
             settings,
             now,
-            invalid_logged_at: None,
-            invalid_since: 0,
+            invalid_log: EverySecond::default(),
             log: Vec::new(),
             staged: None,
             trusted: Vec::new(),
-            unpublished_since: 0,
-            unpublished_logged_at: None,
+            unpublished_log: EverySecond::default(),
         }
     }
 
@@ -258,20 +273,10 @@ impl Corrector {
     /// subscriber stopped reading and the send window is full: counted, and
     /// the text returned at most once a second, with the count since.
     pub fn unpublished(&mut self, topic: &str, error: &str) -> Option<String> {
-        self.unpublished_since += 1;
-        if self
-            .unpublished_logged_at
-            .is_some_and(|t| self.now - t < 1.0)
-        {
-            return None;
-        }
-        let text = format!(
-            "{} output sample(s) not published, the last on {topic}: {error} (a reliable subscriber that does not read fills the send window)",
-            self.unpublished_since
-        );
-        self.unpublished_logged_at = Some(self.now);
-        self.unpublished_since = 0;
-        Some(text)
+        let count = self.unpublished_log.count(self.now)?;
+        Some(format!(
+            "{count} output sample(s) not published, the last on {topic}: {error} (a reliable subscriber that does not read fills the send window)"
+        ))
     }
 
     /// Drops a staged file that its call did not use (it failed its checks).
@@ -298,20 +303,16 @@ impl Corrector {
 
     /// An invalid sample: counted, and logged at most once a second.
     fn invalid(&mut self, reason: InvalidSample, stamp: Option<&Time>) -> SampleOutcome {
-        self.invalid_since += 1;
-        if self.invalid_logged_at.is_some_and(|t| self.now - t < 1.0) {
+        let Some(count) = self.invalid_log.count(self.now) else {
             return SampleOutcome::Invalid(None);
-        }
+        };
         let when = stamp
             .map(|s| format!(" (stamp {}.{:09})", s.sec, s.nanosec))
             .unwrap_or_default();
         let text = format!(
-            "dropped {} invalid sample(s): {}{when}",
-            self.invalid_since,
-            reason.reason(),
+            "dropped {count} invalid sample(s): {}{when}",
+            reason.reason()
         );
-        self.invalid_logged_at = Some(self.now);
-        self.invalid_since = 0;
         SampleOutcome::Invalid(Some(text))
     }
 
@@ -587,8 +588,9 @@ fn serve_samples(
     let mut next = Some(first);
     let mut served = 0;
     let started = base.now();
+    let mut now = started;
     while let Some(sample) = next {
-        corrector.set_time(base.now());
+        corrector.set_time(now);
         let out = match sample {
             Ok((imu, _info)) => corrector.sample(imu),
             Err(_) => corrector.undecodable(),
@@ -597,14 +599,15 @@ fn serve_samples(
         served += 1;
         // A publish can block (up to 100 ms on a full send window), so the
         // batch ends on time as well as on count.
-        let in_budget = base.now() - started < BATCH_BUDGET_S;
+        now = base.now();
+        let in_budget = now - started < BATCH_BUDGET_S;
         // Polled without the loop's waker; the loop polls the stream again
         // with its own before it sleeps, so no wake-up is lost.
         next = (served < limit && in_budget)
             .then(|| queued.next().now_or_never().flatten())
             .flatten();
     }
-    streak.served(served, base.now() - started >= BATCH_BUDGET_S);
+    streak.served(served, now - started >= BATCH_BUDGET_S);
 }
 
 /// A finished load answered to everyone who asked for it; returns the next
