@@ -14,17 +14,14 @@ use tiltcal::sim::{ErrorModel, Turntable};
 /// (`[1]`), and the samples summed.
 type Sums = BTreeMap<i64, ([[f64; 2]; 2], f64)>;
 
-fn add_seed(seed: u64, out: &mut Sums) {
+fn add_seed(model: &ErrorModel, seed: u64, out: &mut Sums) {
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
     let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
-    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, seed);
+    let run = simulate_run(&plan, model, Turntable::REAL, seed);
     let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
-    let test = test_rows(&run.test);
-    for band in cal.record.bands.iter().map(|b| b.inclination_deg) {
-        let (sums, n) = out.entry((band * 1000.0).round() as i64).or_default();
-        for row in test
-            .iter()
-            .filter(|r| (r.reference.inclination.to_degrees() - band).abs() < 1e-3)
+    for row in test_rows(&run.test) {
+        let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
+        let (sums, n) = out.entry(key).or_default();
         {
             let got = cal.correct(&row.accel_g, Stage::Balance);
             let error = [
@@ -45,12 +42,15 @@ fn add_seed(seed: u64, out: &mut Sums) {
     }
 }
 
-/// Band (degrees), RMS of error over sigma with the calibration's error
-/// and with the noise alone, over `seeds` pooled.
-fn standardized(seeds: std::ops::RangeInclusive<u64>) -> Vec<(f64, [f64; 2], [f64; 2])> {
+/// Test inclination (degrees), RMS of error over sigma with the
+/// calibration's error and with the noise alone, over `seeds` pooled.
+fn standardized(
+    model: &ErrorModel,
+    seeds: std::ops::RangeInclusive<u64>,
+) -> Vec<(f64, [f64; 2], [f64; 2])> {
     let mut sums = Sums::new();
     for seed in seeds {
-        add_seed(seed, &mut sums);
+        add_seed(model, seed, &mut sums);
     }
     sums.into_iter()
         .filter(|(_, (_, n))| *n > 0.0)
@@ -61,31 +61,25 @@ fn standardized(seeds: std::ops::RangeInclusive<u64>) -> Vec<(f64, [f64; 2], [f6
         .collect()
 }
 
-/// At every band a test sample shares, the RMS of error over the
-/// published sigma lies within 0.9..1.1; with the noise alone as sigma it
-/// does not everywhere. Three seeds pooled: 288 samples of one seed put a
-/// standard error of 4% on the RMS of even an exact sigma.
+/// At every test inclination (the bands and between them), the RMS of
+/// error over the published sigma lies within 0.9..1.1. Three seeds
+/// pooled: 288 samples of one seed put a standard error of 4% on the RMS of
+/// even an exact sigma. (On the paper plan the full pipeline now comes so
+/// near the floor that the noise alone is about as honest here; that the
+/// calibration's own error is published where it is large is
+/// `each_stage_publishes_its_own_error`.)
 #[test]
-fn published_sigmas_are_honest_at_every_band_and_the_noise_alone_is_not() {
-    let lines = standardized(1..=3);
+fn published_sigmas_are_honest_at_every_test_inclination() {
+    let lines = standardized(&ErrorModel::default(), 1..=3);
     for (band, with, without) in &lines {
-        eprintln!("band {band:7.3}°: error/sigma {with:.3?}, noise alone {without:.3?}");
+        eprintln!("{band:7.3}°: error/sigma {with:.3?}, noise alone {without:.3?}");
     }
-    assert!(lines.len() >= 5, "bands with test samples: {lines:?}");
+    assert!(lines.len() >= 11, "test inclinations: {lines:?}");
     for (band, with, _) in &lines {
         for z in with {
-            assert!(
-                (0.9..=1.1).contains(z),
-                "band {band}°: error/sigma {with:?}"
-            );
+            assert!((0.9..=1.1).contains(z), "{band}°: error/sigma {with:?}");
         }
     }
-    assert!(
-        lines
-            .iter()
-            .any(|(_, _, without)| without.iter().any(|z| *z > 1.1)),
-        "the noise alone should understate somewhere: {lines:?}"
-    );
 }
 
 /// Each stage publishes its own held-out error: EF+PF's, much larger at
@@ -159,12 +153,13 @@ fn beyond_the_last_band_the_sigma_grows_and_at_vertical_it_is_capped() {
     assert!(toolface <= std::f64::consts::PI, "{toolface}");
 }
 
-/// The harmonic count across inclination is the one whose interpolant best
-/// predicts a band left out, scored on that band's stations against their
-/// references: a score of about 1 says the interpolation between bands is
-/// as good as the stated errors, and a count that overfits scores far worse.
+/// The harmonic count across inclination is the one whose series best
+/// predicts tool-face blocks of every station it was not fitted to, scored
+/// against their references: a score of about 1 says the series predicts to
+/// the stated errors, too few harmonics score far worse, and the band
+/// interpolation is scored by leaving each interior band out.
 #[test]
-fn the_harmonic_count_is_chosen_by_leaving_a_band_out() {
+fn the_harmonic_count_is_chosen_on_held_out_stations() {
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
     let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
@@ -176,5 +171,22 @@ fn the_harmonic_count_is_chosen_by_leaving_a_band_out() {
     let best = scores.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
     assert_eq!(best.0, tumble.harmonics);
     assert!(best.1 < 1.2, "{scores:?}");
-    assert!(scores.iter().any(|s| s.1 > 10.0 * best.1), "{scores:?}");
+    assert!(scores[0].1 > 3.0 * best.1, "{scores:?}");
+    let notes = &cal.record.statistics.notes;
+    let interpolation = notes
+        .iter()
+        .find(|n| n.starts_with("band interpolation"))
+        .unwrap_or_else(|| panic!("{notes:?}"));
+    // Every interior band predicted from the others within 1.2 of the stated errors.
+    let each: Vec<f64> = interpolation
+        .split(": ")
+        .nth(1)
+        .unwrap()
+        .split(", ")
+        .map(|b| b.split(' ').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        each.len() >= 4 && each.iter().all(|s| *s < 1.2),
+        "{interpolation}"
+    );
 }

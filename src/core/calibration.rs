@@ -122,7 +122,8 @@ pub struct TumbleSeries {
     pub harmonics: usize,
     /// Nine series, in the order of `Correction::to_array`.
     pub coefficients: [Vec<f64>; 9],
-    /// Band inclinations (radians, ascending) and the band fit minus the series there.
+    /// Band inclinations (radians, ascending) and what the series leaves of the
+    /// band's used correction there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
     /// The coefficients in fixed-size arrays, and `1 - cos I` of the bands, for the live path.

@@ -222,6 +222,32 @@ pub struct TumbleValidation {
     pub efpf: HeldOutSums,
     pub tumble: HeldOutSums,
     pub kept: bool,
+    /// The band's fit blended with the series across inclination, as the
+    /// live path uses it; absent where the band keeps its own fit.
+    pub blend: Option<Blend>,
+}
+
+impl TumbleValidation {
+    /// The tumble stage as the live path uses it at this band, per block
+    /// (the blend where there is one, else the band's own fit or none),
+    /// and its held-out sums.
+    fn used_folds(&self) -> (Vec<(usize, Correction)>, HeldOutSums) {
+        match &self.blend {
+            Some(b) => (
+                self.folds
+                    .iter()
+                    .map(|f| f.0)
+                    .zip(b.folds.iter().copied())
+                    .collect(),
+                b.sums,
+            ),
+            None if self.kept => (self.folds.clone(), self.tumble),
+            None => (
+                self.folds.iter().map(|f| (f.0, Correction::NONE)).collect(),
+                self.efpf,
+            ),
+        }
+    }
 }
 
 /// One candidate's held-out sums: score, excess g² along inclination and
@@ -431,109 +457,211 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
         .collect()
 }
 
-/// The bands' used corrections as the series fit takes them: inclination,
-/// weight of each of the nine numbers, the numbers, and the band.
+/// A band's used correction as the interpolant passes through it.
 struct SeriesInput {
     inclination: f64,
-    weights: [f64; 9],
     values: [f64; 9],
     band: usize,
 }
 
-/// The series of `harmonics` through `inputs`, with what it leaves at each
-/// of them: the tumble correction as the live path interpolates it.
-fn interpolant(inputs: &[&SeriesInput], harmonics: usize) -> Option<TumbleRecord> {
-    let incl: Vec<f64> = inputs.iter().map(|f| f.inclination).collect();
-    let coefficients = (0..9)
-        .map(|q| {
-            let values: Vec<f64> = inputs.iter().map(|f| f.values[q]).collect();
-            let weights: Vec<f64> = inputs.iter().map(|f| f.weights[q]).collect();
-            series::fit(&incl, &values, &weights, harmonics)
-        })
-        .collect::<Option<Vec<Vec<f64>>>>()?;
+/// The inclination the live path evaluates the series at for `g`.
+fn live_inclination(g: &Vector3<f64>) -> f64 {
+    g.x.hypot(g.y).atan2(-g.z)
+}
+
+/// How near a band's inclination (degrees) another station counts as the
+/// band's for holding out.
+const NEAR_BAND_DEG: f64 = 0.5;
+
+/// The station sums of the series fit: every station with a reference
+/// (the tumbles and the plan's rotations, at their own inclinations), and
+/// each band's tumble stations by tool-face block apart, so that a band or
+/// one block of it can be left out.
+struct SeriesSums {
+    total: series::StationSeries,
+    /// Per group (each band, then the other stations), per tool-face block.
+    blocks: Vec<Vec<series::StationSeries>>,
+}
+
+impl SeriesSums {
+    fn new(g: &GlobalStage, bands: &[BandFit]) -> Self {
+        // A station of the plan's rotations at a band's inclination sees
+        // the sensor where the band's stations do: it is held out with
+        // them, or it would let the series validate on what it was fitted to.
+        let near = |i: usize| {
+            let inclination = g.stations[i].reference.inclination;
+            bands
+                .iter()
+                .position(|b| {
+                    (b.tumble.inclination - inclination).abs() < NEAR_BAND_DEG.to_radians()
+                })
+                .unwrap_or(bands.len())
+        };
+        let mut group: Vec<usize> = (0..g.stations.len()).map(near).collect();
+        for (k, b) in bands.iter().enumerate() {
+            for &i in &b.tumble.stations {
+                group[i] = k;
+            }
+        }
+        let mut total = series::StationSeries::default();
+        let mut blocks = vec![vec![series::StationSeries::default(); FOLDS]; bands.len() + 1];
+        for (i, &k) in group.iter().enumerate() {
+            let first = &g.corrected[i];
+            let (normal, right) = tumble::station_normal(first, &g.references[i], &g.whiten[i]);
+            blocks[k][fold_of(g.stations[i].reference.toolface)].add_station(
+                live_inclination(first),
+                &normal,
+                &right,
+            );
+        }
+        for group in &blocks {
+            for block in group {
+                total.add(block);
+            }
+        }
+        Self { total, blocks }
+    }
+
+    fn without_band(&self, band: usize) -> series::StationSeries {
+        let mut out = self.blocks[band][0].clone();
+        for block in &self.blocks[band][1..] {
+            out.add(block);
+        }
+        self.total.without(&out)
+    }
+
+    /// Without one tool-face block of every group.
+    fn without_block(&self, block: usize) -> series::StationSeries {
+        let mut out = self.blocks[0][block].clone();
+        for group in &self.blocks[1..] {
+            out.add(&group[block]);
+        }
+        self.total.without(&out)
+    }
+}
+
+/// The nine series' correction at `first` (an EF+PF output).
+fn series_correction(coefficients: &[Vec<f64>], first: &Vector3<f64>) -> Correction {
+    let i = live_inclination(first);
+    Correction::from_array(&std::array::from_fn(|q| {
+        series::evaluate(&coefficients[q], i)
+    }))
+}
+
+/// Each harmonic count scored by holding out each tool-face block of every
+/// station in turn (tumbles and rotations alike): the series fitted without
+/// the block, scored on it against the references with their stated
+/// variance. What the series alone predicts where it was not fitted, at
+/// every inclination the plan has; `None` for a count some block leaves
+/// undetermined.
+fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64)> {
+    let mut scores = Vec::new();
+    'count: for harmonics in 0..=series::MAX_HARMONICS {
+        let mut total = HeldOutSums::default();
+        for block in 0..FOLDS {
+            let Some(coefficients) = sums.without_block(block).solve(harmonics) else {
+                continue 'count;
+            };
+            for i in 0..g.stations.len() {
+                if fold_of(g.stations[i].reference.toolface) == block {
+                    let first = g.corrected[i];
+                    total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
+                }
+            }
+        }
+        if total.stations > 0 {
+            scores.push((harmonics, total.score / total.stations as f64));
+        }
+    }
+    scores
+}
+
+/// The series `coefficients` with what they leave at each band of
+/// `inputs`: the tumble correction as the live path interpolates it.
+fn interpolant(
+    coefficients: Vec<Vec<f64>>,
+    inputs: &[&SeriesInput],
+    harmonics: usize,
+) -> TumbleRecord {
     let band_residuals = inputs
         .iter()
         .map(|f| {
             std::array::from_fn(|q| f.values[q] - series::evaluate(&coefficients[q], f.inclination))
         })
         .collect();
-    Some(TumbleRecord {
+    TumbleRecord {
         harmonics,
         coefficients,
         cross_validation: Vec::new(),
-        band_inclinations_deg: incl.iter().map(|i| i.to_degrees()).collect(),
+        band_inclinations_deg: inputs.iter().map(|f| f.inclination.to_degrees()).collect(),
         band_residuals,
-    })
+    }
 }
 
-/// Each harmonic count scored by leaving one interior band out in turn:
-/// the interpolant of the other bands applied to the left-out band's
-/// stations, scored against their references with their stated variance
-/// (as the bands' own validation scores). End bands are not left out: the
-/// series is for interpolating, and an end would score extrapolation.
+/// The band interpolation validated by leaving each interior band out in
+/// turn: the series of `harmonics` fitted without that band's stations,
+/// through the other bands, applied to the left-out band's stations and
+/// scored against their references with their stated variance (as the
+/// bands' own validation scores). End bands are not left out: the series
+/// is for interpolating, and an end would score extrapolation. Each left-out
+/// band's inclination (degrees) and mean score.
 fn leave_one_band_out(
     g: &GlobalStage,
     bands: &[BandFit],
     inputs: &[SeriesInput],
-) -> Vec<(usize, f64)> {
+    series_sums: &SeriesSums,
+    harmonics: usize,
+) -> Vec<(f64, f64)> {
     let mut order: Vec<usize> = (0..inputs.len()).collect();
     order.sort_by(|&a, &b| inputs[a].inclination.total_cmp(&inputs[b].inclination));
     let interior = &order[1..order.len().saturating_sub(1).max(1)];
     let mut scores = Vec::new();
-    for harmonics in 0..=series::MAX_HARMONICS {
-        // Without one band, the fit needs 2h+1 bands plus one spare.
-        if inputs.len() < 2 * harmonics + 3 {
-            break;
-        }
+    for &out in interior {
+        let band = inputs[out].band;
+        let Some(coefficients) = series_sums.without_band(band).solve(harmonics) else {
+            continue;
+        };
+        let kept: Vec<&SeriesInput> = order
+            .iter()
+            .filter(|&&k| k != out)
+            .map(|&k| &inputs[k])
+            .collect();
+        let live = TumbleSeries::from_record(&interpolant(coefficients, &kept, harmonics));
         let mut sums = HeldOutSums::default();
-        for &out in interior {
-            let kept: Vec<&SeriesInput> = order
-                .iter()
-                .filter(|&&k| k != out)
-                .map(|&k| &inputs[k])
-                .collect();
-            let Some(record) = interpolant(&kept, harmonics) else {
-                continue;
-            };
-            let live = TumbleSeries::from_record(&record);
-            for &i in &bands[inputs[out].band].tumble.stations {
-                let first = g.corrected[i];
-                sums += g.held_out(i, &tumble_at(&live, &first).apply(&first));
-            }
+        for &i in &bands[band].tumble.stations {
+            let first = g.corrected[i];
+            sums += g.held_out(i, &tumble_at(&live, &first).apply(&first));
         }
         if sums.stations > 0 {
-            scores.push((harmonics, sums.score / sums.stations as f64));
+            scores.push((
+                inputs[out].inclination.to_degrees(),
+                sums.score / sums.stations as f64,
+            ));
         }
     }
     scores
 }
 
-/// Stage 3, across inclination (Fig. 5): the bands' corrections as sine and
-/// cosine series of I, with what the series leaves at each band. The
-/// harmonic count is the one whose interpolant best predicts a band left
-/// out, on that band's stations.
+/// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
+/// cosine series of I, fitted by generalised least squares to every
+/// station with a reference (the tumbles and the plan's rotations, each
+/// weighted by its whole covariance as in the band fits), with what the
+/// series leaves at each band's used correction, weighted by how much of
+/// its own fit the band's held-out blocks keep (`own_weight`). The harmonic
+/// count is the one whose series best predicts held-out tool-face blocks of
+/// every station; the band interpolation is then scored by leaving each
+/// interior band out (in the notes).
 pub fn series_stage(
     g: &GlobalStage,
-    bands: &[BandFit],
+    bands: &mut [BandFit],
     notes: &mut Vec<String>,
 ) -> Option<TumbleRecord> {
     let inputs: Vec<SeriesInput> = bands
         .iter()
         .enumerate()
         .filter_map(|(band, b)| {
-            let inclination = b.tumble.inclination;
-            let n = b.tumble.stations.len() as f64;
-            // L multiplies Ĝxy (∝ sin I), so its error counts in proportion.
-            let weights = std::array::from_fn(|q| {
-                n * if q < 6 {
-                    inclination.sin().powi(2)
-                } else {
-                    1.0
-                }
-            });
             Some(SeriesInput {
-                inclination,
-                weights,
+                inclination: b.tumble.inclination,
                 values: b.used_correction()?.to_array(),
                 band,
             })
@@ -542,18 +670,131 @@ pub fn series_stage(
     if inputs.is_empty() {
         return None;
     }
-    let scores = leave_one_band_out(g, bands, &inputs);
+    let sums = SeriesSums::new(g, bands);
+    let scores = block_cross_validation(g, &sums);
     let harmonics = scores
         .iter()
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map_or(0, |s| s.0);
-    let all: Vec<&SeriesInput> = inputs.iter().collect();
-    let Some(mut record) = interpolant(&all, harmonics) else {
+    let interpolation = leave_one_band_out(g, bands, &inputs, &sums, harmonics);
+    if !interpolation.is_empty() {
+        let each: Vec<String> = interpolation
+            .iter()
+            .map(|(deg, score)| format!("{deg:.3}° {score:.3}"))
+            .collect();
+        notes.push(format!(
+            "band interpolation, each band left out and predicted from the others: {}",
+            each.join(", ")
+        ));
+    }
+    let Some(coefficients) = sums.total.solve(harmonics) else {
         notes.push("tumble series left out: singular fit across inclination".into());
         return None;
     };
+    let all: Vec<&SeriesInput> = inputs.iter().collect();
+    let mut record = interpolant(coefficients, &all, harmonics);
     record.cross_validation = scores;
+    for (residual, input) in record.band_residuals.iter_mut().zip(&inputs) {
+        let band = &mut bands[input.band];
+        let Some(blend) = own_weight(g, band, &sums, input.band, harmonics) else {
+            continue;
+        };
+        for v in residual.iter_mut() {
+            *v *= blend.alpha;
+        }
+        if let Some(v) = band.validation.as_mut() {
+            v.blend = Some(blend);
+        }
+    }
     Some(record)
+}
+
+/// How much of its own fit a band keeps over the series, from its held-out
+/// blocks: for each block, the series fitted without the block's stations
+/// and the band's correction fitted without them, blended `s + α (own -
+/// s)`; α minimises the blend's held-out score over all blocks, in [0, 1].
+/// With α, each block's blend (the series taken at the band's inclination)
+/// and the blend's held-out sums; `None` where the band keeps its own fit.
+fn own_weight(
+    g: &GlobalStage,
+    band: &BandFit,
+    sums: &SeriesSums,
+    index: usize,
+    harmonics: usize,
+) -> Option<Blend> {
+    let tv = band.validation.as_ref()?;
+    // Where the references are declared weaker than EF+PF's direction, the
+    // held-out score cannot see the series' error along that direction;
+    // the band's own fit leans on the geometry there, and stays.
+    let geometry = tumble::GEOMETRY_SIGMA.powi(2);
+    let validates = band.tumble.stations.iter().all(|&i| {
+        let (vi, vt) = g.tangential_variances[i];
+        vi < geometry && vt < geometry
+    });
+    if tv.folds.is_empty() || !validates {
+        return None;
+    }
+    // Per block: the series' and the band's corrections without it.
+    let mut pairs = Vec::new();
+    for &(k, own) in &tv.folds {
+        let own = if tv.kept { own } else { Correction::NONE };
+        let coefficients = sums
+            .total
+            .without(&sums.blocks[index][k])
+            .solve(harmonics)?;
+        let at_band: [f64; 9] =
+            std::array::from_fn(|q| series::evaluate(&coefficients[q], band.tumble.inclination));
+        pairs.push((k, Correction::from_array(&at_band), own));
+    }
+    let test = |k: usize| {
+        band.tumble
+            .stations
+            .iter()
+            .copied()
+            .filter(move |&i| fold_of(g.stations[i].reference.toolface) == k)
+    };
+    let (mut num, mut den) = (0.0, 0.0);
+    for &(k, from_series, own) in &pairs {
+        for i in test(k) {
+            let first = g.corrected[i];
+            let p_s = from_series.apply(&first);
+            let d = own.apply(&first) - p_s;
+            let r0 = p_s - g.references[i];
+            let (e_i, e_t) = g.stations[i].reference.tangents();
+            let (vi, vt) = g.tangential_variances[i];
+            num -= e_i.dot(&r0) * e_i.dot(&d) / vi + e_t.dot(&r0) * e_t.dot(&d) / vt;
+            den += e_i.dot(&d).powi(2) / vi + e_t.dot(&d).powi(2) / vt;
+        }
+    }
+    if den <= 0.0 {
+        return None;
+    }
+    let alpha = (num / den).clamp(0.0, 1.0);
+    let mut blend = Blend {
+        alpha,
+        folds: Vec::new(),
+        sums: HeldOutSums::default(),
+    };
+    for (k, from_series, own) in pairs {
+        let (s, o) = (from_series.to_array(), own.to_array());
+        let c = Correction::from_array(&std::array::from_fn(|q| s[q] + alpha * (o[q] - s[q])));
+        for i in test(k) {
+            blend.sums += g.held_out(i, &c.apply(&g.corrected[i]));
+        }
+        blend.folds.push(c);
+    }
+    Some(blend)
+}
+
+/// A band's correction as the series and its own fit blended.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Blend {
+    /// The weight of the band's own fit, 0 (the series) to 1 (its own).
+    pub alpha: f64,
+    /// Per tool-face block of the band's validation, the blend without it.
+    pub folds: Vec<Correction>,
+    /// The blend's held-out sums.
+    pub sums: HeldOutSums,
 }
 
 /// Station `i`'s balance-stage input: its stage-before output `corrected`
@@ -574,6 +815,11 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
     let mut sum = HeldOutSums::default();
     for &(k, fold_tumble) in &tumble.folds {
         let (train, test) = split(g, t, k);
+        // As in `balance_stage`, the cells take what the band's own fit
+        // leaves. They are scored on top of that fit, not of its blend with
+        // the series: a fit without a block takes some of the block's
+        // tool-face harmonics into its own numbers, and the cells fitted
+        // beside it make up for that, which the blend has no part in.
         let before = if tumble.kept {
             fold_tumble
         } else {
@@ -617,25 +863,47 @@ fn validate_band(
         };
         return (Some(record), false);
     }
+    // The tumble as the live path uses it: blended with the series where
+    // the blend validated.
+    let (_, tumble) = tv.used_folds();
+    let tumble = if tv.kept || tv.blend.is_some() {
+        tumble
+    } else {
+        tv.tumble
+    };
+    let tumble_used = tumble.score < tv.efpf.score;
+    // The cells are scored against the band's own fit (`validate_balance`).
     let before = if tv.kept { tv.tumble } else { tv.efpf };
     let balance = validate_balance(g, &band.tumble, tv);
     let scores = vec![
         tv.efpf.record(candidate::EFPF),
-        tv.tumble.record(candidate::TUMBLE),
+        tumble.record(candidate::TUMBLE),
         balance.record(candidate::BALANCE),
     ];
     let keep = cells_fitted && balance.score < before.score;
-    let (chosen, kept) = match (keep, tv.kept) {
+    let (chosen, kept) = match (keep, tumble_used) {
         (true, _) => (Stage::Balance, balance),
-        (false, true) => (Stage::Tumble, tv.tumble),
+        (false, true) => (Stage::Tumble, tumble),
         (false, false) => (Stage::EfPf, tv.efpf),
     };
+    let blended = match &tv.blend {
+        Some(b) => format!(
+            " (the series across inclination with {:.2} of the band's own fit, {:.3} alone)",
+            b.alpha,
+            tv.tumble.score / tv.tumble.stations.max(1) as f64
+        ),
+        None => String::new(),
+    };
     let reason = format!(
-        "held out by {} tool-face blocks of {}°: the tumble {} EF+PF ({:.3} against {:.3}); \
+        "held out by {} tool-face blocks of {}°: the tumble{blended} {} EF+PF ({:.3} against {:.3}); \
          the balance cells {}",
         tv.folds.len(),
         360 / FOLDS,
-        if tv.kept { "beats" } else { "does not beat" },
+        if tumble_used {
+            "beats"
+        } else {
+            "does not beat"
+        },
         scores[1].score,
         scores[0].score,
         if !cells_fitted {
@@ -757,6 +1025,28 @@ fn quadrant_records(g: &GlobalStage, band: &BandFit, cells: &Cells) -> Vec<Quadr
         .collect()
 }
 
+/// What the balance cells of `band` are fitted to: what the band's own
+/// tumble leaves (the tool-face harmonics beyond 1T), not what the series
+/// leaves there, whose own error at the band is not the cells' to carry
+/// between bands. `None` without a series.
+fn cell_inputs(
+    g: &GlobalStage,
+    band: &BandFit,
+    series: Option<&TumbleSeries>,
+) -> Option<Vec<Residual>> {
+    let own = band.used_correction();
+    let series = series?;
+    let residuals = band.tumble.stations.iter().map(|&i| {
+        let first = g.corrected[i];
+        let before = match &own {
+            Some(c) => c.apply(&first),
+            None => tumble_at(series, &first).apply(&first),
+        };
+        residual_of(g, i, before)
+    });
+    Some(residuals.collect())
+}
+
 /// Stage 4, the equiangular balance cells of one band, and its record.
 pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSeries>) -> BandRecord {
     let t = &band.tumble;
@@ -764,12 +1054,7 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
         .stations
         .iter()
         .map(|&i| (g.corrected[i] - g.references[i]).norm()));
-    let residuals: Option<Vec<Residual>> = series.map(|s| {
-        t.stations
-            .iter()
-            .map(|&i| residual_of(g, i, tumble_at(s, &g.corrected[i]).apply(&g.corrected[i])))
-            .collect()
-    });
+    let residuals = cell_inputs(g, &band, series);
     let mut cells: Cells = match &residuals {
         Some(res) => gated_cells(res),
         None => (
@@ -876,7 +1161,8 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         ));
     }
     let mut notes = Vec::new();
-    let series = series_stage(&g, &bands, &mut notes);
+    let mut bands = bands;
+    let series = series_stage(&g, &mut bands, &mut notes);
     g.notes.extend(notes);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands

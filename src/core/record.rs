@@ -130,13 +130,16 @@ pub struct TumbleRecord {
     pub harmonics: usize,
     /// Nine series (L row-major, then m), each `[a0, a1, b1, a2, b2, ...]`.
     pub coefficients: Vec<Vec<f64>>,
-    /// Each harmonic count tried with its leave-one-band-out score: the
-    /// other bands' interpolant on the left-out band's stations, mean
-    /// residual² over the stated variance (files before format 4's
-    /// validation hold a parameter-space error here instead).
+    /// Each harmonic count tried with its held-out score: the series fitted
+    /// to every station with a reference without one tool-face block, in
+    /// turn, scored on the block, mean residual² over the stated variance
+    /// (files written before the series held out every station hold a
+    /// leave-one-band-out score, and before format 4's validation a
+    /// parameter-space error).
     pub cross_validation: Vec<(usize, f64)>,
     /// Band inclinations (degrees, ascending) and, per band, its own fit
-    /// minus the series, interpolated linearly (in `1 - cos I`) between bands.
+    /// minus the series, times the weight the band's held-out blocks give
+    /// its own fit, interpolated linearly (in `1 - cos I`) between bands.
     pub band_inclinations_deg: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
 }

@@ -3,10 +3,11 @@
 //! `a0 + Σ_k (a_k cos kI + b_k sin kI)`, so that any inclination between the
 //! test inclinations gets interpolated parameters.
 //!
-//! The number of harmonics is chosen by leave-one-inclination-out
-//! cross-validation over the interior inclinations (what predicts an unseen
-//! inclination between the others best), capped so that at least one degree
-//! of freedom remains.
+//! The series are fitted to the stations themselves ([`StationSeries`]):
+//! each station with a reference, at its own inclination, adds its share of
+//! the normal equations, so the plan's rotations (every 10° of inclination)
+//! shape the series between the tumbles. The harmonic count is chosen in
+//! `fit.rs` by held-out tool-face blocks.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -33,30 +34,123 @@ pub fn basis(inclination: f64, harmonics: usize) -> Vec<f64> {
     out
 }
 
-/// Weighted least squares of one series; `None` if the system is singular.
-pub fn fit(
-    inclinations: &[f64],
-    values: &[f64],
-    weights: &[f64],
-    harmonics: usize,
-) -> Option<Vec<f64>> {
-    let n = 1 + 2 * harmonics;
-    if inclinations.len() < n {
-        return None;
+/// Terms of a series of the most harmonics; a series of fewer is a prefix.
+pub const MAX_TERMS: usize = 1 + 2 * MAX_HARMONICS;
+
+/// The normal equations of the nine series fitted to stations directly:
+/// at a station of inclination I the nine numbers are `Σ_j θ_qj φ_j(I)`, so
+/// its share is its 9×9 normal matrix `M` (in the nine numbers) spread over
+/// the basis: `N[(q,j),(q',j')] += M[q,q'] φ_j φ_j'`. Kept for the most
+/// harmonics; fewer take a sub-block (their basis is a prefix). Sums can be
+/// added and subtracted, so leaving a band out is one subtraction.
+#[derive(Debug, Clone)]
+pub struct StationSeries {
+    normal: DMatrix<f64>,
+    right: DVector<f64>,
+    /// Inclinations seen (half degrees, rounded) with their station counts,
+    /// to refuse a series the stations cannot determine.
+    inclinations: Vec<(i64, i64)>,
+}
+
+impl Default for StationSeries {
+    fn default() -> Self {
+        Self {
+            normal: DMatrix::zeros(9 * MAX_TERMS, 9 * MAX_TERMS),
+            right: DVector::zeros(9 * MAX_TERMS),
+            inclinations: Vec::new(),
+        }
     }
-    let a = DMatrix::from_fn(inclinations.len(), n, |r, c| {
-        weights[r].sqrt() * basis(inclinations[r], harmonics)[c]
-    });
-    let b = DVector::from_iterator(
-        values.len(),
-        values.iter().zip(weights).map(|(v, w)| v * w.sqrt()),
-    );
-    let svd = crate::core::efpf::svd(a)?;
-    let max = svd.singular_values.max();
-    if svd.singular_values.min() <= max * 1e-13 {
-        return None;
+}
+
+impl StationSeries {
+    pub fn add_station(
+        &mut self,
+        inclination: f64,
+        normal: &nalgebra::SMatrix<f64, 9, 9>,
+        right: &nalgebra::SVector<f64, 9>,
+    ) {
+        let mut phi = [0.0; MAX_TERMS];
+        basis_into(
+            inclination.cos(),
+            inclination.sin(),
+            MAX_HARMONICS,
+            &mut phi,
+        );
+        for q in 0..9 {
+            for j in 0..MAX_TERMS {
+                self.right[q * MAX_TERMS + j] += right[q] * phi[j];
+                for r in 0..9 {
+                    let m = normal[(q, r)];
+                    if m == 0.0 {
+                        continue;
+                    }
+                    for k in 0..MAX_TERMS {
+                        self.normal[(q * MAX_TERMS + j, r * MAX_TERMS + k)] += m * phi[j] * phi[k];
+                    }
+                }
+            }
+        }
+        let key = (inclination.to_degrees() * 2.0).round() as i64;
+        self.count(key, 1);
     }
-    svd.solve(&b, 0.0).ok().map(|x| x.iter().copied().collect())
+
+    fn count(&mut self, key: i64, n: i64) {
+        match self.inclinations.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, count)) => *count += n,
+            None => self.inclinations.push((key, n)),
+        }
+        self.inclinations.retain(|(_, count)| *count > 0);
+    }
+
+    /// These sums less `other`'s (a subset of the same stations).
+    pub fn without(&self, other: &Self) -> Self {
+        let mut out = Self {
+            normal: &self.normal - &other.normal,
+            right: &self.right - &other.right,
+            inclinations: self.inclinations.clone(),
+        };
+        for &(key, n) in &other.inclinations {
+            out.count(key, -n);
+        }
+        out
+    }
+
+    pub fn add(&mut self, other: &Self) {
+        self.normal += &other.normal;
+        self.right += &other.right;
+        for &(key, n) in &other.inclinations {
+            self.count(key, n);
+        }
+    }
+
+    /// The nine series of `harmonics`, `[a0, a1, b1, ...]` each; `None`
+    /// where fewer than `2h + 2` distinct inclinations (half a degree
+    /// apart) hold stations or the system is singular.
+    pub fn solve(&self, harmonics: usize) -> Option<Vec<Vec<f64>>> {
+        let terms = 1 + 2 * harmonics;
+        if harmonics > MAX_HARMONICS || self.inclinations.len() < terms + 1 {
+            return None;
+        }
+        let index = |n: usize| (n / terms) * MAX_TERMS + n % terms;
+        let size = 9 * terms;
+        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index(r), index(c))]);
+        let right = DVector::from_fn(size, |r, _| self.right[index(r)]);
+        let cholesky = normal.cholesky()?;
+        let diagonal = cholesky.l_dirty().diagonal();
+        let (low, high) = (diagonal.min(), diagonal.max());
+        if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
+            return None;
+        }
+        let x = cholesky.solve(&right);
+        if !x.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(
+            (0..9)
+                .map(|q| x.rows(q * terms, terms).iter().copied().collect())
+                .collect(),
+        )
+    }
 }
 
 pub fn evaluate(coefficients: &[f64], inclination: f64) -> f64 {
@@ -87,23 +181,39 @@ mod tests {
     use super::*;
 
     #[test]
-    fn basis_recursion_matches_trig_and_fit_interpolates() {
+    fn basis_recursion_matches_trig_and_station_series_recover_a_series() {
         let b = basis(0.7, 3);
         for k in 1..=3 {
             assert!((b[2 * k - 1] - (k as f64 * 0.7).cos()).abs() < 1e-14);
             assert!((b[2 * k] - (k as f64 * 0.7).sin()).abs() < 1e-14);
         }
-        let truth = |i: f64| 1e-4 + 3e-5 * i.cos() - 2e-5 * i.sin() + 1e-5 * (2.0 * i).sin();
-        let incl: Vec<f64> = [1.8, 3.006, 4.806, 10.008, 30.006, 59.994, 90.0]
-            .iter()
-            .map(|d: &f64| d.to_radians())
-            .collect();
-        let vals: Vec<f64> = incl.iter().map(|&i| truth(i)).collect();
-        let w = vec![1.0; incl.len()];
-        let c = fit(&incl, &vals, &w, 2).unwrap();
+        // Each "station" observes the nine numbers directly (identity
+        // normal matrix), the numbers being a two-harmonic series in I.
+        let truth = |q: usize, i: f64| {
+            1e-4 * q as f64 + 3e-5 * i.cos() - 2e-5 * i.sin() + 1e-5 * (2.0 * i).sin()
+        };
+        let mut sums = StationSeries::default();
+        let mut one = StationSeries::default();
+        for d in [1.8, 3.006, 4.806, 10.008, 30.006, 59.994, 90.0] {
+            let i = f64::to_radians(d);
+            let values = nalgebra::SVector::<f64, 9>::from_fn(|q, _| truth(q, i));
+            let identity = nalgebra::SMatrix::<f64, 9, 9>::identity();
+            sums.add_station(i, &identity, &values);
+            if d == 90.0 {
+                one.add_station(i, &identity, &values);
+            }
+        }
+        let c = sums.solve(2).unwrap();
         for d in [2.4, 7.0, 45.0, 75.0] {
             let i = f64::to_radians(d);
-            assert!((evaluate(&c, i) - truth(i)).abs() < 1e-15);
+            for (q, c) in c.iter().enumerate() {
+                assert!((evaluate(c, i) - truth(q, i)).abs() < 1e-12);
+            }
         }
+        // Six inclinations left determine two harmonics (five terms), not three.
+        let without = sums.without(&one);
+        assert!(without.solve(2).is_some());
+        assert!(without.solve(3).is_none());
+        assert!(StationSeries::default().solve(0).is_none());
     }
 }

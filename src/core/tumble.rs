@@ -185,27 +185,46 @@ pub fn weighted_correction(
     references: &[Vector3<f64>],
     whiten: &[Matrix3<f64>],
 ) -> Option<Correction> {
-    let mut normal = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    let mut normal = StationNormal::zeros();
     let mut right = nalgebra::SVector::<f64, 9>::zeros();
     for ((g, r), w) in corrected.iter().zip(references).zip(whiten) {
-        // Φ: the residual's derivative in (L row-major, m).
-        let mut phi = nalgebra::SMatrix::<f64, 3, 9>::zeros();
-        for row in 0..3 {
-            phi[(row, 2 * row)] = g.x;
-            phi[(row, 2 * row + 1)] = g.y;
-            phi[(row, 6 + row)] = 1.0;
-        }
-        let a = w * phi;
-        let b = w * (r - g);
-        let (e_i, e_t) = Attitude::from_gravity(r).tangents();
-        let tangential = (e_i * e_i.transpose() + e_t * e_t.transpose()) / GEOMETRY_SIGMA.powi(2);
-        normal += a.transpose() * a + phi.transpose() * tangential * phi;
-        right += a.transpose() * b;
+        let (n, v) = station_normal(g, r, w);
+        normal += n;
+        right += v;
     }
     let x = normal.cholesky()?.solve(&right);
     x.iter()
         .all(|v| v.is_finite())
         .then(|| Correction::from_array(&std::array::from_fn(|k| x[k])))
+}
+
+/// One station's share of the normal equations of the nine numbers.
+pub type StationNormal = nalgebra::SMatrix<f64, 9, 9>;
+
+/// One station's share of [`weighted_correction`]'s normal equations (the
+/// matrix and the right-hand side): its whitened residual `W (Ĝ + L Ĝxy +
+/// m - G_ref)` and the geometry pseudo-observation of its tangential part.
+pub fn station_normal(
+    corrected: &Vector3<f64>,
+    reference: &Vector3<f64>,
+    whiten: &Matrix3<f64>,
+) -> (StationNormal, nalgebra::SVector<f64, 9>) {
+    let g = corrected;
+    // Φ: the residual's derivative in (L row-major, m).
+    let mut phi = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+    for row in 0..3 {
+        phi[(row, 2 * row)] = g.x;
+        phi[(row, 2 * row + 1)] = g.y;
+        phi[(row, 6 + row)] = 1.0;
+    }
+    let a = whiten * phi;
+    let b = whiten * (reference - g);
+    let (e_i, e_t) = Attitude::from_gravity(reference).tangents();
+    let tangential = (e_i * e_i.transpose() + e_t * e_t.transpose()) / GEOMETRY_SIGMA.powi(2);
+    (
+        a.transpose() * a + phi.transpose() * tangential * phi,
+        a.transpose() * b,
+    )
 }
 
 /// Fits one tumble: `corrected` are EF+PF station means, `toolfaces` their

@@ -109,7 +109,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "harmonics",
-        "Sine/cosine harmonics of I in each series (0..3), the count whose interpolant\nbest predicts a band left out (see cross_validation).",
+        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations it was not fitted to (see cross_validation).",
     ),
     (
         "coefficients",
@@ -117,15 +117,15 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "cross_validation",
-        "[harmonics, held-out score] for each count tried: each interior band left out in\nturn, the other bands' interpolant scored on its stations (residual² over the\nstated variance; about 1 where it predicts the band to the stated errors).",
+        "[harmonics, held-out score] for each count tried: the series fitted to every station\nwith a reference (tumbles and rotations) without one 30° tool-face block, in turn,\nscored on the block (residual² over the stated variance; about 1 where it predicts\nthe stations to the stated errors).",
     ),
     (
         "band_inclinations_deg",
-        "Inclinations (degrees, ascending) of the bands whose own fit the series is corrected to.",
+        "Inclinations (degrees, ascending) of the bands the series is corrected at.",
     ),
     (
         "band_residuals",
-        "Per band: its own fit minus the series (same nine numbers),\ninterpolated linearly in 1 - cos I between bands so each band gets exactly its fit.",
+        "Per band: its own fit minus the series (same nine numbers), times the weight its\nheld-out blocks give its own fit against the series (bands[].validation.reason),\ninterpolated linearly in 1 - cos I between bands.",
     ),
     (
         "bands",
