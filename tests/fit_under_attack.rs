@@ -6,7 +6,7 @@ use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::core::stations::StandAccuracy;
 use tiltcal::eval::bounds::FULL;
-use tiltcal::eval::evaluate::{Method, evaluate};
+use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
 use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
@@ -14,6 +14,24 @@ use tiltcal::sim::{ErrorModel, Turntable};
 fn plan(name: &str) -> Plan {
     let path = format!("{}/params/{name}", env!("CARGO_MANIFEST_DIR"));
     Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// Each test inclination with the full pipeline's RMS over EF+PF's, dI and dT.
+fn full_over_efpf(ev: &Evaluation) -> Vec<(f64, f64, f64)> {
+    ev.inclinations_deg()
+        .into_iter()
+        .map(|i| {
+            let (full, efpf) = (
+                ev.get(i, FULL).unwrap(),
+                ev.get(i, Method::Stage(Stage::EfPf)).unwrap(),
+            );
+            (
+                i,
+                full.inclination.rms() / efpf.inclination.rms(),
+                full.toolface.rms() / efpf.toolface.rms(),
+            )
+        })
+        .collect()
 }
 
 /// Declaring the stand 1° (or 0.2°) off in one angle used to make the fit
@@ -37,14 +55,23 @@ fn references_declared_weak_cannot_make_the_fit_much_worse_than_efpf() {
             ..FitOptions::default()
         };
         let cal = fit(&rows, &options).unwrap_or_else(|e| panic!("{declared:?}: {e}"));
-        let ev = evaluate(&cal, None, &test);
-        for i in ev.inclinations_deg() {
-            let (full, efpf) = (
-                ev.get(i, FULL).unwrap(),
-                ev.get(i, Method::Stage(Stage::EfPf)).unwrap(),
+        // Held-out blocks cannot weigh the series against a band's own fit
+        // along references declared that weak, and the fit says so.
+        if declared[0] >= 0.2 {
+            assert!(
+                cal.record.bands.iter().all(|b| b
+                    .notes
+                    .iter()
+                    .any(|n| n.contains("keeps its own fit over the series"))),
+                "{declared:?}: {:?}",
+                cal.record
+                    .bands
+                    .iter()
+                    .map(|b| &b.notes)
+                    .collect::<Vec<_>>()
             );
-            let di = full.inclination.rms() / efpf.inclination.rms();
-            let dt = full.toolface.rms() / efpf.toolface.rms();
+        }
+        for (i, di, dt) in full_over_efpf(&evaluate(&cal, None, &test)) {
             assert!(
                 di <= 2.5 && dt <= 2.5,
                 "declared {declared:?}, I {i}: full over EF+PF dI {di:.2} dT {dt:.2}"
@@ -84,5 +111,39 @@ fn a_horizontal_tumble_on_the_balance_points_fits() {
                 .iter()
                 .all(|q| q.three_point.matrix.is_none())
         );
+    }
+}
+
+/// Rotations about x and y only at 0°, 90° and 180°: held-out tool-face
+/// blocks alone chose two harmonics, which fit every station and swung
+/// between them, and past the last tumble the full pipeline came to 82
+/// times the floor where EF+PF gives 14 (150°, seed 1). The count now also
+/// has to predict a band left out, and the full pipeline stays no worse
+/// than EF+PF out to 175°.
+#[test]
+fn sparse_rotations_do_not_let_the_series_swing_past_the_last_tumble() {
+    let text = std::fs::read_to_string(format!(
+        "{}/params/paper_plan.yaml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let fit_part = &text[..text.find("\ntest:").unwrap()];
+    let fit_part = fit_part.replace(
+        "inclinations_deg: {from: 0, to: 180, step: 10}",
+        "inclinations_deg: [0, 90, 180]",
+    );
+    let sparse = format!(
+        "{fit_part}\ntest:\n  - name: past the last tumble\n    inclinations_deg: [120, 150, 175]\n    toolfaces_deg: {{from: 2.5, to: 357.5, step: 10}}\n"
+    );
+    let plan = Plan::from_yaml("sparse_rotations.yaml", &sparse).unwrap();
+    for seed in [1, 3] {
+        let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, seed);
+        let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+        for (i, di, dt) in full_over_efpf(&evaluate(&cal, None, &test_rows(&run.test))) {
+            assert!(
+                di <= 1.0 && dt <= 1.0,
+                "seed {seed}, I {i}: full over EF+PF dI {di:.2} dT {dt:.2}"
+            );
+        }
     }
 }

@@ -481,6 +481,8 @@ struct SeriesSums {
     total: series::StationSeries,
     /// Per group (each band, then the other stations), per tool-face block.
     blocks: Vec<Vec<series::StationSeries>>,
+    /// Each band's inclination (radians).
+    inclinations: Vec<f64>,
 }
 
 impl SeriesSums {
@@ -519,13 +521,31 @@ impl SeriesSums {
                 total.add(block);
             }
         }
-        Self { total, blocks }
+        let inclinations = bands.iter().map(|b| b.tumble.inclination).collect();
+        Self {
+            total,
+            blocks,
+            inclinations,
+        }
     }
 
     fn without_band(&self, band: usize) -> series::StationSeries {
         let mut out = self.blocks[band][0].clone();
         for block in &self.blocks[band][1..] {
             out.add(block);
+        }
+        self.total.without(&out)
+    }
+
+    /// Without tool-face block `block` of `band` and of every band within
+    /// `NEAR_BAND_DEG` of it (two tumbles half a degree apart see the
+    /// sensor alike).
+    fn without_band_block(&self, band: usize, block: usize) -> series::StationSeries {
+        let mut out = series::StationSeries::default();
+        for (other, &inclination) in self.inclinations.iter().enumerate() {
+            if (inclination - self.inclinations[band]).abs() < NEAR_BAND_DEG.to_radians() {
+                out.add(&self.blocks[other][block]);
+            }
         }
         self.total.without(&out)
     }
@@ -604,14 +624,14 @@ fn interpolant(
 /// scored against their references with their stated variance (as the
 /// bands' own validation scores). End bands are not left out: the series
 /// is for interpolating, and an end would score extrapolation. Each left-out
-/// band's inclination (degrees) and mean score.
+/// band's inclination (degrees), mean score and stations.
 fn leave_one_band_out(
     g: &GlobalStage,
     bands: &[BandFit],
     inputs: &[SeriesInput],
     series_sums: &SeriesSums,
     harmonics: usize,
-) -> Vec<(f64, f64)> {
+) -> Vec<(f64, f64, usize)> {
     let mut order: Vec<usize> = (0..inputs.len()).collect();
     order.sort_by(|&a, &b| inputs[a].inclination.total_cmp(&inputs[b].inclination));
     let interior = &order[1..order.len().saturating_sub(1).max(1)];
@@ -636,6 +656,7 @@ fn leave_one_band_out(
             scores.push((
                 inputs[out].inclination.to_degrees(),
                 sums.score / sums.stations as f64,
+                sums.stations,
             ));
         }
     }
@@ -648,9 +669,9 @@ fn leave_one_band_out(
 /// weighted by its whole covariance as in the band fits), with what the
 /// series leaves at each band's used correction, weighted by how much of
 /// its own fit the band's held-out blocks keep (`own_weight`). The harmonic
-/// count is the one whose series best predicts held-out tool-face blocks of
-/// every station; the band interpolation is then scored by leaving each
-/// interior band out (in the notes).
+/// count is the one whose series best predicts, on the mean, held-out
+/// tool-face blocks of every station and interior bands left out; the
+/// chosen count's score per band left out goes into the notes.
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],
@@ -671,16 +692,36 @@ pub fn series_stage(
         return None;
     }
     let sums = SeriesSums::new(g, bands);
-    let scores = block_cross_validation(g, &sums);
-    let harmonics = scores
+    // Two held-out scores for each count: blocks of every station (what
+    // the series predicts where stations are) and each interior band left
+    // out (what it predicts between them, which blocks never test). The
+    // count is the one with the best mean of the two.
+    let scores: Vec<(usize, f64)> = block_cross_validation(g, &sums)
+        .into_iter()
+        .filter_map(|(h, blocks)| {
+            let bands_out = leave_one_band_out(g, bands, &inputs, &sums, h);
+            if bands_out.is_empty() {
+                return Some((h, blocks));
+            }
+            let n: usize = bands_out.iter().map(|b| b.2).sum();
+            let mean = bands_out.iter().map(|b| b.1 * b.2 as f64).sum::<f64>() / n as f64;
+            mean.is_finite().then_some((h, (blocks + mean) / 2.0))
+        })
+        .collect();
+    let Some(harmonics) = scores
         .iter()
         .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(0, |s| s.0);
+        .map(|s| s.0)
+    else {
+        notes
+            .push("tumble series left out: no harmonic count is determined by the stations".into());
+        return None;
+    };
     let interpolation = leave_one_band_out(g, bands, &inputs, &sums, harmonics);
     if !interpolation.is_empty() {
         let each: Vec<String> = interpolation
             .iter()
-            .map(|(deg, score)| format!("{deg:.3}° {score:.3}"))
+            .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
             .collect();
         notes.push(format!(
             "band interpolation, each band left out and predicted from the others: {}",
@@ -696,8 +737,12 @@ pub fn series_stage(
     record.cross_validation = scores;
     for (residual, input) in record.band_residuals.iter_mut().zip(&inputs) {
         let band = &mut bands[input.band];
-        let Some(blend) = own_weight(g, band, &sums, input.band, harmonics) else {
-            continue;
+        let blend = match own_weight(g, band, &sums, input.band, harmonics) {
+            Ok(blend) => blend,
+            Err(why) => {
+                band.notes.extend(why);
+                continue;
+            }
         };
         for v in residual.iter_mut() {
             *v *= blend.alpha;
@@ -714,15 +759,16 @@ pub fn series_stage(
 /// and the band's correction fitted without them, blended `s + α (own -
 /// s)`; α minimises the blend's held-out score over all blocks, in [0, 1].
 /// With α, each block's blend (the series taken at the band's inclination)
-/// and the blend's held-out sums; `None` where the band keeps its own fit.
+/// and the blend's held-out sums; where the band keeps its own fit, why
+/// (`None` where there is nothing to say: no blocks, or nothing to blend).
 fn own_weight(
     g: &GlobalStage,
     band: &BandFit,
     sums: &SeriesSums,
     index: usize,
     harmonics: usize,
-) -> Option<Blend> {
-    let tv = band.validation.as_ref()?;
+) -> Result<Blend, Option<String>> {
+    let tv = band.validation.as_ref().ok_or(None)?;
     // Where the references are declared weaker than EF+PF's direction, the
     // held-out score cannot see the series' error along that direction;
     // the band's own fit leans on the geometry there, and stays.
@@ -731,17 +777,29 @@ fn own_weight(
         let (vi, vt) = g.tangential_variances[i];
         vi < geometry && vt < geometry
     });
-    if tv.folds.is_empty() || !validates {
-        return None;
+    if tv.folds.is_empty() {
+        return Err(None);
+    }
+    if !validates {
+        return Err(Some(
+            "the band keeps its own fit over the series: its references are declared weaker \
+             than EF+PF's direction (1σ 1e-3), so its held-out blocks cannot weigh the two"
+                .into(),
+        ));
     }
     // Per block: the series' and the band's corrections without it.
     let mut pairs = Vec::new();
     for &(k, own) in &tv.folds {
         let own = if tv.kept { own } else { Correction::NONE };
         let coefficients = sums
-            .total
-            .without(&sums.blocks[index][k])
-            .solve(harmonics)?;
+            .without_band_block(index, k)
+            .solve(harmonics)
+            .ok_or_else(|| {
+                Some(format!(
+                    "the band keeps its own fit over the series: the series without \
+                     tool-face block {k} is singular"
+                ))
+            })?;
         let at_band: [f64; 9] =
             std::array::from_fn(|q| series::evaluate(&coefficients[q], band.tumble.inclination));
         pairs.push((k, Correction::from_array(&at_band), own));
@@ -753,7 +811,7 @@ fn own_weight(
             .copied()
             .filter(move |&i| fold_of(g.stations[i].reference.toolface) == k)
     };
-    let (mut num, mut den) = (0.0, 0.0);
+    let (mut num, mut den, mut series_sq, mut terms) = (0.0, 0.0, 0.0, 0usize);
     for &(k, from_series, own) in &pairs {
         for i in test(k) {
             let first = g.corrected[i];
@@ -764,12 +822,23 @@ fn own_weight(
             let (vi, vt) = g.tangential_variances[i];
             num -= e_i.dot(&r0) * e_i.dot(&d) / vi + e_t.dot(&r0) * e_t.dot(&d) / vt;
             den += e_i.dot(&d).powi(2) / vi + e_t.dot(&d).powi(2) / vt;
+            series_sq += e_i.dot(&r0).powi(2) / vi + e_t.dot(&r0).powi(2) / vt;
+            terms += 2;
         }
     }
-    if den <= 0.0 {
-        return None;
+    if den <= 0.0 || terms < 2 {
+        return Err(None);
     }
-    let alpha = (num / den).clamp(0.0, 1.0);
+    // α is itself estimated from the held-out stations: z² is how far it
+    // stands out of its own standard error, with the residual's scatter
+    // measured rather than assumed. It is shrunk by the positive part of
+    // 1 - 1/z², so that a weight the blocks cannot tell from 0 adds the
+    // band's stand errors back no more than its evidence says.
+    let fitted = num / den;
+    let scatter = ((series_sq - num * num / den) / (terms - 1) as f64).max(f64::MIN_POSITIVE);
+    let z2 = fitted * fitted * den / scatter;
+    let shrink = (1.0 - 1.0 / z2).max(0.0);
+    let alpha = (fitted * shrink).clamp(0.0, 1.0);
     let mut blend = Blend {
         alpha,
         folds: Vec::new(),
@@ -783,7 +852,7 @@ fn own_weight(
         }
         blend.folds.push(c);
     }
-    Some(blend)
+    Ok(blend)
 }
 
 /// A band's correction as the series and its own fit blended.
@@ -844,6 +913,22 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
     sum
 }
 
+/// What the reason says of a band's blend with the series, if any.
+fn blend_text(tv: &TumbleValidation) -> String {
+    let own_score = tv.tumble.score / tv.tumble.stations.max(1) as f64;
+    match &tv.blend {
+        Some(b) if tv.kept => format!(
+            " (the series across inclination with {:.2} of the band's own fit; the own fit alone {own_score:.3})",
+            b.alpha
+        ),
+        Some(b) => format!(
+            " (the series across inclination with {:.2} of EF+PF; the band's own fit {own_score:.3} does not beat EF+PF)",
+            b.alpha
+        ),
+        None => String::new(),
+    }
+}
+
 /// The band's validation record and whether its balance cells are used.
 fn validate_band(
     g: &GlobalStage,
@@ -880,20 +965,18 @@ fn validate_band(
         tumble.record(candidate::TUMBLE),
         balance.record(candidate::BALANCE),
     ];
+    // The cells must beat the band's own fit they are fitted beside. They
+    // are not required to beat the blend's score as well: that score comes
+    // from the blend's weight tuned on the same blocks, the cells' from a
+    // fit without the block beside them, and requiring it lost the cells
+    // where they helped (README, tried and not kept).
     let keep = cells_fitted && balance.score < before.score;
     let (chosen, kept) = match (keep, tumble_used) {
         (true, _) => (Stage::Balance, balance),
         (false, true) => (Stage::Tumble, tumble),
         (false, false) => (Stage::EfPf, tv.efpf),
     };
-    let blended = match &tv.blend {
-        Some(b) => format!(
-            " (the series across inclination with {:.2} of the band's own fit, {:.3} alone)",
-            b.alpha,
-            tv.tumble.score / tv.tumble.stations.max(1) as f64
-        ),
-        None => String::new(),
-    };
+    let blended = blend_text(tv);
     let reason = format!(
         "held out by {} tool-face blocks of {}°: the tumble{blended} {} EF+PF ({:.3} against {:.3}); \
          the balance cells {}",
@@ -909,9 +992,17 @@ fn validate_band(
         if !cells_fitted {
             "were not fitted (see the quadrants)".to_string()
         } else if keep {
-            format!("beat the stage before ({:.3})", scores[2].score)
+            format!(
+                "beat the stage they are fitted on, the band's own ({:.3} against {:.3})",
+                scores[2].score,
+                before.score / before.stations.max(1) as f64
+            )
         } else {
-            format!("do not beat the stage before ({:.3})", scores[2].score)
+            format!(
+                "do not beat the stage they are fitted on, the band's own ({:.3} against {:.3})",
+                scores[2].score,
+                before.score / before.stations.max(1) as f64
+            )
         },
     );
     let record = ValidationRecord {
@@ -1076,7 +1167,15 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
         .map(|c| c.as_ref().ok().copied())
         .collect::<Option<Vec<_>>>()
         .map(|v| v.try_into().expect("four cells"));
-    let res = residuals.as_deref();
+    // The stage RMS as the corrector applies the stages: the tumble as the
+    // series and the band's blend give it, the cells on top.
+    let live: Option<Vec<Residual>> = series.map(|s| {
+        t.stations
+            .iter()
+            .map(|&i| residual_of(g, i, tumble_at(s, &g.corrected[i]).apply(&g.corrected[i])))
+            .collect()
+    });
+    let res = live.as_deref();
     let stage_rms = StageRms {
         efpf_g,
         tumble_g: res.map(|r| rms(r.iter().map(|r| r.residual.norm()))),

@@ -109,7 +109,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "harmonics",
-        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations it was not fitted to (see cross_validation).",
+        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations and bands it was not fitted to (see cross_validation).",
     ),
     (
         "coefficients",
@@ -117,7 +117,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "cross_validation",
-        "[harmonics, held-out score] for each count tried: the series fitted to every station\nwith a reference (tumbles and rotations) without one 30° tool-face block, in turn,\nscored on the block (residual² over the stated variance; about 1 where it predicts\nthe stations to the stated errors).",
+        "[harmonics, held-out score] for each count tried: the mean of two scores (residual²\nover the stated variance; about 1 where it predicts to the stated errors): the series\nfitted to every station with a reference without one 30° tool-face block, in turn,\nscored on the block; and without each interior band, scored on that band.",
     ),
     (
         "band_inclinations_deg",
