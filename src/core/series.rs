@@ -7,7 +7,7 @@
 //! each station with a reference, at its own inclination, adds its share of
 //! the normal equations, so the plan's rotations (every 10° of inclination)
 //! shape the series between the tumbles. The harmonic count is chosen in
-//! `fit.rs` by held-out tool-face blocks.
+//! `fit.rs` by held-out tool-face blocks and bands left out.
 
 use nalgebra::{DMatrix, DVector};
 
