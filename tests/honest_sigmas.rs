@@ -22,23 +22,21 @@ fn add_seed(model: &ErrorModel, seed: u64, out: &mut Sums) {
     for row in test_rows(&run.test) {
         let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
         let (sums, n) = out.entry(key).or_default();
+        let got = cal.correct(&row.accel_g, Stage::Balance);
+        let error = [
+            got.attitude.inclination - row.truth.inclination,
+            angle_difference(got.attitude.toolface, row.truth.toolface),
+        ];
+        let with = cal.sigmas(&got, cal.noise_g());
+        let without = got.sigmas(cal.noise_g());
+        for (k, (s_with, s_without)) in [(with.0, without.0), (with.1, without.1)]
+            .into_iter()
+            .enumerate()
         {
-            let got = cal.correct(&row.accel_g, Stage::Balance);
-            let error = [
-                got.attitude.inclination - row.truth.inclination,
-                angle_difference(got.attitude.toolface, row.truth.toolface),
-            ];
-            let with = cal.sigmas(&got, cal.noise_g());
-            let without = got.sigmas(cal.noise_g());
-            for (k, (s_with, s_without)) in [(with.0, without.0), (with.1, without.1)]
-                .into_iter()
-                .enumerate()
-            {
-                sums[0][k] += (error[k] / s_with).powi(2);
-                sums[1][k] += (error[k] / s_without).powi(2);
-            }
-            *n += 1.0;
+            sums[0][k] += (error[k] / s_with).powi(2);
+            sums[1][k] += (error[k] / s_without).powi(2);
         }
+        *n += 1.0;
     }
 }
 
