@@ -744,8 +744,15 @@ pub fn series_stage(
                 continue;
             }
         };
-        for v in residual.iter_mut() {
-            *v *= blend.alpha;
+        if blend.efpf {
+            // What the series leaves of EF+PF (a zero correction) there.
+            for (v, own) in residual.iter_mut().zip(input.values) {
+                *v -= own;
+            }
+        } else {
+            for v in residual.iter_mut() {
+                *v *= blend.alpha;
+            }
         }
         if let Some(v) = band.validation.as_mut() {
             v.blend = Some(blend);
@@ -839,20 +846,46 @@ fn own_weight(
     let z2 = fitted * fitted * den / scatter;
     let shrink = (1.0 - 1.0 / z2).max(0.0);
     let alpha = (fitted * shrink).clamp(0.0, 1.0);
+    Ok(blend_of(g, band, tv, pairs, alpha))
+}
+
+/// The blend of `weight` on each block of `pairs` (block, series, own
+/// fit), with its held-out sums; EF+PF where it does not beat EF+PF.
+fn blend_of(
+    g: &GlobalStage,
+    band: &BandFit,
+    tv: &TumbleValidation,
+    pairs: Vec<(usize, Correction, Correction)>,
+    alpha: f64,
+) -> Blend {
     let mut blend = Blend {
         alpha,
+        efpf: false,
         folds: Vec::new(),
         sums: HeldOutSums::default(),
     };
     for (k, from_series, own) in pairs {
         let (s, o) = (from_series.to_array(), own.to_array());
         let c = Correction::from_array(&std::array::from_fn(|q| s[q] + alpha * (o[q] - s[q])));
-        for i in test(k) {
-            blend.sums += g.held_out(i, &c.apply(&g.corrected[i]));
+        for &i in &band.tumble.stations {
+            if fold_of(g.stations[i].reference.toolface) == k {
+                blend.sums += g.held_out(i, &c.apply(&g.corrected[i]));
+            }
         }
         blend.folds.push(c);
     }
-    Ok(blend)
+    // A blend no better than EF+PF on the band's blocks (the shrink can
+    // leave one so) is not applied: the band passes through EF+PF, as the
+    // stage it then records.
+    if blend.sums.score >= tv.efpf.score {
+        blend = Blend {
+            alpha: 1.0,
+            efpf: true,
+            folds: vec![Correction::NONE; blend.folds.len()],
+            sums: tv.efpf,
+        };
+    }
+    blend
 }
 
 /// A band's correction as the series and its own fit blended.
@@ -860,6 +893,8 @@ fn own_weight(
 pub struct Blend {
     /// The weight of the band's own fit, 0 (the series) to 1 (its own).
     pub alpha: f64,
+    /// The band passes through EF+PF instead (no blend beat it).
+    pub efpf: bool,
     /// Per tool-face block of the band's validation, the blend without it.
     pub folds: Vec<Correction>,
     /// The blend's held-out sums.
@@ -917,6 +952,9 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
 fn blend_text(tv: &TumbleValidation) -> String {
     let own_score = tv.tumble.score / tv.tumble.stations.max(1) as f64;
     match &tv.blend {
+        Some(b) if b.efpf => format!(
+            " (neither the band's own fit ({own_score:.3}) nor its blend with the series beats EF+PF: the band passes through EF+PF)"
+        ),
         Some(b) if tv.kept => format!(
             " (the series across inclination with {:.2} of the band's own fit; the own fit alone {own_score:.3})",
             b.alpha
@@ -970,7 +1008,8 @@ fn validate_band(
     // from the blend's weight tuned on the same blocks, the cells' from a
     // fit without the block beside them, and requiring it lost the cells
     // where they helped (README, tried and not kept).
-    let keep = cells_fitted && balance.score < before.score;
+    let through_efpf = tv.blend.as_ref().is_some_and(|b| b.efpf);
+    let keep = cells_fitted && !through_efpf && balance.score < before.score;
     let (chosen, kept) = match (keep, tumble_used) {
         (true, _) => (Stage::Balance, balance),
         (false, true) => (Stage::Tumble, tumble),
@@ -1300,8 +1339,67 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::attitude::Attitude;
     use crate::core::lm::SolverReport;
     use crate::core::tumble::AxisFit;
+
+    /// Rows of a paper-like plan (rotations about x, y and z, a tumble at
+    /// 30°) from a sensor with a small z bias, two samples a station.
+    fn plan_rows() -> Vec<FitRow> {
+        let mut stations = Vec::new();
+        for i in (0..=180).step_by(10) {
+            for t in [0, 90, 180, 270] {
+                stations.push((i as f64, t as f64));
+            }
+        }
+        for t in (0..360).step_by(10) {
+            stations.push((90.0, t as f64));
+        }
+        for t in (0..360).step_by(5) {
+            stations.push((30.0, t as f64));
+        }
+        let mut rows = Vec::new();
+        for (i, t) in stations {
+            let reference = Attitude {
+                inclination: f64::to_radians(i),
+                toolface: f64::to_radians(t),
+            };
+            for sign in [-1.0, 1.0] {
+                let accel_g = reference.gravity() + Vector3::new(sign * 1e-5, 0.0, 2e-4);
+                rows.push(FitRow { accel_g, reference });
+            }
+        }
+        rows
+    }
+
+    /// A blend that does not beat EF+PF on the band's blocks is not
+    /// applied: the band passes through EF+PF, with EF+PF's held-out sums.
+    #[test]
+    fn a_blend_no_better_than_efpf_passes_through_efpf() {
+        let g = global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
+        let bands = tumble_stage(&g);
+        let band = bands
+            .iter()
+            .find(|b| (b.tumble.inclination.to_degrees() - 30.0).abs() < 0.1)
+            .unwrap();
+        let tv = band.validation.as_ref().unwrap();
+        assert!(tv.folds.len() >= 2, "{tv:?}");
+        let mut far = [0.0; 9];
+        far[6] = 1e-3;
+        let pairs = |series: Correction| {
+            tv.folds
+                .iter()
+                .map(|&(k, _)| (k, series, Correction::NONE))
+                .collect::<Vec<_>>()
+        };
+        let blend = blend_of(&g, band, tv, pairs(Correction::from_array(&far)), 0.0);
+        assert!(blend.efpf, "{blend:?}");
+        assert_eq!(blend.sums, tv.efpf);
+        assert!(blend.folds.iter().all(|c| *c == Correction::NONE));
+        // The same series at half weight toward EF+PF is still worse than EF+PF.
+        let half = blend_of(&g, band, tv, pairs(Correction::from_array(&far)), 0.5);
+        assert!(half.efpf);
+    }
 
     #[test]
     fn a_band_whose_solver_did_not_converge_is_refused_with_the_reason() {
