@@ -4,6 +4,7 @@
 //! across inclination ([`series_stage`]), the balance cells per band
 //! ([`balance_stage`]), and the record that holds them all.
 
+use crate::core::attitude::Attitude;
 use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_of};
 use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries};
 use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
@@ -227,29 +228,6 @@ pub struct TumbleValidation {
     pub blend: Option<Blend>,
 }
 
-impl TumbleValidation {
-    /// The tumble stage as the live path uses it at this band, per block
-    /// (the blend where there is one, else the band's own fit or none),
-    /// and its held-out sums.
-    fn used_folds(&self) -> (Vec<(usize, Correction)>, HeldOutSums) {
-        match &self.blend {
-            Some(b) => (
-                self.folds
-                    .iter()
-                    .map(|f| f.0)
-                    .zip(b.folds.iter().copied())
-                    .collect(),
-                b.sums,
-            ),
-            None if self.kept => (self.folds.clone(), self.tumble),
-            None => (
-                self.folds.iter().map(|f| (f.0, Correction::NONE)).collect(),
-                self.efpf,
-            ),
-        }
-    }
-}
-
 /// One candidate's held-out sums: score, excess g² along inclination and
 /// tool face (with the variance the stated errors give it), and the
 /// stations they are summed over.
@@ -464,11 +442,6 @@ struct SeriesInput {
     band: usize,
 }
 
-/// The inclination the live path evaluates the series at for `g`.
-fn live_inclination(g: &Vector3<f64>) -> f64 {
-    g.x.hypot(g.y).atan2(-g.z)
-}
-
 /// How near a band's inclination (degrees) another station counts as the
 /// band's for holding out.
 const NEAR_BAND_DEG: f64 = 0.5;
@@ -511,7 +484,7 @@ impl SeriesSums {
             let first = &g.corrected[i];
             let (normal, right) = tumble::station_normal(first, &g.references[i], &g.whiten[i]);
             blocks[k][fold_of(g.stations[i].reference.toolface)].add_station(
-                live_inclination(first),
+                Attitude::from_gravity(first).inclination,
                 &normal,
                 &right,
             );
@@ -560,12 +533,17 @@ impl SeriesSums {
     }
 }
 
+/// The nine series at `inclination`, the basis taken once for all nine.
+fn series_at(coefficients: &[Vec<f64>], inclination: f64) -> Correction {
+    let basis = series::basis(inclination, (coefficients[0].len() - 1) / 2);
+    Correction::from_array(&std::array::from_fn(|q| {
+        coefficients[q].iter().zip(&basis).map(|(c, b)| c * b).sum()
+    }))
+}
+
 /// The nine series' correction at `first` (an EF+PF output).
 fn series_correction(coefficients: &[Vec<f64>], first: &Vector3<f64>) -> Correction {
-    let i = live_inclination(first);
-    Correction::from_array(&std::array::from_fn(|q| {
-        series::evaluate(&coefficients[q], i)
-    }))
+    series_at(coefficients, Attitude::from_gravity(first).inclination)
 }
 
 /// Each harmonic count scored by holding out each tool-face block of every
@@ -606,7 +584,8 @@ fn interpolant(
     let band_residuals = inputs
         .iter()
         .map(|f| {
-            std::array::from_fn(|q| f.values[q] - series::evaluate(&coefficients[q], f.inclination))
+            let series = series_at(&coefficients, f.inclination).to_array();
+            std::array::from_fn(|q| f.values[q] - series[q])
         })
         .collect();
     TumbleRecord {
@@ -807,9 +786,7 @@ fn own_weight(
                      tool-face block {k} is singular"
                 ))
             })?;
-        let at_band: [f64; 9] =
-            std::array::from_fn(|q| series::evaluate(&coefficients[q], band.tumble.inclination));
-        pairs.push((k, Correction::from_array(&at_band), own));
+        pairs.push((k, series_at(&coefficients, band.tumble.inclination), own));
     }
     let test = |k: usize| {
         band.tumble
@@ -861,7 +838,6 @@ fn blend_of(
     let mut blend = Blend {
         alpha,
         efpf: false,
-        folds: Vec::new(),
         sums: HeldOutSums::default(),
     };
     for (k, from_series, own) in pairs {
@@ -872,7 +848,6 @@ fn blend_of(
                 blend.sums += g.held_out(i, &c.apply(&g.corrected[i]));
             }
         }
-        blend.folds.push(c);
     }
     // A blend no better than EF+PF on the band's blocks (the shrink can
     // leave one so) is not applied: the band passes through EF+PF, as the
@@ -881,7 +856,6 @@ fn blend_of(
         blend = Blend {
             alpha: 1.0,
             efpf: true,
-            folds: vec![Correction::NONE; blend.folds.len()],
             sums: tv.efpf,
         };
     }
@@ -895,8 +869,6 @@ pub struct Blend {
     pub alpha: f64,
     /// The band passes through EF+PF instead (no blend beat it).
     pub efpf: bool,
-    /// Per tool-face block of the band's validation, the blend without it.
-    pub folds: Vec<Correction>,
     /// The blend's held-out sums.
     pub sums: HeldOutSums,
 }
@@ -988,12 +960,7 @@ fn validate_band(
     }
     // The tumble as the live path uses it: blended with the series where
     // the blend validated.
-    let (_, tumble) = tv.used_folds();
-    let tumble = if tv.kept || tv.blend.is_some() {
-        tumble
-    } else {
-        tv.tumble
-    };
+    let tumble = tv.blend.as_ref().map_or(tv.tumble, |b| b.sums);
     let tumble_used = tumble.score < tv.efpf.score;
     // The cells are scored against the band's own fit (`validate_balance`).
     let before = if tv.kept { tv.tumble } else { tv.efpf };
@@ -1339,7 +1306,6 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::attitude::Attitude;
     use crate::core::lm::SolverReport;
     use crate::core::tumble::AxisFit;
 
@@ -1395,7 +1361,6 @@ mod tests {
         let blend = blend_of(&g, band, tv, pairs(Correction::from_array(&far)), 0.0);
         assert!(blend.efpf, "{blend:?}");
         assert_eq!(blend.sums, tv.efpf);
-        assert!(blend.folds.iter().all(|c| *c == Correction::NONE));
         // The same series at half weight toward EF+PF is still worse than EF+PF.
         let half = blend_of(&g, band, tv, pairs(Correction::from_array(&far)), 0.5);
         assert!(half.efpf);
