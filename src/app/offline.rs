@@ -574,6 +574,21 @@ pub fn simulate_bags(
     Ok(())
 }
 
+/// Family (c)'s drawn stand errors, for truth.yaml: the wobble and each
+/// commanded inclination's offset, degrees.
+fn stand_truth_yaml(stand: &crate::sim::CorrelatedStand) -> String {
+    let mut out = format!(
+        "stand_shared_errors:\n  wobble_deg: {:e}\n  wobble_phase_deg: {}\n  offsets_deg:\n",
+        stand.wobble_rad.to_degrees(),
+        stand.wobble_phase.to_degrees()
+    );
+    for (key, offset) in &stand.offsets {
+        let inclination = *key as f64 * crate::core::stations::SAME_ANGLE_DEG;
+        out += &format!("    {inclination}: {:e}\n", offset.to_degrees());
+    }
+    out
+}
+
 /// `tiltcal simulate`: DIR/fit.csv, DIR/test.csv and DIR/truth.yaml.
 pub fn simulate(
     plan: &Path,
@@ -633,6 +648,10 @@ pub fn simulate(
             .map(|l| format!("  {l}\n"))
             .collect::<String>()
     );
+    let truth = match &run.stand {
+        Some(stand) => truth + &stand_truth_yaml(stand),
+        None => truth,
+    };
     write_atomic(&dir.join("truth.yaml"), |w| w.write_all(truth.as_bytes()))?;
     eprintln!(
         "tiltcal: simulated {} fit rows and {} test rows into {}",

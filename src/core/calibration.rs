@@ -8,7 +8,8 @@
 use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
 use crate::core::balance::{BalanceTable, BalanceVariant};
 use crate::core::efpf::Global;
-use crate::core::record::{CalibrationRecord, TumbleRecord, candidate};
+use crate::core::periodic;
+use crate::core::record::{CalibrationRecord, PeriodicRecord, TumbleRecord, candidate};
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
 use crate::core::stations::StandAccuracy;
@@ -129,6 +130,8 @@ pub struct TumbleSeries {
     /// The coefficients in fixed-size arrays, and `1 - cos I` of the bands, for the live path.
     padded: [[f64; TERMS]; 9],
     knots: Vec<f64>,
+    /// Tool-face harmonics (count, padded series), where the fit kept them.
+    pub periodic: Option<(usize, [[f64; periodic::MAX_TERMS]; periodic::SERIES])>,
 }
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
@@ -150,8 +153,16 @@ impl TumbleSeries {
         Correction::from_array(&values)
     }
 
+    /// The tool-face harmonics' correction (zero where none were kept).
+    pub fn periodic_at(&self, cos_i: f64, sin_i: f64, cos_t: f64, sin_t: f64) -> Vector3<f64> {
+        match &self.periodic {
+            Some((h, p)) => periodic::correction(p, *h, cos_i, sin_i, cos_t, sin_t),
+            None => Vector3::zeros(),
+        }
+    }
+
     pub fn from_record(t: &TumbleRecord) -> Self {
-        Self::new(
+        let mut series = Self::new(
             t.harmonics,
             std::array::from_fn(|q| t.coefficients[q].clone()),
             t.band_inclinations_deg
@@ -159,7 +170,15 @@ impl TumbleSeries {
                 .map(|d| d.to_radians())
                 .collect(),
             t.band_residuals.clone(),
-        )
+        );
+        series.periodic = t.periodic.as_ref().map(|p| {
+            let mut padded = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+            for (row, c) in padded.iter_mut().zip(&p.coefficients) {
+                row[..c.len()].copy_from_slice(c);
+            }
+            (p.harmonics, padded)
+        });
+        series
     }
 
     pub fn new(
@@ -181,6 +200,7 @@ impl TumbleSeries {
             band_residuals,
             padded,
             knots,
+            periodic: None,
         }
     }
 }
@@ -421,7 +441,13 @@ impl Calibration {
                 Stage::EfPf,
             );
         };
-        let g = tumble.at(cos_i, sin_i).apply(&first);
+        let (sin_t, cos_t) = if radial > 0.0 {
+            (first.y / radial, first.x / radial)
+        } else {
+            (0.0, 1.0)
+        };
+        let g =
+            tumble.at(cos_i, sin_i).apply(&first) + tumble.periodic_at(cos_i, sin_i, cos_t, sin_t);
         let table = self.table(variant);
         if stage < Stage::Balance || !table.any_cells() {
             return self.finish(
@@ -432,11 +458,6 @@ impl Calibration {
                 Stage::Tumble,
             );
         }
-        let (sin_t, cos_t) = if radial > 0.0 {
-            (first.y / radial, first.x / radial)
-        } else {
-            (0.0, 1.0)
-        };
         let corrected = g - table.correction(versine, sin_t, cos_t);
         self.finish(
             corrected,
@@ -517,6 +538,8 @@ pub mod limits {
     pub const OFFSET_G: f64 = 0.1;
     /// Largest tumble series coefficient or band residual, and band correction.
     pub const TUMBLE: f64 = 0.05;
+    /// Largest tool-face harmonic series coefficient, g.
+    pub const PERIODIC_G: f64 = 0.01;
     /// Largest number in a band's eq. 4 parameters (K is near 1).
     pub const BAND_PARAMS: f64 = 10.0;
     /// Largest stage RMS, g.
@@ -865,6 +888,37 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
     })
 }
 
+fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
+    if p.harmonics > periodic::MAX_HARMONICS {
+        return Err(invalid(
+            "tumble.periodic.harmonics",
+            format!("{} exceeds {}", p.harmonics, periodic::MAX_HARMONICS),
+        ));
+    }
+    if p.coefficients.len() != periodic::SERIES {
+        return Err(invalid(
+            "tumble.periodic.coefficients",
+            format!(
+                "has {} series, needs {}",
+                p.coefficients.len(),
+                periodic::SERIES
+            ),
+        ));
+    }
+    for (q, c) in p.coefficients.iter().enumerate() {
+        let key = format!("tumble.periodic.coefficients[{q}]");
+        if c.len() != 1 + 2 * p.harmonics {
+            return Err(invalid(
+                &key,
+                format!("has {} terms, needs {}", c.len(), 1 + 2 * p.harmonics),
+            ));
+        }
+        finite(&key, c)?;
+        within(&key, c, limits::PERIODIC_G)?;
+    }
+    Ok(())
+}
+
 fn tumble_of(t: &TumbleRecord) -> Result<TumbleSeries, InvalidRecord> {
     if t.harmonics > MAX_HARMONICS {
         return Err(invalid(
@@ -888,6 +942,9 @@ fn tumble_of(t: &TumbleRecord) -> Result<TumbleSeries, InvalidRecord> {
         }
         finite(&key, c)?;
         within(&key, c, limits::TUMBLE)?;
+    }
+    if let Some(p) = &t.periodic {
+        periodic_of(p)?;
     }
     if t.band_residuals.len() != t.band_inclinations_deg.len() {
         return Err(invalid(

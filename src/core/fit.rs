@@ -9,9 +9,10 @@ use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_o
 use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries};
 use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
 use crate::core::lm::Termination;
+use crate::core::periodic;
 use crate::core::record::{
     self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
-    QuadrantRecord, StageRms, Statistics, TumbleRecord,
+    PeriodicRecord, QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
 use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
@@ -116,6 +117,9 @@ pub struct GlobalStage {
     /// along the inclination and the tool-face directions.
     pub whiten: Vec<Matrix3<f64>>,
     pub tangential_variances: Vec<(f64, f64)>,
+    /// Each station's tool-face harmonic correction, as the live path
+    /// adds it to the tumble's (zero until `periodic_stage` keeps one).
+    pub periodic: Vec<Vector3<f64>>,
     pub notes: Vec<String>,
 }
 
@@ -175,6 +179,7 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
         })
         .unzip();
     Ok(GlobalStage {
+        periodic: vec![Vector3::zeros(); stations.len()],
         stations,
         global,
         ellipsoid,
@@ -594,6 +599,7 @@ fn interpolant(
         cross_validation: Vec::new(),
         band_inclinations_deg: inputs.iter().map(|f| f.inclination.to_degrees()).collect(),
         band_residuals,
+        periodic: None,
     }
 }
 
@@ -740,6 +746,181 @@ pub fn series_stage(
     Some(record)
 }
 
+/// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
+/// fitted to what the live tumble (the series with each band's blend)
+/// leaves at every band's stations. Validated by 30° tool-face blocks of
+/// all bands at once: each block is scored with the band's blend and the
+/// harmonics both fitted without it. The harmonic count in I with the best
+/// score is kept where it beats the blend alone, and each band's tumble
+/// sums then hold the blend with the harmonics (what the live path
+/// applies). `None`, with the reason in `notes`, where no count beats it.
+pub fn periodic_stage(
+    g: &GlobalStage,
+    bands: &mut [BandFit],
+    live: &TumbleSeries,
+    notes: &mut Vec<String>,
+) -> Option<PeriodicRecord> {
+    let geometry = tumble::GEOMETRY_SIGMA.powi(2);
+    let stations: Vec<usize> = bands
+        .iter()
+        .flat_map(|b| b.tumble.stations.iter().copied())
+        .collect();
+    if stations.iter().any(|&i| {
+        let (vi, vt) = g.tangential_variances[i];
+        !(vi < geometry && vt < geometry)
+    }) {
+        notes.push(
+            "tool-face harmonics left out: references declared weaker than EF+PF's direction \
+             (1σ 1e-3) cannot weigh them"
+                .into(),
+        );
+        return None;
+    }
+    let (blocks, held) = periodic_inputs(g, bands, live, stations);
+    let mut total = periodic::PeriodicSums::default();
+    for b in &blocks {
+        total.add(b);
+    }
+    let scored = held.len().max(1) as f64;
+    let without = held
+        .iter()
+        .map(|h| g.held_out(h.station, &h.before).score)
+        .sum::<f64>()
+        / scored;
+    let mut scores = Vec::new();
+    let mut folds_of = Vec::new();
+    for harmonics in 0..=periodic::MAX_HARMONICS {
+        let folds: Option<Vec<_>> = blocks
+            .iter()
+            .map(|b| total.without(b).solve(harmonics))
+            .collect();
+        let Some(folds) = folds else { continue };
+        let score: f64 = held
+            .iter()
+            .map(|h| h.score(g, &folds, harmonics).score)
+            .sum();
+        scores.push((harmonics, score / scored));
+        folds_of.push((harmonics, folds));
+    }
+    let best = scores.iter().min_by(|a, b| a.1.total_cmp(&b.1)).copied();
+    let Some((harmonics, score)) = best.filter(|b| b.1 < without && !held.is_empty()) else {
+        notes.push(format!(
+            "tool-face harmonics left out: none beats the tumble without them on held-out \
+             tool-face blocks ({without:.3}; {})",
+            score_list(&scores)
+        ));
+        return None;
+    };
+    let coefficients = total.solve(harmonics)?;
+    let folds = &folds_of.iter().find(|f| f.0 == harmonics)?.1;
+    // Each band's tumble as the live path applies it, held out.
+    for b in bands.iter_mut() {
+        let Some(blend) = b.validation.as_mut().and_then(|v| v.blend.as_mut()) else {
+            continue;
+        };
+        let mut sums = HeldOutSums::default();
+        for h in held
+            .iter()
+            .filter(|h| b.tumble.stations.contains(&h.station))
+        {
+            sums += h.score(g, folds, harmonics);
+        }
+        blend.sums = sums;
+    }
+    notes.push(format!(
+        "tool-face harmonics kept, {harmonics} in I: held out {score:.3} against {without:.3} \
+         without them ({})",
+        score_list(&scores)
+    ));
+    Some(PeriodicRecord {
+        harmonics,
+        coefficients: coefficients
+            .iter()
+            .map(|c| c[..1 + 2 * harmonics].to_vec())
+            .collect(),
+        held_out_without: without,
+        cross_validation: scores,
+    })
+}
+
+/// A band station the tool-face harmonics are scored on.
+struct PeriodicHeldOut {
+    station: usize,
+    block: usize,
+    /// The band's blend fitted without the station's block.
+    before: Vector3<f64>,
+    inclination: (f64, f64),
+    toolface: (f64, f64),
+}
+
+impl PeriodicHeldOut {
+    fn score(
+        &self,
+        g: &GlobalStage,
+        folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
+        harmonics: usize,
+    ) -> HeldOutSums {
+        let ((ci, si), (ct, st)) = (self.inclination, self.toolface);
+        let p = periodic::correction(&folds[self.block], harmonics, ci, si, ct, st);
+        g.held_out(self.station, &(self.before + p))
+    }
+}
+
+/// The harmonics' sums per tool-face block, fitted to what the live tumble
+/// leaves at `stations`, and the stations they are scored on: those whose
+/// band has a held-out blend.
+fn periodic_inputs(
+    g: &GlobalStage,
+    bands: &[BandFit],
+    live: &TumbleSeries,
+    stations: Vec<usize>,
+) -> (Vec<periodic::PeriodicSums>, Vec<PeriodicHeldOut>) {
+    let mut held_blend: Vec<Option<Vector3<f64>>> = vec![None; g.stations.len()];
+    for b in bands {
+        if let Some(blend) = b.validation.as_ref().and_then(|v| v.blend.as_ref()) {
+            for &(i, p) in &blend.held_out {
+                held_blend[i] = Some(p);
+            }
+        }
+    }
+    let mut blocks = vec![periodic::PeriodicSums::default(); FOLDS];
+    let mut held = Vec::new();
+    for i in stations {
+        let first = g.corrected[i];
+        let Some(toolface) = periodic::toolface_of(&first) else {
+            continue;
+        };
+        let n = first.norm();
+        let inclination = (-first.z / n, first.x.hypot(first.y) / n);
+        let before = tumble_at(live, &first).apply(&first);
+        let block = fold_of(g.stations[i].reference.toolface);
+        blocks[block].add_station(
+            inclination,
+            toolface,
+            &(g.references[i] - before),
+            &g.whiten[i],
+        );
+        if let Some(before) = held_blend[i] {
+            held.push(PeriodicHeldOut {
+                station: i,
+                block,
+                before,
+                inclination,
+                toolface,
+            });
+        }
+    }
+    (blocks, held)
+}
+
+fn score_list(scores: &[(usize, f64)]) -> String {
+    let each: Vec<String> = scores
+        .iter()
+        .map(|(h, s)| format!("{h} in I {s:.3}"))
+        .collect();
+    each.join(", ")
+}
+
 /// How much of its own fit a band keeps over the series, from its held-out
 /// blocks: for each block, the series fitted without the block's stations
 /// and the band's correction fitted without them, blended `s + α (own -
@@ -839,13 +1020,16 @@ fn blend_of(
         alpha,
         efpf: false,
         sums: HeldOutSums::default(),
+        held_out: Vec::new(),
     };
     for (k, from_series, own) in pairs {
         let (s, o) = (from_series.to_array(), own.to_array());
         let c = Correction::from_array(&std::array::from_fn(|q| s[q] + alpha * (o[q] - s[q])));
         for &i in &band.tumble.stations {
             if fold_of(g.stations[i].reference.toolface) == k {
-                blend.sums += g.held_out(i, &c.apply(&g.corrected[i]));
+                let predicted = c.apply(&g.corrected[i]);
+                blend.sums += g.held_out(i, &predicted);
+                blend.held_out.push((i, predicted));
             }
         }
     }
@@ -857,6 +1041,11 @@ fn blend_of(
             alpha: 1.0,
             efpf: true,
             sums: tv.efpf,
+            held_out: blend
+                .held_out
+                .iter()
+                .map(|&(i, _)| (i, g.corrected[i]))
+                .collect(),
         };
     }
     blend
@@ -871,6 +1060,17 @@ pub struct Blend {
     pub efpf: bool,
     /// The blend's held-out sums.
     pub sums: HeldOutSums,
+    /// Each of the band's stations with its held-out prediction: the
+    /// blend fitted without the station's block (EF+PF's output where the
+    /// band passes through EF+PF).
+    pub held_out: Vec<(usize, Vector3<f64>)>,
+}
+
+/// Station `i` after the tumble stage as the live path applies it: the
+/// series with the band's blend, and the tool-face harmonics.
+fn live_tumble(g: &GlobalStage, series: &TumbleSeries, i: usize) -> Vector3<f64> {
+    let first = g.corrected[i];
+    tumble_at(series, &first).apply(&first) + g.periodic[i]
 }
 
 /// Station `i`'s balance-stage input: its stage-before output `corrected`
@@ -903,11 +1103,11 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
         };
         let res: Vec<Residual> = train
             .iter()
-            .map(|&i| residual_of(g, i, before.apply(&g.corrected[i])))
+            .map(|&i| residual_of(g, i, before.apply(&g.corrected[i]) + g.periodic[i]))
             .collect();
         let cells = gated_cells(&res).1.ok();
         for &i in &test {
-            let first = before.apply(&g.corrected[i]);
+            let first = before.apply(&g.corrected[i]) + g.periodic[i];
             let predicted = match &cells {
                 Some(c) => {
                     first - balance::blend(c, g.stations[i].reference.toolface.to_degrees()) * first
@@ -1139,7 +1339,7 @@ fn cell_inputs(
             Some(c) => c.apply(&first),
             None => tumble_at(series, &first).apply(&first),
         };
-        residual_of(g, i, before)
+        residual_of(g, i, before + g.periodic[i])
     });
     Some(residuals.collect())
 }
@@ -1178,7 +1378,7 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
     let live: Option<Vec<Residual>> = series.map(|s| {
         t.stations
             .iter()
-            .map(|&i| residual_of(g, i, tumble_at(s, &g.corrected[i]).apply(&g.corrected[i])))
+            .map(|&i| residual_of(g, i, live_tumble(g, s, i)))
             .collect()
     });
     let res = live.as_deref();
@@ -1269,7 +1469,22 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     let mut bands = bands;
     let series = series_stage(&g, &mut bands, &mut notes);
     g.notes.extend(notes);
+    let mut series = series;
+    if let Some(record) = series.as_mut() {
+        let live = TumbleSeries::from_record(record);
+        let mut notes = Vec::new();
+        record.periodic = periodic_stage(&g, &mut bands, &live, &mut notes);
+        g.notes.extend(notes);
+    }
     let live = series.as_ref().map(TumbleSeries::from_record);
+    if let Some(live) = &live {
+        for (p, first) in g.periodic.iter_mut().zip(&g.corrected) {
+            let n = first.norm();
+            if let Some((ct, st)) = periodic::toolface_of(first) {
+                *p = live.periodic_at(-first.z / n, first.x.hypot(first.y) / n, ct, st);
+            }
+        }
+    }
     let band_records = bands
         .into_iter()
         .map(|b| balance_stage(&g, b, live.as_ref()))

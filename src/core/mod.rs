@@ -12,6 +12,7 @@ pub mod fit;
 pub mod intervals;
 pub mod live;
 pub mod lm;
+pub mod periodic;
 pub mod record;
 pub mod recorder;
 pub mod reference_free;

@@ -144,6 +144,27 @@ pub struct TumbleRecord {
     /// its own fit, interpolated linearly (in `1 - cos I`) between bands.
     pub band_inclinations_deg: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
+    /// The tool-face harmonics across inclination, where they validated
+    /// (files before them have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub periodic: Option<PeriodicRecord>,
+}
+
+/// Tool-face harmonics across inclination (`core::periodic`), added to the
+/// tumble correction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicRecord {
+    pub harmonics: usize,
+    /// Twelve series, per axis x, y, z the cos 2T, sin 2T, cos 3T and
+    /// sin 3T terms, each `[a0, a1, b1, ...]` in I (g).
+    pub coefficients: Vec<Vec<f64>>,
+    /// The held-out score (residual² over the stated variance, 30°
+    /// tool-face blocks of every band held out in turn) of the tumble
+    /// without harmonics.
+    pub held_out_without: f64,
+    /// Each harmonic count tried with its held-out score.
+    pub cross_validation: Vec<(usize, f64)>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,195 @@
+//! Tool-face harmonics across inclination: the 2T and 3T terms a linear
+//! correction cannot take (cross-coupling `K a_x a_y` leaves 2T at any
+//! tilt; a rotating part or a case asymmetry leaves 2T and 3T). Per sensor
+//! axis, `Σ_c P_c(I) h_c(T)` with `h = [cos 2T, sin 2T, cos 3T, sin 3T]`
+//! of the measured tool face and each `P_c` a short series in I: twelve
+//! series of few terms, fitted to every tumble station of every band at
+//! once, where the balance cells fit 36 numbers to one band's stations and
+//! drown in the stand's error on a real stand.
+
+use crate::core::series;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// The harmonics per axis: cos 2T, sin 2T, cos 3T, sin 3T.
+pub const COMPONENTS: usize = 4;
+/// Twelve series: axis-major, then component.
+pub const SERIES: usize = 3 * COMPONENTS;
+/// Most harmonics in inclination a series may have.
+pub const MAX_HARMONICS: usize = 2;
+pub const MAX_TERMS: usize = 1 + 2 * MAX_HARMONICS;
+
+/// `h(T)` from the tool face's cosine and sine.
+pub fn toolface_harmonics(cos_t: f64, sin_t: f64) -> [f64; COMPONENTS] {
+    let (c2, s2) = (cos_t * cos_t - sin_t * sin_t, 2.0 * sin_t * cos_t);
+    let (c3, s3) = (c2 * cos_t - s2 * sin_t, s2 * cos_t + c2 * sin_t);
+    [c2, s2, c3, s3]
+}
+
+/// The tool face's cosine and sine from gravity's transverse part; `None`
+/// exactly on the axis, where it has none.
+pub fn toolface_of(g: &Vector3<f64>) -> Option<(f64, f64)> {
+    let radial = g.x.hypot(g.y);
+    (radial > 0.0).then(|| (g.x / radial, g.y / radial))
+}
+
+/// The correction `P(I) h(T)` of `harmonics` (coefficients padded to
+/// `MAX_TERMS`, unused terms zero).
+pub fn correction(
+    coefficients: &[[f64; MAX_TERMS]; SERIES],
+    harmonics: usize,
+    cos_i: f64,
+    sin_i: f64,
+    cos_t: f64,
+    sin_t: f64,
+) -> Vector3<f64> {
+    let mut basis = [0.0; MAX_TERMS];
+    series::basis_into(cos_i, sin_i, harmonics, &mut basis[..1 + 2 * harmonics]);
+    let h = toolface_harmonics(cos_t, sin_t);
+    Vector3::from_fn(|axis, _| {
+        (0..COMPONENTS)
+            .map(|c| {
+                let p = &coefficients[axis * COMPONENTS + c];
+                h[c] * p.iter().zip(&basis).map(|(a, b)| a * b).sum::<f64>()
+            })
+            .sum()
+    })
+}
+
+/// Normal equations of the twelve series at the most harmonics; fewer take
+/// a sub-block. Sums add and subtract, so a tool-face block is held out by
+/// one subtraction.
+#[derive(Debug, Clone)]
+pub struct PeriodicSums {
+    normal: DMatrix<f64>,
+    right: DVector<f64>,
+    pub stations: usize,
+}
+
+impl Default for PeriodicSums {
+    fn default() -> Self {
+        let n = SERIES * MAX_TERMS;
+        Self {
+            normal: DMatrix::zeros(n, n),
+            right: DVector::zeros(n),
+            stations: 0,
+        }
+    }
+}
+
+impl PeriodicSums {
+    /// A station at inclination `I` and tool face `T` (the sensor's),
+    /// whose stage-before output misses its reference by `target`
+    /// (reference minus output), weighted by `whiten`.
+    pub fn add_station(
+        &mut self,
+        (cos_i, sin_i): (f64, f64),
+        (cos_t, sin_t): (f64, f64),
+        target: &Vector3<f64>,
+        whiten: &Matrix3<f64>,
+    ) {
+        let mut basis = [0.0; MAX_TERMS];
+        series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
+        let h = toolface_harmonics(cos_t, sin_t);
+        // The correction's derivative: axis a's row holds h_c φ_j in the
+        // columns of (a, c, j).
+        let n = SERIES * MAX_TERMS;
+        let mut phi = nalgebra::OMatrix::<f64, nalgebra::U3, nalgebra::Dyn>::zeros(n);
+        for axis in 0..3 {
+            for c in 0..COMPONENTS {
+                for j in 0..MAX_TERMS {
+                    phi[(axis, (axis * COMPONENTS + c) * MAX_TERMS + j)] = h[c] * basis[j];
+                }
+            }
+        }
+        let a = whiten * &phi;
+        let b = whiten * target;
+        self.normal += a.transpose() * &a;
+        self.right += a.transpose() * b;
+        self.stations += 1;
+    }
+
+    pub fn add(&mut self, other: &Self) {
+        self.normal += &other.normal;
+        self.right += &other.right;
+        self.stations += other.stations;
+    }
+
+    pub fn without(&self, other: &Self) -> Self {
+        Self {
+            normal: &self.normal - &other.normal,
+            right: &self.right - &other.right,
+            stations: self.stations - other.stations,
+        }
+    }
+
+    /// The twelve series of `harmonics`, padded; `None` where singular.
+    pub fn solve(&self, harmonics: usize) -> Option<[[f64; MAX_TERMS]; SERIES]> {
+        let terms = 1 + 2 * harmonics;
+        if harmonics > MAX_HARMONICS {
+            return None;
+        }
+        let index = |n: usize| (n / terms) * MAX_TERMS + n % terms;
+        let size = SERIES * terms;
+        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index(r), index(c))]);
+        let right = DVector::from_fn(size, |r, _| self.right[index(r)]);
+        let cholesky = normal.cholesky()?;
+        let diagonal = cholesky.l_dirty().diagonal();
+        let (low, high) = (diagonal.min(), diagonal.max());
+        if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
+            return None;
+        }
+        let x = cholesky.solve(&right);
+        if !x.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let mut out = [[0.0; MAX_TERMS]; SERIES];
+        for (q, row) in out.iter_mut().enumerate() {
+            row[..terms].copy_from_slice(&x.as_slice()[q * terms..(q + 1) * terms]);
+        }
+        Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_tool_face_harmonics_that_vary_with_inclination() {
+        // 2T on x growing with sin² I (cross-coupling), 3T on z constant.
+        let truth = |i: f64, t: f64| {
+            Vector3::new(
+                8e-6 * i.sin().powi(2) * (2.0 * t).sin(),
+                0.0,
+                5e-6 * (3.0 * t).cos(),
+            )
+        };
+        let mut sums = PeriodicSums::default();
+        for deg in [2.0f64, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0] {
+            for k in 0..24 {
+                let (i, t) = (deg.to_radians(), (15.0 * k as f64).to_radians());
+                sums.add_station(
+                    i.sin_cos().swap(),
+                    t.sin_cos().swap(),
+                    &truth(i, t),
+                    &(Matrix3::identity() / 1e-6),
+                );
+            }
+        }
+        let p = sums.solve(2).expect("determined");
+        for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
+            let (i, t) = (deg.to_radians(), tdeg.to_radians());
+            let got = correction(&p, 2, i.cos(), i.sin(), t.cos(), t.sin());
+            assert!((got - truth(i, t)).norm() < 1e-9, "{deg} {tdeg}: {got:?}");
+        }
+    }
+
+    trait Swap {
+        fn swap(self) -> (f64, f64);
+    }
+    impl Swap for (f64, f64) {
+        fn swap(self) -> (f64, f64) {
+            (self.1, self.0)
+        }
+    }
+}
