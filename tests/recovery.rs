@@ -81,20 +81,41 @@ fn tumble_recovers_load_drift_that_efpf_and_the_linear_baseline_fail() {
 }
 
 #[test]
-fn balance_removes_tool_face_harmonics_that_the_tumble_stage_leaves() {
-    // Strong cross-coupling: a 2T harmonic at high inclination.
+fn tool_face_harmonics_and_balance_remove_the_2t_that_a_linear_tumble_leaves() {
+    // Strong cross-coupling (7.5 times family (a)'s): a 2T harmonic at high
+    // inclination that no linear correction takes.
     let model = ErrorModel {
         cross_coupling_ug_per_g2: 150.0,
         ..ErrorModel::default()
     };
-    let ev = run(&model, Turntable::Ideal, 0..2);
+    let plan = plan();
     let high = |i: f64| i > 25.0;
-    let tumble = worst(&ev, Method::Stage(Stage::Tumble), high);
-    let balance = worst(&ev, Method::Balance(BalanceVariant::AllStations), high);
-    let three = worst(&ev, Method::Balance(BalanceVariant::ThreePoint), high);
-    eprintln!("tumble {tumble:?} balance {balance:?} three-point {three:?}");
-    assert!(tumble.0.max(tumble.1) > 1.1, "tumble {tumble:?}");
-    assert!(balance.0 < 1.1 && balance.1 < 1.1, "balance {balance:?}");
+    let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
+    for seed in 0..2 {
+        let sim = simulate_run(&plan, &model, Turntable::Ideal, seed);
+        let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
+        let tumble = cal.record.tumble.as_ref().expect("a tumble series");
+        assert!(tumble.periodic.is_some(), "seed {seed}: harmonics kept");
+        full.merge(&evaluate(&cal, None, &test_rows(&sim.test)));
+        // The same calibration without its tool-face harmonics: the
+        // linear tumble alone.
+        let mut record = cal.record.clone();
+        record.tumble.as_mut().unwrap().periodic = None;
+        let linear = tiltcal::core::calibration::Calibration::from_record(record).unwrap();
+        without.merge(&evaluate(&linear, None, &test_rows(&sim.test)));
+    }
+    let linear = worst(&without, Method::Stage(Stage::Tumble), high);
+    let tumble = worst(&full, Method::Stage(Stage::Tumble), high);
+    let balance = worst(&full, Method::Balance(BalanceVariant::AllStations), high);
+    eprintln!("linear tumble {linear:?} with harmonics {tumble:?} balance {balance:?}");
+    assert!(linear.0.max(linear.1) > 1.5, "linear tumble {linear:?}");
+    // The harmonics take the 2T; what the series' linear part leaves
+    // between bands is the balance cells' (README: tool-face harmonics).
+    assert!(
+        tumble.0.max(tumble.1) < 0.8 * linear.0.max(linear.1),
+        "harmonics {tumble:?} against {linear:?}"
+    );
+    assert!(balance.0 < 1.15 && balance.1 < 1.15, "balance {balance:?}");
 }
 
 #[test]

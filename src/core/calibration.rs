@@ -130,8 +130,8 @@ pub struct TumbleSeries {
     /// The coefficients in fixed-size arrays, and `1 - cos I` of the bands, for the live path.
     padded: [[f64; TERMS]; 9],
     knots: Vec<f64>,
-    /// Tool-face harmonics (count, padded series), where the fit kept them.
-    pub periodic: Option<(usize, [[f64; periodic::MAX_TERMS]; periodic::SERIES])>,
+    /// Tool-face harmonics (padded series), where the fit kept them.
+    pub periodic: Option<[[f64; periodic::MAX_TERMS]; periodic::SERIES]>,
 }
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
@@ -156,7 +156,7 @@ impl TumbleSeries {
     /// The tool-face harmonics' correction (zero where none were kept).
     pub fn periodic_at(&self, cos_i: f64, sin_i: f64, cos_t: f64, sin_t: f64) -> Vector3<f64> {
         match &self.periodic {
-            Some((h, p)) => periodic::correction(p, *h, cos_i, sin_i, cos_t, sin_t),
+            Some(p) => periodic::correction(p, cos_i, sin_i, cos_t, sin_t),
             None => Vector3::zeros(),
         }
     }
@@ -176,7 +176,7 @@ impl TumbleSeries {
             for (row, c) in padded.iter_mut().zip(&p.coefficients) {
                 row[..c.len()].copy_from_slice(c);
             }
-            (p.harmonics, padded)
+            padded
         });
         series
     }
@@ -889,11 +889,16 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
 }
 
 fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
-    if p.harmonics > periodic::MAX_HARMONICS {
-        return Err(invalid(
-            "tumble.periodic.harmonics",
-            format!("{} exceeds {}", p.harmonics, periodic::MAX_HARMONICS),
-        ));
+    for (key, h) in [
+        ("tumble.periodic.harmonics_2t", p.harmonics_2t),
+        ("tumble.periodic.harmonics_3t", p.harmonics_3t),
+    ] {
+        if let Some(h) = h.filter(|&h| h > periodic::MAX_HARMONICS) {
+            return Err(invalid(
+                key,
+                format!("{h} exceeds {}", periodic::MAX_HARMONICS),
+            ));
+        }
     }
     if p.coefficients.len() != periodic::SERIES {
         return Err(invalid(
@@ -905,12 +910,16 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
             ),
         ));
     }
+    let counts = periodic::Counts {
+        two: p.harmonics_2t,
+        three: p.harmonics_3t,
+    };
     for (q, c) in p.coefficients.iter().enumerate() {
         let key = format!("tumble.periodic.coefficients[{q}]");
-        if c.len() != 1 + 2 * p.harmonics {
+        if c.len() != counts.terms(q) {
             return Err(invalid(
                 &key,
-                format!("has {} terms, needs {}", c.len(), 1 + 2 * p.harmonics),
+                format!("has {} terms, needs {}", c.len(), counts.terms(q)),
             ));
         }
         finite(&key, c)?;

@@ -124,6 +124,14 @@ pub struct GlobalStage {
 }
 
 impl GlobalStage {
+    /// Whether station `i`'s references are declared better than EF+PF's
+    /// direction: only then can a held-out score weigh what they say.
+    fn validates(&self, i: usize) -> bool {
+        let geometry = tumble::GEOMETRY_SIGMA.powi(2);
+        let (vi, vt) = self.tangential_variances[i];
+        vi < geometry && vt < geometry
+    }
+
     /// One station's residual `predicted - G_ref` along the inclination and
     /// tool-face directions, each over its stated variance, averaged; and
     /// each square less that variance (g²).
@@ -760,15 +768,12 @@ pub fn periodic_stage(
     live: &TumbleSeries,
     notes: &mut Vec<String>,
 ) -> Option<PeriodicRecord> {
-    let geometry = tumble::GEOMETRY_SIGMA.powi(2);
-    let stations: Vec<usize> = bands
+    let stations: Vec<(usize, usize)> = bands
         .iter()
-        .flat_map(|b| b.tumble.stations.iter().copied())
+        .enumerate()
+        .flat_map(|(k, b)| b.tumble.stations.iter().map(move |&i| (k, i)))
         .collect();
-    if stations.iter().any(|&i| {
-        let (vi, vt) = g.tangential_variances[i];
-        !(vi < geometry && vt < geometry)
-    }) {
+    if !stations.iter().all(|&(_, i)| g.validates(i)) {
         notes.push(
             "tool-face harmonics left out: references declared weaker than EF+PF's direction \
              (1σ 1e-3) cannot weigh them"
@@ -782,6 +787,8 @@ pub fn periodic_stage(
         total.add(b);
     }
     let scored = held.len().max(1) as f64;
+    // The tumble's score without harmonics, per station; each candidate's
+    // is this times its mean ratio over bands (`per_band_score`).
     let without = held
         .iter()
         .map(|h| g.held_out(h.station, &h.before).score)
@@ -789,21 +796,29 @@ pub fn periodic_stage(
         / scored;
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
-    for harmonics in 0..=periodic::MAX_HARMONICS {
+    // As the series across inclination: a count needs more distinct
+    // inclinations than terms.
+    let inclinations = bands
+        .iter()
+        .filter(|b| !b.tumble.stations.is_empty())
+        .count();
+    let determined =
+        |c: &periodic::Counts| (0..periodic::SERIES).all(|q| c.terms(q) < inclinations);
+    for counts in periodic::Counts::candidates()
+        .into_iter()
+        .filter(determined)
+    {
         let folds: Option<Vec<_>> = blocks
             .iter()
-            .map(|b| total.without(b).solve(harmonics))
+            .map(|b| total.without(b).solve(counts))
             .collect();
         let Some(folds) = folds else { continue };
-        let score: f64 = held
-            .iter()
-            .map(|h| h.score(g, &folds, harmonics).score)
-            .sum();
-        scores.push((harmonics, score / scored));
-        folds_of.push((harmonics, folds));
+        let score = per_band_score(g, &held, &folds, bands.len()) * without;
+        scores.push((counts, score));
+        folds_of.push(folds);
     }
-    let best = scores.iter().min_by(|a, b| a.1.total_cmp(&b.1)).copied();
-    let Some((harmonics, score)) = best.filter(|b| b.1 < without && !held.is_empty()) else {
+    let best = (0..scores.len()).min_by(|&a, &b| scores[a].1.total_cmp(&scores[b].1));
+    let Some(best) = best.filter(|&b| scores[b].1 < without && !held.is_empty()) else {
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
@@ -811,40 +826,98 @@ pub fn periodic_stage(
         ));
         return None;
     };
-    let coefficients = total.solve(harmonics)?;
-    let folds = &folds_of.iter().find(|f| f.0 == harmonics)?.1;
-    // Each band's tumble as the live path applies it, held out.
-    for b in bands.iter_mut() {
+    let (counts, score) = scores[best];
+    let coefficients = total.solve(counts)?;
+    let limit = crate::core::calibration::limits::PERIODIC_G;
+    if coefficients.iter().flatten().any(|c| c.abs() > limit) {
+        notes.push(format!(
+            "tool-face harmonics left out: a coefficient beyond the plausible ±{limit} g"
+        ));
+        return None;
+    }
+    hold_out_with_harmonics(g, bands, &held, &folds_of[best]);
+    notes.push(format!(
+        "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them ({})",
+        counts_text(counts),
+        score_list(&scores)
+    ));
+    Some(PeriodicRecord {
+        harmonics_2t: counts.two,
+        harmonics_3t: counts.three,
+        coefficients: coefficients
+            .iter()
+            .enumerate()
+            .map(|(q, c)| c[..counts.terms(q)].to_vec())
+            .collect(),
+        held_out_without: without,
+        cross_validation: scores.iter().map(|(c, s)| (c.two, c.three, *s)).collect(),
+    })
+}
+
+/// Each band's tumble sums as the live path applies it, held out: the
+/// blend with the harmonics, both fitted without the block.
+fn hold_out_with_harmonics(
+    g: &GlobalStage,
+    bands: &mut [BandFit],
+    held: &[PeriodicHeldOut],
+    folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
+) {
+    for (k, b) in bands.iter_mut().enumerate() {
         let Some(blend) = b.validation.as_mut().and_then(|v| v.blend.as_mut()) else {
             continue;
         };
         let mut sums = HeldOutSums::default();
-        for h in held
-            .iter()
-            .filter(|h| b.tumble.stations.contains(&h.station))
-        {
-            sums += h.score(g, folds, harmonics);
+        for h in held.iter().filter(|h| h.band == k) {
+            sums += h.score(g, folds);
         }
         blend.sums = sums;
     }
-    notes.push(format!(
-        "tool-face harmonics kept, {harmonics} in I: held out {score:.3} against {without:.3} \
-         without them ({})",
-        score_list(&scores)
-    ));
-    Some(PeriodicRecord {
-        harmonics,
-        coefficients: coefficients
-            .iter()
-            .map(|c| c[..1 + 2 * harmonics].to_vec())
-            .collect(),
-        held_out_without: without,
-        cross_validation: scores,
-    })
+}
+
+fn counts_text(c: periodic::Counts) -> String {
+    let one = |name: &str, h: Option<usize>| match h {
+        Some(h) => format!("{name} with {h} in I"),
+        None => format!("no {name}"),
+    };
+    format!("{}, {}", one("2T", c.two), one("3T", c.three))
+}
+
+fn score_list(scores: &[(periodic::Counts, f64)]) -> String {
+    let each: Vec<String> = scores
+        .iter()
+        .map(|(c, s)| format!("{} {s:.3}", counts_text(*c)))
+        .collect();
+    each.join("; ")
+}
+
+/// A candidate's held-out score over the tumble's without harmonics, per
+/// band, averaged over bands: every band counts alike, so that the many
+/// stations near vertical, where 2T is small, do not outvote the few
+/// bands where it is large.
+fn per_band_score(
+    g: &GlobalStage,
+    held: &[PeriodicHeldOut],
+    folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
+    bands: usize,
+) -> f64 {
+    let mut with = vec![0.0; bands];
+    let mut without = vec![0.0; bands];
+    for h in held {
+        with[h.band] += h.score(g, folds).score;
+        without[h.band] += g.held_out(h.station, &h.before).score;
+    }
+    let ratios: Vec<f64> = with
+        .iter()
+        .zip(&without)
+        .filter(|(_, w)| **w > 0.0)
+        .map(|(a, w)| a / w)
+        .collect();
+    ratios.iter().sum::<f64>() / ratios.len().max(1) as f64
 }
 
 /// A band station the tool-face harmonics are scored on.
 struct PeriodicHeldOut {
+    band: usize,
     station: usize,
     block: usize,
     /// The band's blend fitted without the station's block.
@@ -858,10 +931,9 @@ impl PeriodicHeldOut {
         &self,
         g: &GlobalStage,
         folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
-        harmonics: usize,
     ) -> HeldOutSums {
         let ((ci, si), (ct, st)) = (self.inclination, self.toolface);
-        let p = periodic::correction(&folds[self.block], harmonics, ci, si, ct, st);
+        let p = periodic::correction(&folds[self.block], ci, si, ct, st);
         g.held_out(self.station, &(self.before + p))
     }
 }
@@ -873,7 +945,7 @@ fn periodic_inputs(
     g: &GlobalStage,
     bands: &[BandFit],
     live: &TumbleSeries,
-    stations: Vec<usize>,
+    stations: Vec<(usize, usize)>,
 ) -> (Vec<periodic::PeriodicSums>, Vec<PeriodicHeldOut>) {
     let mut held_blend: Vec<Option<Vector3<f64>>> = vec![None; g.stations.len()];
     for b in bands {
@@ -885,7 +957,7 @@ fn periodic_inputs(
     }
     let mut blocks = vec![periodic::PeriodicSums::default(); FOLDS];
     let mut held = Vec::new();
-    for i in stations {
+    for (band, i) in stations {
         let first = g.corrected[i];
         let Some(toolface) = periodic::toolface_of(&first) else {
             continue;
@@ -902,6 +974,7 @@ fn periodic_inputs(
         );
         if let Some(before) = held_blend[i] {
             held.push(PeriodicHeldOut {
+                band,
                 station: i,
                 block,
                 before,
@@ -911,14 +984,6 @@ fn periodic_inputs(
         }
     }
     (blocks, held)
-}
-
-fn score_list(scores: &[(usize, f64)]) -> String {
-    let each: Vec<String> = scores
-        .iter()
-        .map(|(h, s)| format!("{h} in I {s:.3}"))
-        .collect();
-    each.join(", ")
 }
 
 /// How much of its own fit a band keeps over the series, from its held-out
@@ -939,11 +1004,7 @@ fn own_weight(
     // Where the references are declared weaker than EF+PF's direction, the
     // held-out score cannot see the series' error along that direction;
     // the band's own fit leans on the geometry there, and stays.
-    let geometry = tumble::GEOMETRY_SIGMA.powi(2);
-    let validates = band.tumble.stations.iter().all(|&i| {
-        let (vi, vt) = g.tangential_variances[i];
-        vi < geometry && vt < geometry
-    });
+    let validates = band.tumble.stations.iter().all(|&i| g.validates(i));
     if tv.folds.is_empty() {
         return Err(None);
     }

@@ -32,18 +32,46 @@ pub fn toolface_of(g: &Vector3<f64>) -> Option<(f64, f64)> {
     (radial > 0.0).then(|| (g.x / radial, g.y / radial))
 }
 
-/// The correction `P(I) h(T)` of `harmonics` (coefficients padded to
-/// `MAX_TERMS`, unused terms zero).
+/// Harmonics in I of the 2T and of the 3T series; `None` leaves that
+/// tool-face harmonic out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Counts {
+    pub two: Option<usize>,
+    pub three: Option<usize>,
+}
+
+impl Counts {
+    /// Every pair with something in it, the 2T alone first.
+    pub fn candidates() -> Vec<Counts> {
+        let each = || std::iter::once(None).chain((0..=MAX_HARMONICS).map(Some));
+        each()
+            .flat_map(|three| each().map(move |two| Counts { two, three }))
+            .filter(|c| c.two.is_some() || c.three.is_some())
+            .collect()
+    }
+
+    /// Terms of series `q` (axis-major, then cos 2T, sin 2T, cos 3T, sin 3T).
+    pub fn terms(self, q: usize) -> usize {
+        let count = if q % COMPONENTS < 2 {
+            self.two
+        } else {
+            self.three
+        };
+        count.map_or(0, |h| 1 + 2 * h)
+    }
+}
+
+/// The correction `P(I) h(T)`, coefficients padded to `MAX_TERMS` (unused
+/// terms zero).
 pub fn correction(
     coefficients: &[[f64; MAX_TERMS]; SERIES],
-    harmonics: usize,
     cos_i: f64,
     sin_i: f64,
     cos_t: f64,
     sin_t: f64,
 ) -> Vector3<f64> {
     let mut basis = [0.0; MAX_TERMS];
-    series::basis_into(cos_i, sin_i, harmonics, &mut basis[..1 + 2 * harmonics]);
+    series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
     let h = toolface_harmonics(cos_t, sin_t);
     Vector3::from_fn(|axis, _| {
         (0..COMPONENTS)
@@ -122,16 +150,17 @@ impl PeriodicSums {
         }
     }
 
-    /// The twelve series of `harmonics`, padded; `None` where singular.
-    pub fn solve(&self, harmonics: usize) -> Option<[[f64; MAX_TERMS]; SERIES]> {
-        let terms = 1 + 2 * harmonics;
-        if harmonics > MAX_HARMONICS {
+    /// The twelve series of `counts`, padded; `None` where singular.
+    pub fn solve(&self, counts: Counts) -> Option<[[f64; MAX_TERMS]; SERIES]> {
+        let index: Vec<usize> = (0..SERIES)
+            .flat_map(|q| (0..counts.terms(q)).map(move |j| q * MAX_TERMS + j))
+            .collect();
+        let size = index.len();
+        if size == 0 {
             return None;
         }
-        let index = |n: usize| (n / terms) * MAX_TERMS + n % terms;
-        let size = SERIES * terms;
-        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index(r), index(c))]);
-        let right = DVector::from_fn(size, |r, _| self.right[index(r)]);
+        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index[r], index[c])]);
+        let right = DVector::from_fn(size, |r, _| self.right[index[r]]);
         let cholesky = normal.cholesky()?;
         let diagonal = cholesky.l_dirty().diagonal();
         let (low, high) = (diagonal.min(), diagonal.max());
@@ -143,8 +172,8 @@ impl PeriodicSums {
             return None;
         }
         let mut out = [[0.0; MAX_TERMS]; SERIES];
-        for (q, row) in out.iter_mut().enumerate() {
-            row[..terms].copy_from_slice(&x.as_slice()[q * terms..(q + 1) * terms]);
+        for (k, &n) in index.iter().enumerate() {
+            out[n / MAX_TERMS][n % MAX_TERMS] = x[k];
         }
         Some(out)
     }
@@ -176,10 +205,14 @@ mod tests {
                 );
             }
         }
-        let p = sums.solve(2).expect("determined");
+        let counts = Counts {
+            two: Some(2),
+            three: Some(0),
+        };
+        let p = sums.solve(counts).expect("determined");
         for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
             let (i, t) = (deg.to_radians(), tdeg.to_radians());
-            let got = correction(&p, 2, i.cos(), i.sin(), t.cos(), t.sin());
+            let got = correction(&p, i.cos(), i.sin(), t.cos(), t.sin());
             assert!((got - truth(i, t)).norm() < 1e-9, "{deg} {tdeg}: {got:?}");
         }
     }

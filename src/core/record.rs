@@ -155,16 +155,18 @@ pub struct TumbleRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PeriodicRecord {
-    pub harmonics: usize,
+    /// Harmonics in I of the 2T and of the 3T series (null: left out).
+    pub harmonics_2t: Option<usize>,
+    pub harmonics_3t: Option<usize>,
     /// Twelve series, per axis x, y, z the cos 2T, sin 2T, cos 3T and
-    /// sin 3T terms, each `[a0, a1, b1, ...]` in I (g).
+    /// sin 3T terms, each `[a0, a1, b1, ...]` in I (g; empty where left out).
     pub coefficients: Vec<Vec<f64>>,
     /// The held-out score (residual² over the stated variance, 30°
     /// tool-face blocks of every band held out in turn) of the tumble
     /// without harmonics.
     pub held_out_without: f64,
-    /// Each harmonic count tried with its held-out score.
-    pub cross_validation: Vec<(usize, f64)>,
+    /// Each pair of counts tried (2T, 3T) with its held-out score.
+    pub cross_validation: Vec<(Option<usize>, Option<usize>, f64)>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -128,6 +128,18 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "Per band: its own fit minus the series (same nine numbers), times the weight its\nheld-out blocks give its own fit against the series (bands[].validation.reason),\ninterpolated linearly in 1 - cos I between bands.",
     ),
     (
+        "periodic",
+        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I; absent where no count beat the tumble without them (fit's notes).",
+    ),
+    (
+        "harmonics_2t",
+        "Harmonics of I in the 2T series (0..2), null where 2T is left out; harmonics_3t the same\nfor 3T.",
+    ),
+    (
+        "held_out_without",
+        "Held-out score of the tumble without harmonics (30° tool-face blocks of every band).",
+    ),
+    (
         "bands",
         "One entry per tumble inclination found in the fit data, ascending.",
     ),
