@@ -20,7 +20,13 @@ fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
     let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
-    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::Ideal, 1);
+    // Strong cross-coupling, so that the calibration keeps balance cells
+    // as well as the tool-face harmonics: every term of the live path is timed.
+    let model = ErrorModel {
+        cross_coupling_ug_per_g2: 150.0,
+        ..ErrorModel::default()
+    };
+    let run = simulate_run(&plan, &model, Turntable::Ideal, 1);
     let rows = fit_rows(&run.fit);
     let cal = fit(&rows, &FitOptions::default()).unwrap();
     let samples: Vec<_> = run.test.iter().map(|s| s.accel_g).collect();
@@ -28,6 +34,10 @@ fn main() {
         cal.best_stage(),
         Stage::Balance,
         "the timed calibration must have balance cells"
+    );
+    assert!(
+        cal.tumble.as_ref().is_some_and(|t| t.periodic.is_some()),
+        "the timed calibration must have tool-face harmonics"
     );
 
     // The live path publishes the sigmas with every sample; without them
