@@ -822,7 +822,7 @@ pub fn periodic_stage(
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
-            score_list(&scores)
+            best_text(&scores, best)
         ));
         return None;
     };
@@ -837,11 +837,21 @@ pub fn periodic_stage(
     }
     hold_out_with_harmonics(g, bands, &held, &folds_of[best]);
     notes.push(format!(
-        "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them ({})",
+        "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
+         (the best of {} counts tried: tumble.periodic.cross_validation)",
         counts_text(counts),
-        score_list(&scores)
+        scores.len()
     ));
-    Some(PeriodicRecord {
+    Some(periodic_record(counts, &coefficients, without, &scores))
+}
+
+fn periodic_record(
+    counts: periodic::Counts,
+    coefficients: &[[f64; periodic::MAX_TERMS]; periodic::SERIES],
+    without: f64,
+    scores: &[(periodic::Counts, f64)],
+) -> PeriodicRecord {
+    PeriodicRecord {
         harmonics_2t: counts.two,
         harmonics_3t: counts.three,
         coefficients: coefficients
@@ -851,7 +861,7 @@ pub fn periodic_stage(
             .collect(),
         held_out_without: without,
         cross_validation: scores.iter().map(|(c, s)| (c.two, c.three, *s)).collect(),
-    })
+    }
 }
 
 /// Each band's tumble sums as the live path applies it, held out: the
@@ -874,20 +884,25 @@ fn hold_out_with_harmonics(
     }
 }
 
+/// The best candidate of `scores`, for a note.
+fn best_text(scores: &[(periodic::Counts, f64)], best: Option<usize>) -> String {
+    match best {
+        Some(b) => format!(
+            "the best of {} counts tried, {}, {:.3}",
+            scores.len(),
+            counts_text(scores[b].0),
+            scores[b].1
+        ),
+        None => "no count is determined by the bands".into(),
+    }
+}
+
 fn counts_text(c: periodic::Counts) -> String {
     let one = |name: &str, h: Option<usize>| match h {
         Some(h) => format!("{name} with {h} in I"),
         None => format!("no {name}"),
     };
     format!("{}, {}", one("2T", c.two), one("3T", c.three))
-}
-
-fn score_list(scores: &[(periodic::Counts, f64)]) -> String {
-    let each: Vec<String> = scores
-        .iter()
-        .map(|(c, s)| format!("{} {s:.3}", counts_text(*c)))
-        .collect();
-    each.join("; ")
 }
 
 /// A candidate's held-out score over the tumble's without harmonics, per
