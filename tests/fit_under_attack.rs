@@ -147,3 +147,50 @@ fn sparse_rotations_do_not_let_the_series_swing_past_the_last_tumble() {
         }
     }
 }
+
+/// Tool-face harmonics fitted to tumbles near vertical (and the horizontal
+/// rotation) were kept, as they validated there, and their series in I
+/// swung across the 3°-90° gap: 3.8 times the floor at 45° where the same
+/// calibration without them gave 1.6 (hostile pass). Across such a gap they
+/// are held constant in I now; with them, each test inclination within 2%
+/// of without them, or better.
+#[test]
+fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let tumbles = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("inclinations_deg: [1.800"))
+        .expect("the paper plan's tumble inclinations")
+        .to_string();
+    // The fit's tumbles only; the test set stays the paper's.
+    let near_vertical = text.replacen(
+        &tumbles,
+        "    inclinations_deg: [0.5, 1.0, 1.5, 1.8, 2.394, 3.006]",
+        1,
+    );
+    let plan = Plan::from_yaml("near_vertical.yaml", &near_vertical).unwrap();
+    let model = ErrorModel::family(tiltcal::sim::Family::C, None);
+    let sim = simulate_run(&plan, &model, Turntable::REAL, 4);
+    let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
+    let mut record = cal.record.clone();
+    let tumble = record.tumble.as_mut().expect("a tumble series");
+    assert!(tumble.periodic.is_some(), "harmonics kept near vertical");
+    tumble.periodic = None;
+    let without = tiltcal::core::calibration::Calibration::from_record(record).unwrap();
+    let test = test_rows(&sim.test);
+    let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
+    let tumble = Method::Stage(Stage::Tumble);
+    for i in with.inclinations_deg() {
+        let (a, b) = (
+            with.get(i, tumble).unwrap(),
+            without.get(i, tumble).unwrap(),
+        );
+        let (di, dt) = (
+            a.inclination.rms() / b.inclination.rms(),
+            a.toolface.rms() / b.toolface.rms(),
+        );
+        eprintln!("I {i}: with over without dI {di:.3} dT {dt:.3}");
+        assert!(di <= 1.02 && dt <= 1.02, "I {i}: dI {di:.3} dT {dt:.3}");
+    }
+}

@@ -143,3 +143,82 @@ fn absurd_numbers_are_refused_by_key_even_with_a_matching_id() {
         }
     }
 }
+
+/// A `tumble.periodic` record as the fit writes one: 2T constant in I,
+/// no 3T.
+fn harmonics() -> Value {
+    serde_yaml::from_str(
+        "harmonics_2t: 0
+harmonics_3t: null
+coefficients: [[1.0e-6], [-2.0e-6], [], [], [0.0], [3.0e-6], [], [], [1.0e-6], [0.0], [], []]
+held_out_without: 1.4
+cross_validation: [[0, null, 1.1], [1, null, 1.2]]",
+    )
+    .unwrap()
+}
+
+#[test]
+fn tool_face_harmonics_are_checked_by_key() {
+    let with = |edit: fn(&mut Value)| {
+        move |t: &mut Value| {
+            let mut p = harmonics();
+            edit(&mut p);
+            t["tumble"]["periodic"] = p;
+        }
+    };
+    assert_eq!(load_edited(with(|_| {})), Ok(()), "a good record loads");
+    type Case = (fn(&mut Value), &'static [&'static str]);
+    let cases: Vec<Case> = vec![
+        (
+            |p| p["held_out_without"] = Value::Number((-5.0).into()),
+            &["tumble.periodic.held_out_without", "not a held-out score"],
+        ),
+        (
+            |p| p["coefficients"][0][0] = Value::Number(f64::NAN.into()),
+            &["tumble.periodic.coefficients[0]"],
+        ),
+        (
+            |p| p["coefficients"][1][0] = Value::Number(0.5.into()),
+            &["tumble.periodic.coefficients[1]", "beyond the plausible"],
+        ),
+        (
+            |p| p["harmonics_2t"] = Value::Number(9.into()),
+            &["tumble.periodic.harmonics_2t", "exceeds"],
+        ),
+        (
+            // The 2T count's key missing: refused by name.
+            |p| {
+                p.as_mapping_mut().unwrap().remove("harmonics_2t");
+            },
+            &["harmonics_2t"],
+        ),
+        (
+            // Null while its series hold numbers.
+            |p| p["harmonics_2t"] = Value::Null,
+            &["tumble.periodic.harmonics_2t", "null or missing"],
+        ),
+        (
+            |p| {
+                p["harmonics_2t"] = Value::Null;
+                for q in 0..12 {
+                    p["coefficients"][q] = Value::Sequence(vec![]);
+                }
+            },
+            &["tumble.periodic", "neither 2T nor 3T"],
+        ),
+        (
+            |p| p["cross_validation"][0][0] = Value::Number(99.into()),
+            &["tumble.periodic.cross_validation[0]"],
+        ),
+        (
+            |p| p["coefficients"][0] = serde_yaml::from_str("[1.0e-6, 0.0, 0.0]").unwrap(),
+            &["tumble.periodic.coefficients[0]", "has 3 terms, needs 1"],
+        ),
+    ];
+    for (edit, needles) in cases {
+        let e = load_edited(with(edit)).expect_err("refused");
+        for n in needles {
+            assert!(e.contains(n), "`{n}` not in: {e}");
+        }
+    }
+}

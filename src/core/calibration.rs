@@ -132,6 +132,11 @@ pub struct TumbleSeries {
     knots: Vec<f64>,
     /// Tool-face harmonics (padded series), where the fit kept them.
     pub periodic: Option<[[f64; periodic::MAX_TERMS]; periodic::SERIES]>,
+    /// cos and sin of the first and the last band's inclination, and
+    /// `1 - cos I` where the harmonics have faded out past the last band
+    /// (`periodic_at`).
+    band_range: [(f64, f64); 2],
+    fade_end: f64,
 }
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
@@ -154,10 +159,34 @@ impl TumbleSeries {
     }
 
     /// The tool-face harmonics' correction (zero where none were kept).
+    /// Their series in I are validated between the first and the last band
+    /// only, so outside the bands they fade to nothing, the tumble without
+    /// them: past the last band from its value there to zero over
+    /// `PERIODIC_FADE_DEG` (linearly in `1 - cos I`), rather than a series
+    /// extrapolated; below the first band with sin I, to zero at vertical,
+    /// where the tool face they follow is undefined.
     pub fn periodic_at(&self, cos_i: f64, sin_i: f64, cos_t: f64, sin_t: f64) -> Vector3<f64> {
-        match &self.periodic {
-            Some(p) => periodic::correction(p, cos_i, sin_i, cos_t, sin_t),
-            None => Vector3::zeros(),
+        let Some(p) = &self.periodic else {
+            return Vector3::zeros();
+        };
+        let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
+        if cos_i > cos_first {
+            let fade = if sin_first > 0.0 {
+                (sin_i / sin_first).min(1.0)
+            } else {
+                0.0
+            };
+            periodic::correction(p, cos_first, sin_first, cos_t, sin_t) * fade
+        } else if cos_i < cos_last {
+            let span = self.fade_end - (1.0 - cos_last);
+            let fade = if span > 0.0 {
+                (1.0 - (cos_last - cos_i) / span).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            periodic::correction(p, cos_last, sin_last, cos_t, sin_t) * fade
+        } else {
+            periodic::correction(p, cos_i, sin_i, cos_t, sin_t)
         }
     }
 
@@ -193,6 +222,16 @@ impl TumbleSeries {
             p
         });
         let knots = band_inclinations.iter().map(|i| 1.0 - i.cos()).collect();
+        let ends = |i: Option<&f64>| i.map_or((1.0, 0.0), |i| (i.cos(), i.sin()));
+        let band_range = [
+            ends(band_inclinations.first()),
+            ends(band_inclinations.last()),
+        ];
+        let fade_end = band_inclinations.last().map_or(0.0, |last| {
+            1.0 - (last + PERIODIC_FADE_DEG.to_radians())
+                .min(std::f64::consts::PI)
+                .cos()
+        });
         Self {
             harmonics,
             coefficients,
@@ -201,6 +240,8 @@ impl TumbleSeries {
             padded,
             knots,
             periodic: None,
+            band_range,
+            fade_end,
         }
     }
 }
@@ -240,6 +281,12 @@ pub struct Uncertainty {
 /// Inclination past the last band over which its error grows to the
 /// extrapolated one.
 pub const BEYOND_RAMP_DEG: f64 = 15.0;
+
+/// Past the last band the tool-face harmonics fade out over this many
+/// degrees: extrapolated in I they did harm (a plan with tumbles to 3°
+/// only, family (c): 3.8 times the floor at 45° where without them 1.6),
+/// and even held at the last band's value 15° on (6.5% worse at 3.906°).
+pub const PERIODIC_FADE_DEG: f64 = 1.0;
 
 /// The validation candidate that scores what `stage` applies at a band.
 fn candidate_of(stage: Stage) -> &'static str {
@@ -889,14 +936,56 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
 }
 
 fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
-    for (key, h) in [
-        ("tumble.periodic.harmonics_2t", p.harmonics_2t),
-        ("tumble.periodic.harmonics_3t", p.harmonics_3t),
+    let counts = periodic::Counts {
+        two: p.harmonics_2t,
+        three: p.harmonics_3t,
+    };
+    for (key, h, first) in [
+        ("tumble.periodic.harmonics_2t", p.harmonics_2t, 0),
+        ("tumble.periodic.harmonics_3t", p.harmonics_3t, 2),
     ] {
         if let Some(h) = h.filter(|&h| h > periodic::MAX_HARMONICS) {
             return Err(invalid(
                 key,
                 format!("{h} exceeds {}", periodic::MAX_HARMONICS),
+            ));
+        }
+        // A count that is null (or missing) leaves its series empty.
+        if h.is_none() && p.coefficients.get(first).is_some_and(|c| !c.is_empty()) {
+            return Err(invalid(
+                key,
+                "is null or missing, but its series hold coefficients",
+            ));
+        }
+    }
+    if counts.two.is_none() && counts.three.is_none() {
+        return Err(invalid(
+            "tumble.periodic",
+            "holds neither 2T nor 3T (harmonics_2t and harmonics_3t both null): leave it out instead",
+        ));
+    }
+    if !(p.held_out_without.is_finite() && p.held_out_without >= 0.0) {
+        return Err(invalid(
+            "tumble.periodic.held_out_without",
+            format!(
+                "{} is not a held-out score (finite, 0 or more)",
+                p.held_out_without
+            ),
+        ));
+    }
+    for (k, &(two, three, score)) in p.cross_validation.iter().enumerate() {
+        let bad_count = [two, three]
+            .iter()
+            .flatten()
+            .any(|&h| h > periodic::MAX_HARMONICS);
+        if bad_count || !(score.is_finite() && score >= 0.0) {
+            return Err(invalid(
+                &format!("tumble.periodic.cross_validation[{k}]"),
+                format!(
+                    "[{two:?}, {three:?}, {score}] is not a count pair (each 0..{} or null) with a \
+                     held-out score (finite, 0 or more)",
+                    periodic::MAX_HARMONICS
+                ),
             ));
         }
     }
@@ -910,10 +999,6 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
             ),
         ));
     }
-    let counts = periodic::Counts {
-        two: p.harmonics_2t,
-        three: p.harmonics_3t,
-    };
     for (q, c) in p.coefficients.iter().enumerate() {
         let key = format!("tumble.periodic.coefficients[{q}]");
         if c.len() != counts.terms(q) {
@@ -1119,6 +1204,34 @@ impl Calibration {
 mod tests {
     use super::*;
     use crate::core::balance::quadrant_of;
+
+    #[test]
+    fn tool_face_harmonics_fade_out_beyond_the_bands() {
+        let mut series = TumbleSeries::new(
+            0,
+            std::array::from_fn(|_| vec![0.0]),
+            vec![2f64.to_radians(), 60f64.to_radians()],
+            vec![[0.0; 9]; 2],
+        );
+        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+        p[0][0] = 5e-6; // cos 2T on x, constant in I
+        series.periodic = Some(p);
+        let at = |deg: f64| {
+            let i = deg.to_radians();
+            series.periodic_at(i.cos(), i.sin(), 1.0, 0.0).x
+        };
+        for deg in [2.0, 30.0, 60.0] {
+            assert!((at(deg) - 5e-6).abs() < 1e-15, "{deg}°: {}", at(deg));
+        }
+        // Below the first band it fades with sin I, to zero at vertical.
+        assert_eq!(at(0.0), 0.0);
+        assert!((at(1.0) - 5e-6 * 1f64.to_radians().sin() / 2f64.to_radians().sin()).abs() < 1e-15);
+        // Past the last band it is gone within PERIODIC_FADE_DEG, halfway
+        // at about half of it.
+        assert_eq!(at(60.0 + PERIODIC_FADE_DEG + 0.01), 0.0);
+        let half = at(60.0 + PERIODIC_FADE_DEG / 2.0);
+        assert!(half > 2e-6 && half < 3e-6, "{half}");
+    }
 
     #[test]
     fn quadrant_from_signs_matches_the_tool_face() {

@@ -754,6 +754,14 @@ pub fn series_stage(
     Some(record)
 }
 
+/// Bands further apart than this (degrees of inclination) leave the
+/// tool-face harmonics constant in I: a plan with tumbles to 3° only and
+/// the horizontal rotation took a series that was 3.8 times the floor at
+/// 45° where the tumble without harmonics gave 1.6 (hostile pass); held
+/// constant there, better than without at every test inclination. The
+/// paper plan's widest gap is 30°; the limit lies between the two.
+pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
+
 /// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
 /// fitted to what the live tumble (the series with each band's blend)
 /// leaves at every band's stations. Validated by 30° tool-face blocks of
@@ -796,18 +804,7 @@ pub fn periodic_stage(
         / scored;
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
-    // As the series across inclination: a count needs more distinct
-    // inclinations than terms.
-    let inclinations = bands
-        .iter()
-        .filter(|b| !b.tumble.stations.is_empty())
-        .count();
-    let determined =
-        |c: &periodic::Counts| (0..periodic::SERIES).all(|q| c.terms(q) < inclinations);
-    for counts in periodic::Counts::candidates()
-        .into_iter()
-        .filter(determined)
-    {
+    for counts in admissible_counts(bands, notes) {
         let folds: Option<Vec<_>> = blocks
             .iter()
             .map(|b| total.without(b).solve(counts))
@@ -817,12 +814,20 @@ pub fn periodic_stage(
         scores.push((counts, score));
         folds_of.push(folds);
     }
+    if scores.is_empty() || held.is_empty() {
+        notes.push(
+            "tool-face harmonics left out: no count of them is determined by these bands \
+             (too few tool faces or inclinations)"
+                .into(),
+        );
+        return None;
+    }
     let best = (0..scores.len()).min_by(|&a, &b| scores[a].1.total_cmp(&scores[b].1));
-    let Some(best) = best.filter(|&b| scores[b].1 < without && !held.is_empty()) else {
+    let Some(best) = best.filter(|&b| scores[b].1 < without) else {
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
-            best_text(&scores, best)
+            best_text(&scores, best.unwrap_or(0))
         ));
         return None;
     };
@@ -885,16 +890,13 @@ fn hold_out_with_harmonics(
 }
 
 /// The best candidate of `scores`, for a note.
-fn best_text(scores: &[(periodic::Counts, f64)], best: Option<usize>) -> String {
-    match best {
-        Some(b) => format!(
-            "the best of {} counts tried, {}, {:.3}",
-            scores.len(),
-            counts_text(scores[b].0),
-            scores[b].1
-        ),
-        None => "no count is determined by the bands".into(),
-    }
+fn best_text(scores: &[(periodic::Counts, f64)], best: usize) -> String {
+    format!(
+        "the best of {} counts tried, {}, {:.3}",
+        scores.len(),
+        counts_text(scores[best].0),
+        scores[best].1
+    )
 }
 
 fn counts_text(c: periodic::Counts) -> String {
@@ -928,6 +930,39 @@ fn per_band_score(
         .map(|(a, w)| a / w)
         .collect();
     ratios.iter().sum::<f64>() / ratios.len().max(1) as f64
+}
+
+/// The harmonic counts the bands can determine. As the series across
+/// inclination, a count needs more distinct inclinations than terms; and a
+/// series that varies in I is pinned only where bands are near enough:
+/// across a wider gap it is held constant (`MAX_PERIODIC_GAP_DEG`).
+fn admissible_counts(bands: &[BandFit], notes: &mut Vec<String>) -> Vec<periodic::Counts> {
+    let mut inclinations: Vec<f64> = bands
+        .iter()
+        .filter(|b| !b.tumble.stations.is_empty())
+        .map(|b| b.tumble.inclination.to_degrees())
+        .collect();
+    inclinations.sort_by(f64::total_cmp);
+    let gap = inclinations
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(0.0, f64::max);
+    let most_terms = if gap > MAX_PERIODIC_GAP_DEG {
+        notes.push(format!(
+            "tool-face harmonics held constant in I: the bands leave a gap of {gap:.1}° \
+             (more than {MAX_PERIODIC_GAP_DEG}°) that no series in I is pinned across"
+        ));
+        1
+    } else {
+        periodic::MAX_TERMS
+    };
+    periodic::Counts::candidates()
+        .into_iter()
+        .filter(|c| {
+            (0..periodic::SERIES)
+                .all(|q| c.terms(q) < inclinations.len() && c.terms(q) <= most_terms)
+        })
+        .collect()
 }
 
 /// A band station the tool-face harmonics are scored on.

@@ -150,13 +150,22 @@ pub struct TumbleRecord {
     pub periodic: Option<PeriodicRecord>,
 }
 
+/// An `Option` whose key must be present (null allowed): serde would
+/// otherwise read a missing key as null.
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+    Option::deserialize(d)
+}
+
 /// Tool-face harmonics across inclination (`core::periodic`), added to the
 /// tumble correction.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PeriodicRecord {
-    /// Harmonics in I of the 2T and of the 3T series (null: left out).
+    /// Harmonics in I of the 2T and of the 3T series (null: left out; the
+    /// key itself must be there).
+    #[serde(deserialize_with = "present")]
     pub harmonics_2t: Option<usize>,
+    #[serde(deserialize_with = "present")]
     pub harmonics_3t: Option<usize>,
     /// Twelve series, per axis x, y, z the cos 2T, sin 2T, cos 3T and
     /// sin 3T terms, each `[a0, a1, b1, ...]` in I (g; empty where left out).
