@@ -283,9 +283,8 @@ pub struct Uncertainty {
 pub const BEYOND_RAMP_DEG: f64 = 15.0;
 
 /// Past the last band the tool-face harmonics fade out over this many
-/// degrees: extrapolated in I they did harm (a plan with tumbles to 3°
-/// only, family (c): 3.8 times the floor at 45° where without them 1.6),
-/// and even held at the last band's value 15° on (6.5% worse at 3.906°).
+/// degrees: nothing validated their series in I there, and the fade keeps
+/// the correction free of a step at the last band.
 pub const PERIODIC_FADE_DEG: f64 = 1.0;
 
 /// The validation candidate that scores what `stage` applies at a band.

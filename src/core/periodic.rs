@@ -1,6 +1,7 @@
 //! Tool-face harmonics across inclination: the 2T and 3T terms a linear
-//! correction cannot take (cross-coupling `K a_x a_y` leaves 2T at any
-//! tilt; a rotating part or a case asymmetry leaves 2T and 3T). Per sensor
+//! correction cannot take (cross-coupling `K a_x a_y` leaves 2T that grows
+//! with sin² I; a rotating part or a case asymmetry leaves 2T and 3T of
+//! constant size). Per sensor
 //! axis, `Σ_c P_c(I) h_c(T)` with `h = [cos 2T, sin 2T, cos 3T, sin 3T]`
 //! of the measured tool face and each `P_c` a short series in I: twelve
 //! series of few terms, fitted to every tumble station of every band at
