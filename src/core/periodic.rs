@@ -156,22 +156,10 @@ impl PeriodicSums {
         let index: Vec<usize> = (0..SERIES)
             .flat_map(|q| (0..counts.terms(q)).map(move |j| q * MAX_TERMS + j))
             .collect();
-        let size = index.len();
-        if size == 0 {
+        if index.is_empty() {
             return None;
         }
-        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index[r], index[c])]);
-        let right = DVector::from_fn(size, |r, _| self.right[index[r]]);
-        let cholesky = normal.cholesky()?;
-        let diagonal = cholesky.l_dirty().diagonal();
-        let (low, high) = (diagonal.min(), diagonal.max());
-        if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
-            return None;
-        }
-        let x = cholesky.solve(&right);
-        if !x.iter().all(|v| v.is_finite()) {
-            return None;
-        }
+        let x = series::solve_subsystem(&self.normal, &self.right, &index)?;
         let mut out = [[0.0; MAX_TERMS]; SERIES];
         for (k, &n) in index.iter().enumerate() {
             out[n / MAX_TERMS][n % MAX_TERMS] = x[k];

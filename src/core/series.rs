@@ -131,26 +131,38 @@ impl StationSeries {
         if harmonics > MAX_HARMONICS || self.inclinations.len() < terms + 1 {
             return None;
         }
-        let index = |n: usize| (n / terms) * MAX_TERMS + n % terms;
-        let size = 9 * terms;
-        let normal = DMatrix::from_fn(size, size, |r, c| self.normal[(index(r), index(c))]);
-        let right = DVector::from_fn(size, |r, _| self.right[index(r)]);
-        let cholesky = normal.cholesky()?;
-        let diagonal = cholesky.l_dirty().diagonal();
-        let (low, high) = (diagonal.min(), diagonal.max());
-        if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
-            return None;
-        }
-        let x = cholesky.solve(&right);
-        if !x.iter().all(|v| v.is_finite()) {
-            return None;
-        }
+        let index: Vec<usize> = (0..9 * terms)
+            .map(|n| (n / terms) * MAX_TERMS + n % terms)
+            .collect();
+        let x = solve_subsystem(&self.normal, &self.right, &index)?;
         Some(
             (0..9)
                 .map(|q| x.rows(q * terms, terms).iter().copied().collect())
                 .collect(),
         )
     }
+}
+
+/// The normal equations `normal x = right` restricted to the unknowns
+/// `index`, solved by Cholesky; `None` where singular or so ill-conditioned
+/// (squared ratio of the factor's extreme diagonal under 1e-13) that the
+/// solution would be noise, or not finite.
+pub fn solve_subsystem(
+    normal: &DMatrix<f64>,
+    right: &DVector<f64>,
+    index: &[usize],
+) -> Option<DVector<f64>> {
+    let size = index.len();
+    let sub = DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]);
+    let rhs = DVector::from_fn(size, |r, _| right[index[r]]);
+    let cholesky = sub.cholesky()?;
+    let diagonal = cholesky.l_dirty().diagonal();
+    let (low, high) = (diagonal.min(), diagonal.max());
+    if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
+        return None;
+    }
+    let x = cholesky.solve(&rhs);
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 pub fn evaluate(coefficients: &[f64], inclination: f64) -> f64 {
