@@ -96,9 +96,15 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
     (sum / n.max(1) as f64).sqrt()
 }
 
-fn tumble_at(series: &TumbleSeries, g: &Vector3<f64>) -> Correction {
+/// cos I and sin I of `g` as the live path takes them.
+fn inclination_of(g: &Vector3<f64>) -> (f64, f64) {
     let n = g.norm();
-    series.at(-g.z / n, g.x.hypot(g.y) / n)
+    (-g.z / n, g.x.hypot(g.y) / n)
+}
+
+fn tumble_at(series: &TumbleSeries, g: &Vector3<f64>) -> Correction {
+    let (cos_i, sin_i) = inclination_of(g);
+    series.at(cos_i, sin_i)
 }
 
 /// Stage 1, EF+PF: the reference-free global calibration of the stations.
@@ -611,6 +617,10 @@ fn interpolant(
     }
 }
 
+/// A band left out of the series: its inclination (degrees), mean
+/// held-out score and stations.
+type BandLeftOut = (f64, f64, usize);
+
 /// The band interpolation validated by leaving each interior band out in
 /// turn: the series of `harmonics` fitted without that band's stations,
 /// through the other bands, applied to the left-out band's stations and
@@ -624,7 +634,7 @@ fn leave_one_band_out(
     inputs: &[SeriesInput],
     series_sums: &SeriesSums,
     harmonics: usize,
-) -> Vec<(f64, f64, usize)> {
+) -> Vec<BandLeftOut> {
     let mut order: Vec<usize> = (0..inputs.len()).collect();
     order.sort_by(|&a, &b| inputs[a].inclination.total_cmp(&inputs[b].inclination));
     let interior = &order[1..order.len().saturating_sub(1).max(1)];
@@ -689,28 +699,30 @@ pub fn series_stage(
     // the series predicts where stations are) and each interior band left
     // out (what it predicts between them, which blocks never test). The
     // count is the one with the best mean of the two.
-    let scores: Vec<(usize, f64)> = block_cross_validation(g, &sums)
+    let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = block_cross_validation(g, &sums)
         .into_iter()
         .filter_map(|(h, blocks)| {
             let bands_out = leave_one_band_out(g, bands, &inputs, &sums, h);
-            if bands_out.is_empty() {
-                return Some((h, blocks));
-            }
             let n: usize = bands_out.iter().map(|b| b.2).sum();
-            let mean = bands_out.iter().map(|b| b.1 * b.2 as f64).sum::<f64>() / n as f64;
-            mean.is_finite().then_some((h, (blocks + mean) / 2.0))
+            let score = if bands_out.is_empty() {
+                blocks
+            } else {
+                let mean = bands_out.iter().map(|b| b.1 * b.2 as f64).sum::<f64>() / n as f64;
+                (blocks + mean) / 2.0
+            };
+            (bands_out.is_empty() || score.is_finite()).then_some((h, score, bands_out))
         })
         .collect();
-    let Some(harmonics) = scores
+    let Some((harmonics, _, interpolation)) = candidates
         .iter()
         .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|s| s.0)
+        .cloned()
     else {
         notes
             .push("tumble series left out: no harmonic count is determined by the stations".into());
         return None;
     };
-    let interpolation = leave_one_band_out(g, bands, &inputs, &sums, harmonics);
+    let scores: Vec<(usize, f64)> = candidates.iter().map(|c| (c.0, c.1)).collect();
     if !interpolation.is_empty() {
         let each: Vec<String> = interpolation
             .iter()
@@ -802,6 +814,10 @@ pub fn periodic_stage(
         .map(|h| g.held_out(h.station, &h.before).score)
         .sum::<f64>()
         / scored;
+    let mut band_without = vec![0.0; bands.len()];
+    for h in &held {
+        band_without[h.band] += g.held_out(h.station, &h.before).score;
+    }
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
     for counts in admissible_counts(bands, notes) {
@@ -810,7 +826,7 @@ pub fn periodic_stage(
             .map(|b| total.without(b).solve(counts))
             .collect();
         let Some(folds) = folds else { continue };
-        let score = per_band_score(g, &held, &folds, bands.len()) * without;
+        let score = per_band_score(g, &held, &folds, &band_without) * without;
         scores.push((counts, score));
         folds_of.push(folds);
     }
@@ -915,17 +931,15 @@ fn per_band_score(
     g: &GlobalStage,
     held: &[PeriodicHeldOut],
     folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
-    bands: usize,
+    band_without: &[f64],
 ) -> f64 {
-    let mut with = vec![0.0; bands];
-    let mut without = vec![0.0; bands];
+    let mut with = vec![0.0; band_without.len()];
     for h in held {
         with[h.band] += h.score(g, folds).score;
-        without[h.band] += g.held_out(h.station, &h.before).score;
     }
     let ratios: Vec<f64> = with
         .iter()
-        .zip(&without)
+        .zip(band_without)
         .filter(|(_, w)| **w > 0.0)
         .map(|(a, w)| a / w)
         .collect();
@@ -1012,8 +1026,7 @@ fn periodic_inputs(
         let Some(toolface) = periodic::toolface_of(&first) else {
             continue;
         };
-        let n = first.norm();
-        let inclination = (-first.z / n, first.x.hypot(first.y) / n);
+        let inclination = inclination_of(&first);
         let before = tumble_at(live, &first).apply(&first);
         let block = fold_of(g.stations[i].reference.toolface);
         blocks[block].add_station(
@@ -1590,9 +1603,9 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     let live = series.as_ref().map(TumbleSeries::from_record);
     if let Some(live) = &live {
         for (p, first) in g.periodic.iter_mut().zip(&g.corrected) {
-            let n = first.norm();
             if let Some((ct, st)) = periodic::toolface_of(first) {
-                *p = live.periodic_at(-first.z / n, first.x.hypot(first.y) / n, ct, st);
+                let (ci, si) = inclination_of(first);
+                *p = live.periodic_at(ci, si, ct, st);
             }
         }
     }

@@ -91,7 +91,6 @@ pub fn correction(
 pub struct PeriodicSums {
     normal: DMatrix<f64>,
     right: DVector<f64>,
-    pub stations: usize,
 }
 
 impl Default for PeriodicSums {
@@ -100,7 +99,6 @@ impl Default for PeriodicSums {
         Self {
             normal: DMatrix::zeros(n, n),
             right: DVector::zeros(n),
-            stations: 0,
         }
     }
 }
@@ -134,20 +132,17 @@ impl PeriodicSums {
         let b = whiten * target;
         self.normal += a.transpose() * &a;
         self.right += a.transpose() * b;
-        self.stations += 1;
     }
 
     pub fn add(&mut self, other: &Self) {
         self.normal += &other.normal;
         self.right += &other.right;
-        self.stations += other.stations;
     }
 
     pub fn without(&self, other: &Self) -> Self {
         Self {
             normal: &self.normal - &other.normal,
             right: &self.right - &other.right,
-            stations: self.stations - other.stations,
         }
     }
 
