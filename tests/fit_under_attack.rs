@@ -8,7 +8,7 @@ use tiltcal::core::stations::StandAccuracy;
 use tiltcal::eval::bounds::FULL;
 use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
+use tiltcal::sim::experiment::{fit_rows, simulate_run, simulate_run_with, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 fn plan(name: &str) -> Plan {
@@ -171,13 +171,18 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
     );
     let plan = Plan::from_yaml("near_vertical.yaml", &near_vertical).unwrap();
     let model = ErrorModel::family(tiltcal::sim::Family::C, None);
-    let sim = simulate_run(&plan, &model, Turntable::REAL, 4);
-    let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
-    let mut record = cal.record.clone();
-    let tumble = record.tumble.as_mut().expect("a tumble series");
+    // The stand's errors each station's own: where they are shared, a
+    // wobble of the tool-face axis is (`a_wobbling_stand_...`).
+    let sim = simulate_run_with(&plan, &model, Turntable::REAL, 4, false);
+    let rows = fit_rows(&sim.fit);
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    let tumble = cal.record.tumble.as_ref().expect("a tumble series");
     assert!(tumble.periodic.is_some(), "harmonics kept near vertical");
-    tumble.periodic = None;
-    let without = tiltcal::core::calibration::Calibration::from_record(record).unwrap();
+    let options = FitOptions {
+        toolface_harmonics: false,
+        ..FitOptions::default()
+    };
+    let without = fit(&rows, &options).unwrap();
     let test = test_rows(&sim.test);
     let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
     let tumble = Method::Stage(Stage::Tumble);
@@ -193,4 +198,46 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
         eprintln!("I {i}: with over without dI {di:.3} dT {dt:.3}");
         assert!(di <= 1.02 && dt <= 1.02, "I {i}: dI {di:.3} dT {dt:.3}");
     }
+}
+
+/// Near vertical a wobble of the stand's tool-face axis (an inclination
+/// error 1T in tool face, family (c)'s stand) is the pattern a sensor's
+/// `x cos 2T + y sin 2T` and a bias leave together: the tool-face
+/// harmonics take it for the sensor's and correct the sensor for the
+/// stand's error. That is what `--no-toolface-harmonics` is for: on seed
+/// 4's stand (a wobble of 0.00093°) the fit without them is better in dI
+/// at the lowest tumble.
+#[test]
+fn a_wobbling_stand_is_fitted_better_without_tool_face_harmonics() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::family(tiltcal::sim::Family::C, None),
+        Turntable::REAL,
+        4,
+    );
+    let wobble = run.stand.as_ref().expect("family (c)'s stand").wobble_rad;
+    assert!(wobble.to_degrees() > 0.0009, "{wobble}");
+    let rows = fit_rows(&run.fit);
+    let options = FitOptions {
+        stand_accuracy: Turntable::REAL.accuracy(),
+        ..FitOptions::default()
+    };
+    let with = fit(&rows, &options).unwrap();
+    let without = fit(
+        &rows,
+        &FitOptions {
+            toolface_harmonics: false,
+            ..options
+        },
+    )
+    .unwrap();
+    let test = test_rows(&run.test);
+    let di = |cal| {
+        let ev = evaluate(cal, None, &test);
+        ev.get(1.8, FULL).unwrap().inclination.rms()
+            / ev.get(1.8, Method::Floor).unwrap().inclination.rms()
+    };
+    let (with, without) = (di(&with), di(&without));
+    eprintln!("dI over the floor at 1.8°: with harmonics {with:.3}, without {without:.3}");
+    assert!(without < with, "with {with:.3} without {without:.3}");
 }

@@ -50,6 +50,13 @@ fn all(_: f64) -> bool {
     true
 }
 
+fn without_harmonics(options: FitOptions) -> FitOptions {
+    FitOptions {
+        toolface_harmonics: false,
+        ..options
+    }
+}
+
 #[test]
 fn efpf_recovers_a_linear_sensor_that_raw_output_fails() {
     // Only the linear errors of Table 1: EF+PF's own model.
@@ -93,15 +100,13 @@ fn tool_face_harmonics_and_balance_remove_the_2t_that_a_linear_tumble_leaves() {
     let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
     for seed in 0..2 {
         let sim = simulate_run(&plan, &model, Turntable::Ideal, seed);
-        let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
+        let rows = fit_rows(&sim.fit);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
         let tumble = cal.record.tumble.as_ref().expect("a tumble series");
         assert!(tumble.periodic.is_some(), "seed {seed}: harmonics kept");
         full.merge(&evaluate(&cal, None, &test_rows(&sim.test)));
-        // The same calibration without its tool-face harmonics: the
-        // linear tumble alone.
-        let mut record = cal.record.clone();
-        record.tumble.as_mut().unwrap().periodic = None;
-        let linear = tiltcal::core::calibration::Calibration::from_record(record).unwrap();
+        // Fitted without tool-face harmonics: the linear tumble alone.
+        let linear = fit(&rows, &without_harmonics(FitOptions::default())).unwrap();
         without.merge(&evaluate(&linear, None, &test_rows(&sim.test)));
     }
     let linear = worst(&without, Method::Stage(Stage::Tumble), high);
@@ -109,13 +114,15 @@ fn tool_face_harmonics_and_balance_remove_the_2t_that_a_linear_tumble_leaves() {
     let balance = worst(&full, Method::Balance(BalanceVariant::AllStations), high);
     eprintln!("linear tumble {linear:?} with harmonics {tumble:?} balance {balance:?}");
     assert!(linear.0.max(linear.1) > 1.5, "linear tumble {linear:?}");
-    // The harmonics take the 2T; what the series' linear part leaves
-    // between bands is the balance cells' (README: tool-face harmonics).
+    // Fitted jointly with the bands' corrections, and the bands and the
+    // series fitted again without them, the harmonics take the 2T whole
+    // (fitted after the bands instead: 1.60/2.23, and 1.125/1.071 after
+    // the cells; README: tool-face harmonics).
     assert!(
-        tumble.0.max(tumble.1) < 0.8 * linear.0.max(linear.1),
+        tumble.0 < 1.1 && tumble.1 < 1.1,
         "harmonics {tumble:?} against {linear:?}"
     );
-    assert!(balance.0 < 1.15 && balance.1 < 1.15, "balance {balance:?}");
+    assert!(balance.0 < 1.1 && balance.1 < 1.1, "balance {balance:?}");
 }
 
 #[test]
@@ -125,4 +132,55 @@ fn real_turntable_stays_within_its_bound() {
     assert!(full.0 < 1.3 && full.1 < 1.3, "full {full:?}");
     let efpf = worst(&ev, Method::Stage(Stage::EfPf), all);
     assert!(efpf.0 > 1.3 && efpf.1 > 1.3, "EF+PF {efpf:?}");
+}
+
+#[test]
+fn tool_face_harmonics_hold_on_a_real_stand_where_its_errors_bend_the_band_fits() {
+    // Family (c)'s 2T and 3T terms (up to 10 µg at any tilt) on a real
+    // stand with independent positioning errors (no shared errors: those
+    // are the exact-form reference's to judge). Near vertical the stand's
+    // error is radial, five times the noise of a station mean, and the
+    // band fits take part of x cos 2T + y sin 2T into their biases;
+    // harmonics fitted after them kept a third of it (dI 1.12-1.23 times
+    // the floor on 8 seeds, README), fitted jointly with the bands' corrections
+    // 1.02-1.06.
+    let plan = plan();
+    let model = ErrorModel::family(tiltcal::sim::Family::C, None);
+    let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
+    for seed in 0..3 {
+        let sensor = simulate_run(&plan, &model, Turntable::Ideal, seed).sensor;
+        let mut rng = tiltcal::sim::rng::Rng::new(seed);
+        let mut simulate = |stations: &[_]| {
+            tiltcal::sim::simulate(
+                &sensor,
+                Turntable::REAL,
+                stations,
+                plan.samples_per_station,
+                &mut rng,
+            )
+        };
+        let (fit_set, test_set) = (
+            simulate(&plan.fit_stations()),
+            simulate(&plan.test_stations()),
+        );
+        let options = FitOptions {
+            stand_accuracy: Turntable::REAL.accuracy(),
+            ..FitOptions::default()
+        };
+        let rows = fit_rows(&fit_set);
+        let cal = fit(&rows, &options).unwrap();
+        full.merge(&evaluate(&cal, None, &test_rows(&test_set)));
+        let linear = fit(&rows, &without_harmonics(options)).unwrap();
+        without.merge(&evaluate(&linear, None, &test_rows(&test_set)));
+    }
+    let near_vertical = |i: f64| i < 11.0;
+    let full = worst(
+        &full,
+        Method::Balance(BalanceVariant::AllStations),
+        near_vertical,
+    );
+    let linear = worst(&without, Method::Stage(Stage::Tumble), near_vertical);
+    eprintln!("with harmonics {full:?}, without {linear:?}");
+    assert!(full.0 < 1.08 && full.1 < 1.08, "with harmonics {full:?}");
+    assert!(linear.0 > 1.08, "without harmonics {linear:?}");
 }

@@ -94,6 +94,12 @@ enum Command {
         /// ideal turntable, else the plan's); default 0.001,0.001.
         #[arg(long, value_name = "I,T", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
         stand_accuracy_deg: Option<[f64; 2]>,
+        /// Leave out the tool-face harmonics across inclination (2T and 3T of
+        /// the tool face): for a stand whose tool-face axis wobbles, because
+        /// near vertical the wobble and a sensor's 2T look alike and the
+        /// harmonics would take the stand's error into the calibration.
+        #[arg(long, conflicts_with = "reference_free")]
+        no_toolface_harmonics: bool,
         /// The recording's unit, written into the calibration (reference-free;
         /// default: m/s^2 for a bag, whose Imu messages are SI, counts for a CSV).
         #[arg(long, requires = "reference_free")]
@@ -469,6 +475,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
         sign,
         reference_free,
         stand_accuracy_deg,
+        no_toolface_harmonics,
         input_unit,
         gravity_mps2,
         detector,
@@ -484,6 +491,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
             tool_serial,
             sign.as_deref(),
             stand_accuracy_deg.map(crate::core::stations::StandAccuracy::from_degrees),
+            !no_toolface_harmonics,
             &topics.topics(),
         )
         .map(|_| ());

@@ -176,6 +176,7 @@ pub fn fit(
     tool_serial: Option<String>,
     sign: Option<&Path>,
     stand_accuracy: Option<StandAccuracy>,
+    toolface_harmonics: bool,
     topics: &super::bags::BagTopics,
 ) -> Result<Calibration, AppError> {
     distinct_output(output, &[input])?;
@@ -215,6 +216,7 @@ pub fn fit(
         tool_serial,
         stand_accuracy: accuracy,
         sample_noise_g,
+        toolface_harmonics,
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
         input: display(input),
@@ -674,6 +676,7 @@ pub fn demo(plan: &Path, seed: u64, turntable: Turntable, dir: &Path) -> Result<
         None,
         None,
         Some(turntable.accuracy()),
+        true,
         &super::bags::BagTopics::default(),
     )?;
     eprintln!("tiltcal demo: 3/4 evaluating on the held-out test set");

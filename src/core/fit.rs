@@ -59,6 +59,11 @@ pub struct FitOptions {
     /// sigmas need. `None`: the rows are raw samples, and their pooled
     /// spread within stations is it.
     pub sample_noise_g: Option<f64>,
+    /// Whether to fit the tool-face harmonics across inclination (stage
+    /// 3b). Off for a stand whose tool-face axis wobbles: near vertical a
+    /// wobble and a sensor's `x cos 2T + y sin 2T` leave the same pattern,
+    /// and the harmonics would correct the sensor for the stand's error.
+    pub toolface_harmonics: bool,
 }
 
 impl Default for FitOptions {
@@ -68,6 +73,7 @@ impl Default for FitOptions {
             tool_serial: None,
             stand_accuracy: StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG),
             sample_noise_g: None,
+            toolface_harmonics: true,
         }
     }
 }
@@ -806,6 +812,8 @@ pub fn periodic_stage(
     for b in &blocks {
         total.add(b);
     }
+    let reduced_folds: Vec<periodic::Reduced> =
+        blocks.iter().map(|b| total.without(b).reduced()).collect();
     let scored = held.len().max(1) as f64;
     // The tumble's score without harmonics, per station; each candidate's
     // is this times its mean ratio over bands (`per_band_score`).
@@ -821,10 +829,7 @@ pub fn periodic_stage(
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
     for counts in admissible_counts(bands, notes) {
-        let folds: Option<Vec<_>> = blocks
-            .iter()
-            .map(|b| total.without(b).solve(counts))
-            .collect();
+        let folds: Option<Vec<_>> = reduced_folds.iter().map(|r| r.solve(counts)).collect();
         let Some(folds) = folds else { continue };
         let score = per_band_score(g, &held, &folds, &band_without) * without;
         scores.push((counts, score));
@@ -848,7 +853,7 @@ pub fn periodic_stage(
         return None;
     };
     let (counts, score) = scores[best];
-    let coefficients = total.solve(counts)?;
+    let coefficients = total.reduced().solve(counts)?.coefficients;
     let limit = crate::core::calibration::limits::PERIODIC_G;
     if coefficients.iter().flatten().any(|c| c.abs() > limit) {
         notes.push(format!(
@@ -891,7 +896,7 @@ fn hold_out_with_harmonics(
     g: &GlobalStage,
     bands: &mut [BandFit],
     held: &[PeriodicHeldOut],
-    folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
+    folds: &[periodic::Solution],
 ) {
     for (k, b) in bands.iter_mut().enumerate() {
         let Some(blend) = b.validation.as_mut().and_then(|v| v.blend.as_mut()) else {
@@ -930,7 +935,7 @@ fn counts_text(c: periodic::Counts) -> String {
 fn per_band_score(
     g: &GlobalStage,
     held: &[PeriodicHeldOut],
-    folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
+    folds: &[periodic::Solution],
     band_without: &[f64],
 ) -> f64 {
     let mut with = vec![0.0; band_without.len()];
@@ -986,18 +991,18 @@ struct PeriodicHeldOut {
     block: usize,
     /// The band's blend fitted without the station's block.
     before: Vector3<f64>,
+    /// The band's place among the tumble series' bands, whose correction
+    /// the harmonics adjust.
+    position: Option<usize>,
     inclination: (f64, f64),
     toolface: (f64, f64),
 }
 
 impl PeriodicHeldOut {
-    fn score(
-        &self,
-        g: &GlobalStage,
-        folds: &[[[f64; periodic::MAX_TERMS]; periodic::SERIES]],
-    ) -> HeldOutSums {
-        let ((ci, si), (ct, st)) = (self.inclination, self.toolface);
-        let p = periodic::correction(&folds[self.block], ci, si, ct, st);
+    fn score(&self, g: &GlobalStage, folds: &[periodic::Solution]) -> HeldOutSums {
+        let first = g.corrected[self.station];
+        let p =
+            folds[self.block].correction_at(self.position, &first, self.inclination, self.toolface);
         g.held_out(self.station, &(self.before + p))
     }
 }
@@ -1019,6 +1024,15 @@ fn periodic_inputs(
             }
         }
     }
+    // Each band's place in the series' bands (its correction there).
+    let positions: Vec<Option<usize>> = bands
+        .iter()
+        .map(|b| {
+            live.band_inclinations
+                .iter()
+                .position(|&i| (i - b.tumble.inclination).abs() < 1e-12)
+        })
+        .collect();
     let mut blocks = vec![periodic::PeriodicSums::default(); FOLDS];
     let mut held = Vec::new();
     for (band, i) in stations {
@@ -1029,18 +1043,21 @@ fn periodic_inputs(
         let inclination = inclination_of(&first);
         let before = tumble_at(live, &first).apply(&first);
         let block = fold_of(g.stations[i].reference.toolface);
-        blocks[block].add_station(
+        blocks[block].add_station(&periodic::PeriodicStation {
             inclination,
             toolface,
-            &(g.references[i] - before),
-            &g.whiten[i],
-        );
+            first: &first,
+            target: &(g.references[i] - before),
+            whiten: &g.whiten[i],
+            band: positions[band],
+        });
         if let Some(before) = held_blend[i] {
             held.push(PeriodicHeldOut {
                 band,
                 station: i,
                 block,
                 before,
+                position: positions[band],
                 inclination,
                 toolface,
             });
@@ -1558,6 +1575,68 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
     }
 }
 
+/// Stages 3 and 3b: the series across inclination with each band's blend,
+/// then the tool-face harmonics; where these are kept, the bands and the
+/// series fitted again to the references less the harmonics, so that the
+/// part of the harmonics the first fits took in (`periodic::PeriodicSums`)
+/// is not corrected twice. `g.periodic` holds each station's harmonics.
+fn tumble_and_harmonics(
+    g: &mut GlobalStage,
+    mut bands: Vec<BandFit>,
+    harmonics: bool,
+) -> (Option<TumbleRecord>, Vec<BandFit>) {
+    let mut notes = Vec::new();
+    let mut series = series_stage(g, &mut bands, &mut notes);
+    let mut periodic = None;
+    if series.is_some() && !harmonics {
+        notes.push("tool-face harmonics left out: not asked for (--no-toolface-harmonics)".into());
+    }
+    if let Some(record) = series.as_ref().filter(|_| harmonics) {
+        let live = TumbleSeries::from_record(record);
+        periodic = periodic_stage(g, &mut bands, &live, &mut notes);
+        if let Some(p) = &periodic {
+            let mut with = record.clone();
+            with.periodic = Some(p.clone());
+            let live = TumbleSeries::from_record(&with);
+            for (h, first) in g.periodic.iter_mut().zip(&g.corrected) {
+                if let Some((ct, st)) = periodic::toolface_of(first) {
+                    let (ci, si) = inclination_of(first);
+                    *h = live.periodic_at(ci, si, ct, st);
+                }
+            }
+        }
+    }
+    if periodic.is_some() {
+        for (r, h) in g.references.iter_mut().zip(&g.periodic) {
+            *r -= h;
+        }
+        let mut again = tumble_stage(g);
+        let mut refit_notes = Vec::new();
+        let refit = series_stage(g, &mut again, &mut refit_notes);
+        for (r, h) in g.references.iter_mut().zip(&g.periodic) {
+            *r += h;
+        }
+        if let Some(mut record) = refit {
+            // The series' own notes are the refit's; the harmonics' stay.
+            notes.retain(|n| n.contains("tool-face harmonics"));
+            notes.extend(refit_notes);
+            notes.push(
+                "bands and series fitted again to the references less the tool-face harmonics"
+                    .into(),
+            );
+            record.periodic = periodic;
+            series = Some(record);
+            bands = again;
+        } else if let Some(record) = series.as_mut() {
+            // No series on the refit: the first fits with the harmonics
+            // on top, as they were validated.
+            record.periodic = periodic;
+        }
+    }
+    g.notes.extend(notes);
+    (series, bands)
+}
+
 /// The calibration's `input_hash` of these rows.
 pub fn rows_hash(rows: &[FitRow]) -> String {
     record::input_hash(rows.iter().flat_map(|r| {
@@ -1589,26 +1668,8 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             stations::MIN_TUMBLE_TOOLFACES
         ));
     }
-    let mut notes = Vec::new();
-    let mut bands = bands;
-    let series = series_stage(&g, &mut bands, &mut notes);
-    g.notes.extend(notes);
-    let mut series = series;
-    if let Some(record) = series.as_mut() {
-        let live = TumbleSeries::from_record(record);
-        let mut notes = Vec::new();
-        record.periodic = periodic_stage(&g, &mut bands, &live, &mut notes);
-        g.notes.extend(notes);
-    }
+    let (series, bands) = tumble_and_harmonics(&mut g, bands, options.toolface_harmonics);
     let live = series.as_ref().map(TumbleSeries::from_record);
-    if let Some(live) = &live {
-        for (p, first) in g.periodic.iter_mut().zip(&g.corrected) {
-            if let Some((ct, st)) = periodic::toolface_of(first) {
-                let (ci, si) = inclination_of(first);
-                *p = live.periodic_at(ci, si, ct, st);
-            }
-        }
-    }
     let band_records = bands
         .into_iter()
         .map(|b| balance_stage(&g, b, live.as_ref()))

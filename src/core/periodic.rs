@@ -84,43 +84,94 @@ pub fn correction(
     })
 }
 
-/// Normal equations of the twelve series at the most harmonics; fewer take
-/// a sub-block. Sums add and subtract, so a tool-face block is held out by
-/// one subtraction.
+/// Per band the nine numbers of its linear correction (`Correction`: L
+/// row-major, then m), fitted jointly with the harmonics.
+pub const BAND_TERMS: usize = 9;
+
+/// The unknowns every station shares: the twelve series.
+const SHARED: usize = SERIES * MAX_TERMS;
+
+/// What the harmonics move a band's correction by, `Correction::to_array`
+/// order.
+pub type BandAdjustment = [f64; BAND_TERMS];
+
+/// One band's part of the normal equations: its correction's own block,
+/// its coupling to the harmonics and its right-hand side.
 #[derive(Debug, Clone)]
-pub struct PeriodicSums {
-    normal: DMatrix<f64>,
+struct BandSums {
+    own: DMatrix<f64>,
+    coupling: DMatrix<f64>,
     right: DVector<f64>,
 }
 
-impl Default for PeriodicSums {
+impl Default for BandSums {
     fn default() -> Self {
-        let n = SERIES * MAX_TERMS;
         Self {
-            normal: DMatrix::zeros(n, n),
-            right: DVector::zeros(n),
+            own: DMatrix::zeros(BAND_TERMS, BAND_TERMS),
+            coupling: DMatrix::zeros(BAND_TERMS, SHARED),
+            right: DVector::zeros(BAND_TERMS),
         }
     }
 }
 
+/// Normal equations of the twelve series at the most harmonics, jointly
+/// with each band's nine correction numbers; fewer harmonics take a
+/// sub-block. Sums add and subtract, so a tool-face block is held out by
+/// one subtraction.
+///
+/// Why jointly: on a real stand a station's reference is weak along the
+/// inclination (radial at low tilt) and strong across it, and that uneven
+/// weight couples a 2T term to a band's bias. The band fits, made first,
+/// take the part of `x cos 2T + y sin 2T` they can (the tangential half,
+/// which a bias also makes), and harmonics fitted to what they leave see
+/// only the radial half, which their own tangential half contradicts: the
+/// sequential fit kept 0.3-0.9 µg of 1.6-3.9 µg on the real stand. Fitted
+/// with each band's correction free, the harmonics are what the data hold,
+/// and each band's correction is moved by what the harmonics had pushed
+/// into it (`Reduced::adjustments`).
+#[derive(Debug, Clone)]
+pub struct PeriodicSums {
+    normal: DMatrix<f64>,
+    right: DVector<f64>,
+    bands: Vec<BandSums>,
+}
+
+impl Default for PeriodicSums {
+    fn default() -> Self {
+        let n = SHARED;
+        Self {
+            normal: DMatrix::zeros(n, n),
+            right: DVector::zeros(n),
+            bands: Vec::new(),
+        }
+    }
+}
+
+/// A station for `PeriodicSums::add_station`.
+pub struct PeriodicStation<'a> {
+    /// cos and sin of the sensor's inclination and tool face.
+    pub inclination: (f64, f64),
+    pub toolface: (f64, f64),
+    /// The stage-before input (EF+PF's output), which a band's correction
+    /// takes.
+    pub first: &'a Vector3<f64>,
+    /// Reference minus the stage before's output.
+    pub target: &'a Vector3<f64>,
+    pub whiten: &'a Matrix3<f64>,
+    /// The band whose correction applies here, if one does.
+    pub band: Option<usize>,
+}
+
 impl PeriodicSums {
-    /// A station at inclination `I` and tool face `T` (the sensor's),
-    /// whose stage-before output misses its reference by `target`
-    /// (reference minus output), weighted by `whiten`.
-    pub fn add_station(
-        &mut self,
-        (cos_i, sin_i): (f64, f64),
-        (cos_t, sin_t): (f64, f64),
-        target: &Vector3<f64>,
-        whiten: &Matrix3<f64>,
-    ) {
+    pub fn add_station(&mut self, s: &PeriodicStation) {
+        let (cos_i, sin_i) = s.inclination;
+        let (cos_t, sin_t) = s.toolface;
         let mut basis = [0.0; MAX_TERMS];
         series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
         let h = toolface_harmonics(cos_t, sin_t);
         // The correction's derivative: axis a's row holds h_c φ_j in the
         // columns of (a, c, j).
-        let n = SERIES * MAX_TERMS;
-        let mut phi = nalgebra::OMatrix::<f64, nalgebra::U3, nalgebra::Dyn>::zeros(n);
+        let mut phi = nalgebra::OMatrix::<f64, nalgebra::U3, nalgebra::Dyn>::zeros(SHARED);
         for axis in 0..3 {
             for c in 0..COMPONENTS {
                 for j in 0..MAX_TERMS {
@@ -128,26 +179,129 @@ impl PeriodicSums {
                 }
             }
         }
-        let a = whiten * &phi;
-        let b = whiten * target;
+        let a = s.whiten * &phi;
+        let b = s.whiten * s.target;
         self.normal += a.transpose() * &a;
         self.right += a.transpose() * b;
+        let Some(band) = s.band else { return };
+        if self.bands.len() <= band {
+            self.bands.resize_with(band + 1, BandSums::default);
+        }
+        // `G + L G_xy + m`: axis a's row is (G_x, G_y) in L's row a, 1 in m_a.
+        let mut psi = nalgebra::SMatrix::<f64, 3, BAND_TERMS>::zeros();
+        for axis in 0..3 {
+            psi[(axis, 2 * axis)] = s.first.x;
+            psi[(axis, 2 * axis + 1)] = s.first.y;
+            psi[(axis, 6 + axis)] = 1.0;
+        }
+        let w = s.whiten * psi;
+        let sums = &mut self.bands[band];
+        sums.own += DMatrix::from_fn(BAND_TERMS, BAND_TERMS, |r, c| w.column(r).dot(&w.column(c)));
+        sums.coupling += w.transpose() * &a;
+        sums.right += DVector::from_fn(BAND_TERMS, |r, _| w.column(r).dot(&b));
     }
 
     pub fn add(&mut self, other: &Self) {
-        self.normal += &other.normal;
-        self.right += &other.right;
+        self.combine(other, 1.0);
     }
 
     pub fn without(&self, other: &Self) -> Self {
-        Self {
-            normal: &self.normal - &other.normal,
-            right: &self.right - &other.right,
+        let mut out = self.clone();
+        out.combine(other, -1.0);
+        out
+    }
+
+    fn combine(&mut self, other: &Self, sign: f64) {
+        self.normal += &other.normal * sign;
+        self.right += &other.right * sign;
+        if self.bands.len() < other.bands.len() {
+            self.bands.resize_with(other.bands.len(), BandSums::default);
+        }
+        for (mine, theirs) in self.bands.iter_mut().zip(&other.bands) {
+            mine.own += &theirs.own * sign;
+            mine.coupling += &theirs.coupling * sign;
+            mine.right += &theirs.right * sign;
         }
     }
 
-    /// The twelve series of `counts`, padded; `None` where singular.
-    pub fn solve(&self, counts: Counts) -> Option<[[f64; MAX_TERMS]; SERIES]> {
+    /// The harmonics' equations with every band's correction solved out
+    /// (Schur complement, band by band). A band whose own block is
+    /// singular (too few tool faces left) is not solved out.
+    pub fn reduced(&self) -> Reduced {
+        let mut normal = self.normal.clone();
+        let mut right = self.right.clone();
+        let response = self
+            .bands
+            .iter()
+            .map(|b| {
+                let cholesky = b.own.clone().cholesky()?;
+                let diagonal = cholesky.l_dirty().diagonal();
+                let (low, high) = (diagonal.min(), diagonal.max());
+                if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
+                    return None;
+                }
+                let response = cholesky.solve(&b.coupling);
+                normal -= b.coupling.transpose() * &response;
+                right -= response.transpose() * &b.right;
+                Some(response)
+            })
+            .collect();
+        Reduced {
+            normal,
+            right,
+            response,
+        }
+    }
+}
+
+/// The harmonics' normal equations with the bands' corrections solved out,
+/// and per band how its correction responds to the harmonics.
+#[derive(Debug, Clone)]
+pub struct Reduced {
+    normal: DMatrix<f64>,
+    right: DVector<f64>,
+    /// Per band `own⁻¹ coupling`: the band's correction fitted to the
+    /// harmonics' pattern.
+    response: Vec<Option<DMatrix<f64>>>,
+}
+
+/// The harmonics of some counts, and what they move each band's correction by.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    pub coefficients: [[f64; MAX_TERMS]; SERIES],
+    /// Per band (the index `add_station` was given); zero where the band
+    /// was not solved out.
+    pub adjustments: Vec<BandAdjustment>,
+}
+
+impl Solution {
+    /// The harmonics and the adjustment of `band` at a station whose
+    /// stage-before input is `first`.
+    pub fn correction_at(
+        &self,
+        band: Option<usize>,
+        first: &Vector3<f64>,
+        (cos_i, sin_i): (f64, f64),
+        (cos_t, sin_t): (f64, f64),
+    ) -> Vector3<f64> {
+        let p = correction(&self.coefficients, cos_i, sin_i, cos_t, sin_t);
+        match band.and_then(|b| self.adjustments.get(b)) {
+            Some(d) => p + adjustment(d, first),
+            None => p,
+        }
+    }
+}
+
+/// What a band adjustment adds at stage-before input `first`: `L G_xy + m`.
+pub fn adjustment(d: &BandAdjustment, first: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|axis, _| d[2 * axis] * first.x + d[2 * axis + 1] * first.y + d[6 + axis])
+}
+
+impl Reduced {
+    /// The twelve series of `counts`, padded, with each band's adjustment:
+    /// minus its correction's response to them, which the band fit had
+    /// taken in. `None` where singular.
+    pub fn solve(&self, counts: Counts) -> Option<Solution> {
         let index: Vec<usize> = (0..SERIES)
             .flat_map(|q| (0..counts.terms(q)).map(move |j| q * MAX_TERMS + j))
             .collect();
@@ -155,17 +309,52 @@ impl PeriodicSums {
             return None;
         }
         let x = series::solve_subsystem(&self.normal, &self.right, &index)?;
-        let mut out = [[0.0; MAX_TERMS]; SERIES];
+        let mut coefficients = [[0.0; MAX_TERMS]; SERIES];
+        let mut full = DVector::zeros(SHARED);
         for (k, &n) in index.iter().enumerate() {
-            out[n / MAX_TERMS][n % MAX_TERMS] = x[k];
+            coefficients[n / MAX_TERMS][n % MAX_TERMS] = x[k];
+            full[n] = x[k];
         }
-        Some(out)
+        let adjustments = self
+            .response
+            .iter()
+            .map(|r| match r {
+                Some(r) => {
+                    let d = -(r * &full);
+                    std::array::from_fn(|k| d[k])
+                }
+                None => [0.0; BAND_TERMS],
+            })
+            .collect();
+        Some(Solution {
+            coefficients,
+            adjustments,
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::attitude::Attitude;
+
+    fn station<'a>(
+        i: f64,
+        t: f64,
+        first: &'a Vector3<f64>,
+        target: &'a Vector3<f64>,
+        whiten: &'a Matrix3<f64>,
+        band: usize,
+    ) -> PeriodicStation<'a> {
+        PeriodicStation {
+            inclination: i.sin_cos().swap(),
+            toolface: t.sin_cos().swap(),
+            first,
+            target,
+            whiten,
+            band: Some(band),
+        }
+    }
 
     #[test]
     fn recovers_tool_face_harmonics_that_vary_with_inclination() {
@@ -178,26 +367,134 @@ mod tests {
             )
         };
         let mut sums = PeriodicSums::default();
-        for deg in [2.0f64, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0] {
+        let whiten = Matrix3::identity() / 1e-6;
+        for (band, deg) in [2.0f64, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0]
+            .into_iter()
+            .enumerate()
+        {
             for k in 0..24 {
                 let (i, t) = (deg.to_radians(), (15.0 * k as f64).to_radians());
-                sums.add_station(
-                    i.sin_cos().swap(),
-                    t.sin_cos().swap(),
-                    &truth(i, t),
-                    &(Matrix3::identity() / 1e-6),
-                );
+                let first = Attitude {
+                    inclination: i,
+                    toolface: t,
+                }
+                .gravity();
+                sums.add_station(&station(i, t, &first, &truth(i, t), &whiten, band));
             }
         }
         let counts = Counts {
             two: Some(2),
             three: Some(0),
         };
-        let p = sums.solve(counts).expect("determined");
+        let p = sums.reduced().solve(counts).expect("determined");
         for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
             let (i, t) = (deg.to_radians(), tdeg.to_radians());
-            let got = correction(&p, i.cos(), i.sin(), t.cos(), t.sin());
+            let got = correction(&p.coefficients, i.cos(), i.sin(), t.cos(), t.sin());
             assert!((got - truth(i, t)).norm() < 1e-9, "{deg} {tdeg}: {got:?}");
+        }
+        // Nothing of these was in the bands' corrections.
+        assert!(p.adjustments.iter().flatten().all(|d| d.abs() < 1e-12));
+    }
+
+    /// A station weak along the inclination (radial, as a real stand's
+    /// positioning error leaves it) and strong across it.
+    fn uneven_whitening(i: f64, t: f64) -> Matrix3<f64> {
+        let along = Attitude {
+            inclination: i,
+            toolface: t,
+        };
+        let radial = (along.gravity()
+            - Attitude {
+                inclination: i - 1e-6,
+                ..along
+            }
+            .gravity())
+        .normalize();
+        let covariance = Matrix3::identity() * 3.5e-6f64.powi(2)
+            + radial * radial.transpose() * 17.5e-6f64.powi(2);
+        crate::core::stations::whitening(&covariance).expect("positive definite")
+    }
+
+    #[test]
+    fn harmonics_a_band_fit_took_half_of_are_recovered_whole() {
+        // x cos 2T + y sin 2T, 3 µg, constant in I: on uneven weights a
+        // band's bias takes its tangential half.
+        let truth = |t: f64| Vector3::new(3e-6 * (2.0 * t).cos(), 3e-6 * (2.0 * t).sin(), 0.0);
+        let degrees = [1.8f64, 3.0, 4.8, 10.0, 30.0, 60.0];
+        let mut sums = PeriodicSums::default();
+        let mut sequential = PeriodicSums::default();
+        let mut left = Vec::new();
+        for (band, deg) in degrees.into_iter().enumerate() {
+            let i = deg.to_radians();
+            let stations: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = (0..72)
+                .map(|k| {
+                    let t = (5.0 * k as f64).to_radians();
+                    (
+                        t,
+                        Attitude {
+                            inclination: i,
+                            toolface: t,
+                        }
+                        .gravity(),
+                        uneven_whitening(i, t),
+                    )
+                })
+                .collect();
+            // The band's own correction fitted first, by the same weights.
+            let mut own = nalgebra::SMatrix::<f64, BAND_TERMS, BAND_TERMS>::zeros();
+            let mut right = nalgebra::SVector::<f64, BAND_TERMS>::zeros();
+            let design = |g: &Vector3<f64>| {
+                let mut psi = nalgebra::SMatrix::<f64, 3, BAND_TERMS>::zeros();
+                for axis in 0..3 {
+                    psi[(axis, 2 * axis)] = g.x;
+                    psi[(axis, 2 * axis + 1)] = g.y;
+                    psi[(axis, 6 + axis)] = 1.0;
+                }
+                psi
+            };
+            for (t, g, w) in &stations {
+                let a = w * design(g);
+                own += a.transpose() * a;
+                right += a.transpose() * (w * truth(*t));
+            }
+            let fitted = own.cholesky().unwrap().solve(&right);
+            for (t, g, w) in stations {
+                let target = truth(t) - design(&g) * fitted;
+                sums.add_station(&station(i, t, &g, &target, &w, band));
+                sequential.add_station(&PeriodicStation {
+                    band: None,
+                    ..station(i, t, &g, &target, &w, band)
+                });
+                left.push((band, i, t, g, target));
+            }
+        }
+        let counts = Counts {
+            two: Some(0),
+            three: None,
+        };
+        let amplitude = |p: &[[f64; MAX_TERMS]; SERIES]| (p[0][0] + p[COMPONENTS + 1][0]) / 2.0;
+        let joint = sums.reduced().solve(counts).expect("determined");
+        let alone = sequential.reduced().solve(counts).expect("determined");
+        assert!(
+            (amplitude(&joint.coefficients) - 3e-6).abs() < 1e-9,
+            "{:?}",
+            joint.coefficients
+        );
+        assert!(
+            amplitude(&alone.coefficients) < 2e-6,
+            "{:?}",
+            alone.coefficients
+        );
+        // With each band's correction moved back, the stations' whole
+        // pattern is taken out.
+        for (band, i, t, g, target) in left {
+            let got = joint.correction_at(Some(band), &g, i.sin_cos().swap(), t.sin_cos().swap());
+            assert!(
+                (got - target).norm() < 1e-10,
+                "{}° {}°: {got:?} {target:?}",
+                i.to_degrees(),
+                t.to_degrees()
+            );
         }
     }
 

@@ -22,13 +22,27 @@ pub fn simulate_run(
     turntable: Turntable,
     seed: u64,
 ) -> SimulatedRun {
+    simulate_run_with(plan, model, turntable, seed, true)
+}
+
+/// As `simulate_run`; without `shared_stand_errors` family (c)'s stand
+/// errs at each station on its own, as (a)'s and (b)'s (the sensor is the
+/// same seed's).
+pub fn simulate_run_with(
+    plan: &Plan,
+    model: &ErrorModel,
+    turntable: Turntable,
+    seed: u64,
+    shared_stand_errors: bool,
+) -> SimulatedRun {
     let mut rng = Rng::new(seed);
     let sensor = SensorTruth::draw(model, &mut rng);
     // Family (c)'s stand has shared errors; an ideal stand has none.
-    let mut stand = model
-        .family
-        .correlated_stand(turntable.accuracy())
-        .then(|| CorrelatedStand::draw(&mut rng));
+    let shared = model.family.correlated_stand(turntable.accuracy());
+    let mut stand = shared.then(|| CorrelatedStand::draw(&mut rng));
+    if !shared_stand_errors {
+        stand = None;
+    }
     let fit = sim::simulate_with(
         &sensor,
         turntable,
