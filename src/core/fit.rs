@@ -785,15 +785,15 @@ pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
 /// leaves at every band's stations. Validated by 30° tool-face blocks of
 /// all bands at once: each block is scored with the band's blend and the
 /// harmonics both fitted without it. The harmonic count in I with the best
-/// score is kept where it beats the blend alone, and each band's tumble
-/// sums then hold the blend with the harmonics (what the live path
-/// applies). `None`, with the reason in `notes`, where no count beats it.
+/// score is kept where it beats the blend alone, with the harmonics fitted
+/// without each block (for `rescore_with_harmonics`). `None`, with the
+/// reason in `notes`, where no count beats it.
 pub fn periodic_stage(
     g: &GlobalStage,
-    bands: &mut [BandFit],
+    bands: &[BandFit],
     live: &TumbleSeries,
     notes: &mut Vec<String>,
-) -> Option<PeriodicRecord> {
+) -> Option<(PeriodicRecord, Vec<periodic::Solution>)> {
     let stations: Vec<(usize, usize)> = bands
         .iter()
         .enumerate()
@@ -861,14 +861,16 @@ pub fn periodic_stage(
         ));
         return None;
     }
-    hold_out_with_harmonics(g, bands, &held, &folds_of[best]);
     notes.push(format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
          (the best of {} counts tried: tumble.periodic.cross_validation)",
         counts_text(counts),
         scores.len()
     ));
-    Some(periodic_record(counts, &coefficients, without, &scores))
+    Some((
+        periodic_record(counts, &coefficients, without, &scores),
+        folds_of.swap_remove(best),
+    ))
 }
 
 fn periodic_record(
@@ -890,23 +892,38 @@ fn periodic_record(
     }
 }
 
-/// Each band's tumble sums as the live path applies it, held out: the
-/// blend with the harmonics, both fitted without the block.
-fn hold_out_with_harmonics(
-    g: &GlobalStage,
-    bands: &mut [BandFit],
-    held: &[PeriodicHeldOut],
-    folds: &[periodic::Solution],
-) {
-    for (k, b) in bands.iter_mut().enumerate() {
-        let Some(blend) = b.validation.as_mut().and_then(|v| v.blend.as_mut()) else {
+/// Each band's held-out sums against the references themselves, after
+/// the bands were fitted again to the references less the harmonics: EF+PF
+/// alone (what the live path gives at that stage), and the band's own fit
+/// and its blend each with the harmonics fitted without the block.
+fn rescore_with_harmonics(g: &GlobalStage, bands: &mut [BandFit], folds: &[periodic::Solution]) {
+    let harmonics = |i: usize| {
+        let first = g.corrected[i];
+        periodic::toolface_of(&first).map_or_else(Vector3::zeros, |toolface| {
+            let block = fold_of(g.stations[i].reference.toolface);
+            folds[block].correction_at(None, &first, inclination_of(&first), toolface)
+        })
+    };
+    for b in bands.iter_mut() {
+        let Some(v) = b.validation.as_mut() else {
             continue;
         };
-        let mut sums = HeldOutSums::default();
-        for h in held.iter().filter(|h| h.band == k) {
-            sums += h.score(g, folds);
+        let (mut efpf, mut tumble) = (HeldOutSums::default(), HeldOutSums::default());
+        for &(k, c) in &v.folds {
+            for &i in &split(g, &b.tumble, k).1 {
+                let first = g.corrected[i];
+                efpf += g.held_out(i, &first);
+                tumble += g.held_out(i, &(c.apply(&first) + harmonics(i)));
+            }
         }
-        blend.sums = sums;
+        (v.efpf, v.tumble) = (efpf, tumble);
+        if let Some(blend) = v.blend.as_mut() {
+            let mut sums = HeldOutSums::default();
+            for &(i, p) in &blend.held_out {
+                sums += g.held_out(i, &(p + harmonics(i)));
+            }
+            blend.sums = sums;
+        }
     }
 }
 
@@ -1024,13 +1041,20 @@ fn periodic_inputs(
             }
         }
     }
-    // Each band's place in the series' bands (its correction there).
+    // Each band's place in the series' bands, whose correction there took
+    // in part of the harmonics; none where the band's own fit is not used
+    // (not kept, or the band passes through EF+PF).
     let positions: Vec<Option<usize>> = bands
         .iter()
         .map(|b| {
+            let unused = b
+                .validation
+                .as_ref()
+                .is_some_and(|v| !v.kept || v.blend.as_ref().is_some_and(|b| b.efpf));
             live.band_inclinations
                 .iter()
                 .position(|&i| (i - b.tumble.inclination).abs() < 1e-12)
+                .filter(|_| !unused)
         })
         .collect();
     let mut blocks = vec![periodic::PeriodicSums::default(); FOLDS];
@@ -1585,54 +1609,57 @@ fn tumble_and_harmonics(
     mut bands: Vec<BandFit>,
     harmonics: bool,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
+    let mut series_notes = Vec::new();
+    let mut series = series_stage(g, &mut bands, &mut series_notes);
     let mut notes = Vec::new();
-    let mut series = series_stage(g, &mut bands, &mut notes);
-    let mut periodic = None;
     if series.is_some() && !harmonics {
-        notes.push("tool-face harmonics left out: not asked for (--no-toolface-harmonics)".into());
+        notes.push(
+            "tool-face harmonics left out: not asked for (fit --no-toolface-harmonics)".into(),
+        );
     }
-    if let Some(record) = series.as_ref().filter(|_| harmonics) {
+    let kept = series.as_ref().filter(|_| harmonics).and_then(|record| {
         let live = TumbleSeries::from_record(record);
-        periodic = periodic_stage(g, &mut bands, &live, &mut notes);
-        if let Some(p) = &periodic {
-            let mut with = record.clone();
-            with.periodic = Some(p.clone());
-            let live = TumbleSeries::from_record(&with);
-            for (h, first) in g.periodic.iter_mut().zip(&g.corrected) {
-                if let Some((ct, st)) = periodic::toolface_of(first) {
-                    let (ci, si) = inclination_of(first);
-                    *h = live.periodic_at(ci, si, ct, st);
-                }
+        let (p, folds) = periodic_stage(g, &bands, &live, &mut notes)?;
+        let mut with = record.clone();
+        with.periodic = Some(p.clone());
+        Some((p, folds, TumbleSeries::from_record(&with)))
+    });
+    if let Some((periodic, folds, live)) = kept {
+        for (h, first) in g.periodic.iter_mut().zip(&g.corrected) {
+            if let Some((ct, st)) = periodic::toolface_of(first) {
+                let (ci, si) = inclination_of(first);
+                *h = live.periodic_at(ci, si, ct, st);
             }
         }
-    }
-    if periodic.is_some() {
+        let references = g.references.clone();
         for (r, h) in g.references.iter_mut().zip(&g.periodic) {
             *r -= h;
         }
         let mut again = tumble_stage(g);
         let mut refit_notes = Vec::new();
         let refit = series_stage(g, &mut again, &mut refit_notes);
-        for (r, h) in g.references.iter_mut().zip(&g.periodic) {
-            *r += h;
-        }
+        g.references = references;
         if let Some(mut record) = refit {
-            // The series' own notes are the refit's; the harmonics' stay.
-            notes.retain(|n| n.contains("tool-face harmonics"));
-            notes.extend(refit_notes);
+            rescore_with_harmonics(g, &mut again, &folds);
+            series_notes = refit_notes;
             notes.push(
                 "bands and series fitted again to the references less the tool-face harmonics"
                     .into(),
             );
-            record.periodic = periodic;
+            record.periodic = Some(periodic);
             series = Some(record);
             bands = again;
-        } else if let Some(record) = series.as_mut() {
-            // No series on the refit: the first fits with the harmonics
-            // on top, as they were validated.
-            record.periodic = periodic;
+        } else {
+            // Without a series on the refit the first fits stand, which
+            // took in part of the harmonics: they would be corrected twice.
+            g.periodic.iter_mut().for_each(|h| *h = Vector3::zeros());
+            notes.push(
+                "tool-face harmonics left out: the series could not be fitted again without them"
+                    .into(),
+            );
         }
     }
+    g.notes.extend(series_notes);
     g.notes.extend(notes);
     (series, bands)
 }
