@@ -437,27 +437,59 @@ pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
         .into_iter()
         .map(|t| {
             let quadrants = quadrant_counts(g, &t.stations);
-            let (fit, mut notes) = match tumble_band(g, &t, &quadrants) {
-                Ok(fit) => (Some(fit), vec![]),
-                Err(why) => (None, vec![why.to_string()]),
-            };
-            let validation = match fit.as_ref().map(|_| validate_tumble(g, &t)) {
-                Some(Ok(v)) => Some(v),
-                Some(Err(why)) => {
-                    notes.push(format!("tumble not validated, EF+PF kept: {why}"));
-                    Some(TumbleValidation::default())
-                }
-                None => None,
-            };
-            BandFit {
-                tumble: t,
-                quadrants,
-                fit,
-                validation,
-                notes,
-            }
+            let fit = tumble_band(g, &t, &quadrants);
+            validated_band(g, t, quadrants, fit)
         })
         .collect()
+}
+
+/// Stage 2 again, on references that changed (less the tool-face
+/// harmonics). Eq. 4's axes are fitted to EF+PF's output and the tool
+/// faces alone, so they stand; the correction used, which weighs the
+/// references, and its validation are fitted again.
+fn refit_tumble_stage(g: &GlobalStage, bands: &[BandFit]) -> Vec<BandFit> {
+    bands
+        .iter()
+        .map(|b| {
+            let fit = match &b.fit {
+                Some(f) => weighted_tumble(g, &b.tumble.stations)
+                    .map(|correction| TumbleFit {
+                        correction,
+                        ..f.clone()
+                    })
+                    .ok_or(BandError::SingularScale),
+                None => tumble_band(g, &b.tumble, &b.quadrants),
+            };
+            validated_band(g, b.tumble.clone(), b.quadrants, fit)
+        })
+        .collect()
+}
+
+fn validated_band(
+    g: &GlobalStage,
+    tumble: Tumble,
+    quadrants: [usize; 4],
+    fit: Result<TumbleFit, BandError>,
+) -> BandFit {
+    let (fit, mut notes) = match fit {
+        Ok(fit) => (Some(fit), vec![]),
+        Err(why) => (None, vec![why.to_string()]),
+    };
+    let validation = match fit.as_ref().map(|_| validate_tumble(g, &tumble)) {
+        Some(Ok(v)) => Some(v),
+        Some(Err(why)) => {
+            notes.push(format!("tumble not validated, EF+PF kept: {why}"));
+            Some(TumbleValidation::default())
+        }
+        None => None,
+    };
+    BandFit {
+        tumble,
+        quadrants,
+        fit,
+        validation,
+        notes,
+    }
 }
 
 /// A band's used correction as the interpolant passes through it.
@@ -1635,7 +1667,7 @@ fn tumble_and_harmonics(
         for (r, h) in g.references.iter_mut().zip(&g.periodic) {
             *r -= h;
         }
-        let mut again = tumble_stage(g);
+        let mut again = refit_tumble_stage(g, &bands);
         let mut refit_notes = Vec::new();
         let refit = series_stage(g, &mut again, &mut refit_notes);
         g.references = references;
