@@ -9,8 +9,7 @@ use std::time::Instant;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run};
-use tiltcal::sim::{ErrorModel, Turntable};
+use tiltcal::sim::experiment::{every_term_calibration, fit_rows};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -20,27 +19,9 @@ fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
     let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
-    // Strong cross-coupling, a 2T that the tool-face harmonics take. With
-    // them the balance cells are never kept (the harmonics leave nothing
-    // for them); without them they are. The timed calibration is the fit
-    // with harmonics given the cells of the fit without, so that every term
-    // of the live path is timed (the cost does not depend on their values).
-    let model = ErrorModel {
-        cross_coupling_ug_per_g2: 150.0,
-        ..ErrorModel::default()
-    };
-    let run = simulate_run(&plan, &model, Turntable::Ideal, 1);
+    // Every term of the live path: harmonics and balance cells.
+    let (cal, run) = every_term_calibration(&plan, 1);
     let rows = fit_rows(&run.fit);
-    let with_cells = FitOptions {
-        toolface_harmonics: false,
-        ..FitOptions::default()
-    };
-    let mut record = fit(&rows, &FitOptions::default()).unwrap().record;
-    let cells = fit(&rows, &with_cells).unwrap().record;
-    for (band, other) in record.bands.iter_mut().zip(cells.bands) {
-        band.quadrants = other.quadrants;
-    }
-    let cal = tiltcal::core::calibration::Calibration::from_record(record).unwrap();
     let samples: Vec<_> = run.test.iter().map(|s| s.accel_g).collect();
     assert_eq!(
         cal.best_stage(),

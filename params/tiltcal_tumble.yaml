@@ -43,6 +43,11 @@ tiltcal_tumble:
     # degrees [inclination, tool face], each 0 to 1. Default []: not set
     # (0.001; `tiltcal sequence` sets it from a plan's stand_accuracy_deg).
     stand_accuracy_deg: []
+    # Whether a refit fits the tool-face harmonics across inclination (2T,
+    # 3T). false for a stand whose tool-face axis wobbles: near vertical the
+    # wobble looks like a sensor's 2T, and the harmonics would take the
+    # stand's error into the calibration. Default true.
+    toolface_harmonics: true
     # Serial number of the tool, written into the calibration. Default "".
     tool_serial: ""
     # A refit still fitting after this long is cancelled (it can no longer

@@ -548,3 +548,56 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     );
     assert!(!d.join("never.yaml").exists());
 }
+
+/// `fit --no-toolface-harmonics` leaves the harmonics out, says so, and
+/// the fit of the same file without the flag keeps them.
+#[test]
+fn fit_without_toolface_harmonics_leaves_them_out() {
+    let d = common::tmp("no_harmonics");
+    let o = tiltcal(&[
+        "simulate",
+        "--seed",
+        "5",
+        "--family",
+        "c",
+        "--turntable",
+        "ideal",
+        "--output-dir",
+        s(&d),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit_csv = d.join("fit.csv");
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&fit_csv),
+        "--output",
+        s(&d.join("cal.yaml")),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let with = calfile::load(s(&d.join("cal.yaml"))).unwrap();
+    let tumble = with.record.tumble.as_ref().expect("a tumble series");
+    assert!(tumble.periodic.is_some(), "the default fit keeps harmonics");
+    let out = d.join("cal_without.yaml");
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&fit_csv),
+        "--output",
+        s(&out),
+        "--no-toolface-harmonics",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let without = calfile::load(s(&out)).unwrap();
+    assert!(without.record.tumble.as_ref().unwrap().periodic.is_none());
+    assert!(
+        without
+            .record
+            .statistics
+            .notes
+            .iter()
+            .any(|n| n.contains("--no-toolface-harmonics")),
+        "{:?}",
+        without.record.statistics.notes
+    );
+}

@@ -3,23 +3,17 @@
 
 use tiltcal::core::attitude::{Attitude, angle_difference};
 use tiltcal::core::calibration::{Stage, Status};
-use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::calfile;
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run};
+use tiltcal::sim::SensorTruth;
+use tiltcal::sim::experiment::every_term_calibration;
 use tiltcal::sim::rng::Rng;
-use tiltcal::sim::{ErrorModel, SensorTruth, Turntable};
 
 fn setup() -> (tiltcal::core::calibration::Calibration, SensorTruth) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
     let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
-    // Strong cross-coupling so that every band has balance cells to blend.
-    let model = ErrorModel {
-        cross_coupling_ug_per_g2: 150.0,
-        ..ErrorModel::default()
-    };
-    let run = simulate_run(&plan, &model, Turntable::Ideal, 4);
-    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    // Harmonics, and balance cells in every band to blend.
+    let (cal, run) = every_term_calibration(&plan, 4);
     (cal, run.sensor)
 }
 

@@ -814,7 +814,7 @@ pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
 
 /// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
 /// fitted to what the live tumble (the series with each band's blend)
-/// leaves at every band's stations. Validated by 30° tool-face blocks of
+/// leaves at every band's stations, jointly with each band's correction. Validated by 30° tool-face blocks of
 /// all bands at once: each block is scored with the band's blend and the
 /// harmonics both fitted without it. The harmonic count in I with the best
 /// score is kept where it beats the blend alone, with the harmonics fitted

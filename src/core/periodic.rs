@@ -125,10 +125,12 @@ impl Default for BandSums {
 /// take the part of `x cos 2T + y sin 2T` they can (the tangential half,
 /// which a bias also makes), and harmonics fitted to what they leave see
 /// only the radial half, which their own tangential half contradicts: the
-/// sequential fit kept 0.3-0.9 µg of 1.6-3.9 µg on the real stand. Fitted
-/// with each band's correction free, the harmonics are what the data hold,
-/// and each band's correction is moved by what the harmonics had pushed
-/// into it (`Reduced::adjustments`).
+/// sequential fit kept 0.3-0.9 µg of 1.6-3.9 µg (family (c), real stand
+/// with independent errors). Fitted with each band's correction free, the
+/// harmonics are what the data hold; a held-out block is scored with its
+/// band's correction moved by what the harmonics had pushed into it
+/// (`Solution::adjustments`), and the fit then fits the bands again to the
+/// references less the harmonics (`fit::tumble_and_harmonics`).
 #[derive(Debug, Clone)]
 pub struct PeriodicSums {
     normal: DMatrix<f64>,

@@ -67,6 +67,36 @@ pub fn simulate_run_with(
     }
 }
 
+/// A calibration that uses every term of the live path, for timing and
+/// for continuity checks: strong cross-coupling (7.5 times the default), a
+/// 2T that the tool-face harmonics take; they leave the balance cells
+/// nothing, so the cells are those of the same data fitted without the
+/// harmonics (what the live path costs does not depend on their values).
+pub fn every_term_calibration(
+    plan: &Plan,
+    seed: u64,
+) -> (crate::core::calibration::Calibration, SimulatedRun) {
+    use crate::core::fit::{FitOptions, fit};
+    let model = ErrorModel {
+        cross_coupling_ug_per_g2: 150.0,
+        ..ErrorModel::default()
+    };
+    let run = simulate_run(plan, &model, Turntable::Ideal, seed);
+    let rows = fit_rows(&run.fit);
+    let without = FitOptions {
+        toolface_harmonics: false,
+        ..FitOptions::default()
+    };
+    let fitted = |options: &FitOptions| fit(&rows, options).expect("the simulated run fits");
+    let mut record = fitted(&FitOptions::default()).record;
+    for (band, other) in record.bands.iter_mut().zip(fitted(&without).record.bands) {
+        band.quadrants = other.quadrants;
+    }
+    let cal = crate::core::calibration::Calibration::from_record(record)
+        .expect("the combined record is valid");
+    (cal, run)
+}
+
 pub fn fit_rows(samples: &[SimSample]) -> Vec<FitRow> {
     samples
         .iter()

@@ -65,6 +65,8 @@ pub struct TumbleSettings {
     /// The stand's positioning accuracy a refit weights the stations by,
     /// 1σ degrees [inclination, tool face].
     pub stand_accuracy_deg: Vec<f64>,
+    /// Whether a refit fits the tool-face harmonics (`FitOptions`).
+    pub toolface_harmonics: bool,
 }
 
 impl Default for TumbleSettings {
@@ -83,6 +85,7 @@ impl Default for TumbleSettings {
             input_depth: 50,
             record_bag: false,
             stand_accuracy_deg: Vec::new(),
+            toolface_harmonics: true,
         }
     }
 }
@@ -192,6 +195,11 @@ fn refit_params() -> Vec<Param<TumbleSettings>> {
                 "stand_accuracy_deg",
                 "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
                 |s: &mut S| &mut s.stand_accuracy_deg,
+            ),
+            Param::new(
+                "toolface_harmonics",
+                "Whether a refit fits the tool-face harmonics across inclination (2T, 3T); false for a stand whose tool-face axis wobbles, which near vertical looks like a sensor's 2T (as tiltcal fit --no-toolface-harmonics).",
+                |s: &mut S| &mut s.toolface_harmonics,
             ),
             Param::new(
                 "tool_serial",
@@ -858,6 +866,7 @@ impl<Id> Recorder<Id> {
                 created,
                 tool_serial: Some(self.settings.tool_serial.clone()).filter(|s| !s.is_empty()),
                 stand_accuracy: self.settings.stand_accuracy(),
+                toolface_harmonics: self.settings.toolface_harmonics,
                 ..FitOptions::default()
             },
             serial: self.refits,
@@ -1343,6 +1352,29 @@ mod tests {
             TumbleSettings::default().stand_accuracy().degrees(),
             StandAccuracy::DEFAULT_DEG
         );
+    }
+
+    /// `toolface_harmonics` is on unless set off, and a refit's options
+    /// carry it.
+    #[test]
+    fn the_toolface_harmonics_parameter_reaches_the_refit() {
+        use crate::ros::args::ParamValue;
+        let table = ParamTable::<TumbleSettings>::default();
+        assert!(TumbleSettings::default().toolface_harmonics);
+        let off = table
+            .settings(&std::collections::BTreeMap::from([(
+                "toolface_harmonics".to_string(),
+                ParamValue::Bool(false),
+            )]))
+            .unwrap();
+        assert!(!off.toolface_harmonics);
+        let e = table
+            .settings(&std::collections::BTreeMap::from([(
+                "toolface_harmonics".to_string(),
+                ParamValue::Double(0.0),
+            )]))
+            .unwrap_err();
+        assert!(e.to_string().contains("toolface_harmonics"), "{e}");
     }
 
     /// With `record_bag`, each station's raw messages are a complete file of
