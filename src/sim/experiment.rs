@@ -92,7 +92,8 @@ pub fn every_term_calibration(
     for (band, other) in record.bands.iter_mut().zip(fitted(&without).record.bands) {
         band.quadrants = other.quadrants;
     }
-    let cal = crate::core::calibration::Calibration::from_record(record)
+    // The content changed: it takes the id of what it now holds.
+    let cal = crate::core::calibration::Calibration::from_record(record.with_id())
         .expect("the combined record is valid");
     (cal, run)
 }
