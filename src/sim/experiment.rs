@@ -40,6 +40,7 @@ pub fn simulate_run_with(
     // Family (c)'s stand has shared errors; an ideal stand has none.
     let shared = model.family.correlated_stand(turntable.accuracy());
     let mut stand = shared.then(|| CorrelatedStand::draw(&mut rng));
+    // Drawn all the same, so that the samples' noise stays the seed's.
     if !shared_stand_errors {
         stand = None;
     }
