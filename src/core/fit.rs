@@ -814,9 +814,9 @@ pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
 
 /// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
 /// fitted to what the live tumble (the series with each band's blend)
-/// leaves at every band's stations, jointly with each band's correction. Validated by 30° tool-face blocks of
-/// all bands at once: each block is scored with the band's blend and the
-/// harmonics both fitted without it. The harmonic count in I with the best
+/// leaves at every band's stations, jointly with each band's correction.
+/// Validated by 30° tool-face blocks of all bands at once: each block is
+/// scored with the band's blend and the harmonics both fitted without it. The harmonic count in I with the best
 /// score is kept where it beats the blend alone, with the harmonics fitted
 /// without each block (for `rescore_with_harmonics`). `None`, with the
 /// reason in `notes`, where no count beats it.
@@ -849,15 +849,11 @@ pub fn periodic_stage(
     let scored = held.len().max(1) as f64;
     // The tumble's score without harmonics, per station; each candidate's
     // is this times its mean ratio over bands (`per_band_score`).
-    let without = held
-        .iter()
-        .map(|h| g.held_out(h.station, &h.before).score)
-        .sum::<f64>()
-        / scored;
     let mut band_without = vec![0.0; bands.len()];
     for h in &held {
         band_without[h.band] += g.held_out(h.station, &h.before).score;
     }
+    let without = band_without.iter().sum::<f64>() / scored;
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
     for counts in admissible_counts(bands, notes) {

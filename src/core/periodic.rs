@@ -236,13 +236,7 @@ impl PeriodicSums {
             .bands
             .iter()
             .map(|b| {
-                let cholesky = b.own.clone().cholesky()?;
-                let diagonal = cholesky.l_dirty().diagonal();
-                let (low, high) = (diagonal.min(), diagonal.max());
-                if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
-                    return None;
-                }
-                let response = cholesky.solve(&b.coupling);
+                let response = series::conditioned_cholesky(b.own.clone())?.solve(&b.coupling);
                 normal -= b.coupling.transpose() * &response;
                 right -= response.transpose() * &b.right;
                 Some(response)

@@ -9,7 +9,7 @@
 //! shape the series between the tumbles. The harmonic count is chosen in
 //! `fit.rs` by held-out tool-face blocks and bands left out.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 /// Most harmonics a series may have (the live path sizes its buffer by it).
 pub const MAX_HARMONICS: usize = 3;
@@ -143,10 +143,19 @@ impl StationSeries {
     }
 }
 
+/// The Cholesky factor of normal equations; `None` where singular or so
+/// ill-conditioned (squared ratio of the factor's extreme diagonal under
+/// 1e-13) that a solution would be noise.
+pub fn conditioned_cholesky(normal: DMatrix<f64>) -> Option<Cholesky<f64, Dyn>> {
+    let cholesky = normal.cholesky()?;
+    let diagonal = cholesky.l_dirty().diagonal();
+    let (low, high) = (diagonal.min(), diagonal.max());
+    (low > 0.0 && (low / high).powi(2) > 1e-13).then_some(cholesky)
+}
+
 /// The normal equations `normal x = right` restricted to the unknowns
-/// `index`, solved by Cholesky; `None` where singular or so ill-conditioned
-/// (squared ratio of the factor's extreme diagonal under 1e-13) that the
-/// solution would be noise, or not finite.
+/// `index`, solved by a `conditioned_cholesky`; `None` where that has none,
+/// or the solution is not finite.
 pub fn solve_subsystem(
     normal: &DMatrix<f64>,
     right: &DVector<f64>,
@@ -155,13 +164,7 @@ pub fn solve_subsystem(
     let size = index.len();
     let sub = DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]);
     let rhs = DVector::from_fn(size, |r, _| right[index[r]]);
-    let cholesky = sub.cholesky()?;
-    let diagonal = cholesky.l_dirty().diagonal();
-    let (low, high) = (diagonal.min(), diagonal.max());
-    if !(low > 0.0 && (low / high).powi(2) > 1e-13) {
-        return None;
-    }
-    let x = cholesky.solve(&rhs);
+    let x = conditioned_cholesky(sub)?.solve(&rhs);
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
