@@ -11,8 +11,15 @@ use tiltcal::io::csvio;
 
 /// Simulates and fits once per test that needs a calibration.
 fn calibrated(name: &str) -> PathBuf {
+    calibrated_with(name, &[])
+}
+
+/// As `calibrated`, with more arguments to `simulate`.
+fn calibrated_with(name: &str, simulate: &[&str]) -> PathBuf {
     let d = common::tmp(name);
-    let o = tiltcal(&["simulate", "--seed", "5", "--output-dir", s(&d)]);
+    let mut args = vec!["simulate", "--seed", "5", "--output-dir", s(&d)];
+    args.extend_from_slice(simulate);
+    let o = tiltcal(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = tiltcal(&[
         "fit",
@@ -553,28 +560,8 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
 /// the fit of the same file without the flag keeps them.
 #[test]
 fn fit_without_toolface_harmonics_leaves_them_out() {
-    let d = common::tmp("no_harmonics");
-    let o = tiltcal(&[
-        "simulate",
-        "--seed",
-        "5",
-        "--family",
-        "c",
-        "--turntable",
-        "ideal",
-        "--output-dir",
-        s(&d),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let d = calibrated_with("no_harmonics", &["--family", "c", "--turntable", "ideal"]);
     let fit_csv = d.join("fit.csv");
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        s(&fit_csv),
-        "--output",
-        s(&d.join("cal.yaml")),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
     let with = calfile::load(s(&d.join("cal.yaml"))).unwrap();
     let tumble = with.record.tumble.as_ref().expect("a tumble series");
     assert!(tumble.periodic.is_some(), "the default fit keeps harmonics");

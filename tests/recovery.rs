@@ -7,7 +7,7 @@ use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::eval::baseline::LinearBaseline;
 use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
+use tiltcal::sim::experiment::{fit_rows, simulate_run, simulate_run_with, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 fn plan() -> Plan {
@@ -148,21 +148,8 @@ fn tool_face_harmonics_hold_on_a_real_stand_where_its_errors_bend_the_band_fits(
     let model = ErrorModel::family(tiltcal::sim::Family::C, None);
     let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
     for seed in 0..3 {
-        let sensor = simulate_run(&plan, &model, Turntable::Ideal, seed).sensor;
-        let mut rng = tiltcal::sim::rng::Rng::new(seed);
-        let mut simulate = |stations: &[_]| {
-            tiltcal::sim::simulate(
-                &sensor,
-                Turntable::REAL,
-                stations,
-                plan.samples_per_station,
-                &mut rng,
-            )
-        };
-        let (fit_set, test_set) = (
-            simulate(&plan.fit_stations()),
-            simulate(&plan.test_stations()),
-        );
+        let run = simulate_run_with(&plan, &model, Turntable::REAL, seed, false);
+        let (fit_set, test_set) = (run.fit, run.test);
         let options = FitOptions {
             stand_accuracy: Turntable::REAL.accuracy(),
             ..FitOptions::default()
