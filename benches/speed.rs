@@ -29,7 +29,7 @@ fn main() {
         "the timed calibration must have balance cells"
     );
     assert!(
-        cal.tumble.as_ref().is_some_and(|t| t.periodic.is_some()),
+        cal.tumble.as_ref().is_some_and(|t| t.has_periodic()),
         "the timed calibration must have tool-face harmonics"
     );
 

@@ -242,12 +242,17 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
             b[3 * j + row] = wb[row];
         }
     }
-    let svd = crate::core::efpf::svd(a).ok_or(CellError::Undetermined)?;
+    // QR first: R (36×36) has A's singular values, and its SVD costs a
+    // fraction of A's (three rows per station); the refit does this per
+    // band, variant and fold.
+    let qr = a.qr();
+    qr.q_tr_mul(&mut b);
+    let svd = crate::core::efpf::svd(qr.r()).ok_or(CellError::Undetermined)?;
     let max = svd.singular_values.max();
     if svd.singular_values.min() <= max * 1e-12 {
         return Err(CellError::Undetermined);
     }
-    let x = svd.solve(&b, 0.0).map_err(CellError::Solve)?;
+    let x = svd.solve(&b.rows(0, 36), 0.0).map_err(CellError::Solve)?;
     Ok(std::array::from_fn(|q| {
         Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col])
     }))

@@ -99,15 +99,17 @@ impl Corrected {
     /// calibration's own error variance along inclination and tool face (g²).
     pub fn sigmas_with(&self, noise_g: f64, calibration_variance: [f64; 2]) -> (f64, f64) {
         // |g| sin I is the radial component: no trigonometry on the live path.
+        // One square root each, of the variance over |g|² and radial².
         let v = &self.gravity_g;
-        let radial_sq = v.x * v.x + v.y * v.y;
-        let g = (radial_sq + v.z * v.z).sqrt().max(1e-12);
-        let radial = radial_sq.sqrt().max(1e-12);
+        let radial_sq = (v.x * v.x + v.y * v.y).max(1e-24);
+        let g_sq = (v.x * v.x + v.y * v.y + v.z * v.z).max(1e-24);
         let noise = noise_g * noise_g;
         // At vertical tool face is undefined: its sigma is capped at half a turn.
         (
-            (noise + calibration_variance[0]).sqrt() / g,
-            ((noise + calibration_variance[1]).sqrt() / radial).min(std::f64::consts::PI),
+            ((noise + calibration_variance[0]) / g_sq).sqrt(),
+            ((noise + calibration_variance[1]) / radial_sq)
+                .sqrt()
+                .min(std::f64::consts::PI),
         )
     }
 }
@@ -127,11 +129,12 @@ pub struct TumbleSeries {
     /// band's used correction there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
-    /// The coefficients in fixed-size arrays, and `1 - cos I` of the bands, for the live path.
-    padded: [[f64; TERMS]; 9],
+    /// The coefficients padded and term-major (`series::add_series`), and
+    /// `1 - cos I` of the bands, for the live path.
+    by_term: [[f64; 9]; TERMS],
     knots: Vec<f64>,
-    /// Tool-face harmonics (padded series), where the fit kept them.
-    pub periodic: Option<[[f64; periodic::MAX_TERMS]; periodic::SERIES]>,
+    /// Tool-face harmonics (padded, term-major), where the fit kept them.
+    periodic: Option<[[f64; periodic::SERIES]; periodic::MAX_TERMS]>,
     /// cos and sin of the first and the last band's inclination, and
     /// `1 - cos I` where the harmonics have faded out past the last band
     /// (`periodic_at`).
@@ -141,21 +144,48 @@ pub struct TumbleSeries {
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
 
+/// `[1, cos I, sin I, ...]` at the most harmonics; a series of fewer has
+/// zeros past its own terms.
+fn basis_at(cos_i: f64, sin_i: f64) -> [f64; TERMS] {
+    let mut basis = [0.0; TERMS];
+    series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
+    basis
+}
+
 impl TumbleSeries {
     pub fn at(&self, cos_i: f64, sin_i: f64) -> Correction {
-        let mut basis = [0.0; TERMS];
-        series::basis_into(
-            cos_i,
-            sin_i,
-            self.harmonics,
-            &mut basis[..1 + 2 * self.harmonics],
-        );
+        Correction::from_array(&self.values_at(cos_i, &basis_at(cos_i, sin_i)))
+    }
+
+    fn values_at(&self, cos_i: f64, basis: &[f64; TERMS]) -> [f64; 9] {
         let mut values = series::piecewise_linear(&self.knots, &self.band_residuals, 1.0 - cos_i);
-        for (v, c) in values.iter_mut().zip(&self.padded) {
-            // Unused terms are zero in both arrays.
-            *v += c.iter().zip(&basis).map(|(c, b)| c * b).sum::<f64>();
-        }
-        Correction::from_array(&values)
+        series::add_series(&mut values, &self.by_term, basis);
+        values
+    }
+
+    /// The tumble stage's output for first-pass gravity `first`, whose
+    /// inclination and tool face are given by cosine and sine: the
+    /// correction and the tool-face harmonics, from one basis in I.
+    pub fn apply(
+        &self,
+        first: &Vector3<f64>,
+        (cos_i, sin_i): (f64, f64),
+        (cos_t, sin_t): (f64, f64),
+    ) -> Vector3<f64> {
+        let basis = basis_at(cos_i, sin_i);
+        Correction::from_array(&self.values_at(cos_i, &basis)).apply(first)
+            + self.periodic_with(cos_i, sin_i, &basis, cos_t, sin_t)
+    }
+
+    pub fn has_periodic(&self) -> bool {
+        self.periodic.is_some()
+    }
+
+    /// With tool-face harmonics: twelve padded series, as
+    /// `PeriodicRecord::coefficients` orders them.
+    pub fn with_periodic(mut self, rows: &[[f64; periodic::MAX_TERMS]; periodic::SERIES]) -> Self {
+        self.periodic = Some(series::term_major(rows));
+        self
     }
 
     /// The tool-face harmonics' correction (zero where none were kept).
@@ -166,8 +196,26 @@ impl TumbleSeries {
     /// extrapolated; below the first band with sin I, to zero at vertical,
     /// where the tool face they follow is undefined.
     pub fn periodic_at(&self, cos_i: f64, sin_i: f64, cos_t: f64, sin_t: f64) -> Vector3<f64> {
+        self.periodic_with(cos_i, sin_i, &basis_at(cos_i, sin_i), cos_t, sin_t)
+    }
+
+    /// `periodic_at` given the basis at `(cos_i, sin_i)`.
+    fn periodic_with(
+        &self,
+        cos_i: f64,
+        sin_i: f64,
+        basis: &[f64; TERMS],
+        cos_t: f64,
+        sin_t: f64,
+    ) -> Vector3<f64> {
         let Some(p) = &self.periodic else {
             return Vector3::zeros();
+        };
+        let along = |basis: &[f64; TERMS]| {
+            let mut values = [0.0; periodic::SERIES];
+            // The harmonics' series are the basis's first terms.
+            series::add_series(&mut values, p, basis);
+            periodic::along_toolface(&values, cos_t, sin_t)
         };
         let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
         if cos_i > cos_first {
@@ -176,7 +224,7 @@ impl TumbleSeries {
             } else {
                 0.0
             };
-            periodic::correction(p, cos_first, sin_first, cos_t, sin_t) * fade
+            along(&basis_at(cos_first, sin_first)) * fade
         } else if cos_i < cos_last {
             let span = self.fade_end - (1.0 - cos_last);
             let fade = if span > 0.0 {
@@ -184,14 +232,14 @@ impl TumbleSeries {
             } else {
                 0.0
             };
-            periodic::correction(p, cos_last, sin_last, cos_t, sin_t) * fade
+            along(&basis_at(cos_last, sin_last)) * fade
         } else {
-            periodic::correction(p, cos_i, sin_i, cos_t, sin_t)
+            along(basis)
         }
     }
 
     pub fn from_record(t: &TumbleRecord) -> Self {
-        let mut series = Self::new(
+        let series = Self::new(
             t.harmonics,
             std::array::from_fn(|q| t.coefficients[q].clone()),
             t.band_inclinations_deg
@@ -200,14 +248,16 @@ impl TumbleSeries {
                 .collect(),
             t.band_residuals.clone(),
         );
-        series.periodic = t.periodic.as_ref().map(|p| {
-            let mut padded = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
-            for (row, c) in padded.iter_mut().zip(&p.coefficients) {
-                row[..c.len()].copy_from_slice(c);
+        match &t.periodic {
+            Some(p) => {
+                let mut padded = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+                for (row, c) in padded.iter_mut().zip(&p.coefficients) {
+                    row[..c.len()].copy_from_slice(c);
+                }
+                series.with_periodic(&padded)
             }
-            padded
-        });
-        series
+            None => series,
+        }
     }
 
     pub fn new(
@@ -216,10 +266,8 @@ impl TumbleSeries {
         band_inclinations: Vec<f64>,
         band_residuals: Vec<[f64; 9]>,
     ) -> Self {
-        let padded = std::array::from_fn(|q| {
-            let mut p = [0.0; TERMS];
-            p[..coefficients[q].len()].copy_from_slice(&coefficients[q]);
-            p
+        let by_term = std::array::from_fn(|j| {
+            std::array::from_fn(|q| coefficients[q].get(j).copied().unwrap_or(0.0))
         });
         let knots = band_inclinations.iter().map(|i| 1.0 - i.cos()).collect();
         let ends = |i: Option<&f64>| i.map_or((1.0, 0.0), |i| (i.cos(), i.sin()));
@@ -237,7 +285,7 @@ impl TumbleSeries {
             coefficients,
             band_inclinations,
             band_residuals,
-            padded,
+            by_term,
             knots,
             periodic: None,
             band_range,
@@ -469,8 +517,10 @@ impl Calibration {
             );
         }
         let first = self.global.apply(e);
-        let radial = (first.x * first.x + first.y * first.y).sqrt();
-        let norm = (radial * radial + first.z * first.z).sqrt();
+        // Both roots from the squares, so that neither waits for the other.
+        let radial_sq = first.x * first.x + first.y * first.y;
+        let radial = radial_sq.sqrt();
+        let norm = (radial_sq + first.z * first.z).sqrt();
         let (cos_i, sin_i) = if norm > 0.0 {
             (-first.z / norm, radial / norm)
         } else {
@@ -492,8 +542,7 @@ impl Calibration {
         } else {
             (0.0, 1.0)
         };
-        let g =
-            tumble.at(cos_i, sin_i).apply(&first) + tumble.periodic_at(cos_i, sin_i, cos_t, sin_t);
+        let g = tumble.apply(&first, (cos_i, sin_i), (cos_t, sin_t));
         let table = self.table(variant);
         if stage < Stage::Balance || !table.any_cells() {
             return self.finish(
@@ -1206,7 +1255,7 @@ mod tests {
 
     #[test]
     fn tool_face_harmonics_fade_out_beyond_the_bands() {
-        let mut series = TumbleSeries::new(
+        let series = TumbleSeries::new(
             0,
             std::array::from_fn(|_| vec![0.0]),
             vec![2f64.to_radians(), 60f64.to_radians()],
@@ -1214,7 +1263,7 @@ mod tests {
         );
         let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
         p[0][0] = 5e-6; // cos 2T on x, constant in I
-        series.periodic = Some(p);
+        let series = series.with_periodic(&p);
         let at = |deg: f64| {
             let i = deg.to_radians();
             series.periodic_at(i.cos(), i.sin(), 1.0, 0.0).x

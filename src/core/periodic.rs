@@ -73,14 +73,23 @@ pub fn correction(
 ) -> Vector3<f64> {
     let mut basis = [0.0; MAX_TERMS];
     series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
+    let values = std::array::from_fn(|q| {
+        coefficients[q]
+            .iter()
+            .zip(&basis)
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    });
+    along_toolface(&values, cos_t, sin_t)
+}
+
+/// `Σ_c P_c h_c(T)` per axis from the twelve series' values `P` at one
+/// inclination.
+pub fn along_toolface(values: &[f64; SERIES], cos_t: f64, sin_t: f64) -> Vector3<f64> {
     let h = toolface_harmonics(cos_t, sin_t);
     Vector3::from_fn(|axis, _| {
-        (0..COMPONENTS)
-            .map(|c| {
-                let p = &coefficients[axis * COMPONENTS + c];
-                h[c] * p.iter().zip(&basis).map(|(a, b)| a * b).sum::<f64>()
-            })
-            .sum()
+        let p = &values[axis * COMPONENTS..(axis + 1) * COMPONENTS];
+        p.iter().zip(&h).map(|(p, h)| p * h).sum()
     })
 }
 

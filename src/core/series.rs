@@ -28,6 +28,22 @@ pub fn basis_into(cos_i: f64, sin_i: f64, harmonics: usize, out: &mut [f64]) {
     }
 }
 
+/// `Σ_j by_term[j] basis[j]` added to `out`: many series at once, stored
+/// term-major so that the outputs add side by side. (A dot product per
+/// output does not vectorise: f64 sums keep their order.)
+pub fn add_series<const N: usize>(out: &mut [f64; N], by_term: &[[f64; N]], basis: &[f64]) {
+    for (row, &b) in by_term.iter().zip(basis) {
+        for (o, c) in out.iter_mut().zip(row) {
+            *o += c * b;
+        }
+    }
+}
+
+/// Series stored one per row (`rows[q][j]`) as `add_series` takes them.
+pub fn term_major<const N: usize, const T: usize>(rows: &[[f64; T]; N]) -> [[f64; N]; T] {
+    std::array::from_fn(|j| std::array::from_fn(|q| rows[q][j]))
+}
+
 pub fn basis(inclination: f64, harmonics: usize) -> Vec<f64> {
     let mut out = vec![0.0; 1 + 2 * harmonics];
     basis_into(inclination.cos(), inclination.sin(), harmonics, &mut out);
