@@ -4,6 +4,7 @@
 
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::core::record::candidate;
 use tiltcal::core::stations::StandAccuracy;
 use tiltcal::eval::bounds::FULL;
 use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
@@ -240,4 +241,45 @@ fn a_wobbling_stand_is_fitted_better_without_tool_face_harmonics() {
     let (with, without) = (di(&with), di(&without));
     eprintln!("dI over the floor at 1.8°: with harmonics {with:.3}, without {without:.3}");
     assert!(without < with, "with {with:.3} without {without:.3}");
+}
+
+/// A later stage is kept only where it beats, on held-out blocks, the
+/// stage the band applies below it. Family (b) seed 7 on a real stand kept
+/// balance cells at 59.994° that beat the band's own fit (1.339 against
+/// its own) but not the series blend the band applied (1.289), and were
+/// 4% worse in dI than that tumble on the test points.
+#[test]
+fn balance_cells_are_kept_only_where_they_beat_the_tumble_the_band_applies() {
+    let plan = plan("paper_plan.yaml");
+    let model = ErrorModel::family(tiltcal::sim::Family::B, None);
+    for seed in [7, 8] {
+        let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
+        for band in &cal.record.bands {
+            let Some(v) = &band.validation else { continue };
+            let score = |name: &str| {
+                v.scores
+                    .iter()
+                    .find(|s| s.candidate == name)
+                    .map(|s| s.score)
+            };
+            if v.chosen == Stage::Balance.name() {
+                let (balance, tumble) = (score(candidate::BALANCE), score(candidate::TUMBLE));
+                assert!(
+                    balance < tumble,
+                    "seed {seed}, {:.3}°: balance {balance:?} kept over tumble {tumble:?}",
+                    band.inclination_deg
+                );
+            }
+        }
+        let ev = evaluate(&cal, None, &test_rows(&sim.test));
+        for i in ev.inclinations_deg() {
+            let (full, tumble) = (
+                ev.get(i, FULL).unwrap(),
+                ev.get(i, Method::Stage(Stage::Tumble)).unwrap(),
+            );
+            let step = full.inclination.rms() / tumble.inclination.rms();
+            assert!(step < 1.02, "seed {seed}, {i}°: full/tumble dI {step:.3}");
+        }
+    }
 }

@@ -260,12 +260,18 @@ impl TumbleSeries {
         }
     }
 
+    /// Panics unless each series has the `1 + 2 × harmonics` terms of at
+    /// most `MAX_HARMONICS` harmonics (`Calibration` validates a record so).
     pub fn new(
         harmonics: usize,
         coefficients: [Vec<f64>; 9],
         band_inclinations: Vec<f64>,
         band_residuals: Vec<[f64; 9]>,
     ) -> Self {
+        assert!(
+            harmonics <= MAX_HARMONICS && coefficients.iter().all(|c| c.len() == 1 + 2 * harmonics),
+            "a tumble series of {harmonics} harmonics has 1 + 2 × {harmonics} terms per number"
+        );
         let by_term = std::array::from_fn(|j| {
             std::array::from_fn(|q| coefficients[q].get(j).copied().unwrap_or(0.0))
         });

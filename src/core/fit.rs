@@ -1363,13 +1363,17 @@ fn validate_band(
         tumble.record(candidate::TUMBLE),
         balance.record(candidate::BALANCE),
     ];
-    // The cells must beat the band's own fit they are fitted beside. They
-    // are not required to beat the blend's score as well: that score comes
-    // from the blend's weight tuned on the same blocks, the cells' from a
-    // fit without the block beside them, and requiring it lost the cells
-    // where they helped (README, tried and not kept).
+    // The cells must beat the band's own fit they are fitted beside, and
+    // the tumble the band applies (the blend), as every later stage must
+    // beat the one before. Before the tool-face harmonics took the 2T,
+    // requiring the blend as well lost cells where they helped; with them,
+    // cells that beat only the own fit were kept where the blend was
+    // better, and were worse on test points (README).
     let through_efpf = tv.blend.as_ref().is_some_and(|b| b.efpf);
-    let keep = cells_fitted && !through_efpf && balance.score < before.score;
+    let keep = cells_fitted
+        && !through_efpf
+        && balance.score < before.score
+        && balance.score < tumble.score;
     let (chosen, kept) = match (keep, tumble_used) {
         (true, _) => (Stage::Balance, balance),
         (false, true) => (Stage::Tumble, tumble),
@@ -1390,18 +1394,21 @@ fn validate_band(
         scores[0].score,
         if !cells_fitted {
             "were not fitted (see the quadrants)".to_string()
-        } else if keep {
-            format!(
-                "beat the stage they are fitted on, the band's own ({:.3} against {:.3})",
-                scores[2].score,
-                before.score / before.stations.max(1) as f64
-            )
         } else {
-            format!(
-                "do not beat the stage they are fitted on, the band's own ({:.3} against {:.3})",
+            let (own, tumble, balance) = (
+                before.score / before.stations.max(1) as f64,
+                scores[1].score,
                 scores[2].score,
-                before.score / before.stations.max(1) as f64
-            )
+            );
+            if keep {
+                format!(
+                    "score {balance:.3}: they beat the band's own fit they are fitted on ({own:.3}) and the tumble applied ({tumble:.3})"
+                )
+            } else {
+                format!(
+                    "score {balance:.3}, not kept: they must beat the band's own fit they are fitted on ({own:.3}) and the tumble applied ({tumble:.3})"
+                )
+            }
         },
     );
     let record = ValidationRecord {
