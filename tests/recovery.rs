@@ -171,3 +171,48 @@ fn tool_face_harmonics_hold_on_a_real_stand_where_its_errors_bend_the_band_fits(
     assert!(full.0 < 1.08 && full.1 < 1.08, "with harmonics {full:?}");
     assert!(linear.0 > 1.08, "without harmonics {linear:?}");
 }
+
+/// Families (a) and (b) have no tool-face harmonics near vertical: their 2T
+/// is cross-coupling, `K sin² I sin 2T / 2`. A free series in I, fitted to a
+/// real stand's references, carries their noise into a 2T near vertical;
+/// the vanishing envelope (the nT series times sinⁿ I) has none there, and
+/// held-out blocks choose it. Seeds where the free envelope alone misses.
+#[test]
+fn near_vertical_a_smooth_sensor_gets_harmonics_that_vanish_at_vertical() {
+    use tiltcal::core::periodic::Envelope;
+    let plan = plan();
+    let below_11 = |i: f64| i < 11.0;
+    for (family, seed) in [
+        (tiltcal::sim::Family::A, 1),
+        (tiltcal::sim::Family::A, 17),
+        (tiltcal::sim::Family::B, 17),
+    ] {
+        let sim = simulate_run(
+            &plan,
+            &ErrorModel::family(family, None),
+            Turntable::REAL,
+            seed,
+        );
+        let rows = fit_rows(&sim.fit);
+        let test = test_rows(&sim.test);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let chosen = cal.record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
+        assert_eq!(chosen.map(|p| p.envelope), Some(Envelope::Vanishing));
+        let free_only = FitOptions {
+            toolface_envelope: Some(Envelope::Free),
+            ..FitOptions::default()
+        };
+        let free = fit(&rows, &free_only).unwrap();
+        let full = Method::Stage(Stage::Balance);
+        let (with, _) = worst(&evaluate(&cal, None, &test), full, below_11);
+        let (without, _) = worst(&evaluate(&free, None, &test), full, below_11);
+        assert!(
+            with < 1.03,
+            "{family:?} seed {seed}: dI {with:.3} below 11°"
+        );
+        assert!(
+            without > 1.03,
+            "{family:?} seed {seed}: free envelope {without:.3}"
+        );
+    }
+}

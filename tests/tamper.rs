@@ -167,6 +167,14 @@ fn tool_face_harmonics_are_checked_by_key() {
         }
     };
     assert_eq!(load_edited(with(|_| {})), Ok(()), "a good record loads");
+    assert_eq!(
+        load_edited(with(|p| {
+            p["envelope"] = Value::String("vanishing".into());
+            p["cross_validation_vanishing"] = serde_yaml::from_str("[[0, null, 1.0]]").unwrap();
+        })),
+        Ok(()),
+        "and one of the vanishing envelope"
+    );
     type Case = (fn(&mut Value), &'static [&'static str]);
     let cases: Vec<Case> = vec![
         (
@@ -213,6 +221,17 @@ fn tool_face_harmonics_are_checked_by_key() {
         (
             |p| p["coefficients"][0] = serde_yaml::from_str("[1.0e-6, 0.0, 0.0]").unwrap(),
             &["tumble.periodic.coefficients[0]", "has 3 terms, needs 1"],
+        ),
+        (
+            |p| p["envelope"] = Value::String("sideways".into()),
+            &["envelope", "sideways"],
+        ),
+        (
+            |p| {
+                p["cross_validation_vanishing"] =
+                    serde_yaml::from_str("[[0, null, 1.0], [null, 1, -3.0]]").unwrap()
+            },
+            &["tumble.periodic.cross_validation_vanishing[1]"],
         ),
     ];
     for (edit, needles) in cases {

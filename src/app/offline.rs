@@ -217,6 +217,7 @@ pub fn fit(
         stand_accuracy: accuracy,
         sample_noise_g,
         toolface_harmonics,
+        ..FitOptions::default()
     };
     let cal = fit::fit(&rows, &options).map_err(|source| AppError::Fit {
         input: display(input),

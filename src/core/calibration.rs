@@ -133,8 +133,12 @@ pub struct TumbleSeries {
     /// `1 - cos I` of the bands, for the live path.
     by_term: [[f64; 9]; TERMS],
     knots: Vec<f64>,
-    /// Tool-face harmonics (padded, term-major), where the fit kept them.
-    periodic: Option<[[f64; periodic::SERIES]; periodic::MAX_TERMS]>,
+    /// Tool-face harmonics (padded, term-major) and their envelope, where
+    /// the fit kept them.
+    periodic: Option<(
+        [[f64; periodic::SERIES]; periodic::MAX_TERMS],
+        periodic::Envelope,
+    )>,
     /// cos and sin of the first and the last band's inclination, and
     /// `1 - cos I` where the harmonics have faded out past the last band
     /// (`periodic_at`).
@@ -182,9 +186,13 @@ impl TumbleSeries {
     }
 
     /// With tool-face harmonics: twelve padded series, as
-    /// `PeriodicRecord::coefficients` orders them.
-    pub fn with_periodic(mut self, rows: &[[f64; periodic::MAX_TERMS]; periodic::SERIES]) -> Self {
-        self.periodic = Some(series::term_major(rows));
+    /// `PeriodicRecord::coefficients` orders them, and their envelope.
+    pub fn with_periodic(
+        mut self,
+        rows: &[[f64; periodic::MAX_TERMS]; periodic::SERIES],
+        envelope: periodic::Envelope,
+    ) -> Self {
+        self.periodic = Some((series::term_major(rows), envelope));
         self
     }
 
@@ -208,14 +216,14 @@ impl TumbleSeries {
         cos_t: f64,
         sin_t: f64,
     ) -> Vector3<f64> {
-        let Some(p) = &self.periodic else {
+        let Some((p, envelope)) = &self.periodic else {
             return Vector3::zeros();
         };
-        let along = |basis: &[f64; TERMS]| {
+        let along = |basis: &[f64; TERMS], sin_at: f64| {
             let mut values = [0.0; periodic::SERIES];
             // The harmonics' series are the basis's first terms.
             series::add_series(&mut values, p, basis);
-            periodic::along_toolface(&values, cos_t, sin_t)
+            periodic::along_toolface(&values, *envelope, sin_at, cos_t, sin_t)
         };
         let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
         if cos_i > cos_first {
@@ -224,7 +232,7 @@ impl TumbleSeries {
             } else {
                 0.0
             };
-            along(&basis_at(cos_first, sin_first)) * fade
+            along(&basis_at(cos_first, sin_first), sin_first) * fade
         } else if cos_i < cos_last {
             let span = self.fade_end - (1.0 - cos_last);
             let fade = if span > 0.0 {
@@ -232,9 +240,9 @@ impl TumbleSeries {
             } else {
                 0.0
             };
-            along(&basis_at(cos_last, sin_last)) * fade
+            along(&basis_at(cos_last, sin_last), sin_last) * fade
         } else {
-            along(basis)
+            along(basis, sin_i)
         }
     }
 
@@ -254,7 +262,7 @@ impl TumbleSeries {
                 for (row, c) in padded.iter_mut().zip(&p.coefficients) {
                     row[..c.len()].copy_from_slice(c);
                 }
-                series.with_periodic(&padded)
+                series.with_periodic(&padded, p.envelope)
             }
             None => series,
         }
@@ -989,6 +997,34 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
     })
 }
 
+/// Each count pair tried, with its held-out score, of either envelope.
+fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
+    let tried = [
+        ("cross_validation", &p.cross_validation),
+        ("cross_validation_vanishing", &p.cross_validation_vanishing),
+    ];
+    for (list, k, &(two, three, score)) in tried
+        .iter()
+        .flat_map(|(list, v)| v.iter().enumerate().map(move |(k, e)| (list, k, e)))
+    {
+        let bad_count = [two, three]
+            .iter()
+            .flatten()
+            .any(|&h| h > periodic::MAX_HARMONICS);
+        if bad_count || !(score.is_finite() && score >= 0.0) {
+            return Err(invalid(
+                &format!("tumble.periodic.{list}[{k}]"),
+                format!(
+                    "[{two:?}, {three:?}, {score}] is not a count pair (each 0..{} or null) with a \
+                     held-out score (finite, 0 or more)",
+                    periodic::MAX_HARMONICS
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
     let counts = periodic::Counts {
         two: p.harmonics_2t,
@@ -1027,22 +1063,7 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
             ),
         ));
     }
-    for (k, &(two, three, score)) in p.cross_validation.iter().enumerate() {
-        let bad_count = [two, three]
-            .iter()
-            .flatten()
-            .any(|&h| h > periodic::MAX_HARMONICS);
-        if bad_count || !(score.is_finite() && score >= 0.0) {
-            return Err(invalid(
-                &format!("tumble.periodic.cross_validation[{k}]"),
-                format!(
-                    "[{two:?}, {three:?}, {score}] is not a count pair (each 0..{} or null) with a \
-                     held-out score (finite, 0 or more)",
-                    periodic::MAX_HARMONICS
-                ),
-            ));
-        }
-    }
+    tried_counts_of(p)?;
     if p.coefficients.len() != periodic::SERIES {
         return Err(invalid(
             "tumble.periodic.coefficients",
@@ -1269,7 +1290,7 @@ mod tests {
         );
         let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
         p[0][0] = 5e-6; // cos 2T on x, constant in I
-        let series = series.with_periodic(&p);
+        let series = series.with_periodic(&p, periodic::Envelope::Free);
         let at = |deg: f64| {
             let i = deg.to_radians();
             series.periodic_at(i.cos(), i.sin(), 1.0, 0.0).x
@@ -1285,6 +1306,24 @@ mod tests {
         assert_eq!(at(60.0 + PERIODIC_FADE_DEG + 0.01), 0.0);
         let half = at(60.0 + PERIODIC_FADE_DEG / 2.0);
         assert!(half > 2e-6 && half < 3e-6, "{half}");
+    }
+
+    #[test]
+    fn the_vanishing_envelope_scales_each_harmonic_live() {
+        let series = TumbleSeries::new(
+            0,
+            std::array::from_fn(|_| vec![0.0]),
+            vec![2f64.to_radians(), 60f64.to_radians()],
+            vec![[0.0; 9]; 2],
+        );
+        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+        p[0][0] = 5e-6; // cos 2T on x
+        p[6][0] = 3e-6; // cos 3T on y
+        let series = series.with_periodic(&p, periodic::Envelope::Vanishing);
+        let i = 30f64.to_radians();
+        let got = series.periodic_at(i.cos(), i.sin(), 1.0, 0.0);
+        assert!((got.x - 5e-6 * 0.25).abs() < 1e-18, "{got:?}");
+        assert!((got.y - 3e-6 * 0.125).abs() < 1e-18, "{got:?}");
     }
 
     #[test]

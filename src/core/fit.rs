@@ -64,6 +64,9 @@ pub struct FitOptions {
     /// wobble and a sensor's `x cos 2T + y sin 2T` leave the same pattern,
     /// and the harmonics would correct the sensor for the stand's error.
     pub toolface_harmonics: bool,
+    /// The harmonics' envelope towards vertical; `None`: both are tried and
+    /// held-out blocks choose (`periodic::Envelope`).
+    pub toolface_envelope: Option<periodic::Envelope>,
 }
 
 impl Default for FitOptions {
@@ -74,6 +77,7 @@ impl Default for FitOptions {
             stand_accuracy: StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG),
             sample_noise_g: None,
             toolface_harmonics: true,
+            toolface_envelope: None,
         }
     }
 }
@@ -824,6 +828,7 @@ pub fn periodic_stage(
     g: &GlobalStage,
     bands: &[BandFit],
     live: &TumbleSeries,
+    envelopes: &[periodic::Envelope],
     notes: &mut Vec<String>,
 ) -> Option<(PeriodicRecord, Vec<periodic::Solution>)> {
     let stations: Vec<(usize, usize)> = bands
@@ -839,13 +844,7 @@ pub fn periodic_stage(
         );
         return None;
     }
-    let (blocks, held) = periodic_inputs(g, bands, live, stations);
-    let mut total = periodic::PeriodicSums::default();
-    for b in &blocks {
-        total.add(b);
-    }
-    let reduced_folds: Vec<periodic::Reduced> =
-        blocks.iter().map(|b| total.without(b).reduced()).collect();
+    let (blocks, held) = periodic_inputs(g, bands, live, stations, envelopes);
     let scored = held.len().max(1) as f64;
     // The tumble's score without harmonics, per station; each candidate's
     // is this times its mean ratio over bands (`per_band_score`).
@@ -854,14 +853,22 @@ pub fn periodic_stage(
         band_without[h.band] += g.held_out(h.station, &h.before).score;
     }
     let without = band_without.iter().sum::<f64>() / scored;
+    let counts = admissible_counts(bands, notes);
+    let mut totals = Vec::new();
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
-    for counts in admissible_counts(bands, notes) {
-        let folds: Option<Vec<_>> = reduced_folds.iter().map(|r| r.solve(counts)).collect();
-        let Some(folds) = folds else { continue };
-        let score = per_band_score(g, &held, &folds, &band_without) * without;
-        scores.push((counts, score));
-        folds_of.push(folds);
+    for (&envelope, blocks) in envelopes.iter().zip(&blocks) {
+        let mut total = periodic::PeriodicSums::new(envelope);
+        for b in blocks {
+            total.add(b);
+        }
+        let reduced_folds: Vec<periodic::Reduced> =
+            blocks.iter().map(|b| total.without(b).reduced()).collect();
+        for (c, score, folds) in score_counts(g, &held, &reduced_folds, &counts, &band_without) {
+            scores.push((envelope, c, score * without));
+            folds_of.push(folds);
+        }
+        totals.push(total);
     }
     if scores.is_empty() || held.is_empty() {
         notes.push(
@@ -871,8 +878,8 @@ pub fn periodic_stage(
         );
         return None;
     }
-    let best = (0..scores.len()).min_by(|&a, &b| scores[a].1.total_cmp(&scores[b].1));
-    let Some(best) = best.filter(|&b| scores[b].1 < without) else {
+    let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
+    let Some(best) = best.filter(|&b| scores[b].2 < without) else {
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
@@ -880,7 +887,8 @@ pub fn periodic_stage(
         ));
         return None;
     };
-    let (counts, score) = scores[best];
+    let (envelope, counts, score) = scores[best];
+    let total = &totals[envelopes.iter().position(|&e| e == envelope)?];
     let coefficients = total.reduced().solve(counts)?.coefficients;
     let limit = crate::core::calibration::limits::PERIODIC_G;
     if coefficients.iter().flatten().any(|c| c.abs() > limit) {
@@ -891,22 +899,56 @@ pub fn periodic_stage(
     }
     notes.push(format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
-         (the best of {} counts tried: tumble.periodic.cross_validation)",
-        counts_text(counts),
-        scores.len()
+         (the best of {} counts tried: tumble.periodic.cross_validation{})",
+        counts_text(envelope, counts),
+        scores.len(),
+        if envelopes.len() > 1 {
+            " and cross_validation_vanishing"
+        } else {
+            ""
+        }
     ));
     Some((
-        periodic_record(counts, &coefficients, without, &scores),
+        periodic_record(counts, envelope, &coefficients, without, &scores),
         folds_of.swap_remove(best),
     ))
 }
 
+/// Each determined count's held-out score relative to the tumble without
+/// harmonics (`per_band_score`), with its fits without each block.
+fn score_counts(
+    g: &GlobalStage,
+    held: &[PeriodicHeldOut],
+    reduced_folds: &[periodic::Reduced],
+    counts: &[periodic::Counts],
+    band_without: &[f64],
+) -> Vec<(periodic::Counts, f64, Vec<periodic::Solution>)> {
+    counts
+        .iter()
+        .filter_map(|&c| {
+            let folds: Vec<_> = reduced_folds
+                .iter()
+                .map(|r| r.solve(c))
+                .collect::<Option<_>>()?;
+            Some((c, per_band_score(g, held, &folds, band_without), folds))
+        })
+        .collect()
+}
+
 fn periodic_record(
     counts: periodic::Counts,
+    envelope: periodic::Envelope,
     coefficients: &[[f64; periodic::MAX_TERMS]; periodic::SERIES],
     without: f64,
-    scores: &[(periodic::Counts, f64)],
+    scores: &[(periodic::Envelope, periodic::Counts, f64)],
 ) -> PeriodicRecord {
+    let tried = |e: periodic::Envelope| {
+        scores
+            .iter()
+            .filter(|s| s.0 == e)
+            .map(|(_, c, s)| (c.two, c.three, *s))
+            .collect()
+    };
     PeriodicRecord {
         harmonics_2t: counts.two,
         harmonics_3t: counts.three,
@@ -916,7 +958,9 @@ fn periodic_record(
             .map(|(q, c)| c[..counts.terms(q)].to_vec())
             .collect(),
         held_out_without: without,
-        cross_validation: scores.iter().map(|(c, s)| (c.two, c.three, *s)).collect(),
+        cross_validation: tried(periodic::Envelope::Free),
+        envelope,
+        cross_validation_vanishing: tried(periodic::Envelope::Vanishing),
     }
 }
 
@@ -956,21 +1000,25 @@ fn rescore_with_harmonics(g: &GlobalStage, bands: &mut [BandFit], folds: &[perio
 }
 
 /// The best candidate of `scores`, for a note.
-fn best_text(scores: &[(periodic::Counts, f64)], best: usize) -> String {
+fn best_text(scores: &[(periodic::Envelope, periodic::Counts, f64)], best: usize) -> String {
     format!(
         "the best of {} counts tried, {}, {:.3}",
         scores.len(),
-        counts_text(scores[best].0),
-        scores[best].1
+        counts_text(scores[best].0, scores[best].1),
+        scores[best].2
     )
 }
 
-fn counts_text(c: periodic::Counts) -> String {
+fn counts_text(envelope: periodic::Envelope, c: periodic::Counts) -> String {
     let one = |name: &str, h: Option<usize>| match h {
         Some(h) => format!("{name} with {h} in I"),
         None => format!("no {name}"),
     };
-    format!("{}, {}", one("2T", c.two), one("3T", c.three))
+    let shape = match envelope {
+        periodic::Envelope::Free => "",
+        periodic::Envelope::Vanishing => " (times sinⁿ I: vanishing at vertical)",
+    };
+    format!("{}, {}{shape}", one("2T", c.two), one("3T", c.three))
 }
 
 /// A candidate's held-out score over the tumble's without harmonics, per
@@ -1060,7 +1108,8 @@ fn periodic_inputs(
     bands: &[BandFit],
     live: &TumbleSeries,
     stations: Vec<(usize, usize)>,
-) -> (Vec<periodic::PeriodicSums>, Vec<PeriodicHeldOut>) {
+    envelopes: &[periodic::Envelope],
+) -> (Vec<Vec<periodic::PeriodicSums>>, Vec<PeriodicHeldOut>) {
     let mut held_blend: Vec<Option<Vector3<f64>>> = vec![None; g.stations.len()];
     for b in bands {
         if let Some(blend) = b.validation.as_ref().and_then(|v| v.blend.as_ref()) {
@@ -1085,7 +1134,10 @@ fn periodic_inputs(
                 .filter(|_| !unused)
         })
         .collect();
-    let mut blocks = vec![periodic::PeriodicSums::default(); FOLDS];
+    let mut blocks: Vec<Vec<periodic::PeriodicSums>> = envelopes
+        .iter()
+        .map(|&e| vec![periodic::PeriodicSums::new(e); FOLDS])
+        .collect();
     let mut held = Vec::new();
     for (band, i) in stations {
         let first = g.corrected[i];
@@ -1095,14 +1147,17 @@ fn periodic_inputs(
         let inclination = inclination_of(&first);
         let before = tumble_at(live, &first).apply(&first);
         let block = fold_of(g.stations[i].reference.toolface);
-        blocks[block].add_station(&periodic::PeriodicStation {
+        let station = periodic::PeriodicStation {
             inclination,
             toolface,
             first: &first,
             target: &(g.references[i] - before),
             whiten: &g.whiten[i],
             band: positions[band],
-        });
+        };
+        for sums in &mut blocks {
+            sums[block].add_station(&station);
+        }
         if let Some(before) = held_blend[i] {
             held.push(PeriodicHeldOut {
                 band,
@@ -1642,23 +1697,26 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
 fn tumble_and_harmonics(
     g: &mut GlobalStage,
     mut bands: Vec<BandFit>,
-    harmonics: bool,
+    harmonics: Option<&[periodic::Envelope]>,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
     let mut series_notes = Vec::new();
     let mut series = series_stage(g, &mut bands, &mut series_notes);
     let mut notes = Vec::new();
-    if series.is_some() && !harmonics {
+    if series.is_some() && harmonics.is_none() {
         notes.push(
             "tool-face harmonics left out: not asked for (fit --no-toolface-harmonics)".into(),
         );
     }
-    let kept = series.as_ref().filter(|_| harmonics).and_then(|record| {
-        let live = TumbleSeries::from_record(record);
-        let (p, folds) = periodic_stage(g, &bands, &live, &mut notes)?;
-        let mut with = record.clone();
-        with.periodic = Some(p.clone());
-        Some((p, folds, TumbleSeries::from_record(&with)))
-    });
+    let kept = series
+        .as_ref()
+        .zip(harmonics)
+        .and_then(|(record, envelopes)| {
+            let live = TumbleSeries::from_record(record);
+            let (p, folds) = periodic_stage(g, &bands, &live, envelopes, &mut notes)?;
+            let mut with = record.clone();
+            with.periodic = Some(p.clone());
+            Some((p, folds, TumbleSeries::from_record(&with)))
+        });
     if let Some((periodic, folds, live)) = kept {
         for (h, first) in g.periodic.iter_mut().zip(&g.corrected) {
             if let Some((ct, st)) = periodic::toolface_of(first) {
@@ -1730,7 +1788,12 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             stations::MIN_TUMBLE_TOOLFACES
         ));
     }
-    let (series, bands) = tumble_and_harmonics(&mut g, bands, options.toolface_harmonics);
+    let envelopes = match options.toolface_envelope {
+        Some(only) => vec![only],
+        None => periodic::Envelope::ALL.to_vec(),
+    };
+    let harmonics = options.toolface_harmonics.then_some(&envelopes[..]);
+    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
         .into_iter()

@@ -10,6 +10,7 @@
 
 use crate::core::series;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// The harmonics per axis: cos 2T, sin 2T, cos 3T, sin 3T.
 pub const COMPONENTS: usize = 4;
@@ -66,6 +67,7 @@ impl Counts {
 /// terms zero).
 pub fn correction(
     coefficients: &[[f64; MAX_TERMS]; SERIES],
+    envelope: Envelope,
     cos_i: f64,
     sin_i: f64,
     cos_t: f64,
@@ -80,13 +82,73 @@ pub fn correction(
             .map(|(a, b)| a * b)
             .sum::<f64>()
     });
-    along_toolface(&values, cos_t, sin_t)
+    along_toolface(&values, envelope, sin_i, cos_t, sin_t)
 }
 
-/// `Σ_c P_c h_c(T)` per axis from the twelve series' values `P` at one
-/// inclination.
-pub fn along_toolface(values: &[f64; SERIES], cos_t: f64, sin_t: f64) -> Vector3<f64> {
-    let h = toolface_harmonics(cos_t, sin_t);
+/// How the harmonics' size may go towards vertical; both are tried, and
+/// held-out blocks choose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Envelope {
+    /// Any series in I: a rotating part or a case asymmetry turns with the
+    /// tool whatever its tilt.
+    #[default]
+    Free,
+    /// The nT series times sinⁿ I: an error that is a smooth function of
+    /// gravity has its nT part in its terms of order n in `G_xy`, which
+    /// vanish at vertical (cross-coupling `K a_x a_y` is `K sin² I sin 2T / 2`).
+    /// Near vertical a free series fitted to a real stand's references
+    /// carries their noise into a term such a sensor does not have there.
+    Vanishing,
+}
+
+impl Envelope {
+    pub const ALL: [Envelope; 2] = [Envelope::Free, Envelope::Vanishing];
+
+    pub fn is_free(&self) -> bool {
+        *self == Envelope::Free
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Envelope::Free => "free",
+            Envelope::Vanishing => "vanishing",
+        }
+    }
+
+    /// What each of `h = [cos 2T, sin 2T, cos 3T, sin 3T]` is multiplied by.
+    pub fn factors(self, sin_i: f64) -> [f64; COMPONENTS] {
+        match self {
+            Envelope::Free => [1.0; COMPONENTS],
+            Envelope::Vanishing => {
+                let two = sin_i * sin_i;
+                [two, two, two * sin_i, two * sin_i]
+            }
+        }
+    }
+}
+
+/// `h(T)` times the envelope's factors at `sin_i`.
+fn enveloped_harmonics(
+    envelope: Envelope,
+    sin_i: f64,
+    cos_t: f64,
+    sin_t: f64,
+) -> [f64; COMPONENTS] {
+    let (h, f) = (toolface_harmonics(cos_t, sin_t), envelope.factors(sin_i));
+    std::array::from_fn(|c| h[c] * f[c])
+}
+
+/// `Σ_c P_c h_c(T)` per axis, enveloped, from the twelve series' values
+/// `P` at one inclination.
+pub fn along_toolface(
+    values: &[f64; SERIES],
+    envelope: Envelope,
+    sin_i: f64,
+    cos_t: f64,
+    sin_t: f64,
+) -> Vector3<f64> {
+    let h = enveloped_harmonics(envelope, sin_i, cos_t, sin_t);
     Vector3::from_fn(|axis, _| {
         let p = &values[axis * COMPONENTS..(axis + 1) * COMPONENTS];
         p.iter().zip(&h).map(|(p, h)| p * h).sum()
@@ -142,6 +204,7 @@ impl Default for BandSums {
 /// references less the harmonics (`fit::tumble_and_harmonics`).
 #[derive(Debug, Clone)]
 pub struct PeriodicSums {
+    envelope: Envelope,
     normal: DMatrix<f64>,
     right: DVector<f64>,
     bands: Vec<BandSums>,
@@ -149,12 +212,7 @@ pub struct PeriodicSums {
 
 impl Default for PeriodicSums {
     fn default() -> Self {
-        let n = SHARED;
-        Self {
-            normal: DMatrix::zeros(n, n),
-            right: DVector::zeros(n),
-            bands: Vec::new(),
-        }
+        Self::new(Envelope::Free)
     }
 }
 
@@ -174,12 +232,22 @@ pub struct PeriodicStation<'a> {
 }
 
 impl PeriodicSums {
+    pub fn new(envelope: Envelope) -> Self {
+        let n = SHARED;
+        Self {
+            envelope,
+            normal: DMatrix::zeros(n, n),
+            right: DVector::zeros(n),
+            bands: Vec::new(),
+        }
+    }
+
     pub fn add_station(&mut self, s: &PeriodicStation) {
         let (cos_i, sin_i) = s.inclination;
         let (cos_t, sin_t) = s.toolface;
         let mut basis = [0.0; MAX_TERMS];
         series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
-        let h = toolface_harmonics(cos_t, sin_t);
+        let h = enveloped_harmonics(self.envelope, sin_i, cos_t, sin_t);
         // The correction's derivative: axis a's row holds h_c φ_j in the
         // columns of (a, c, j).
         let mut phi = nalgebra::OMatrix::<f64, nalgebra::U3, nalgebra::Dyn>::zeros(SHARED);
@@ -223,6 +291,7 @@ impl PeriodicSums {
     }
 
     fn combine(&mut self, other: &Self, sign: f64) {
+        assert_eq!(self.envelope, other.envelope, "sums of one envelope");
         self.normal += &other.normal * sign;
         self.right += &other.right * sign;
         if self.bands.len() < other.bands.len() {
@@ -252,6 +321,7 @@ impl PeriodicSums {
             })
             .collect();
         Reduced {
+            envelope: self.envelope,
             normal,
             right,
             response,
@@ -263,6 +333,7 @@ impl PeriodicSums {
 /// and per band how its correction responds to the harmonics.
 #[derive(Debug, Clone)]
 pub struct Reduced {
+    envelope: Envelope,
     normal: DMatrix<f64>,
     right: DVector<f64>,
     /// Per band `own⁻¹ coupling`: the band's correction fitted to the
@@ -274,6 +345,7 @@ pub struct Reduced {
 #[derive(Debug, Clone)]
 pub struct Solution {
     pub coefficients: [[f64; MAX_TERMS]; SERIES],
+    pub envelope: Envelope,
     /// Per band (the index `add_station` was given); zero where the band
     /// was not solved out.
     pub adjustments: Vec<BandAdjustment>,
@@ -289,7 +361,14 @@ impl Solution {
         (cos_i, sin_i): (f64, f64),
         (cos_t, sin_t): (f64, f64),
     ) -> Vector3<f64> {
-        let p = correction(&self.coefficients, cos_i, sin_i, cos_t, sin_t);
+        let p = correction(
+            &self.coefficients,
+            self.envelope,
+            cos_i,
+            sin_i,
+            cos_t,
+            sin_t,
+        );
         match band.and_then(|b| self.adjustments.get(b)) {
             Some(d) => p + adjustment(d, first),
             None => p,
@@ -333,6 +412,7 @@ impl Reduced {
             .collect();
         Some(Solution {
             coefficients,
+            envelope: self.envelope,
             adjustments,
         })
     }
@@ -361,22 +441,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn recovers_tool_face_harmonics_that_vary_with_inclination() {
-        // 2T on x growing with sin² I (cross-coupling), 3T on z constant.
-        let truth = |i: f64, t: f64| {
-            Vector3::new(
-                8e-6 * i.sin().powi(2) * (2.0 * t).sin(),
-                0.0,
-                5e-6 * (3.0 * t).cos(),
-            )
-        };
-        let mut sums = PeriodicSums::default();
+    /// Tumbles at `degrees`, tool face every 15°, each a band, fitted to
+    /// `truth` with 1 µg isotropic errors.
+    fn tumbles(
+        envelope: Envelope,
+        degrees: &[f64],
+        truth: impl Fn(f64, f64) -> Vector3<f64>,
+    ) -> PeriodicSums {
+        let mut sums = PeriodicSums::new(envelope);
         let whiten = Matrix3::identity() / 1e-6;
-        for (band, deg) in [2.0f64, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0]
-            .into_iter()
-            .enumerate()
-        {
+        for (band, deg) in degrees.iter().enumerate() {
             for k in 0..24 {
                 let (i, t) = (deg.to_radians(), (15.0 * k as f64).to_radians());
                 let first = Attitude {
@@ -387,6 +461,24 @@ mod tests {
                 sums.add_station(&station(i, t, &first, &truth(i, t), &whiten, band));
             }
         }
+        sums
+    }
+
+    #[test]
+    fn recovers_tool_face_harmonics_that_vary_with_inclination() {
+        // 2T on x growing with sin² I (cross-coupling), 3T on z constant.
+        let truth = |i: f64, t: f64| {
+            Vector3::new(
+                8e-6 * i.sin().powi(2) * (2.0 * t).sin(),
+                0.0,
+                5e-6 * (3.0 * t).cos(),
+            )
+        };
+        let sums = tumbles(
+            Envelope::Free,
+            &[2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0],
+            truth,
+        );
         let counts = Counts {
             two: Some(2),
             three: Some(0),
@@ -394,11 +486,57 @@ mod tests {
         let p = sums.reduced().solve(counts).expect("determined");
         for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
             let (i, t) = (deg.to_radians(), tdeg.to_radians());
-            let got = correction(&p.coefficients, i.cos(), i.sin(), t.cos(), t.sin());
+            let got = p.correction_at(
+                None,
+                &Vector3::zeros(),
+                i.sin_cos().swap(),
+                t.sin_cos().swap(),
+            );
             assert!((got - truth(i, t)).norm() < 1e-9, "{deg} {tdeg}: {got:?}");
         }
         // Nothing of these was in the bands' corrections.
         assert!(p.adjustments.iter().flatten().all(|d| d.abs() < 1e-12));
+    }
+
+    #[test]
+    fn the_vanishing_envelope_takes_a_smooth_sensor_error_with_one_number_per_term() {
+        // Cross-coupling K a_x a_y on x and a cubic a_x³ on y: sin² I sin 2T
+        // and sin³ I cos 3T.
+        let truth = |i: f64, t: f64| {
+            Vector3::new(
+                8e-6 * i.sin().powi(2) * (2.0 * t).sin(),
+                4e-6 * i.sin().powi(3) * (3.0 * t).cos(),
+                0.0,
+            )
+        };
+        let fitted = |envelope: Envelope| {
+            let sums = tumbles(envelope, &[2.0, 10.0, 30.0, 60.0, 90.0], truth);
+            let counts = Counts {
+                two: Some(0),
+                three: Some(0),
+            };
+            sums.reduced().solve(counts).expect("determined")
+        };
+        let worst = |p: &Solution| {
+            [1.0f64, 7.0, 45.0, 75.0]
+                .iter()
+                .map(|deg| {
+                    let (i, t) = (deg.to_radians(), 0.3f64);
+                    let got = p.correction_at(
+                        None,
+                        &Vector3::zeros(),
+                        i.sin_cos().swap(),
+                        t.sin_cos().swap(),
+                    );
+                    (got - truth(i, t)).norm()
+                })
+                .fold(0.0, f64::max)
+        };
+        let vanishing = fitted(Envelope::Vanishing);
+        assert!(worst(&vanishing) < 1e-11, "{}", worst(&vanishing));
+        // A constant of the free envelope is wrong somewhere by a micro-g.
+        let free = fitted(Envelope::Free);
+        assert!(worst(&free) > 1e-6, "{}", worst(&free));
     }
 
     /// A station weak along the inclination (radial, as a real stand's

@@ -9,6 +9,7 @@
 
 use crate::core::balance::{BalanceVariant, DEFAULT_BALANCE_VARIANT};
 use crate::core::efpf::{EllipsoidReport, PlaneReport};
+use crate::core::periodic::Envelope;
 use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -174,8 +175,16 @@ pub struct PeriodicRecord {
     /// tool-face blocks of every band held out in turn) of the tumble
     /// without harmonics.
     pub held_out_without: f64,
-    /// Each pair of counts tried (2T, 3T) with its held-out score.
+    /// Each pair of counts tried (2T, 3T) with its held-out score, free
+    /// envelope.
     pub cross_validation: Vec<(Option<usize>, Option<usize>, f64)>,
+    /// `free` (any series in I) or `vanishing` (the nT series times sinⁿ I:
+    /// `core::periodic::Envelope`); absent in older files: free.
+    #[serde(default, skip_serializing_if = "Envelope::is_free")]
+    pub envelope: Envelope,
+    /// The pairs tried with the vanishing envelope, as `cross_validation`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cross_validation_vanishing: Vec<(Option<usize>, Option<usize>, f64)>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

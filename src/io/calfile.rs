@@ -142,6 +142,14 @@ the tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
         "Held-out score of the tumble without harmonics (30° tool-face blocks of every band).",
     ),
     (
+        "envelope",
+        "vanishing: each nT series is multiplied by sin^n I (an error that is a smooth function\nof gravity, nothing at vertical); absent: free, any series in I (a rotating part).",
+    ),
+    (
+        "cross_validation_vanishing",
+        "[2T count, 3T count, held-out score] for each pair tried with the vanishing envelope;\ncross_validation holds those of the free one.",
+    ),
+    (
         "bands",
         "One entry per tumble inclination found in the fit data, ascending.",
     ),
