@@ -262,12 +262,13 @@ fn balance_cells_are_kept_only_where_they_beat_the_tumble_the_band_applies() {
                     .iter()
                     .find(|s| s.candidate == name)
                     .map(|s| s.score)
+                    .unwrap_or_else(|| panic!("seed {seed}: no {name} score"))
             };
             if v.chosen == Stage::Balance.name() {
                 let (balance, tumble) = (score(candidate::BALANCE), score(candidate::TUMBLE));
                 assert!(
                     balance < tumble,
-                    "seed {seed}, {:.3}°: balance {balance:?} kept over tumble {tumble:?}",
+                    "seed {seed}, {:.3}°: balance {balance:.3} kept over tumble {tumble:.3}",
                     band.inclination_deg
                 );
             }

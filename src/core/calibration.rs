@@ -226,7 +226,11 @@ impl TumbleSeries {
             periodic::along_toolface(&values, *envelope, sin_at, cos_t, sin_t)
         };
         let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
-        if cos_i > cos_first {
+        if cos_i > cos_first && *envelope == periodic::Envelope::Vanishing {
+            // The envelope itself goes to zero at vertical: the series is
+            // held at the first band and the sinⁿ I taken where the tool is.
+            along(&basis_at(cos_first, sin_first), sin_i)
+        } else if cos_i > cos_first {
             let fade = if sin_first > 0.0 {
                 (sin_i / sin_first).min(1.0)
             } else {
@@ -1320,10 +1324,13 @@ mod tests {
         p[0][0] = 5e-6; // cos 2T on x
         p[6][0] = 3e-6; // cos 3T on y
         let series = series.with_periodic(&p, periodic::Envelope::Vanishing);
-        let i = 30f64.to_radians();
-        let got = series.periodic_at(i.cos(), i.sin(), 1.0, 0.0);
-        assert!((got.x - 5e-6 * 0.25).abs() < 1e-18, "{got:?}");
-        assert!((got.y - 3e-6 * 0.125).abs() < 1e-18, "{got:?}");
+        for deg in [30.0f64, 1.0] {
+            // Below the first band (2°) as well: sinⁿ I, not a fade.
+            let (s, c) = deg.to_radians().sin_cos();
+            let got = series.periodic_at(c, s, 1.0, 0.0);
+            assert!((got.x - 5e-6 * s.powi(2)).abs() < 1e-18, "{deg}°: {got:?}");
+            assert!((got.y - 3e-6 * s.powi(3)).abs() < 1e-18, "{deg}°: {got:?}");
+        }
     }
 
     #[test]

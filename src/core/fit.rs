@@ -899,13 +899,13 @@ pub fn periodic_stage(
     }
     notes.push(format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
-         (the best of {} counts tried: tumble.periodic.cross_validation{})",
+         (the best of {} candidates tried: tumble.periodic.{})",
         counts_text(envelope, counts),
         scores.len(),
-        if envelopes.len() > 1 {
-            " and cross_validation_vanishing"
-        } else {
-            ""
+        match envelopes {
+            [periodic::Envelope::Free] => "cross_validation",
+            [periodic::Envelope::Vanishing] => "cross_validation_vanishing",
+            _ => "cross_validation and cross_validation_vanishing",
         }
     ));
     Some((
