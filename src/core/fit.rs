@@ -1428,7 +1428,8 @@ fn validate_band(
     let keep = cells_fitted
         && !through_efpf
         && balance.score < before.score
-        && balance.score < tumble.score;
+        // Means: the blend and the cells need not have scored the same stations.
+        && scores[2].score < scores[1].score;
     let (chosen, kept) = match (keep, tumble_used) {
         (true, _) => (Stage::Balance, balance),
         (false, true) => (Stage::Tumble, tumble),
