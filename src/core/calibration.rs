@@ -151,9 +151,7 @@ const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
 /// `[1, cos I, sin I, ...]` at the most harmonics; a series of fewer has
 /// zeros past its own terms.
 fn basis_at(cos_i: f64, sin_i: f64) -> [f64; TERMS] {
-    let mut basis = [0.0; TERMS];
-    series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
-    basis
+    series::basis_array(cos_i, sin_i)
 }
 
 impl TumbleSeries {
@@ -201,8 +199,9 @@ impl TumbleSeries {
     /// only, so outside the bands they fade to nothing, the tumble without
     /// them: past the last band from its value there to zero over
     /// `PERIODIC_FADE_DEG` (linearly in `1 - cos I`), rather than a series
-    /// extrapolated; below the first band with sin I, to zero at vertical,
-    /// where the tool face they follow is undefined.
+    /// extrapolated; below the first band held at it, to zero at vertical,
+    /// where the tool face they follow is undefined (the free envelope
+    /// fading with sin I, the vanishing one by its own sinⁿ I).
     pub fn periodic_at(&self, cos_i: f64, sin_i: f64, cos_t: f64, sin_t: f64) -> Vector3<f64> {
         self.periodic_with(cos_i, sin_i, &basis_at(cos_i, sin_i), cos_t, sin_t)
     }
@@ -226,17 +225,15 @@ impl TumbleSeries {
             periodic::along_toolface(&values, *envelope, sin_at, cos_t, sin_t)
         };
         let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
-        if cos_i > cos_first && *envelope == periodic::Envelope::Vanishing {
-            // The envelope itself goes to zero at vertical: the series is
-            // held at the first band and the sinⁿ I taken where the tool is.
-            along(&basis_at(cos_first, sin_first), sin_i)
-        } else if cos_i > cos_first {
-            let fade = if sin_first > 0.0 {
-                (sin_i / sin_first).min(1.0)
-            } else {
-                0.0
+        if cos_i > cos_first {
+            // The series held at the first band; the vanishing envelope's
+            // sinⁿ I goes to zero at vertical itself, the free one fades.
+            let fade = match envelope {
+                periodic::Envelope::Vanishing => 1.0,
+                periodic::Envelope::Free if sin_first > 0.0 => (sin_i / sin_first).min(1.0),
+                periodic::Envelope::Free => 0.0,
             };
-            along(&basis_at(cos_first, sin_first), sin_first) * fade
+            along(&basis_at(cos_first, sin_first), sin_i) * fade
         } else if cos_i < cos_last {
             let span = self.fade_end - (1.0 - cos_last);
             let fade = if span > 0.0 {
@@ -1284,17 +1281,26 @@ mod tests {
     use super::*;
     use crate::core::balance::quadrant_of;
 
-    #[test]
-    fn tool_face_harmonics_fade_out_beyond_the_bands() {
-        let series = TumbleSeries::new(
+    /// No tumble correction, bands at 2° and 60°, and tool-face harmonics
+    /// constant in I: `(series, value)` pairs of `PeriodicRecord` order.
+    fn harmonics_alone(terms: &[(usize, f64)], envelope: periodic::Envelope) -> TumbleSeries {
+        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+        for &(q, value) in terms {
+            p[q][0] = value;
+        }
+        TumbleSeries::new(
             0,
             std::array::from_fn(|_| vec![0.0]),
             vec![2f64.to_radians(), 60f64.to_radians()],
             vec![[0.0; 9]; 2],
-        );
-        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
-        p[0][0] = 5e-6; // cos 2T on x, constant in I
-        let series = series.with_periodic(&p, periodic::Envelope::Free);
+        )
+        .with_periodic(&p, envelope)
+    }
+
+    #[test]
+    fn tool_face_harmonics_fade_out_beyond_the_bands() {
+        // cos 2T on x.
+        let series = harmonics_alone(&[(0, 5e-6)], periodic::Envelope::Free);
         let at = |deg: f64| {
             let i = deg.to_radians();
             series.periodic_at(i.cos(), i.sin(), 1.0, 0.0).x
@@ -1314,16 +1320,8 @@ mod tests {
 
     #[test]
     fn the_vanishing_envelope_scales_each_harmonic_live() {
-        let series = TumbleSeries::new(
-            0,
-            std::array::from_fn(|_| vec![0.0]),
-            vec![2f64.to_radians(), 60f64.to_radians()],
-            vec![[0.0; 9]; 2],
-        );
-        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
-        p[0][0] = 5e-6; // cos 2T on x
-        p[6][0] = 3e-6; // cos 3T on y
-        let series = series.with_periodic(&p, periodic::Envelope::Vanishing);
+        // cos 2T on x, cos 3T on y.
+        let series = harmonics_alone(&[(0, 5e-6), (6, 3e-6)], periodic::Envelope::Vanishing);
         for deg in [30.0f64, 1.0] {
             // Below the first band (2°) as well: sinⁿ I, not a fade.
             let (s, c) = deg.to_radians().sin_cos();

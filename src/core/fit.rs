@@ -820,10 +820,11 @@ pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
 /// fitted to what the live tumble (the series with each band's blend)
 /// leaves at every band's stations, jointly with each band's correction.
 /// Validated by 30° tool-face blocks of all bands at once: each block is
-/// scored with the band's blend and the harmonics both fitted without it. The harmonic count in I with the best
-/// score is kept where it beats the blend alone, with the harmonics fitted
-/// without each block (for `rescore_with_harmonics`). `None`, with the
-/// reason in `notes`, where no count beats it.
+/// scored with the band's blend and the harmonics both fitted without it.
+/// The harmonic counts and the envelope (of `envelopes`) with the best
+/// score are kept where they beat the blend alone, with the harmonics
+/// fitted without each block (for `rescore_with_harmonics`). `None`, with
+/// the reason in `notes`, where no candidate beats it.
 pub fn periodic_stage(
     g: &GlobalStage,
     bands: &[BandFit],

@@ -8,7 +8,7 @@
 //! once, where the balance cells fit 36 numbers to one band's stations and
 //! drown in the stand's error on a real stand.
 
-use crate::core::series;
+use crate::core::{series, tumble};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -73,8 +73,7 @@ pub fn correction(
     cos_t: f64,
     sin_t: f64,
 ) -> Vector3<f64> {
-    let mut basis = [0.0; MAX_TERMS];
-    series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
+    let basis: [f64; MAX_TERMS] = series::basis_array(cos_i, sin_i);
     let values = std::array::from_fn(|q| {
         coefficients[q]
             .iter()
@@ -245,8 +244,7 @@ impl PeriodicSums {
     pub fn add_station(&mut self, s: &PeriodicStation) {
         let (cos_i, sin_i) = s.inclination;
         let (cos_t, sin_t) = s.toolface;
-        let mut basis = [0.0; MAX_TERMS];
-        series::basis_into(cos_i, sin_i, MAX_HARMONICS, &mut basis);
+        let basis: [f64; MAX_TERMS] = series::basis_array(cos_i, sin_i);
         let h = enveloped_harmonics(self.envelope, sin_i, cos_t, sin_t);
         // The correction's derivative: axis a's row holds h_c φ_j in the
         // columns of (a, c, j).
@@ -266,14 +264,7 @@ impl PeriodicSums {
         if self.bands.len() <= band {
             self.bands.resize_with(band + 1, BandSums::default);
         }
-        // `G + L G_xy + m`: axis a's row is (G_x, G_y) in L's row a, 1 in m_a.
-        let mut psi = nalgebra::SMatrix::<f64, 3, BAND_TERMS>::zeros();
-        for axis in 0..3 {
-            psi[(axis, 2 * axis)] = s.first.x;
-            psi[(axis, 2 * axis + 1)] = s.first.y;
-            psi[(axis, 6 + axis)] = 1.0;
-        }
-        let w = s.whiten * psi;
+        let w = s.whiten * tumble::correction_design(s.first);
         let sums = &mut self.bands[band];
         sums.own += DMatrix::from_fn(BAND_TERMS, BAND_TERMS, |r, c| w.column(r).dot(&w.column(c)));
         sums.coupling += w.transpose() * &a;
@@ -378,7 +369,7 @@ impl Solution {
 
 /// What a band adjustment adds at stage-before input `first`: `L G_xy + m`.
 pub fn adjustment(d: &BandAdjustment, first: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::from_fn(|axis, _| d[2 * axis] * first.x + d[2 * axis + 1] * first.y + d[6 + axis])
+    tumble::correction_design(first) * nalgebra::SVector::from(*d)
 }
 
 impl Reduced {

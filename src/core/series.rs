@@ -44,6 +44,13 @@ pub fn term_major<const N: usize, const T: usize>(rows: &[[f64; T]; N]) -> [[f64
     std::array::from_fn(|j| std::array::from_fn(|q| rows[q][j]))
 }
 
+/// The basis of `(N - 1) / 2` harmonics in a fixed-size array.
+pub fn basis_array<const N: usize>(cos_i: f64, sin_i: f64) -> [f64; N] {
+    let mut out = [0.0; N];
+    basis_into(cos_i, sin_i, (N - 1) / 2, &mut out);
+    out
+}
+
 pub fn basis(inclination: f64, harmonics: usize) -> Vec<f64> {
     let mut out = vec![0.0; 1 + 2 * harmonics];
     basis_into(inclination.cos(), inclination.sin(), harmonics, &mut out);
@@ -85,13 +92,7 @@ impl StationSeries {
         normal: &nalgebra::SMatrix<f64, 9, 9>,
         right: &nalgebra::SVector<f64, 9>,
     ) {
-        let mut phi = [0.0; MAX_TERMS];
-        basis_into(
-            inclination.cos(),
-            inclination.sin(),
-            MAX_HARMONICS,
-            &mut phi,
-        );
+        let phi: [f64; MAX_TERMS] = basis_array(inclination.cos(), inclination.sin());
         for q in 0..9 {
             for j in 0..MAX_TERMS {
                 self.right[q * MAX_TERMS + j] += right[q] * phi[j];

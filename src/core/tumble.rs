@@ -198,6 +198,18 @@ pub fn weighted_correction(
         .then(|| Correction::from_array(&std::array::from_fn(|k| x[k])))
 }
 
+/// `L Ĝxy + m`'s derivative in the nine numbers (`Correction::to_array`
+/// order) at `g`: row `a` holds `(g_x, g_y)` in L's row `a` and 1 in `m_a`.
+pub fn correction_design(g: &Vector3<f64>) -> nalgebra::SMatrix<f64, 3, 9> {
+    let mut phi = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+    for row in 0..3 {
+        phi[(row, 2 * row)] = g.x;
+        phi[(row, 2 * row + 1)] = g.y;
+        phi[(row, 6 + row)] = 1.0;
+    }
+    phi
+}
+
 /// One station's share of the normal equations of the nine numbers.
 pub type StationNormal = nalgebra::SMatrix<f64, 9, 9>;
 
@@ -209,16 +221,9 @@ pub fn station_normal(
     reference: &Vector3<f64>,
     whiten: &Matrix3<f64>,
 ) -> (StationNormal, nalgebra::SVector<f64, 9>) {
-    let g = corrected;
-    // Φ: the residual's derivative in (L row-major, m).
-    let mut phi = nalgebra::SMatrix::<f64, 3, 9>::zeros();
-    for row in 0..3 {
-        phi[(row, 2 * row)] = g.x;
-        phi[(row, 2 * row + 1)] = g.y;
-        phi[(row, 6 + row)] = 1.0;
-    }
+    let phi = correction_design(corrected);
     let a = whiten * phi;
-    let b = whiten * (reference - g);
+    let b = whiten * (reference - corrected);
     let (e_i, e_t) = Attitude::from_gravity(reference).tangents();
     let tangential = (e_i * e_i.transpose() + e_t * e_t.transpose()) / GEOMETRY_SIGMA.powi(2);
     (
