@@ -235,7 +235,7 @@ fn bad_calibration_files_name_the_key() {
                 // A stand accuracy no stand has, with the id recomputed.
                 let mut f: tiltcal::core::record::CalibrationRecord =
                     serde_yaml::from_str(&good).unwrap();
-                f.stand_accuracy_deg = Some([2.0, 0.001]);
+                f.stand_accuracy_deg = Some(vec![2.0, 0.001]);
                 calfile::to_yaml(&f.with_id())
             },
             vec!["stand_accuracy_deg", "0..1 degrees"],
@@ -468,6 +468,8 @@ fn an_implausible_stand_accuracy_is_refused_with_its_flag() {
         "2,0.001",
         "0.001",
         "0.001,0.001,0",
+        "0.001,0.001,0.0003,-0.0004",
+        "0.001,0.001,0.0003,0.0004,0",
     ] {
         let flag = format!("--stand-accuracy-deg={bad}");
         let o = tiltcal(&[
@@ -497,7 +499,7 @@ fn an_implausible_stand_accuracy_is_refused_with_its_flag() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let cal = calfile::load(s(&d.join("exact.yaml"))).unwrap();
-    assert_eq!(cal.record.stand_accuracy_deg, Some([0.0, 0.0]));
+    assert_eq!(cal.record.stand_accuracy_deg, Some(vec![0.0, 0.0]));
     assert!(cal.record.bands.iter().any(|b| b.validation.is_some()));
 }
 
@@ -536,13 +538,18 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
         )
     };
     let (ideal, said) = fit_to("ideal", None, "cal.yaml");
-    assert_eq!(ideal, Some([0.0, 0.0]));
+    assert_eq!(ideal, Some(vec![0.0, 0.0]));
     assert!(said.contains("the file's declaration"), "{said}");
-    let (real, _) = fit_to("real", None, "cal.yaml");
-    assert_eq!(real, Some([0.002, 0.0005]));
+    let (real, said) = fit_to("real", None, "cal.yaml");
+    assert_eq!(real, Some(vec![0.002, 0.0005]));
+    assert!(!said.contains("shared stand errors"), "{said}");
     let (flagged, said) = fit_to("real", Some("0.003,0.003"), "flag.yaml");
-    assert_eq!(flagged, Some([0.003, 0.003]));
+    assert_eq!(flagged, Some(vec![0.003, 0.003]));
     assert!(said.contains("--stand-accuracy-deg"), "{said}");
+    // Shared errors declared by the flag are kept and said.
+    let (shared, said) = fit_to("real", Some("0.001,0.001,0.0003,0.0004"), "shared.yaml");
+    assert_eq!(shared, Some(vec![0.001, 0.001, 0.0003, 0.0004]));
+    assert!(said.contains("shared stand errors declared"), "{said}");
     let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();
     std::fs::write(d.join("bad.csv"), csv.replacen("0.002, 0.0005", "-1, 0", 1)).unwrap();
     let (bad, never) = (d.join("bad.csv"), d.join("never.yaml"));
@@ -554,6 +561,30 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
         stderr(&o)
     );
     assert!(!d.join("never.yaml").exists());
+    // Family (c)'s simulated stand states its shared errors' spread where
+    // the plan says nothing of the stand.
+    let out = d.join("family_c");
+    let short = format!("{ROOT}/params/short_plan.yaml");
+    let o = tiltcal(&[
+        "simulate",
+        "--family",
+        "c",
+        "--turntable",
+        "real",
+        "--seed",
+        "3",
+        "--plan",
+        &short,
+        "--output-dir",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("fit.csv")).unwrap();
+    let declared = csv
+        .lines()
+        .find(|l| l.contains("stand_accuracy_deg"))
+        .unwrap();
+    assert_eq!(declared.split(',').count(), 4, "{declared}");
 }
 
 /// `fit --no-toolface-harmonics` leaves the harmonics out, says so, and

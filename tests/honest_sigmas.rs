@@ -3,40 +3,53 @@
 
 use std::collections::BTreeMap;
 use tiltcal::core::attitude::angle_difference;
-use tiltcal::core::calibration::Stage;
+use tiltcal::core::calibration::{Calibration, Stage};
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
-use tiltcal::sim::{ErrorModel, Turntable};
+use tiltcal::sim::{ErrorModel, Family, Turntable};
 
 /// Sums of squared error over sigma per band inclination (key: mdeg), dI
 /// and dT: with the calibration's error (`[0]`) and with the noise alone
 /// (`[1]`), and the samples summed.
 type Sums = BTreeMap<i64, ([[f64; 2]; 2], f64)>;
 
-fn add_seed(model: &ErrorModel, seed: u64, out: &mut Sums) {
+fn add_seed(model: &ErrorModel, options: &FitOptions, seed: u64, out: &mut Sums) {
+    add_seed_as(model, options, seed, |cal| vec![(cal, &mut *out)]);
+}
+
+/// As `add_seed`, with the sums of each calibration `as_used` makes of the
+/// fitted one.
+fn add_seed_as<'a>(
+    model: &ErrorModel,
+    options: &FitOptions,
+    seed: u64,
+    as_used: impl FnOnce(Calibration) -> Vec<(Calibration, &'a mut Sums)>,
+) {
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
     let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
     let run = simulate_run(&plan, model, Turntable::REAL, seed);
-    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
-    for row in test_rows(&run.test) {
-        let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
-        let (sums, n) = out.entry(key).or_default();
-        let got = cal.correct(&row.accel_g, Stage::Balance);
-        let error = [
-            got.attitude.inclination - row.truth.inclination,
-            angle_difference(got.attitude.toolface, row.truth.toolface),
-        ];
-        let with = cal.sigmas(&got, cal.noise_g());
-        let without = got.sigmas(cal.noise_g());
-        for (k, (s_with, s_without)) in [(with.0, without.0), (with.1, without.1)]
-            .into_iter()
-            .enumerate()
-        {
-            sums[0][k] += (error[k] / s_with).powi(2);
-            sums[1][k] += (error[k] / s_without).powi(2);
+    let fitted = fit(&fit_rows(&run.fit), options).unwrap();
+    for (cal, out) in as_used(fitted) {
+        for row in test_rows(&run.test) {
+            let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
+            let (sums, n) = out.entry(key).or_default();
+            let got = cal.correct(&row.accel_g, Stage::Balance);
+            let error = [
+                got.attitude.inclination - row.truth.inclination,
+                angle_difference(got.attitude.toolface, row.truth.toolface),
+            ];
+            let with = cal.sigmas(&got, cal.noise_g());
+            let without = got.sigmas(cal.noise_g());
+            for (k, (s_with, s_without)) in [(with.0, without.0), (with.1, without.1)]
+                .into_iter()
+                .enumerate()
+            {
+                sums[0][k] += (error[k] / s_with).powi(2);
+                sums[1][k] += (error[k] / s_without).powi(2);
+            }
+            *n += 1.0;
         }
-        *n += 1.0;
     }
 }
 
@@ -44,12 +57,17 @@ fn add_seed(model: &ErrorModel, seed: u64, out: &mut Sums) {
 /// calibration's error and with the noise alone, over `seeds` pooled.
 fn standardized(
     model: &ErrorModel,
+    options: &FitOptions,
     seeds: std::ops::RangeInclusive<u64>,
 ) -> Vec<(f64, [f64; 2], [f64; 2])> {
     let mut sums = Sums::new();
     for seed in seeds {
-        add_seed(model, seed, &mut sums);
+        add_seed(model, options, seed, &mut sums);
     }
+    rms_lines(sums)
+}
+
+fn rms_lines(sums: Sums) -> Vec<(f64, [f64; 2], [f64; 2])> {
     sums.into_iter()
         .filter(|(_, (_, n))| *n > 0.0)
         .map(|(band, (s, n))| {
@@ -68,7 +86,7 @@ fn standardized(
 /// `each_stage_publishes_its_own_error`.)
 #[test]
 fn published_sigmas_are_honest_at_every_test_inclination() {
-    let lines = standardized(&ErrorModel::default(), 1..=3);
+    let lines = standardized(&ErrorModel::default(), &FitOptions::default(), 1..=3);
     for (band, with, without) in &lines {
         eprintln!("{band:7.3}°: error/sigma {with:.3?}, noise alone {without:.3?}");
     }
@@ -78,6 +96,48 @@ fn published_sigmas_are_honest_at_every_test_inclination() {
             assert!((0.9..=1.1).contains(z), "{band}°: error/sigma {with:?}");
         }
     }
+}
+
+/// A stand whose errors stations share (family (c)'s: a tilt offset per
+/// commanded inclination, a wobble of the tool-face axis) puts them in
+/// every reference, so no held-out score sees them, and the calibration
+/// takes them in. Declared with the stand's accuracy, the inclination
+/// sigmas carry them and are honest at every test inclination; the same
+/// calibration with only the per-station accuracy in its file (the shared
+/// errors do not change the fit) has errors above its sigmas by over 10%.
+#[test]
+fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
+    let model = ErrorModel::family(Family::C, None);
+    let declared = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    };
+    assert!(declared.stand_accuracy.has_shared_errors());
+    let (mut with, mut without) = (Sums::new(), Sums::new());
+    // The shared errors are drawn once per seed: ten seeds pooled, so that
+    // the RMS is over stands as well as samples.
+    for seed in 1..=10 {
+        add_seed_as(&model, &declared, seed, |cal| {
+            let mut record = cal.record.clone();
+            let stated = record.stand_accuracy_deg.as_mut().unwrap();
+            assert_eq!(stated.len(), 4, "the file keeps the declaration");
+            stated.truncate(2);
+            let undeclared = Calibration::from_record(record).unwrap();
+            vec![(cal, &mut with), (undeclared, &mut without)]
+        });
+    }
+    let (with, without) = (rms_lines(with), rms_lines(without));
+    assert!(with.len() >= 11, "test inclinations: {with:?}");
+    for ((band, w, _), (_, wo, _)) in with.iter().zip(&without) {
+        eprintln!("{band:7.3}°: error/sigma declared {w:.3?}, undeclared {wo:.3?}");
+    }
+    for (band, w, _) in &with {
+        for z in w {
+            assert!((0.9..=1.1).contains(z), "{band}°: error/sigma {w:?}");
+        }
+    }
+    let undeclared_worst = without.iter().map(|l| l.1[0]).fold(0.0, f64::max);
+    assert!(undeclared_worst > 1.1, "undeclared: {without:?}");
 }
 
 /// Each stage publishes its own held-out error: EF+PF's, much larger at

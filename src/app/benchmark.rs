@@ -25,7 +25,7 @@ pub struct BenchmarkSettings {
 /// every bound.
 pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> {
     let ideal = settings.turntable == Turntable::Ideal;
-    let stand = settings.turntable.accuracy();
+    let stand = settings.turntable.declared_accuracy(settings.family);
     let bounds = Bounds::stated(ideal, settings.family.correlated_stand(stand));
     let model = ErrorModel::family(settings.family, settings.noise_ug);
     let mut total = Evaluation::default();

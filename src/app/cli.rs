@@ -89,11 +89,15 @@ enum Command {
         reference_free: bool,
         /// The stand's positioning accuracy, 1σ degrees, inclination and tool face
         /// ("I,T", each 0 to 1): every station is weighted by its sensor noise plus
-        /// this carried into gravity. Wins over what the CSV declares in a leading
-        /// `# stand_accuracy_deg: I, T` (tiltcal simulate writes it: 0 for an
-        /// ideal turntable, else the plan's); default 0.001,0.001.
-        #[arg(long, value_name = "I,T", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
-        stand_accuracy_deg: Option<[f64; 2]>,
+        /// this carried into gravity. Two more values ("I,T,O,W") declare errors
+        /// that stations share: a tilt offset common to each commanded inclination
+        /// and each component of a 1T wobble of the tool-face axis. No fit can tell
+        /// those from the sensor's own errors; the live inclination sigmas carry
+        /// them. Wins over what the CSV declares in a `# stand_accuracy_deg: I, T`
+        /// line (tiltcal simulate writes it: 0 for an ideal turntable, else the
+        /// plan's or the simulated stand's); default 0.001,0.001.
+        #[arg(long, value_name = "I,T[,O,W]", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
+        stand_accuracy_deg: Option<crate::core::stations::StandAccuracy>,
         /// Leave out the tool-face harmonics across inclination (2T and 3T of
         /// the tool face): for a stand whose tool-face axis wobbles, because
         /// near vertical the wobble and a sensor's 2T look alike and the
@@ -287,14 +291,18 @@ impl FamilyArgs {
     }
 }
 
-fn parse_stand_accuracy(s: &str) -> Result<[f64; 2], String> {
+fn parse_stand_accuracy(s: &str) -> Result<crate::core::stations::StandAccuracy, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let [i, t] = parts[..] else {
-        return Err(format!("`{s}` is not two numbers I,T (degrees)"));
-    };
-    let number = |v: &str| -> Result<f64, String> { v.parse().map_err(|e| format!("`{v}`: {e}")) };
-    let degrees = [number(i)?, number(t)?];
-    crate::core::stations::StandAccuracy::checked_degrees(&degrees).map(|a| a.degrees())
+    if parts.len() != 2 && parts.len() != 4 {
+        return Err(format!(
+            "`{s}` is not two numbers I,T or four I,T,O,W (degrees)"
+        ));
+    }
+    let degrees = parts
+        .iter()
+        .map(|v| v.parse().map_err(|e| format!("`{v}`: {e}")))
+        .collect::<Result<Vec<f64>, String>>()?;
+    crate::core::stations::StandAccuracy::checked_degrees(&degrees)
 }
 
 /// A ROS name made absolute: tokens of letters, digits and `_`, none
@@ -490,7 +498,7 @@ fn run_fit(fit: Command) -> Result<(), AppError> {
             &output,
             tool_serial,
             sign.as_deref(),
-            stand_accuracy_deg.map(crate::core::stations::StandAccuracy::from_degrees),
+            stand_accuracy_deg,
             !no_toolface_harmonics,
             &topics.topics(),
         )

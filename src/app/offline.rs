@@ -211,6 +211,14 @@ pub fn fit(
         csvio::short(i),
         csvio::short(t)
     );
+    if accuracy.has_shared_errors() {
+        eprintln!(
+            "tiltcal: shared stand errors declared, 1σ offset per inclination {}°, wobble {}°: \
+             the live inclination sigmas carry them",
+            csvio::short(accuracy.shared_offset.to_degrees()),
+            csvio::short(accuracy.shared_wobble.to_degrees())
+        );
+    }
     let options = FitOptions {
         created: now(),
         tool_serial,
@@ -612,7 +620,7 @@ pub fn simulate(
         Turntable::Ideal => StandAccuracy::EXACT,
         Turntable::Real { .. } => plan_data
             .stand_accuracy()
-            .unwrap_or_else(|| turntable.accuracy()),
+            .unwrap_or_else(|| turntable.declared_accuracy(model.family)),
     };
     write_atomic(&dir.join("fit.csv"), |w| {
         writeln!(w, "{}", csvio::stand_accuracy_comment(&declared))?;

@@ -79,14 +79,9 @@ pub fn run(args: SequenceArgs) -> Result<(), StandRunError> {
         let mut ros = RosClient::new(&env, &name)?;
         let services = StandServices::new(&mut ros, &args.move_to, &args.recorder)?;
         // The plan's degrees as written (checked when it was read).
-        if let Some([i, t]) = args
-            .plan
-            .stand_accuracy_deg
-            .as_deref()
-            .map(|v| [v[0], v[1]])
-        {
+        if let Some(plan_deg) = args.plan.stand_accuracy_deg.as_deref() {
             let said =
-                sequence::carry_stand_accuracy(&ros, &services, [i, t], options.move_timeout)
+                sequence::carry_stand_accuracy(&ros, &services, plan_deg, options.move_timeout)
                     .await?;
             eprintln!("tiltcal sequence: {said}");
         }

@@ -339,6 +339,9 @@ pub struct Uncertainty {
     /// the `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
     beyond: [f64; 6],
     beyond_knot: f64,
+    /// The declared shared stand errors' variance along inclination (g²),
+    /// in every corrected sample: no held-out score sees them.
+    shared: f64,
 }
 
 /// Inclination past the last band over which its error grows to the
@@ -361,7 +364,14 @@ fn candidate_of(stage: Stage) -> &'static str {
 
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
-        let mut out = Self::default();
+        let mut out = Self {
+            shared: record
+                .stand_accuracy_deg
+                .as_deref()
+                .and_then(|d| StandAccuracy::checked_degrees(d).ok())
+                .map_or(0.0, |a| a.shared_inclination_variance()),
+            ..Self::default()
+        };
         for band in &record.bands {
             let Some(v) = &band.validation else { continue };
             let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
@@ -399,6 +409,14 @@ impl Uncertainty {
 
     /// The variance along inclination and tool face where `c` was corrected.
     pub fn at(&self, c: &Corrected) -> [f64; 2] {
+        if c.stage == Stage::Raw {
+            return [0.0; 2];
+        }
+        let [i, t] = self.fitted_at(c);
+        [i + self.shared, t]
+    }
+
+    fn fitted_at(&self, c: &Corrected) -> [f64; 2] {
         let k = match c.stage {
             Stage::Raw => return [0.0; 2],
             Stage::EfPf => 0,
@@ -475,11 +493,11 @@ impl Calibration {
     /// The stand accuracy the references were weighted by: the file's, or
     /// the default for files written before format 4.
     pub fn stand_accuracy(&self) -> StandAccuracy {
-        StandAccuracy::from_degrees(
-            self.record
-                .stand_accuracy_deg
-                .unwrap_or(StandAccuracy::DEFAULT_DEG),
-        )
+        self.record
+            .stand_accuracy_deg
+            .as_deref()
+            .and_then(|d| StandAccuracy::checked_degrees(d).ok())
+            .unwrap_or(StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG))
     }
 
     pub fn is_reference_free(&self) -> bool {
@@ -1295,6 +1313,30 @@ mod tests {
             vec![[0.0; 9]; 2],
         )
         .with_periodic(&p, envelope)
+    }
+
+    #[test]
+    fn declared_shared_stand_errors_widen_every_corrected_inclination_sigma() {
+        let mut record = CalibrationRecord::identity("2026-12-17T00:00:00Z", 1e-5);
+        record.stand_accuracy_deg = Some(vec![0.001, 0.001, 0.0003, 0.0004]);
+        let cal = Calibration::from_record(record).unwrap();
+        let g = Attitude::from_degrees(20.0, 40.0).gravity();
+        let shared = (0.0003f64.powi(2) + 0.0004f64.powi(2))
+            .to_radians()
+            .to_radians();
+        for stage in [Stage::EfPf, Stage::Tumble, Stage::Balance] {
+            let c = cal.correct(&g, stage);
+            let (i, t) = cal.sigmas(&c, 1e-5);
+            let (i0, t0) = c.sigmas(1e-5);
+            let g_sq = c.gravity_g.norm_squared();
+            assert!(
+                ((i * i - i0 * i0) * g_sq - shared).abs() < 1e-9 * shared,
+                "{stage:?}"
+            );
+            assert_eq!(t, t0, "{stage:?}: a tilt error leaves tool face");
+        }
+        let raw = cal.correct(&g, Stage::Raw);
+        assert_eq!(cal.sigmas(&raw, 1e-5), raw.sigmas(1e-5));
     }
 
     #[test]

@@ -1823,7 +1823,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             notes: g.notes,
         },
         input: None,
-        stand_accuracy_deg: Some(options.stand_accuracy.degrees()),
+        stand_accuracy_deg: Some(options.stand_accuracy.declared_degrees()),
         signature: None,
     }
     .with_id();

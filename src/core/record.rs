@@ -268,9 +268,10 @@ pub struct CalibrationRecord {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input: Option<InputRecord>,
     /// The stand's positioning accuracy the fit weighted the references by,
-    /// 1σ degrees, inclination and tool face (format 4).
+    /// 1σ degrees, inclination and tool face (format 4), followed by the
+    /// shared offset and wobble where declared (`StandAccuracy`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stand_accuracy_deg: Option<[f64; 2]>,
+    pub stand_accuracy_deg: Option<Vec<f64>>,
     /// An ed25519 signature of the canonical content (what the id hashes);
     /// absent from unsigned files.
     #[serde(default, skip_serializing_if = "Option::is_none")]

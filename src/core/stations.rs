@@ -71,11 +71,24 @@ pub fn check_fit_values(
 }
 
 /// The stand's positioning accuracy, 1σ in radians, in inclination and in
-/// tool face: how far the tool may be from where the encoders say.
+/// tool face: how far the tool may be from where the encoders say. And
+/// the stand's errors that stations share, where its specification states
+/// them: a tilt offset common to every station at one commanded
+/// inclination (a tumble), and each of the two components of a 1T wobble
+/// of the tool-face axis (`w cos(T + ψ)` in inclination).
+///
+/// The shared errors are in the references of every station they touch,
+/// so held-out stations carry them as the fitted ones do and no held-out
+/// score sees them; and a fit of the sensor alone cannot tell them from
+/// the sensor's own errors (a tumble's offset is a scale of the band, a
+/// wobble a bias and a 2T pattern). The calibration takes them in, and the
+/// live sigmas carry them (`Uncertainty`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StandAccuracy {
     pub inclination: f64,
     pub toolface: f64,
+    pub shared_offset: f64,
+    pub shared_wobble: f64,
 }
 
 impl StandAccuracy {
@@ -86,38 +99,88 @@ impl StandAccuracy {
     pub const EXACT: StandAccuracy = StandAccuracy {
         inclination: 0.0,
         toolface: 0.0,
+        shared_offset: 0.0,
+        shared_wobble: 0.0,
     };
 
-    /// Degrees as a user gives them, checked: each finite and in
-    /// 0..MAX_DEG (a stand that is not known to better than 1° is no
-    /// reference). The error says which value and why.
+    /// Degrees as a user gives them, checked: `[inclination, tool face]`
+    /// per station, optionally followed by the shared `[offset, wobble]`;
+    /// each finite and in 0..MAX_DEG (a stand that is not known to better
+    /// than 1° is no reference). The error says which value and why.
     pub fn checked_degrees(values: &[f64]) -> Result<Self, String> {
-        let [i, t] = values[..] else {
+        if values.len() != 2 && values.len() != 4 {
             return Err(format!(
-                "{values:?} is not two values [inclination, tool face] (degrees)"
+                "{values:?} is not two values [inclination, tool face] or four [inclination, \
+                 tool face, shared offset, shared wobble] (degrees)"
             ));
-        };
-        for v in [i, t] {
-            if !(v.is_finite() && (0.0..=Self::MAX_DEG).contains(&v)) {
+        }
+        const NAMES: [&str; 4] = ["inclination", "tool face", "shared offset", "shared wobble"];
+        for (v, name) in values.iter().zip(NAMES) {
+            if !(v.is_finite() && (0.0..=Self::MAX_DEG).contains(v)) {
                 return Err(format!(
-                    "{v} degrees is outside 0..{} degrees (negative, non-finite or implausible)",
+                    "{name} {v} degrees is outside 0..{} degrees (negative, non-finite or implausible)",
                     Self::MAX_DEG
                 ));
             }
         }
         // -0 is 0: the file says what the user meant.
-        Ok(Self::from_degrees([i.abs(), t.abs()]))
+        let d: Vec<f64> = values.iter().map(|v| v.abs().to_radians()).collect();
+        Ok(Self {
+            inclination: d[0],
+            toolface: d[1],
+            shared_offset: d.get(2).copied().unwrap_or(0.0),
+            shared_wobble: d.get(3).copied().unwrap_or(0.0),
+        })
     }
 
     pub fn from_degrees([inclination, toolface]: [f64; 2]) -> Self {
         Self {
             inclination: inclination.to_radians(),
             toolface: toolface.to_radians(),
+            shared_offset: 0.0,
+            shared_wobble: 0.0,
         }
     }
 
+    /// These, with the shared errors `[offset, wobble]` (degrees, 1σ).
+    pub fn with_shared_degrees(self, [offset, wobble]: [f64; 2]) -> Self {
+        Self {
+            shared_offset: offset.to_radians(),
+            shared_wobble: wobble.to_radians(),
+            ..self
+        }
+    }
+
+    /// The per-station accuracy, degrees `[inclination, tool face]`.
     pub fn degrees(&self) -> [f64; 2] {
         [self.inclination.to_degrees(), self.toolface.to_degrees()]
+    }
+
+    /// As a user declares it (`checked_degrees` reads it back): two values,
+    /// or four where shared errors are declared. Twelve digits: what the
+    /// user wrote, not the radians' round trip (0.00030000000000000003).
+    pub fn declared_degrees(&self) -> Vec<f64> {
+        let mut out = self.degrees().to_vec();
+        if self.has_shared_errors() {
+            out.extend([
+                self.shared_offset.to_degrees(),
+                self.shared_wobble.to_degrees(),
+            ]);
+        }
+        out.into_iter()
+            .map(|v| format!("{v:.11e}").parse().unwrap_or(v))
+            .collect()
+    }
+
+    pub fn has_shared_errors(&self) -> bool {
+        self.shared_offset > 0.0 || self.shared_wobble > 0.0
+    }
+
+    /// The variance (rad², so g² on unit gravity, along inclination) the
+    /// shared errors leave in every corrected inclination: the offset and
+    /// one wobble component (`w_c cos T + w_s sin T` has the variance of one).
+    pub fn shared_inclination_variance(&self) -> f64 {
+        self.shared_offset.powi(2) + self.shared_wobble.powi(2)
     }
 
     /// Covariance (g²) of a station mean of `samples` samples about its

@@ -237,7 +237,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "stand_accuracy_deg",
-        "The stand's positioning accuracy the references were weighted by, 1σ degrees:\ninclination, tool face (format 4).",
+        "The stand's positioning accuracy the references were weighted by, 1σ degrees:\ninclination, tool face (format 4); then, where declared, the errors stations\nshare: a tilt offset per commanded inclination and each component of a 1T\nwobble of the tool-face axis, which the live inclination sigmas carry.",
     ),
     (
         "signature",

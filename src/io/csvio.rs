@@ -172,8 +172,8 @@ pub const STAND_ACCURACY_COMMENT: &str = "# stand_accuracy_deg:";
 
 /// The declaration line for `accuracy`.
 pub fn stand_accuracy_comment(accuracy: &StandAccuracy) -> String {
-    let [i, t] = accuracy.degrees();
-    format!("{STAND_ACCURACY_COMMENT} {}, {}", short(i), short(t))
+    let values: Vec<String> = accuracy.declared_degrees().into_iter().map(short).collect();
+    format!("{STAND_ACCURACY_COMMENT} {}", values.join(", "))
 }
 
 /// The stand accuracy a fit CSV declares in a comment line (anywhere, as
@@ -203,7 +203,10 @@ pub fn declared_stand_accuracy(path: &str, text: &str) -> Result<Option<StandAcc
             .ok_or_else(|| {
                 refuse(
                     n + 1,
-                    format!("`{body}` is no declaration: write `{STAND_ACCURACY_COMMENT} I, T`"),
+                    format!(
+                        "`{body}` is no declaration: write `{STAND_ACCURACY_COMMENT} I, T` \
+                         (or I, T, O, W with shared errors)"
+                    ),
                 )
             })?;
         let values: Result<Vec<f64>, _> = values.split(',').map(|v| v.trim().parse()).collect();
@@ -433,6 +436,19 @@ mod tests {
         let line = stand_accuracy_comment(&tiny);
         assert!(line.len() < 60, "{line}");
         assert!(found(&format!("{line}\n{rows}")).unwrap().is_some());
+        // Shared errors travel with the rows, and only where declared.
+        let shared =
+            StandAccuracy::from_degrees([0.001, 0.001]).with_shared_degrees([0.0003, 0.0004]);
+        let line = stand_accuracy_comment(&shared);
+        assert_eq!(line, "# stand_accuracy_deg: 0.001, 0.001, 0.0003, 0.0004");
+        let back = declared_stand_accuracy("f.csv", &format!("{line}\n{rows}"))
+            .unwrap()
+            .unwrap();
+        assert!((back.shared_wobble - shared.shared_wobble).abs() < 1e-18);
+        let e = found(&format!("# stand_accuracy_deg: 0.001, 0.001, 0.2\n{rows}"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("f.csv:1") && e.contains("four"), "{e}");
     }
 
     #[test]

@@ -118,7 +118,9 @@ pub struct Plan {
     pub samples_per_station: usize,
     /// The stand's positioning accuracy, 1σ degrees [inclination, tool
     /// face], that a fit of this plan's stations weights them by (below
-    /// `fit --stand-accuracy-deg` and the recorder's parameter).
+    /// `fit --stand-accuracy-deg` and the recorder's parameter); two more
+    /// values declare the errors stations share [offset, wobble]
+    /// (`StandAccuracy`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stand_accuracy_deg: Option<Vec<f64>>,
     pub fit: Vec<Sweep>,
@@ -286,7 +288,23 @@ mod tests {
         let plan = Plan::from_yaml("p.yaml", &good).unwrap();
         let [i, t] = plan.stand_accuracy().unwrap().degrees();
         assert!((i - 0.002).abs() < 1e-15 && (t - 0.0005).abs() < 1e-15);
-        for bad in ["[-0.001, 0.001]", "[.nan, 0.001]", "[2, 0.001]", "[0.001]"] {
+        let shared = format!("{text}stand_accuracy_deg: [0.002, 0.0005, 0.0003, 0.0004]\n");
+        let a = Plan::from_yaml("p.yaml", &shared)
+            .unwrap()
+            .stand_accuracy()
+            .unwrap();
+        assert!((a.shared_offset.to_degrees() - 0.0003).abs() < 1e-15);
+        assert!((a.shared_wobble.to_degrees() - 0.0004).abs() < 1e-15);
+        for bad in [
+            "[-0.001, 0.001]",
+            "[.nan, 0.001]",
+            "[2, 0.001]",
+            "[0.001]",
+            "[0.001, 0.001, 0.001]",
+            "[0.001, 0.001, -0.0003, 0.0004]",
+            "[0.001, 0.001, 0.0003, .inf]",
+            "[0.001, 0.001, 0.0003, 0.0004, 0]",
+        ] {
             let text = format!("{text}stand_accuracy_deg: {bad}\n");
             let err = Plan::from_yaml("p.yaml", &text).unwrap_err().to_string();
             assert!(

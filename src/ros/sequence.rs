@@ -230,7 +230,7 @@ fn show(done: usize, total: usize, started: Instant, last_spread: Option<f64>) {
 pub async fn carry_stand_accuracy(
     client: &RosClient,
     services: &StandServices,
-    plan_deg: [f64; 2],
+    plan_deg: &[f64],
     timeout: Duration,
 ) -> Result<String, SequenceError> {
     use ros2_client::ParameterValue;
@@ -252,7 +252,7 @@ pub async fn carry_stand_accuracy(
         }
     };
     let same = |v: &[f64]| {
-        v.len() == 2
+        v.len() == plan_deg.len()
             && v.iter()
                 .zip(plan_deg)
                 .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1e-9))

@@ -517,6 +517,19 @@ impl Turntable {
         }
     }
 
+    /// What a specification of this stand states for `family`'s runs: its
+    /// accuracy, and where the family's stand has shared errors
+    /// (`CorrelatedStand`), their spread.
+    pub fn declared_accuracy(&self, family: Family) -> StandAccuracy {
+        let accuracy = self.accuracy();
+        if family.correlated_stand(accuracy) {
+            let (offset, wobble) = CorrelatedStand::spread();
+            accuracy.with_shared_degrees([offset.to_degrees(), wobble.to_degrees()])
+        } else {
+            accuracy
+        }
+    }
+
     /// The stand of the issue: 0.018° encoder counts, 0.001° positioning error.
     pub const REAL: Turntable = Turntable::Real {
         encoder_deg: 0.018,

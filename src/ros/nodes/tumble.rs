@@ -193,7 +193,7 @@ fn refit_params() -> Vec<Param<TumbleSettings>> {
             .range(-1.0, 10.0),
             Param::new(
                 "stand_accuracy_deg",
-                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
+                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Two more values [.., offset, wobble] declare errors stations share (a tilt offset per commanded inclination, each component of a tool-face axis wobble), which the live inclination sigmas then carry. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
                 |s: &mut S| &mut s.stand_accuracy_deg,
             ),
             Param::new(
@@ -1339,11 +1339,18 @@ mod tests {
         assert_eq!(s.stand_accuracy().degrees(), StandAccuracy::DEFAULT_DEG);
         let s = given(ParamValue::DoubleArray(vec![0.002, 0.001])).unwrap();
         assert!((s.stand_accuracy().degrees()[0] - 0.002).abs() < 1e-15);
+        let s = given(ParamValue::DoubleArray(vec![0.002, 0.001, 0.0003, 0.0004])).unwrap();
+        assert_eq!(
+            s.stand_accuracy().declared_degrees(),
+            vec![0.002, 0.001, 0.0003, 0.0004]
+        );
         for bad in [
             vec![-0.001, 0.0],
             vec![f64::NAN, 0.0],
             vec![1.5, 0.0],
             vec![0.001],
+            vec![0.001, 0.001, 0.0003],
+            vec![0.001, 0.001, 0.0003, f64::INFINITY],
         ] {
             let e = given(ParamValue::DoubleArray(bad.clone())).unwrap_err();
             assert!(e.to_string().contains("stand_accuracy_deg"), "{bad:?}: {e}");
