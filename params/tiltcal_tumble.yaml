@@ -40,7 +40,10 @@ tiltcal_tumble:
     # range [-1, 10].
     improvement_margin: 0.05
     # The stand's positioning accuracy a refit weights every station by, 1σ
-    # degrees [inclination, tool face], each 0 to 1. Default []: not set
+    # degrees [inclination, tool face], each 0 to 1; two more values
+    # [.., offset, wobble] declare errors stations share (a tilt offset per
+    # commanded inclination, each component of a tool-face axis wobble),
+    # which the live inclination sigmas then carry. Default []: not set
     # (0.001; `tiltcal sequence` sets it from a plan's stand_accuracy_deg).
     stand_accuracy_deg: []
     # Whether a refit fits the tool-face harmonics across inclination (2T,

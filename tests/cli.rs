@@ -550,6 +550,19 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     let (shared, said) = fit_to("real", Some("0.001,0.001,0.0003,0.0004"), "shared.yaml");
     assert_eq!(shared, Some(vec![0.001, 0.001, 0.0003, 0.0004]));
     assert!(said.contains("shared stand errors declared"), "{said}");
+    let written = calfile::load(s(&d.join("real/shared.yaml"))).unwrap();
+    assert_eq!(
+        written.record.format_version, 5,
+        "shared errors are format 5"
+    );
+    assert_eq!(
+        calfile::load(s(&d.join("real/cal.yaml")))
+            .unwrap()
+            .record
+            .format_version,
+        4,
+        "without them a file stays format 4"
+    );
     let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();
     std::fs::write(d.join("bad.csv"), csv.replacen("0.002, 0.0005", "-1, 0", 1)).unwrap();
     let (bad, never) = (d.join("bad.csv"), d.join("never.yaml"));
@@ -585,6 +598,22 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
         .find(|l| l.contains("stand_accuracy_deg"))
         .unwrap();
     assert_eq!(declared.split(',').count(), 4, "{declared}");
+    // A flag of two values replaces that whole, and says it drops them.
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&out.join("fit.csv")),
+        "--output",
+        s(&out.join("cal.yaml")),
+        "--stand-accuracy-deg",
+        "0.001,0.001",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("replaces the declaration whole"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// `fit --no-toolface-harmonics` leaves the harmonics out, says so, and

@@ -140,6 +140,56 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
     assert!(undeclared_worst > 1.1, "undeclared: {without:?}");
 }
 
+/// The declared shared errors widen the inclination sigma of the stages
+/// fitted to a band's references by what those take in and their held-out
+/// residuals do not show: the offset's variance, and the wobble's whole
+/// where tool-face harmonics take its 2T, else its sin² I share. EF+PF
+/// (which takes no reference's angle) and every tool-face sigma stay.
+#[test]
+fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
+    let options = FitOptions {
+        stand_accuracy: Turntable::REAL
+            .accuracy()
+            .with_shared_degrees([0.0003, 0.0004]),
+        ..FitOptions::default()
+    };
+    let declared = fit(&fit_rows(&run.fit), &options).unwrap();
+    let mut record = declared.record.clone();
+    record.stand_accuracy_deg.as_mut().unwrap().truncate(2);
+    let undeclared = Calibration::from_record(record).unwrap();
+    let takes_2t = declared
+        .record
+        .tumble
+        .as_ref()
+        .and_then(|t| t.periodic.as_ref())
+        .is_some_and(|p| p.harmonics_2t.is_some());
+    let wobble_share = if takes_2t {
+        1.0
+    } else {
+        30.006f64.to_radians().sin().powi(2)
+    };
+    let shared = (0.0003f64.to_radians()).powi(2) + (0.0004f64.to_radians()).powi(2) * wobble_share;
+    let row = test_rows(&run.test)
+        .into_iter()
+        .find(|r| (r.reference.inclination.to_degrees() - 30.006).abs() < 1e-3)
+        .unwrap();
+    for stage in [Stage::Raw, Stage::EfPf, Stage::Tumble, Stage::Balance] {
+        let c = declared.correct(&row.accel_g, stage);
+        let (with, without) = (declared.sigmas(&c, 1e-5), undeclared.sigmas(&c, 1e-5));
+        let added = (with.0.powi(2) - without.0.powi(2)) * c.gravity_g.norm_squared();
+        let expected = if stage >= Stage::Tumble { shared } else { 0.0 };
+        // (The sample's own inclination sits a little off the band's.)
+        assert!(
+            (added - expected).abs() < 1e-3 * shared,
+            "{stage:?}: {added:e} against {expected:e}"
+        );
+        assert_eq!(with.1, without.1, "{stage:?}");
+    }
+}
+
 /// Each stage publishes its own held-out error: EF+PF's, much larger at
 /// 30°, is not hidden behind the full pipeline's; a stage above the one a
 /// band chose publishes the chosen one's, since that is what it applies.

@@ -93,9 +93,10 @@ enum Command {
         /// that stations share: a tilt offset common to each commanded inclination
         /// and each component of a 1T wobble of the tool-face axis. No fit can tell
         /// those from the sensor's own errors; the live inclination sigmas carry
-        /// them. Wins over what the CSV declares in a `# stand_accuracy_deg: I, T`
-        /// line (tiltcal simulate writes it: 0 for an ideal turntable, else the
-        /// plan's or the simulated stand's); default 0.001,0.001.
+        /// them. Replaces whole what the CSV declares in a `# stand_accuracy_deg:
+        /// I, T[, O, W]` line (tiltcal simulate writes it: 0 for an ideal
+        /// turntable, else the plan's or the simulated stand's); default
+        /// 0.001,0.001.
         #[arg(long, value_name = "I,T[,O,W]", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
         stand_accuracy_deg: Option<crate::core::stations::StandAccuracy>,
         /// Leave out the tool-face harmonics across inclination (2T and 3T of

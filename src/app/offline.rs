@@ -200,6 +200,16 @@ pub fn fit(
     );
     let defaults = FitOptions::default();
     // The flag wins over what the file declares, which wins over the default.
+    if let (Some(flag), Some(file)) = (stand_accuracy, declared)
+        && file.has_shared_errors()
+        && !flag.has_shared_errors()
+    {
+        eprintln!(
+            "tiltcal: the file declares shared stand errors {:?}; --stand-accuracy-deg replaces \
+             the declaration whole and states none (give four values to keep them)",
+            file.declared_degrees()
+        );
+    }
     let (accuracy, source) = match (stand_accuracy, declared) {
         (Some(a), _) => (a, "--stand-accuracy-deg"),
         (None, Some(a)) => (a, "the file's declaration"),

@@ -339,9 +339,6 @@ pub struct Uncertainty {
     /// the `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
     beyond: [f64; 6],
     beyond_knot: f64,
-    /// The declared shared stand errors' variance along inclination (g²),
-    /// in every corrected sample: no held-out score sees them.
-    shared: f64,
 }
 
 /// Inclination past the last band over which its error grows to the
@@ -364,16 +361,20 @@ fn candidate_of(stage: Stage) -> &'static str {
 
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
-        let mut out = Self {
-            shared: record
-                .stand_accuracy_deg
-                .as_deref()
-                .and_then(|d| StandAccuracy::checked_degrees(d).ok())
-                .map_or(0.0, |a| a.shared_inclination_variance()),
-            ..Self::default()
-        };
+        let mut out = Self::default();
+        let stand = record
+            .stand_accuracy_deg
+            .as_deref()
+            .and_then(|d| StandAccuracy::checked_degrees(d).ok())
+            .unwrap_or(StandAccuracy::EXACT);
+        let takes_2t = record
+            .tumble
+            .as_ref()
+            .and_then(|t| t.periodic.as_ref())
+            .is_some_and(|p| p.harmonics_2t.is_some());
         for band in &record.bands {
             let Some(v) = &band.validation else { continue };
+            let sin_sq = band.inclination_deg.to_radians().sin().powi(2);
             let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
             let mut row = [0.0; 6];
             for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
@@ -387,7 +388,14 @@ impl Uncertainty {
                     .find(|s| s.candidate == name)
                     .and_then(|s| s.sigma_g)
                     .unwrap_or([0.0; 2]);
-                row[2 * k] = sigma[0] * sigma[0];
+                let unseen = if stage.min(chosen) >= Stage::Tumble {
+                    stand.shared_variance_taken_in(takes_2t, sin_sq)
+                } else {
+                    // EF+PF takes no reference's angle: no shared error
+                    // enters it (its held-out residual shows them all).
+                    0.0
+                };
+                row[2 * k] = sigma[0] * sigma[0] + unseen;
                 row[2 * k + 1] = sigma[1] * sigma[1];
             }
             out.knots
@@ -409,14 +417,6 @@ impl Uncertainty {
 
     /// The variance along inclination and tool face where `c` was corrected.
     pub fn at(&self, c: &Corrected) -> [f64; 2] {
-        if c.stage == Stage::Raw {
-            return [0.0; 2];
-        }
-        let [i, t] = self.fitted_at(c);
-        [i + self.shared, t]
-    }
-
-    fn fitted_at(&self, c: &Corrected) -> [f64; 2] {
         let k = match c.stage {
             Stage::Raw => return [0.0; 2],
             Stage::EfPf => 0,
@@ -489,9 +489,9 @@ impl Calibration {
         self.record.input.as_ref().map_or("m/s^2", |i| &i.unit)
     }
 
-    /// Fitted without a stand: misalignment to the tool axes is not in it.
-    /// The stand accuracy the references were weighted by: the file's, or
-    /// the default for files written before format 4.
+    /// The stand accuracy the references were weighted by (and the shared
+    /// errors declared with it, which weight nothing but the live sigmas):
+    /// the file's, or the default for files written before format 4.
     pub fn stand_accuracy(&self) -> StandAccuracy {
         self.record
             .stand_accuracy_deg
@@ -500,6 +500,7 @@ impl Calibration {
             .unwrap_or(StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG))
     }
 
+    /// Fitted without a stand: misalignment to the tool axes is not in it.
     pub fn is_reference_free(&self) -> bool {
         self.record.input.as_ref().is_some_and(|i| i.reference_free)
     }
@@ -718,6 +719,17 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     if let Some(a) = &record.stand_accuracy_deg {
         StandAccuracy::checked_degrees(a)
             .map_err(|reason| invalid("stand_accuracy_deg", reason))?;
+        let shared = crate::core::record::SHARED_ERRORS_FORMAT_VERSION;
+        if a.len() > 2 && record.format_version < shared {
+            return Err(invalid(
+                "stand_accuracy_deg",
+                format!(
+                    "holds shared errors, which appear only from format_version {shared}, \
+                     the file says {}",
+                    record.format_version
+                ),
+            ));
+        }
     }
     for (b, band) in record.bands.iter().enumerate() {
         if let Some(v) = &band.validation {
@@ -1316,27 +1328,22 @@ mod tests {
     }
 
     #[test]
-    fn declared_shared_stand_errors_widen_every_corrected_inclination_sigma() {
+    fn shared_stand_errors_need_format_5_and_a_stage_fitted_to_references() {
         let mut record = CalibrationRecord::identity("2026-12-17T00:00:00Z", 1e-5);
         record.stand_accuracy_deg = Some(vec![0.001, 0.001, 0.0003, 0.0004]);
+        let err = Calibration::from_record(record.clone()).unwrap_err();
+        assert!(
+            err.key == "stand_accuracy_deg" && err.reason.contains("format_version 5"),
+            "{err}"
+        );
+        record.format_version = crate::core::record::SHARED_ERRORS_FORMAT_VERSION;
         let cal = Calibration::from_record(record).unwrap();
+        // No band was fitted to references: no stage took the errors in.
         let g = Attitude::from_degrees(20.0, 40.0).gravity();
-        let shared = (0.0003f64.powi(2) + 0.0004f64.powi(2))
-            .to_radians()
-            .to_radians();
-        for stage in [Stage::EfPf, Stage::Tumble, Stage::Balance] {
+        for stage in [Stage::Raw, Stage::EfPf, Stage::Balance] {
             let c = cal.correct(&g, stage);
-            let (i, t) = cal.sigmas(&c, 1e-5);
-            let (i0, t0) = c.sigmas(1e-5);
-            let g_sq = c.gravity_g.norm_squared();
-            assert!(
-                ((i * i - i0 * i0) * g_sq - shared).abs() < 1e-9 * shared,
-                "{stage:?}"
-            );
-            assert_eq!(t, t0, "{stage:?}: a tilt error leaves tool face");
+            assert_eq!(cal.sigmas(&c, 1e-5), c.sigmas(1e-5), "{stage:?}");
         }
-        let raw = cal.correct(&g, Stage::Raw);
-        assert_eq!(cal.sigmas(&raw, 1e-5), raw.sigmas(1e-5));
     }
 
     #[test]

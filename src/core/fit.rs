@@ -1802,7 +1802,11 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
     let record = CalibrationRecord {
-        format_version: record::FORMAT_VERSION,
+        format_version: if options.stand_accuracy.has_shared_errors() {
+            record::SHARED_ERRORS_FORMAT_VERSION
+        } else {
+            record::FORMAT_VERSION
+        },
         id: String::new(),
         created: options.created.clone(),
         input_hash: rows_hash(rows),

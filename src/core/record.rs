@@ -14,7 +14,9 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 4: the stand's accuracy and each band's held-out
+/// The content's version. 5: `stand_accuracy_deg` with the stand's shared
+/// errors, four values (written only where they are declared, so that
+/// every other file stays readable where format 4 is the newest known). 4: the stand's accuracy and each band's held-out
 /// validation (`stand_accuracy_deg`, `bands[].validation`). 3: the optional `input` block (the sensor's unit,
 /// for stand-free calibrations). 2: the id hashes the canonical encoding.
 /// 1: the id hashed serde_yaml 0.9's text of the content (still read).
@@ -24,7 +26,16 @@ pub const FORMAT_VERSION: u32 = 4;
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 4] = [FORMAT_VERSION, 3, 2, LEGACY_FORMAT_VERSION];
+pub const READABLE_FORMAT_VERSIONS: [u32; 5] = [
+    SHARED_ERRORS_FORMAT_VERSION,
+    FORMAT_VERSION,
+    3,
+    2,
+    LEGACY_FORMAT_VERSION,
+];
+
+/// The first version whose `stand_accuracy_deg` may hold the shared errors.
+pub const SHARED_ERRORS_FORMAT_VERSION: u32 = 5;
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;

@@ -176,11 +176,20 @@ impl StandAccuracy {
         self.shared_offset > 0.0 || self.shared_wobble > 0.0
     }
 
-    /// The variance (rad², so g² on unit gravity, along inclination) the
-    /// shared errors leave in every corrected inclination: the offset and
-    /// one wobble component (`w_c cos T + w_s sin T` has the variance of one).
-    pub fn shared_inclination_variance(&self) -> f64 {
-        self.shared_offset.powi(2) + self.shared_wobble.powi(2)
+    /// The variance (rad², so g² on unit gravity, along inclination) that
+    /// the shared errors leave in an inclination corrected by a band's fit to
+    /// its references (at inclination I, `sin_sq_i` = sin² I) beyond what the
+    /// band's held-out residuals show. A tumble's offset is a scale of the
+    /// band, which the band's fit takes whole. A wobble `w cos(T + ψ)` is in
+    /// gravity a part linear in G (a bias and a tilt), which the band's fit
+    /// takes, and a 2T part radially of `w cos I / 2`, which only tool-face
+    /// harmonics with a 2T take (`takes_2t`); left, the held-out residual
+    /// shows it: `(1 - cos²I/2)² - (cos²I/2)² = sin² I` of the wobble's
+    /// variance is then unseen. A wobble component `w_c cos T + w_s sin T`
+    /// has one component's variance.
+    pub fn shared_variance_taken_in(&self, takes_2t: bool, sin_sq_i: f64) -> f64 {
+        let wobble = self.shared_wobble.powi(2);
+        self.shared_offset.powi(2) + if takes_2t { wobble } else { wobble * sin_sq_i }
     }
 
     /// Covariance (g²) of a station mean of `samples` samples about its

@@ -251,11 +251,29 @@ pub async fn carry_stand_accuracy(
             ))),
         }
     };
-    let same = |v: &[f64]| {
-        v.len() == plan_deg.len()
-            && v.iter()
-                .zip(plan_deg)
-                .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1e-9))
+    // Compared as accuracies: [I, T, 0, 0] is [I, T].
+    use crate::core::stations::StandAccuracy;
+    let plan = StandAccuracy::checked_degrees(plan_deg).ok();
+    let same = |v: &[f64]| match (StandAccuracy::checked_degrees(v), plan) {
+        (Ok(given), Some(plan)) => {
+            let (a, b) = (given.declared_degrees(), plan.declared_degrees());
+            a.len() == b.len()
+                && a.iter()
+                    .zip(&b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs().max(1e-9))
+        }
+        _ => false,
+    };
+    // Where the recorder's wins without the plan's shared errors, say so.
+    let lost = |v: &[f64]| {
+        let given = StandAccuracy::checked_degrees(v).ok();
+        if plan.is_some_and(|p| p.has_shared_errors())
+            && !given.is_some_and(|g| g.has_shared_errors())
+        {
+            "; the plan's shared stand errors are not used"
+        } else {
+            ""
+        }
     };
     let current = read().await?;
     if !current.is_empty() {
@@ -263,7 +281,8 @@ pub async fn carry_stand_accuracy(
             format!("the recorder's {NAME} {current:?} is the plan's")
         } else {
             format!(
-                "the recorder's {NAME} {current:?} (given at its start or set before) wins over the plan's {plan_deg:?}"
+                "the recorder's {NAME} {current:?} (given at its start or set before) wins over the plan's {plan_deg:?}{}",
+                lost(&current)
             )
         });
     }
@@ -289,7 +308,8 @@ pub async fn carry_stand_accuracy(
         format!("the recorder's {NAME} set to the plan's {plan_deg:?}")
     } else {
         format!(
-            "the recorder's {NAME} is {now:?}, set by someone else in between: it wins over the plan's {plan_deg:?}"
+            "the recorder's {NAME} is {now:?}, set by someone else in between: it wins over the plan's {plan_deg:?}{}",
+            lost(&now)
         )
     })
 }

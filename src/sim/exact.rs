@@ -118,7 +118,12 @@ pub fn fit(family: Family, rows: &[FitRow], stand: StandAccuracy) -> Option<Exac
     let mut start = SensorTruth::ideal(0.0);
     start.family = family;
     let sensor_numbers = start.model_numbers_mut().len();
-    let (offset_sigma, wobble_sigma) = CorrelatedStand::spread();
+    // The spread declared with the stand's accuracy, else the simulator's.
+    let (offset_sigma, wobble_sigma) = if stand.shared_offset > 0.0 && stand.shared_wobble > 0.0 {
+        (stand.shared_offset, stand.shared_wobble)
+    } else {
+        CorrelatedStand::spread()
+    };
     let problem = Problem {
         family,
         stations: &stations,

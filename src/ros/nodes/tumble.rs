@@ -63,7 +63,8 @@ pub struct TumbleSettings {
     /// beside the session journal.
     pub record_bag: bool,
     /// The stand's positioning accuracy a refit weights the stations by,
-    /// 1σ degrees [inclination, tool face].
+    /// 1σ degrees [inclination, tool face], optionally with the shared
+    /// errors [offset, wobble] (`StandAccuracy`).
     pub stand_accuracy_deg: Vec<f64>,
     /// Whether a refit fits the tool-face harmonics (`FitOptions`).
     pub toolface_harmonics: bool,
