@@ -165,6 +165,22 @@ pub enum CellError {
     NotSignificant { f: f64, threshold: f64 },
     #[error("not validated: on held-out tool-face blocks the cells do not beat the stage before")]
     NotValidated,
+    #[error(
+        "left out: an entry of {value:e}, beyond the ±{MAX_CELL_ENTRY} of a residual correction"
+    )]
+    Implausible { value: f64 },
+}
+
+/// The largest entry of a balance cell a calibration file may hold: the
+/// cells correct what the tumble leaves, not the sensor.
+pub const MAX_CELL_ENTRY: f64 = 0.1;
+
+/// `cell` where every entry is within `MAX_CELL_ENTRY`.
+fn plausible(cell: Matrix3<f64>) -> Result<Matrix3<f64>, CellError> {
+    match cell.iter().find(|v| v.is_nan() || v.abs() > MAX_CELL_ENTRY) {
+        Some(&value) => Err(CellError::Implausible { value }),
+        None => Ok(cell),
+    }
 }
 
 /// Paper eq. 11 for one quadrant: finds its three balance points.
@@ -202,6 +218,7 @@ pub fn three_point_cell(
     g.try_inverse()
         .map(|g_inv| de * g_inv)
         .ok_or(CellError::SingularGravity)
+        .and_then(plausible)
 }
 
 /// Below this |det G| the three balance points do not span gravity.
@@ -253,9 +270,12 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
         return Err(CellError::Undetermined);
     }
     let x = svd.solve(&b.rows(0, 36), 0.0).map_err(CellError::Solve)?;
-    Ok(std::array::from_fn(|q| {
-        Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col])
-    }))
+    let cells: [Matrix3<f64>; 4] =
+        std::array::from_fn(|q| Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col]));
+    for cell in cells {
+        plausible(cell)?;
+    }
+    Ok(cells)
 }
 
 /// Balance cells of every band, ready for lookup.
@@ -415,5 +435,19 @@ mod tests {
                 .to_string()
                 .contains("quadrant 1")
         );
+    }
+
+    /// Cells that would be no residual correction (an entry beyond what a
+    /// file may hold) are refused by both variants, not written.
+    #[test]
+    fn implausible_cells_are_refused() {
+        let ds = Matrix3::identity() * 0.2;
+        let residuals = residuals_of(&ds, 30.0, (0..72).map(|k| k as f64 * 5.0));
+        assert!(matches!(
+            three_point_cell(0, &residuals),
+            Err(CellError::Implausible { .. })
+        ));
+        let err = all_station_cells(&residuals).unwrap_err();
+        assert!(err.to_string().contains("beyond"), "{err}");
     }
 }

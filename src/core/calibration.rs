@@ -1198,7 +1198,11 @@ fn balance_of(record: &CalibrationRecord) -> Result<[BalanceTable; 2], InvalidRe
                 let ckey = format!("{key}.quadrants[{q}].{}.matrix", variant.name());
                 if let Some(mx) = &cell.matrix {
                     finite(&ckey, &mx.concat())?;
-                    if mx.concat().iter().any(|v| v.abs() > 0.1) {
+                    if mx
+                        .concat()
+                        .iter()
+                        .any(|v| v.abs() > crate::core::balance::MAX_CELL_ENTRY)
+                    {
                         return Err(invalid(
                             &ckey,
                             "entries above 0.1: not a residual correction",

@@ -228,6 +228,9 @@ pub struct BandFit {
     /// it validated better.
     pub validation: Option<TumbleValidation>,
     pub notes: Vec<String>,
+    /// Its correction was no residual correction (`BandError::Implausible`):
+    /// its stations stay out of the fits across bands.
+    pub suspect: bool,
 }
 
 impl BandFit {
@@ -379,6 +382,15 @@ pub enum BandError {
         termination: Termination,
         iterations: usize,
     },
+    #[error(
+        "tumble left out: its correction's number {index} is {value:e}, beyond the ±{limit} a \
+         calibration file may hold (a sensor far from linear at this inclination)"
+    )]
+    Implausible {
+        index: usize,
+        value: f64,
+        limit: f64,
+    },
 }
 
 /// A band's tumble fit, or why it is not used.
@@ -411,8 +423,27 @@ fn tumble_band(
     // Eq. 4's axes are fitted one by one with the noise as weight; the
     // correction used is the same model fitted with each station's whole
     // covariance (the stand's accuracy included).
-    fit.correction = weighted_tumble(g, &t.stations).ok_or(BandError::SingularScale)?;
+    fit.correction = plausible_tumble(weighted_tumble(g, &t.stations))?;
     Ok(fit)
+}
+
+/// A band's weighted correction where it is one a calibration file may hold.
+fn plausible_tumble(correction: Option<Correction>) -> Result<Correction, BandError> {
+    let correction = correction.ok_or(BandError::SingularScale)?;
+    let limit = crate::core::calibration::limits::TUMBLE;
+    match correction
+        .to_array()
+        .into_iter()
+        .enumerate()
+        .find(|(_, v)| v.is_nan() || v.abs() > limit)
+    {
+        Some((index, value)) => Err(BandError::Implausible {
+            index,
+            value,
+            limit,
+        }),
+        None => Ok(correction),
+    }
 }
 
 /// A band's fit is used only where every axis's solver converged (or its
@@ -456,12 +487,14 @@ fn refit_tumble_stage(g: &GlobalStage, bands: &[BandFit]) -> Vec<BandFit> {
         .iter()
         .map(|b| {
             let fit = match &b.fit {
-                Some(f) => weighted_tumble(g, &b.tumble.stations)
-                    .map(|correction| TumbleFit {
-                        correction,
-                        ..f.clone()
+                Some(f) => {
+                    plausible_tumble(weighted_tumble(g, &b.tumble.stations)).map(|correction| {
+                        TumbleFit {
+                            correction,
+                            ..f.clone()
+                        }
                     })
-                    .ok_or(BandError::SingularScale),
+                }
                 None => tumble_band(g, &b.tumble, &b.quadrants),
             };
             validated_band(g, b.tumble.clone(), b.quadrants, fit)
@@ -475,10 +508,18 @@ fn validated_band(
     quadrants: [usize; 4],
     fit: Result<TumbleFit, BandError>,
 ) -> BandFit {
+    let suspect = matches!(fit, Err(BandError::Implausible { .. }));
     let (fit, mut notes) = match fit {
         Ok(fit) => (Some(fit), vec![]),
         Err(why) => (None, vec![why.to_string()]),
     };
+    if suspect {
+        notes.push(
+            "its stations are kept out of the fits across bands (series, tool-face harmonics): \
+             references that give such a correction would bend them everywhere"
+                .into(),
+        );
+    }
     let validation = match fit.as_ref().map(|_| validate_tumble(g, &tumble)) {
         Some(Ok(v)) => Some(v),
         Some(Err(why)) => {
@@ -493,6 +534,7 @@ fn validated_band(
         fit,
         validation,
         notes,
+        suspect,
     }
 }
 
@@ -529,7 +571,8 @@ impl SeriesSums {
             bands
                 .iter()
                 .position(|b| {
-                    (b.tumble.inclination - inclination).abs() < NEAR_BAND_DEG.to_radians()
+                    !b.suspect
+                        && (b.tumble.inclination - inclination).abs() < NEAR_BAND_DEG.to_radians()
                 })
                 .unwrap_or(bands.len())
         };
@@ -542,6 +585,9 @@ impl SeriesSums {
         let mut total = series::StationSeries::default();
         let mut blocks = vec![vec![series::StationSeries::default(); FOLDS]; bands.len() + 1];
         for (i, &k) in group.iter().enumerate() {
+            if bands.get(k).is_some_and(|b| b.suspect) {
+                continue;
+            }
             let first = &g.corrected[i];
             let (normal, right) = tumble::station_normal(first, &g.references[i], &g.whiten[i]);
             blocks[k][fold_of(g.stations[i].reference.toolface)].add_station(
@@ -835,6 +881,7 @@ pub fn periodic_stage(
     let stations: Vec<(usize, usize)> = bands
         .iter()
         .enumerate()
+        .filter(|(_, b)| !b.suspect)
         .flat_map(|(k, b)| b.tumble.stations.iter().map(move |&i| (k, i)))
         .collect();
     if !stations.iter().all(|&(_, i)| g.validates(i)) {
@@ -880,24 +927,20 @@ pub fn periodic_stage(
         return None;
     }
     let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
-    let Some(best) = best.filter(|&b| scores[b].2 < without) else {
+    if best.is_none_or(|b| scores[b].2 >= without) {
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
             best_text(&scores, best.unwrap_or(0))
         ));
         return None;
-    };
-    let (envelope, counts, score) = scores[best];
-    let total = &totals[envelopes.iter().position(|&e| e == envelope)?];
-    let coefficients = total.reduced().solve(counts)?.coefficients;
-    let limit = crate::core::calibration::limits::PERIODIC_G;
-    if coefficients.iter().flatten().any(|c| c.abs() > limit) {
-        notes.push(format!(
-            "tool-face harmonics left out: a coefficient beyond the plausible ±{limit} g"
-        ));
-        return None;
     }
+    let solve = |envelope: periodic::Envelope, counts: periodic::Counts| {
+        let total = &totals[envelopes.iter().position(|&e| e == envelope)?];
+        Some(total.reduced().solve(counts)?.coefficients)
+    };
+    let (best, coefficients) = plausible_best(&scores, without, solve, notes)?;
+    let (envelope, counts, score) = scores[best];
     notes.push(format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
          (the best of {} candidates tried: tumble.periodic.{})",
@@ -913,6 +956,51 @@ pub fn periodic_stage(
         periodic_record(counts, envelope, &coefficients, without, &scores),
         folds_of.swap_remove(best),
     ))
+}
+
+/// The best of the candidates `scores` that beat `without`, with its
+/// coefficients from `solve`: one with a coefficient no calibration file
+/// may hold gives way to the next, named in `notes` (as is none left).
+fn plausible_best(
+    scores: &[(periodic::Envelope, periodic::Counts, f64)],
+    without: f64,
+    solve: impl Fn(
+        periodic::Envelope,
+        periodic::Counts,
+    ) -> Option<[[f64; periodic::MAX_TERMS]; periodic::SERIES]>,
+    notes: &mut Vec<String>,
+) -> Option<(usize, [[f64; periodic::MAX_TERMS]; periodic::SERIES])> {
+    let mut order: Vec<usize> = (0..scores.len())
+        .filter(|&b| scores[b].2 < without)
+        .collect();
+    order.sort_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
+    let limit = crate::core::calibration::limits::PERIODIC_G;
+    let mut implausible = Vec::new();
+    let chosen = order.into_iter().find_map(|b| {
+        let (envelope, counts, _) = scores[b];
+        let coefficients = solve(envelope, counts)?;
+        if coefficients
+            .iter()
+            .flatten()
+            .any(|c| c.is_nan() || c.abs() > limit)
+        {
+            implausible.push(counts_text(envelope, counts));
+            return None;
+        }
+        Some((b, coefficients))
+    });
+    if !implausible.is_empty() {
+        notes.push(format!(
+            "tool-face harmonics {} passed over: a coefficient beyond the plausible ±{limit} g",
+            implausible.join(", ")
+        ));
+    }
+    if chosen.is_none() {
+        notes.push(
+            "tool-face harmonics left out: no candidate that beats the tumble is plausible".into(),
+        );
+    }
+    chosen
 }
 
 /// Each determined count's held-out score relative to the tumble without
@@ -1839,6 +1927,36 @@ mod tests {
     use super::*;
     use crate::core::lm::SolverReport;
     use crate::core::tumble::AxisFit;
+
+    /// A harmonics candidate with a coefficient no file may hold gives way
+    /// to the next best, by name; none left, the harmonics are left out.
+    #[test]
+    fn an_implausible_harmonics_candidate_gives_way_to_the_next() {
+        use periodic::{Counts, Envelope};
+        let two = |n| Counts {
+            two: Some(n),
+            three: None,
+        };
+        let scores = [
+            (Envelope::Free, two(0), 0.9),
+            (Envelope::Free, two(1), 0.8),
+            (Envelope::Vanishing, two(0), 1.2),
+        ];
+        let value = |v: f64| [[v; periodic::MAX_TERMS]; periodic::SERIES];
+        let mut notes = Vec::new();
+        let solve = |_, c: Counts| Some(value(if c.two == Some(1) { 0.5 } else { 1e-6 }));
+        let (best, coefficients) = plausible_best(&scores, 1.0, solve, &mut notes).unwrap();
+        assert_eq!(best, 0);
+        assert_eq!(coefficients, value(1e-6));
+        assert!(
+            notes.len() == 1 && notes[0].contains("passed over"),
+            "{notes:?}"
+        );
+        notes.clear();
+        let solve = |_, _| Some(value(f64::NAN));
+        assert!(plausible_best(&scores, 1.0, solve, &mut notes).is_none());
+        assert!(notes.iter().any(|n| n.contains("left out")), "{notes:?}");
+    }
 
     /// Rows of a paper-like plan (rotations about x, y and z, a tumble at
     /// 30°) from a sensor with a small z bias, two samples a station.
