@@ -269,7 +269,7 @@ fn bad_calibration_files_name_the_key() {
             vec!["bands[0].validation.scores", "no score of the chosen"],
         ),
         (
-            validation(&|v| v.scores[1].sigma_g = Some([2.0, 0.0])),
+            validation(&|v| v.scores[1].sigma_g = Some([2.5, 0.0])),
             vec!["bands[0].validation.scores[1]", "sigma_g"],
         ),
         (
@@ -599,15 +599,9 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
         .unwrap();
     assert_eq!(declared.split(',').count(), 4, "{declared}");
     // A flag of two values replaces that whole, and says it drops them.
-    let o = tiltcal(&[
-        "fit",
-        "--input",
-        s(&out.join("fit.csv")),
-        "--output",
-        s(&out.join("cal.yaml")),
-        "--stand-accuracy-deg",
-        "0.001,0.001",
-    ]);
+    let (input, cal) = (out.join("fit.csv"), out.join("cal.yaml"));
+    let flag = "--stand-accuracy-deg=0.001,0.001";
+    let o = tiltcal(&["fit", "--input", s(&input), "--output", s(&cal), flag]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("replaces the declaration whole"),

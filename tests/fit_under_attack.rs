@@ -285,11 +285,12 @@ fn balance_cells_are_kept_only_where_they_beat_the_tumble_the_band_applies() {
     }
 }
 
-/// A tumble whose tool-face references are scrambled (a stand whose
-/// tool-face encoder slipped for one tumble): that band's correction would
-/// be no residual correction at all. The band is left out with the reason
-/// and passes through EF+PF; the fit completes, its file loads, and the
-/// other bands keep their tumble.
+/// Tumbles whose tool-face references are scrambled (a stand whose
+/// tool-face encoder slipped for a tumble): such a band's correction would
+/// be no residual correction at all (the horizontal one's stage RMS is
+/// over 1 g, which the file once refused).
+/// The bands are left out with the reason, naming the entry; the fit
+/// completes, its file loads, and the other bands keep their tumble.
 #[test]
 fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
     let run = simulate_run(
@@ -299,10 +300,13 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
         4,
     );
     let mut rows = fit_rows(&run.fit);
-    let scrambled = 10.008f64.to_radians();
+    let scrambled = [10.008f64.to_radians(), 90f64.to_radians()];
     let mut k = 0u64;
     for r in rows.iter_mut() {
-        if (r.reference.inclination - scrambled).abs() < 1e-3f64.to_radians() {
+        if scrambled
+            .iter()
+            .any(|s| (r.reference.inclination - s).abs() < 1e-3f64.to_radians())
+        {
             // The same error for every sample of a station: a station's
             // tool face moved by a multiple of 97°.
             let station = (r.reference.toolface.to_degrees() / 5.0).round() as u64;
@@ -321,13 +325,17 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
             .find(|b| (b.inclination_deg - deg).abs() < 1e-6)
             .unwrap()
     };
-    let bad = band(10.008);
-    assert!(bad.tumble.is_none(), "{:?}", bad.notes);
-    assert!(
-        bad.notes.iter().any(|n| n.contains("tumble left out")),
-        "{:?}",
-        bad.notes
-    );
+    for deg in [10.008, 90.0] {
+        let bad = band(deg);
+        assert!(bad.tumble.is_none(), "{deg}: {:?}", bad.notes);
+        assert!(
+            bad.notes
+                .iter()
+                .any(|n| n.contains("tumble left out") && (n.contains("L[") || n.contains("m."))),
+            "{deg}: {:?}",
+            bad.notes
+        );
+    }
     assert!(band(30.006).tumble.is_some());
     let text = tiltcal::io::calfile::to_yaml(&cal.record);
     let dir = std::env::temp_dir().join(format!("tiltcal_scrambled_{}", std::process::id()));

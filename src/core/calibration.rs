@@ -671,8 +671,9 @@ pub mod limits {
     pub const PERIODIC_G: f64 = 0.01;
     /// Largest number in a band's eq. 4 parameters (K is near 1).
     pub const BAND_PARAMS: f64 = 10.0;
-    /// Largest stage RMS, g.
-    pub const STAGE_RMS_G: f64 = 1.0;
+    /// Largest stage RMS, g: two unit vectors are at most 2 apart (a band
+    /// whose references disagree with the sensor entirely, left out).
+    pub const STAGE_RMS_G: f64 = 2.0;
     /// Longest string (a serial number, a note).
     pub const MAX_STRING_CHARS: usize = 4096;
     /// The self-check: unit gravity, read through the inverse of EF+PF and

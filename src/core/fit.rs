@@ -218,6 +218,7 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
 }
 
 /// One band after the tumble stage.
+#[derive(Debug, Clone)]
 pub struct BandFit {
     pub tumble: Tumble,
     /// Stations per tool-face quadrant.
@@ -383,8 +384,10 @@ pub enum BandError {
         iterations: usize,
     },
     #[error(
-        "tumble left out: its correction's number {index} is {value:e}, beyond the ±{limit} a \
-         calibration file may hold (a sensor far from linear at this inclination)"
+        "tumble left out: its correction's {} is {value:e}, beyond the ±{limit} a calibration \
+         file may hold (the band's references disagree with the sensor, or the sensor is far \
+         from linear here)",
+        correction_entry(*index)
     )]
     Implausible {
         index: usize,
@@ -425,6 +428,15 @@ fn tumble_band(
     // covariance (the stand's accuracy included).
     fit.correction = plausible_tumble(weighted_tumble(g, &t.stations))?;
     Ok(fit)
+}
+
+/// The name of entry `index` of `Correction::to_array` (L row-major, then m).
+fn correction_entry(index: usize) -> String {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    match index {
+        0..6 => format!("L[{}][{}]", index / 2, index % 2),
+        _ => format!("m.{}", AXES[(index - 6).min(2)]),
+    }
 }
 
 /// A band's weighted correction where it is one a calibration file may hold.
@@ -486,6 +498,11 @@ fn refit_tumble_stage(g: &GlobalStage, bands: &[BandFit]) -> Vec<BandFit> {
     bands
         .iter()
         .map(|b| {
+            // A band kept out of the first pass stays out: the harmonics
+            // were fitted without its stations.
+            if b.suspect {
+                return b.clone();
+            }
             let fit = match &b.fit {
                 Some(f) => {
                     plausible_tumble(weighted_tumble(g, &b.tumble.stations)).map(|correction| {
@@ -754,6 +771,21 @@ fn leave_one_band_out(
     scores
 }
 
+/// Each band with a tumble the live path uses, and its correction.
+fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
+    bands
+        .iter()
+        .enumerate()
+        .filter_map(|(band, b)| {
+            Some(SeriesInput {
+                inclination: b.tumble.inclination,
+                values: b.used_correction()?.to_array(),
+                band,
+            })
+        })
+        .collect()
+}
+
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
 /// cosine series of I, fitted by generalised least squares to every
 /// station with a reference (the tumbles and the plan's rotations, each
@@ -768,18 +800,11 @@ pub fn series_stage(
     bands: &mut [BandFit],
     notes: &mut Vec<String>,
 ) -> Option<TumbleRecord> {
-    let inputs: Vec<SeriesInput> = bands
-        .iter()
-        .enumerate()
-        .filter_map(|(band, b)| {
-            Some(SeriesInput {
-                inclination: b.tumble.inclination,
-                values: b.used_correction()?.to_array(),
-                band,
-            })
-        })
-        .collect();
+    let inputs = series_inputs(bands);
     if inputs.is_empty() {
+        notes.push(
+            "tumble series left out: no band's tumble is used (see each band's notes)".into(),
+        );
         return None;
     }
     let sums = SeriesSums::new(g, bands);
@@ -943,7 +968,7 @@ pub fn periodic_stage(
     let (envelope, counts, score) = scores[best];
     notes.push(format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
-         (the best of {} candidates tried: tumble.periodic.{})",
+         (the best plausible of {} candidates tried: tumble.periodic.{})",
         counts_text(envelope, counts),
         scores.len(),
         match envelopes {
@@ -978,7 +1003,13 @@ fn plausible_best(
     let mut implausible = Vec::new();
     let chosen = order.into_iter().find_map(|b| {
         let (envelope, counts, _) = scores[b];
-        let coefficients = solve(envelope, counts)?;
+        let Some(coefficients) = solve(envelope, counts) else {
+            implausible.push(format!(
+                "{} (singular on all stations)",
+                counts_text(envelope, counts)
+            ));
+            return None;
+        };
         if coefficients
             .iter()
             .flatten()
@@ -991,13 +1022,16 @@ fn plausible_best(
     });
     if !implausible.is_empty() {
         notes.push(format!(
-            "tool-face harmonics {} passed over: a coefficient beyond the plausible ±{limit} g",
+            "tool-face harmonics {} passed over: a coefficient beyond the plausible ±{limit} g \
+             or none at all",
             implausible.join(", ")
         ));
     }
     if chosen.is_none() {
         notes.push(
-            "tool-face harmonics left out: no candidate that beats the tumble is plausible".into(),
+            "tool-face harmonics left out: no candidate that beats the tumble has plausible \
+             coefficients"
+                .into(),
         );
     }
     chosen
@@ -1140,7 +1174,7 @@ fn per_band_score(
 fn admissible_counts(bands: &[BandFit], notes: &mut Vec<String>) -> Vec<periodic::Counts> {
     let mut inclinations: Vec<f64> = bands
         .iter()
-        .filter(|b| !b.tumble.stations.is_empty())
+        .filter(|b| !b.tumble.stations.is_empty() && !b.suspect)
         .map(|b| b.tumble.inclination.to_degrees())
         .collect();
     inclinations.sort_by(f64::total_cmp);
@@ -1819,8 +1853,13 @@ fn tumble_and_harmonics(
             *r -= h;
         }
         let mut again = refit_tumble_stage(g, &bands);
+        // A band the refit leaves out had its stations in the harmonics.
+        let newly_suspect = again
+            .iter()
+            .zip(&bands)
+            .any(|(a, b)| a.suspect && !b.suspect);
         let mut refit_notes = Vec::new();
-        let refit = series_stage(g, &mut again, &mut refit_notes);
+        let refit = series_stage(g, &mut again, &mut refit_notes).filter(|_| !newly_suspect);
         g.references = references;
         if let Some(mut record) = refit {
             rescore_with_harmonics(g, &mut again, &folds);
@@ -1836,10 +1875,14 @@ fn tumble_and_harmonics(
             // Without a series on the refit the first fits stand, which
             // took in part of the harmonics: they would be corrected twice.
             g.periodic.iter_mut().for_each(|h| *h = Vector3::zeros());
-            notes.push(
+            notes.push(if newly_suspect {
+                "tool-face harmonics left out: fitted again without them, a band's correction \
+                 was no longer plausible, and the harmonics had its stations"
+                    .into()
+            } else {
                 "tool-face harmonics left out: the series could not be fitted again without them"
-                    .into(),
-            );
+                    .into()
+            });
         }
     }
     g.notes.extend(series_notes);
