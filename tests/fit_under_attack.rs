@@ -337,6 +337,34 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
         );
     }
     assert!(band(30.006).tumble.is_some());
+    // Nothing validated the series the live path gives a band left out: its
+    // sigma is the largest EF+PF error of any band, not its neighbours'.
+    let widest = cal
+        .record
+        .bands
+        .iter()
+        .filter_map(|b| b.validation.as_ref())
+        .flat_map(|v| &v.scores)
+        .filter(|s| s.candidate == candidate::EFPF)
+        .filter_map(|s| s.sigma_g)
+        .map(|s| s[0])
+        .fold(0.0, f64::max);
+    let test = test_rows(&run.test);
+    let at = |deg: f64| {
+        let row = test
+            .iter()
+            .find(|r| (r.reference.inclination.to_degrees() - deg).abs() < 1e-3)
+            .unwrap();
+        let c = cal.correct(&row.accel_g, Stage::Balance);
+        let (inclination, _) = cal.sigmas(&c, 0.0);
+        inclination * c.gravity_g.norm()
+    };
+    assert!(
+        (at(10.008) - widest).abs() < 1e-3 * widest,
+        "{:e} against the widest EF+PF {widest:e}",
+        at(10.008)
+    );
+    assert!(at(30.006) < 0.5 * widest, "{:e}", at(30.006));
     let text = tiltcal::io::calfile::to_yaml(&cal.record);
     let dir = std::env::temp_dir().join(format!("tiltcal_scrambled_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -372,8 +372,15 @@ impl Uncertainty {
             .as_ref()
             .and_then(|t| t.periodic.as_ref())
             .is_some_and(|p| p.harmonics_2t.is_some());
+        // Per band its row, `None` where nothing was validated there.
+        let mut rows: Vec<Option<[f64; 6]>> = Vec::new();
         for band in &record.bands {
-            let Some(v) = &band.validation else { continue };
+            out.knots
+                .push(1.0 - band.inclination_deg.to_radians().cos());
+            let Some(v) = &band.validation else {
+                rows.push(None);
+                continue;
+            };
             let sin_sq = band.inclination_deg.to_radians().sin().powi(2);
             let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
             let mut row = [0.0; 6];
@@ -398,14 +405,25 @@ impl Uncertainty {
                 row[2 * k] = sigma[0] * sigma[0] + unseen;
                 row[2 * k + 1] = sigma[1] * sigma[1];
             }
-            out.knots
-                .push(1.0 - band.inclination_deg.to_radians().cos());
-            out.variances.push(row);
+            rows.push(Some(row));
         }
-        let widest = out
-            .variances
+        let widest = rows
             .iter()
+            .flatten()
             .fold([0.0f64; 2], |w, v| [w[0].max(v[0]), w[1].max(v[1])]);
+        if rows.iter().all(Option::is_none) {
+            // A file before validation: no knot says anything.
+            out.knots.clear();
+        }
+        // A band left out (too few quadrants, a correction no file may
+        // hold) gets the series from its neighbours, which nothing
+        // validated there: the largest EF+PF error of any band, as beyond
+        // the last one, rather than its neighbours' interpolated.
+        out.variances = rows
+            .into_iter()
+            .map(|row| row.unwrap_or(std::array::from_fn(|k| widest[k % 2])))
+            .collect();
+        out.variances.truncate(out.knots.len());
         let last_band = record.bands.iter().rfind(|b| b.validation.is_some());
         if let (Some(last), Some(band)) = (out.variances.last(), last_band) {
             out.beyond = std::array::from_fn(|k| last[k].max(widest[k % 2]));
