@@ -374,3 +374,103 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
     std::fs::remove_dir_all(&dir).unwrap();
     loaded.unwrap();
 }
+
+/// A tumble whose tool faces are off by up to ±2° (a slipping encoder)
+/// gives a correction within the file's bounds, and its stations bent the
+/// series: at 7° and 20° the full pipeline went from 0.27 and 0.37 of
+/// EF+PF's error to 0.39 and 0.87. Its residuals, past any tool-face
+/// harmonics, score far beyond the other bands': it is left out, and its
+/// neighbours keep what the clean fit gives them.
+#[test]
+fn a_tumble_with_tool_faces_off_by_degrees_is_left_out_and_spares_its_neighbours() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        4,
+    );
+    let test = test_rows(&run.test);
+    let clean = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let mut rows = fit_rows(&run.fit);
+    for r in rows.iter_mut() {
+        if (r.reference.inclination - 10.008f64.to_radians()).abs() < 1e-5 {
+            let station = (r.reference.toolface.to_degrees() / 5.0).round() as i64;
+            let off_deg = (((station * 7919) % 13) as f64 - 6.0) / 3.0;
+            r.reference.toolface += off_deg.to_radians();
+        }
+    }
+    let slipped = fit(&rows, &FitOptions::default()).unwrap();
+    let band = slipped
+        .record
+        .bands
+        .iter()
+        .find(|b| (b.inclination_deg - 10.008).abs() < 1e-6)
+        .unwrap();
+    assert!(
+        band.tumble.is_none()
+            && band
+                .notes
+                .iter()
+                .any(|n| n.contains("tumble left out: on held-out")),
+        "{:?}",
+        band.notes
+    );
+    let (a, b) = (
+        full_over_efpf(&evaluate(&clean, None, &test)),
+        full_over_efpf(&evaluate(&slipped, None, &test)),
+    );
+    for ((i, di, dt), (_, di2, dt2)) in a.into_iter().zip(b) {
+        eprintln!("{i:7.3}°: clean {di:.3}/{dt:.3}, slipped {di2:.3}/{dt2:.3}");
+        if (i - 10.008).abs() > 1.0 {
+            assert!(
+                di2 < 1.15 * di + 0.02 && dt2 < 1.15 * dt + 0.02,
+                "{i}°: clean {di:.3}/{dt:.3}, slipped {di2:.3}/{dt2:.3}"
+            );
+        }
+    }
+}
+
+/// A tool-face 2T of 1 mg that only one band sees scores as badly as
+/// slipped references there, and far beyond the other bands, before any
+/// harmonics; past them it does not: the band is not left out.
+#[test]
+fn a_strong_tool_face_term_is_not_taken_for_references_that_disagree() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        2,
+    );
+    let mut rows = fit_rows(&run.fit);
+    let at = 59.994f64.to_radians();
+    for r in rows.iter_mut() {
+        if (r.reference.inclination - at).abs() < 1e-5 {
+            r.accel_g.x += 1e-3 * (2.0 * r.reference.toolface).cos();
+        }
+    }
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    let band = cal
+        .record
+        .bands
+        .iter()
+        .find(|b| (b.inclination_deg - 59.994).abs() < 1e-6)
+        .unwrap();
+    assert!(
+        band.tumble.is_some() && !band.notes.iter().any(|n| n.contains("tumble left out")),
+        "{:?}",
+        band.notes
+    );
+    let worst = band
+        .validation
+        .as_ref()
+        .unwrap()
+        .scores
+        .iter()
+        .find(|s| s.candidate == candidate::EFPF)
+        .unwrap()
+        .score;
+    assert!(
+        worst > 100.0,
+        "the term scores {worst} before any harmonics"
+    );
+}

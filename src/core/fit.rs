@@ -18,7 +18,7 @@ use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use thiserror::Error;
 
 /// The F ratio a band's balance cells must reach to be used: about the
@@ -480,14 +480,100 @@ fn converged(fit: &TumbleFit) -> Result<(), BandError> {
 
 /// Stage 2, the tumble fit (eq. 4) of every band.
 pub fn tumble_stage(g: &GlobalStage) -> Vec<BandFit> {
-    stations::tumbles(&g.stations)
+    let mut bands: Vec<BandFit> = stations::tumbles(&g.stations)
         .into_iter()
         .map(|t| {
             let quadrants = quadrant_counts(g, &t.stations);
             let fit = tumble_band(g, &t, &quadrants);
             validated_band(g, t, quadrants, fit)
         })
-        .collect()
+        .collect();
+    leave_out_disagreeing(g, &mut bands);
+    bands
+}
+
+/// How far a band's references score from the sensor beyond what any
+/// sensor error could leave: what its tumble leaves on held-out tool-face
+/// blocks, less its best fit in tool-face harmonics up to 3T along each
+/// tangent (a rotating part or a case asymmetry, fitted to these residuals
+/// themselves), as a mean score (about 1 where the stated errors are all).
+fn score_past_harmonics(g: &GlobalStage, t: &Tumble, v: &TumbleValidation) -> Option<f64> {
+    const TERMS: usize = 7;
+    let mut rows: Vec<[f64; 2 * TERMS]> = Vec::new();
+    let mut target = Vec::new();
+    for &(k, c) in &v.folds {
+        for &i in &t.stations {
+            let reference = g.stations[i].reference;
+            if fold_of(reference.toolface) != k {
+                continue;
+            }
+            let r = c.apply(&g.corrected[i]) - g.references[i];
+            let (e_i, e_t) = reference.tangents();
+            let (vi, vt) = g.tangential_variances[i];
+            let basis: [f64; TERMS] = std::array::from_fn(|j| {
+                let n = j.div_ceil(2) as f64;
+                match j {
+                    0 => 1.0,
+                    _ if j % 2 == 1 => (n * reference.toolface).cos(),
+                    _ => (n * reference.toolface).sin(),
+                }
+            });
+            for (side, (e, variance)) in [(e_i, vi), (e_t, vt)].into_iter().enumerate() {
+                let s = variance.sqrt();
+                let mut row = [0.0; 2 * TERMS];
+                for (j, b) in basis.iter().enumerate() {
+                    row[side * TERMS + j] = b / s;
+                }
+                rows.push(row);
+                target.push(e.dot(&r) / s);
+            }
+        }
+    }
+    if rows.len() <= 4 * TERMS {
+        return None;
+    }
+    let a = DMatrix::from_fn(rows.len(), 2 * TERMS, |r, c| rows[r][c]);
+    let b = DVector::from_vec(target);
+    let x = crate::core::efpf::svd(a.clone())?.solve(&b, 1e-12).ok()?;
+    Some((&b - &a * x).norm_squared() / rows.len() as f64)
+}
+
+/// Bands whose references disagree with the sensor far beyond anything the
+/// sensor could leave (`score_past_harmonics` over
+/// `IMPLAUSIBLE_HELD_OUT_SCORE`) and far beyond the other bands (100 times
+/// their median: a stand accuracy declared too small for every band is
+/// the user's to correct, and the warning says so) are left out like a
+/// band whose correction no file may hold: through EF+PF, their stations
+/// out of the fits across bands.
+fn leave_out_disagreeing(g: &GlobalStage, bands: &mut [BandFit]) {
+    let scores: Vec<Option<f64>> = bands
+        .iter()
+        .map(|b| {
+            let v = b.validation.as_ref().filter(|v| !v.folds.is_empty())?;
+            b.fit.as_ref()?;
+            score_past_harmonics(g, &b.tumble, v)
+        })
+        .collect();
+    let mut all: Vec<f64> = scores.iter().flatten().copied().collect();
+    all.sort_by(f64::total_cmp);
+    let Some(&median) = all.get(all.len() / 2) else {
+        return;
+    };
+    for (band, score) in bands.iter_mut().zip(scores) {
+        let Some(score) = score.filter(|&s| s > IMPLAUSIBLE_HELD_OUT_SCORE && s > 100.0 * median)
+        else {
+            continue;
+        };
+        band.fit = None;
+        band.validation = None;
+        band.suspect = true;
+        band.notes.push(format!(
+            "tumble left out: on held-out tool-face blocks, with tool-face harmonics up to 3T \
+             taken out, its residuals still score {score:.0} (about 1 is expected; the bands' \
+             median {median:.2}): the band's references disagree with the sensor; check its \
+             reference angles. Its stations are kept out of the fits across bands"
+        ));
+    }
 }
 
 /// Stage 2 again, on references that changed (less the tool-face
