@@ -136,3 +136,31 @@ fn gates_pass_a_good_session_and_name_what_fails() {
             .contains("no stations")
     );
 }
+
+/// A session whose 10° tumble was recorded with tool faces off by up to
+/// ±2° (a slipping encoder): the refit is refused by the residuals gate
+/// (the series there against those references leaves 3.8e-3 g), and the
+/// refusal says why the band was left out, not only by how much.
+#[test]
+fn a_refit_names_a_band_left_out_for_references_that_disagree() {
+    let mut stations = session(4);
+    for s in stations.iter_mut() {
+        if (s.inclination_deg - 10.008).abs() < 1e-6 {
+            let k = (s.toolface_deg / 5.0).round() as i64;
+            s.toolface_deg += (((k * 7919) % 13) as f64 - 6.0) / 3.0;
+        }
+    }
+    let e = refit(
+        &stations,
+        None,
+        &RefitGates::default(),
+        &FitOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("gate residuals failed: band 10.008")
+            && e.contains("references disagree with the sensor"),
+        "{e}"
+    );
+}

@@ -20,13 +20,14 @@ pub enum RefitError {
     #[error("gate coverage failed: no band supports the tumble stage ({notes})")]
     Coverage { notes: String },
     #[error(
-        "gate residuals failed: band {band_deg:.3}°: tumble residual RMS {rms_g:.3e} g exceeds max_residual_g {max_g:.3e} g ({:.1}×)",
+        "gate residuals failed: band {band_deg:.3}°: tumble residual RMS {rms_g:.3e} g exceeds max_residual_g {max_g:.3e} g ({:.1}×); the band's notes: {notes}",
         rms_g / max_g
     )]
     Residuals {
         band_deg: f64,
         rms_g: f64,
         max_g: f64,
+        notes: String,
     },
     #[error(
         "gate improvement failed: at the session's {samples} balance-position samples the new calibration's error is {new_rad:.3e} rad RMS against {old_rad:.3e} for the active {active} ({:+.1}%, margin {:.1}%)",
@@ -126,6 +127,7 @@ fn band_lines(cal: &Calibration, gates: &RefitGates) -> Result<Vec<String>, Refi
                 band_deg: band.inclination_deg,
                 rms_g: rms,
                 max_g: gates.max_residual_g,
+                notes: band.notes.join("; "),
             });
         }
         let mut line = format!(
@@ -167,8 +169,22 @@ pub fn refit(
     };
     let cal = fit::fit(&rows, &options)?;
     if cal.best_stage() < Stage::Tumble {
+        // Why no band does: the fit's notes and each band's.
+        let bands = cal
+            .record
+            .bands
+            .iter()
+            .map(|b| format!("band {:.3}°: {}", b.inclination_deg, b.notes.join("; ")));
+        let notes: Vec<String> = cal
+            .record
+            .statistics
+            .notes
+            .iter()
+            .cloned()
+            .chain(bands)
+            .collect();
         return Err(RefitError::Coverage {
-            notes: cal.record.statistics.notes.join("; "),
+            notes: notes.join("; "),
         });
     }
     let mut lines = band_lines(&cal, gates)?;
