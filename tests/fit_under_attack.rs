@@ -415,6 +415,11 @@ fn a_tumble_with_tool_faces_off_by_degrees_is_left_out_and_spares_its_neighbours
         "{:?}",
         band.notes
     );
+    // Nor do its stations score the series' harmonic counts (they gave
+    // 22825 for the best).
+    let scores = &slipped.record.tumble.as_ref().unwrap().cross_validation;
+    let best = scores.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    assert!(best < 2.0, "{scores:?}");
     let (a, b) = (
         full_over_efpf(&evaluate(&clean, None, &test)),
         full_over_efpf(&evaluate(&slipped, None, &test)),

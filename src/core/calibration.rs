@@ -9,7 +9,9 @@ use crate::core::attitude::{Attitude, STANDARD_GRAVITY};
 use crate::core::balance::{BalanceTable, BalanceVariant};
 use crate::core::efpf::Global;
 use crate::core::periodic;
-use crate::core::record::{CalibrationRecord, PeriodicRecord, TumbleRecord, candidate};
+use crate::core::record::{
+    BandRecord, CalibrationRecord, PeriodicRecord, TumbleRecord, ValidationRecord, candidate,
+};
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
 use crate::core::stations::StandAccuracy;
@@ -359,6 +361,17 @@ fn candidate_of(stage: Stage) -> &'static str {
     }
 }
 
+fn band_sin_sq(band: &BandRecord) -> f64 {
+    band.inclination_deg.to_radians().sin().powi(2)
+}
+
+/// 1 for a stage fitted to a band's references (tumble, balance), which
+/// takes their shared errors in; 0 for EF+PF, which takes no reference's
+/// angle (its held-out residual shows them all).
+fn stage_factor(stage: Stage) -> f64 {
+    if stage >= Stage::Tumble { 1.0 } else { 0.0 }
+}
+
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
         let mut out = Self::default();
@@ -373,64 +386,69 @@ impl Uncertainty {
             .and_then(|t| t.periodic.as_ref())
             .is_some_and(|p| p.harmonics_2t.is_some());
         // Per band its row, `None` where nothing was validated there.
-        let mut rows: Vec<Option<[f64; 6]>> = Vec::new();
-        for band in &record.bands {
-            out.knots
-                .push(1.0 - band.inclination_deg.to_radians().cos());
-            let Some(v) = &band.validation else {
-                rows.push(None);
-                continue;
-            };
-            let sin_sq = band.inclination_deg.to_radians().sin().powi(2);
-            let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
-            let mut row = [0.0; 6];
-            for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
-                .into_iter()
-                .enumerate()
-            {
-                let name = candidate_of(stage.min(chosen));
-                let sigma = v
-                    .scores
-                    .iter()
-                    .find(|s| s.candidate == name)
-                    .and_then(|s| s.sigma_g)
-                    .unwrap_or([0.0; 2]);
-                let unseen = if stage.min(chosen) >= Stage::Tumble {
-                    stand.shared_variance_taken_in(takes_2t, sin_sq)
-                } else {
-                    // EF+PF takes no reference's angle: no shared error
-                    // enters it (its held-out residual shows them all).
-                    0.0
-                };
-                row[2 * k] = sigma[0] * sigma[0] + unseen;
-                row[2 * k + 1] = sigma[1] * sigma[1];
-            }
-            rows.push(Some(row));
+        let rows: Vec<Option<[f64; 6]>> = record
+            .bands
+            .iter()
+            .map(|band| {
+                let shared = stand.shared_variance_taken_in(takes_2t, band_sin_sq(band));
+                let v = band.validation.as_ref().filter(|v| !v.scores.is_empty())?;
+                Some(Self::band_row(v, |stage| shared * stage_factor(stage)))
+            })
+            .collect();
+        if rows.iter().all(Option::is_none) {
+            // A file before validation: no knot says anything.
+            return out;
         }
         let widest = rows
             .iter()
             .flatten()
             .fold([0.0f64; 2], |w, v| [w[0].max(v[0]), w[1].max(v[1])]);
-        if rows.iter().all(Option::is_none) {
-            // A file before validation: no knot says anything.
-            out.knots.clear();
-        }
         // A band left out (too few quadrants, a correction no file may
-        // hold) gets the series from its neighbours, which nothing
-        // validated there: the largest EF+PF error of any band, as beyond
-        // the last one, rather than its neighbours' interpolated.
-        out.variances = rows
-            .into_iter()
-            .map(|row| row.unwrap_or(std::array::from_fn(|k| widest[k % 2])))
-            .collect();
-        out.variances.truncate(out.knots.len());
-        let last_band = record.bands.iter().rfind(|b| b.validation.is_some());
-        if let (Some(last), Some(band)) = (out.variances.last(), last_band) {
-            out.beyond = std::array::from_fn(|k| last[k].max(widest[k % 2]));
-            let ramp_end = (band.inclination_deg + BEYOND_RAMP_DEG).min(180.0);
+        // hold, references that disagree) gets the series from its
+        // neighbours, which nothing validated there: the largest EF+PF
+        // error of any band, as beyond the last one, rather than its
+        // neighbours' interpolated; with the shared stand errors the series
+        // took in from the references it was fitted to.
+        for (band, row) in record.bands.iter().zip(&rows) {
+            out.knots
+                .push(1.0 - band.inclination_deg.to_radians().cos());
+            let shared = stand.shared_variance_taken_in(takes_2t, band_sin_sq(band));
+            out.variances.push(row.unwrap_or(std::array::from_fn(|k| {
+                widest[k % 2] + if k == 2 || k == 4 { shared } else { 0.0 }
+            })));
+        }
+        let last = rows.iter().rposition(Option::is_some);
+        if let Some(j) = last {
+            let last_row = rows[j].expect("validated");
+            out.beyond = std::array::from_fn(|k| last_row[k].max(widest[k % 2]));
+            let ramp_end = (record.bands[j].inclination_deg + BEYOND_RAMP_DEG).min(180.0);
             out.beyond_knot = 1.0 - ramp_end.to_radians().cos();
         }
         out
+    }
+
+    /// A validated band's variances per stage (EF+PF, tumble, balance; each
+    /// along inclination and tool face): the held-out error of the stage
+    /// it applies for each, and along inclination the shared stand errors
+    /// `unseen` leaves in a stage fitted to the band's references.
+    fn band_row(v: &ValidationRecord, unseen: impl Fn(Stage) -> f64) -> [f64; 6] {
+        let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
+        let mut row = [0.0; 6];
+        for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
+            .into_iter()
+            .enumerate()
+        {
+            let name = candidate_of(stage.min(chosen));
+            let sigma = v
+                .scores
+                .iter()
+                .find(|s| s.candidate == name)
+                .and_then(|s| s.sigma_g)
+                .unwrap_or([0.0; 2]);
+            row[2 * k] = sigma[0] * sigma[0] + unseen(stage.min(chosen));
+            row[2 * k + 1] = sigma[1] * sigma[1];
+        }
+        row
     }
 
     /// The variance along inclination and tool face where `c` was corrected.

@@ -571,7 +571,8 @@ fn leave_out_disagreeing(g: &GlobalStage, bands: &mut [BandFit]) {
             "tumble left out: on held-out tool-face blocks, with tool-face harmonics up to 3T \
              taken out, its residuals still score {score:.0} (about 1 is expected; the bands' \
              median {median:.2}): the band's references disagree with the sensor; check its \
-             reference angles. Its stations are kept out of the fits across bands"
+             reference angles, or whether the stand accuracy declared holds at this \
+             inclination. Its stations are kept out of the fits across bands"
         ));
     }
 }
@@ -662,6 +663,9 @@ struct SeriesSums {
     blocks: Vec<Vec<series::StationSeries>>,
     /// Each band's inclination (radians).
     inclinations: Vec<f64>,
+    /// Per station: of a band left out (`BandFit::suspect`), so neither
+    /// fitted nor scored.
+    left_out: Vec<bool>,
 }
 
 impl SeriesSums {
@@ -685,10 +689,14 @@ impl SeriesSums {
                 group[i] = k;
             }
         }
+        let left_out: Vec<bool> = group
+            .iter()
+            .map(|&k| bands.get(k).is_some_and(|b| b.suspect))
+            .collect();
         let mut total = series::StationSeries::default();
         let mut blocks = vec![vec![series::StationSeries::default(); FOLDS]; bands.len() + 1];
         for (i, &k) in group.iter().enumerate() {
-            if bands.get(k).is_some_and(|b| b.suspect) {
+            if left_out[i] {
                 continue;
             }
             let first = &g.corrected[i];
@@ -709,6 +717,7 @@ impl SeriesSums {
             total,
             blocks,
             inclinations,
+            left_out,
         }
     }
 
@@ -771,7 +780,7 @@ fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64
                 continue 'count;
             };
             for i in 0..g.stations.len() {
-                if fold_of(g.stations[i].reference.toolface) == block {
+                if fold_of(g.stations[i].reference.toolface) == block && !sums.left_out[i] {
                     let first = g.corrected[i];
                     total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
                 }
