@@ -542,9 +542,10 @@ fn score_past_harmonics(g: &GlobalStage, t: &Tumble, v: &TumbleValidation) -> Op
 /// sensor could leave (`score_past_harmonics` over
 /// `IMPLAUSIBLE_HELD_OUT_SCORE`) and far beyond the other bands (100 times
 /// their median: a stand accuracy declared too small for every band is
-/// the user's to correct, and the warning says so) are left out like a
-/// band whose correction no file may hold: through EF+PF, their stations
-/// out of the fits across bands.
+/// the user's to correct, and the bands' warnings say so) are left out like
+/// a band whose correction no file may hold: no tumble of their own (the
+/// live path gives them the series), their stations out of the fits
+/// across bands, and the note names both possible causes.
 fn leave_out_disagreeing(g: &GlobalStage, bands: &mut [BandFit]) {
     let scores: Vec<Option<f64>> = bands
         .iter()
@@ -1586,22 +1587,28 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
     sum
 }
 
-/// What the reason says of a band's blend with the series, if any.
-fn blend_text(tv: &TumbleValidation) -> String {
+/// What the tumble did at a band, with the held-out scores of the stage
+/// it applies (`tumble`) and of EF+PF.
+fn tumble_text(tv: &TumbleValidation, used: bool, tumble: f64, efpf: f64) -> String {
     let own_score = tv.tumble.score / tv.tumble.stations.max(1) as f64;
+    let verb = if used { "beats" } else { "does not beat" };
     match &tv.blend {
+        // The tumble's score is EF+PF's then: say what happened instead.
         Some(b) if b.efpf => format!(
-            " (neither the band's own fit ({own_score:.3}) nor its blend with the series beats EF+PF: the band passes through EF+PF)"
+            "neither the band's own fit ({own_score:.3}) nor its blend with the series beats \
+             EF+PF ({efpf:.3}): the band passes through EF+PF"
         ),
         Some(b) if tv.kept => format!(
-            " (the series across inclination with {:.2} of the band's own fit; the own fit alone {own_score:.3})",
+            "the tumble (the series across inclination with {:.2} of the band's own fit; the own \
+             fit alone {own_score:.3}) {verb} EF+PF ({tumble:.3} against {efpf:.3})",
             b.alpha
         ),
         Some(b) => format!(
-            " (the series across inclination with {:.2} of EF+PF; the band's own fit {own_score:.3} does not beat EF+PF)",
+            "the tumble (the series across inclination with {:.2} of EF+PF; the band's own fit \
+             {own_score:.3} does not beat EF+PF) {verb} EF+PF ({tumble:.3} against {efpf:.3})",
             b.alpha
         ),
-        None => String::new(),
+        None => format!("the tumble {verb} EF+PF ({tumble:.3} against {efpf:.3})"),
     }
 }
 
@@ -1653,19 +1660,11 @@ fn validate_band(
         (false, true) => (Stage::Tumble, tumble),
         (false, false) => (Stage::EfPf, tv.efpf),
     };
-    let blended = blend_text(tv);
+    let tumble_clause = tumble_text(tv, tumble_used, scores[1].score, scores[0].score);
     let reason = format!(
-        "held out by {} tool-face blocks of {}°: the tumble{blended} {} EF+PF ({:.3} against {:.3}); \
-         the balance cells {}",
+        "held out by {} tool-face blocks of {}°: {tumble_clause}; the balance cells {}",
         tv.folds.len(),
         360 / FOLDS,
-        if tumble_used {
-            "beats"
-        } else {
-            "does not beat"
-        },
-        scores[1].score,
-        scores[0].score,
         if !cells_fitted {
             "were not fitted (see the quadrants)".to_string()
         } else {
