@@ -12,6 +12,18 @@ use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{fit_rows, simulate_run, simulate_run_with, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
+/// The band of `cal` at `deg` (as the plan writes it).
+fn band_at(
+    cal: &tiltcal::core::calibration::Calibration,
+    deg: f64,
+) -> &tiltcal::core::record::BandRecord {
+    cal.record
+        .bands
+        .iter()
+        .find(|b| (b.inclination_deg - deg).abs() < 1e-6)
+        .unwrap()
+}
+
 fn plan(name: &str) -> Plan {
     let path = format!("{}/params/{name}", env!("CARGO_MANIFEST_DIR"));
     Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
@@ -318,15 +330,8 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
     }
     assert!(k > 10, "the plan has a tumble at 10.008°");
     let cal = fit(&rows, &FitOptions::default()).unwrap();
-    let band = |deg: f64| {
-        cal.record
-            .bands
-            .iter()
-            .find(|b| (b.inclination_deg - deg).abs() < 1e-6)
-            .unwrap()
-    };
     for deg in [10.008, 90.0] {
-        let bad = band(deg);
+        let bad = band_at(&cal, deg);
         assert!(bad.tumble.is_none(), "{deg}: {:?}", bad.notes);
         assert!(
             bad.notes
@@ -336,7 +341,7 @@ fn a_tumble_with_scrambled_tool_faces_is_left_out_and_the_fit_completes() {
             bad.notes
         );
     }
-    assert!(band(30.006).tumble.is_some());
+    assert!(band_at(&cal, 30.006).tumble.is_some());
     // Nothing validated the series the live path gives a band left out: its
     // sigma is the largest EF+PF error of any band, not its neighbours'.
     let widest = cal
@@ -400,12 +405,7 @@ fn a_tumble_with_tool_faces_off_by_degrees_is_left_out_and_spares_its_neighbours
         }
     }
     let slipped = fit(&rows, &FitOptions::default()).unwrap();
-    let band = slipped
-        .record
-        .bands
-        .iter()
-        .find(|b| (b.inclination_deg - 10.008).abs() < 1e-6)
-        .unwrap();
+    let band = band_at(&slipped, 10.008);
     assert!(
         band.tumble.is_none()
             && band
@@ -454,12 +454,7 @@ fn a_strong_tool_face_term_is_not_taken_for_references_that_disagree() {
         }
     }
     let cal = fit(&rows, &FitOptions::default()).unwrap();
-    let band = cal
-        .record
-        .bands
-        .iter()
-        .find(|b| (b.inclination_deg - 59.994).abs() < 1e-6)
-        .unwrap();
+    let band = band_at(&cal, 59.994);
     assert!(
         band.tumble.is_some() && !band.notes.iter().any(|n| n.contains("tumble left out")),
         "{:?}",

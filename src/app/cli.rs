@@ -293,15 +293,10 @@ impl FamilyArgs {
 }
 
 fn parse_stand_accuracy(s: &str) -> Result<crate::core::stations::StandAccuracy, String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 2 && parts.len() != 4 {
-        return Err(format!(
-            "`{s}` is not two numbers I,T or four I,T,O,W (degrees)"
-        ));
-    }
-    let degrees = parts
-        .iter()
-        .map(|v| v.parse().map_err(|e| format!("`{v}`: {e}")))
+    // checked_degrees refuses a count other than two or four.
+    let degrees = s
+        .split(',')
+        .map(|v| v.trim().parse().map_err(|e| format!("`{}`: {e}", v.trim())))
         .collect::<Result<Vec<f64>, String>>()?;
     crate::core::stations::StandAccuracy::checked_degrees(&degrees)
 }

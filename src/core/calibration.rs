@@ -10,7 +10,7 @@ use crate::core::balance::{BalanceTable, BalanceVariant};
 use crate::core::efpf::Global;
 use crate::core::periodic;
 use crate::core::record::{
-    BandRecord, CalibrationRecord, PeriodicRecord, TumbleRecord, ValidationRecord, candidate,
+    CalibrationRecord, PeriodicRecord, TumbleRecord, ValidationRecord, candidate,
 };
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
@@ -361,38 +361,37 @@ fn candidate_of(stage: Stage) -> &'static str {
     }
 }
 
-fn band_sin_sq(band: &BandRecord) -> f64 {
-    band.inclination_deg.to_radians().sin().powi(2)
-}
-
-/// 1 for a stage fitted to a band's references (tumble, balance), which
-/// takes their shared errors in; 0 for EF+PF, which takes no reference's
-/// angle (its held-out residual shows them all).
-fn stage_factor(stage: Stage) -> f64 {
-    if stage >= Stage::Tumble { 1.0 } else { 0.0 }
+/// The stand accuracy a record states, where it states a valid one.
+fn declared_stand(record: &CalibrationRecord) -> Option<StandAccuracy> {
+    StandAccuracy::checked_degrees(record.stand_accuracy_deg.as_deref()?).ok()
 }
 
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
         let mut out = Self::default();
-        let stand = record
-            .stand_accuracy_deg
-            .as_deref()
-            .and_then(|d| StandAccuracy::checked_degrees(d).ok())
-            .unwrap_or(StandAccuracy::EXACT);
+        let stand = declared_stand(record).unwrap_or(StandAccuracy::EXACT);
         let takes_2t = record
             .tumble
             .as_ref()
             .and_then(|t| t.periodic.as_ref())
             .is_some_and(|p| p.harmonics_2t.is_some());
-        // Per band its row, `None` where nothing was validated there.
+        // Per band what its references' shared errors leave in a stage
+        // fitted to them, and its row, `None` where nothing was validated.
+        let shared: Vec<f64> = record
+            .bands
+            .iter()
+            .map(|b| {
+                let sin_sq = b.inclination_deg.to_radians().sin().powi(2);
+                stand.shared_variance_taken_in(takes_2t, sin_sq)
+            })
+            .collect();
         let rows: Vec<Option<[f64; 6]>> = record
             .bands
             .iter()
-            .map(|band| {
-                let shared = stand.shared_variance_taken_in(takes_2t, band_sin_sq(band));
+            .zip(&shared)
+            .map(|(band, &shared)| {
                 let v = band.validation.as_ref().filter(|v| !v.scores.is_empty())?;
-                Some(Self::band_row(v, |stage| shared * stage_factor(stage)))
+                Some(Self::band_row(v, shared))
             })
             .collect();
         if rows.iter().all(Option::is_none) {
@@ -409,10 +408,9 @@ impl Uncertainty {
         // error of any band, as beyond the last one, rather than its
         // neighbours' interpolated; with the shared stand errors the series
         // took in from the references it was fitted to.
-        for (band, row) in record.bands.iter().zip(&rows) {
+        for ((band, row), &shared) in record.bands.iter().zip(&rows).zip(&shared) {
             out.knots
                 .push(1.0 - band.inclination_deg.to_radians().cos());
-            let shared = stand.shared_variance_taken_in(takes_2t, band_sin_sq(band));
             out.variances.push(row.unwrap_or(std::array::from_fn(|k| {
                 widest[k % 2] + if k == 2 || k == 4 { shared } else { 0.0 }
             })));
@@ -429,23 +427,30 @@ impl Uncertainty {
 
     /// A validated band's variances per stage (EF+PF, tumble, balance; each
     /// along inclination and tool face): the held-out error of the stage
-    /// it applies for each, and along inclination the shared stand errors
-    /// `unseen` leaves in a stage fitted to the band's references.
-    fn band_row(v: &ValidationRecord, unseen: impl Fn(Stage) -> f64) -> [f64; 6] {
+    /// it applies for each, and along inclination the shared stand errors'
+    /// `shared` where that stage is fitted to the band's references (EF+PF
+    /// takes no reference's angle: its held-out residual shows them all).
+    fn band_row(v: &ValidationRecord, shared: f64) -> [f64; 6] {
         let chosen = Stage::parse(&v.chosen).unwrap_or(Stage::EfPf);
         let mut row = [0.0; 6];
         for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
             .into_iter()
             .enumerate()
         {
-            let name = candidate_of(stage.min(chosen));
+            let applied = stage.min(chosen);
+            let name = candidate_of(applied);
             let sigma = v
                 .scores
                 .iter()
                 .find(|s| s.candidate == name)
                 .and_then(|s| s.sigma_g)
                 .unwrap_or([0.0; 2]);
-            row[2 * k] = sigma[0] * sigma[0] + unseen(stage.min(chosen));
+            let unseen = if applied >= Stage::Tumble {
+                shared
+            } else {
+                0.0
+            };
+            row[2 * k] = sigma[0] * sigma[0] + unseen;
             row[2 * k + 1] = sigma[1] * sigma[1];
         }
         row
@@ -529,10 +534,7 @@ impl Calibration {
     /// errors declared with it, which weight nothing but the live sigmas):
     /// the file's, or the default for files written before format 4.
     pub fn stand_accuracy(&self) -> StandAccuracy {
-        self.record
-            .stand_accuracy_deg
-            .as_deref()
-            .and_then(|d| StandAccuracy::checked_degrees(d).ok())
+        declared_stand(&self.record)
             .unwrap_or(StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG))
     }
 

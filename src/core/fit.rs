@@ -510,14 +510,9 @@ fn score_past_harmonics(g: &GlobalStage, t: &Tumble, v: &TumbleValidation) -> Op
             let r = c.apply(&g.corrected[i]) - g.references[i];
             let (e_i, e_t) = reference.tangents();
             let (vi, vt) = g.tangential_variances[i];
-            let basis: [f64; TERMS] = std::array::from_fn(|j| {
-                let n = j.div_ceil(2) as f64;
-                match j {
-                    0 => 1.0,
-                    _ if j % 2 == 1 => (n * reference.toolface).cos(),
-                    _ => (n * reference.toolface).sin(),
-                }
-            });
+            // [1, cos T, sin T, ..., sin 3T]: the series basis, in T.
+            let (sin_t, cos_t) = reference.toolface.sin_cos();
+            let basis: [f64; TERMS] = series::basis_array(cos_t, sin_t);
             for (side, (e, variance)) in [(e_i, vi), (e_t, vt)].into_iter().enumerate() {
                 let s = variance.sqrt();
                 let mut row = [0.0; 2 * TERMS];
