@@ -136,6 +136,10 @@ pub struct GlobalStage {
     /// Each station's tool-face harmonic correction, as the live path
     /// adds it to the tumble's (zero until `periodic_stage` keeps one).
     pub periodic: Vec<Vector3<f64>>,
+    /// The kept harmonics fitted without each tool-face block in turn
+    /// (empty while none are kept): what a held-out score of a later stage
+    /// takes instead of `periodic`.
+    pub periodic_folds: Vec<periodic::Solution>,
     pub notes: Vec<String>,
 }
 
@@ -204,6 +208,7 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
         .unzip();
     Ok(GlobalStage {
         periodic: vec![Vector3::zeros(); stations.len()],
+        periodic_folds: Vec::new(),
         stations,
         global,
         ellipsoid,
@@ -1183,13 +1188,8 @@ fn periodic_record(
 /// alone (what the live path gives at that stage), and the band's own fit
 /// and its blend each with the harmonics fitted without the block.
 fn rescore_with_harmonics(g: &GlobalStage, bands: &mut [BandFit], folds: &[periodic::Solution]) {
-    let harmonics = |i: usize| {
-        let first = g.corrected[i];
-        periodic::toolface_of(&first).map_or_else(Vector3::zeros, |toolface| {
-            let block = fold_of(g.stations[i].reference.toolface);
-            folds[block].correction_at(None, &first, inclination_of(&first), toolface)
-        })
-    };
+    let harmonics =
+        |i: usize| held_out_harmonics(g, folds, fold_of(g.stations[i].reference.toolface), i);
     for b in bands.iter_mut() {
         let Some(v) = b.validation.as_mut() else {
             continue;
@@ -1210,6 +1210,23 @@ fn rescore_with_harmonics(g: &GlobalStage, bands: &mut [BandFit], folds: &[perio
             }
             blend.sums = sums;
         }
+    }
+}
+
+/// Station `i`'s tool-face harmonics as fitted without block `block`
+/// (zero where there are none, or no tool face).
+fn held_out_harmonics(
+    g: &GlobalStage,
+    folds: &[periodic::Solution],
+    block: usize,
+    i: usize,
+) -> Vector3<f64> {
+    let first = g.corrected[i];
+    match (folds.get(block), periodic::toolface_of(&first)) {
+        (Some(fold), Some(toolface)) => {
+            fold.correction_at(None, &first, inclination_of(&first), toolface)
+        }
+        _ => Vector3::zeros(),
     }
 }
 
@@ -1558,18 +1575,19 @@ fn validate_balance(g: &GlobalStage, t: &Tumble, tumble: &TumbleValidation) -> H
         // the series: a fit without a block takes some of the block's
         // tool-face harmonics into its own numbers, and the cells fitted
         // beside it make up for that, which the blend has no part in.
+        // The harmonics too are those fitted without the block.
         let before = if tumble.kept {
             fold_tumble
         } else {
             Correction::NONE
         };
-        let res: Vec<Residual> = train
-            .iter()
-            .map(|&i| residual_of(g, i, before.apply(&g.corrected[i]) + g.periodic[i]))
-            .collect();
+        let first = |i: usize| {
+            before.apply(&g.corrected[i]) + held_out_harmonics(g, &g.periodic_folds, k, i)
+        };
+        let res: Vec<Residual> = train.iter().map(|&i| residual_of(g, i, first(i))).collect();
         let cells = gated_cells(&res).1.ok();
         for &i in &test {
-            let first = before.apply(&g.corrected[i]) + g.periodic[i];
+            let first = first(i);
             let predicted = match &cells {
                 Some(c) => {
                     first - balance::blend(c, g.stations[i].reference.toolface.to_degrees()) * first
@@ -1952,6 +1970,7 @@ fn tumble_and_harmonics(
         g.references = references;
         if let Some(mut record) = refit {
             rescore_with_harmonics(g, &mut again, &folds);
+            g.periodic_folds = folds;
             series_notes = refit_notes;
             notes.push(
                 "bands and series fitted again to the references less the tool-face harmonics"
@@ -2145,6 +2164,46 @@ mod tests {
         // The same series at half weight toward EF+PF is still worse than EF+PF.
         let half = blend_of(&g, band, tv, pairs(Correction::from_array(&far)), 0.5);
         assert!(half.efpf);
+    }
+
+    /// The balance cells' held-out score takes the tool-face harmonics
+    /// fitted without the block it scores, not those fitted with it.
+    #[test]
+    fn the_cells_are_scored_with_harmonics_fitted_without_the_block() {
+        let mut g =
+            global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
+        let bands = tumble_stage(&g);
+        let band = bands
+            .iter()
+            .find(|b| (b.tumble.inclination.to_degrees() - 30.0).abs() < 0.1)
+            .unwrap();
+        let tv = band.validation.as_ref().unwrap();
+        let clean = validate_balance(&g, &band.tumble, tv);
+        // Harmonics fitted with every block, and none without: the score
+        // must not see them.
+        g.periodic
+            .iter_mut()
+            .for_each(|h| *h = Vector3::new(1e-3, 0.0, 0.0));
+        assert_eq!(validate_balance(&g, &band.tumble, tv), clean);
+        // Harmonics fitted without one block move that block's score.
+        let mut coefficients = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+        coefficients[0][0] = 1e-3;
+        let fold = |coefficients| periodic::Solution {
+            coefficients,
+            envelope: periodic::Envelope::Free,
+            adjustments: Vec::new(),
+        };
+        let (k, _) = tv.folds[0];
+        g.periodic_folds = (0..FOLDS)
+            .map(|b| {
+                fold(if b == k {
+                    coefficients
+                } else {
+                    [[0.0; periodic::MAX_TERMS]; periodic::SERIES]
+                })
+            })
+            .collect();
+        assert!(validate_balance(&g, &band.tumble, tv).score > clean.score);
     }
 
     #[test]
