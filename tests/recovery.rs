@@ -216,3 +216,60 @@ fn near_vertical_a_smooth_sensor_gets_harmonics_that_vanish_at_vertical() {
         );
     }
 }
+
+/// RMS over the test rows at `inclination_deg` of the full pipeline's dI
+/// less the exact sensor's (the floor's) on the same sample: what the
+/// calibration adds to the noise, radians.
+fn added_inclination_error(
+    cal: &tiltcal::core::calibration::Calibration,
+    test: &[tiltcal::core::stations::TestRow],
+    inclination_deg: f64,
+) -> f64 {
+    let added: Vec<f64> = test
+        .iter()
+        .filter(|r| (r.reference.inclination.to_degrees() - inclination_deg).abs() < 1e-3)
+        .map(|r| {
+            let got = cal.correct(&r.accel_g, Stage::Balance).attitude;
+            got.inclination - r.floor.expect("simulated").inclination
+        })
+        .collect();
+    (added.iter().map(|e| e * e).sum::<f64>() / added.len() as f64).sqrt()
+}
+
+/// Families (a) and (b) put their 2T and 3T on the transverse axes (`K a_x
+/// a_y`, `a_x³`), none on the tool axis. Fitted on z as well, the
+/// harmonics take the references' inclination error there for a 2T: 2.5-
+/// 3.3 µrad of dI at 59.994° on these seeds of (a), real stand, where the
+/// fit leaves the tool axis out when held-out blocks say so. Family (c)'s
+/// rotating part has them on z too, and keeps them.
+#[test]
+fn tool_face_harmonics_stay_off_the_tool_axis_where_held_out_blocks_say_so() {
+    let plan = plan();
+    let model = ErrorModel::family(tiltcal::sim::Family::A, None);
+    for seed in [1, 7, 18] {
+        let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let rows = fit_rows(&sim.fit);
+        let test = test_rows(&sim.test);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let every_axis = FitOptions {
+            toolface_axial: Some(true),
+            ..FitOptions::default()
+        };
+        let on_z = fit(&rows, &every_axis).unwrap();
+        let (chosen, forced) = (
+            added_inclination_error(&cal, &test, 59.994) * 1e6,
+            added_inclination_error(&on_z, &test, 59.994) * 1e6,
+        );
+        assert!(chosen < 2.1, "seed {seed}: {chosen:.2} µrad chosen");
+        assert!(forced > 2.4, "seed {seed}: {forced:.2} µrad on every axis");
+    }
+    let c = ErrorModel::family(tiltcal::sim::Family::C, None);
+    let sim = simulate_run(&plan, &c, Turntable::Ideal, 1);
+    let cal = fit(&fit_rows(&sim.fit), &FitOptions::default()).unwrap();
+    let periodic = cal.record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
+    let z = &periodic.expect("harmonics kept").coefficients[8..];
+    assert!(
+        z.iter().flatten().any(|c| c.abs() > 1e-6),
+        "family (c) keeps its tool-axis harmonics: {z:?}"
+    );
+}

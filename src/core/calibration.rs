@@ -1099,6 +1099,7 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
     let counts = periodic::Counts {
         two: p.harmonics_2t,
         three: p.harmonics_3t,
+        axial: true,
     };
     for (key, h, first) in [
         ("tumble.periodic.harmonics_2t", p.harmonics_2t, 0),

@@ -67,6 +67,9 @@ pub struct FitOptions {
     /// The harmonics' envelope towards vertical; `None`: both are tried and
     /// held-out blocks choose (`periodic::Envelope`).
     pub toolface_envelope: Option<periodic::Envelope>,
+    /// Whether the tool axis (z) carries harmonics too; `None`: the best
+    /// candidate is tried without them, and held-out blocks choose.
+    pub toolface_axial: Option<bool>,
 }
 
 impl Default for FitOptions {
@@ -78,6 +81,7 @@ impl Default for FitOptions {
             sample_noise_g: None,
             toolface_harmonics: true,
             toolface_envelope: None,
+            toolface_axial: None,
         }
     }
 }
@@ -983,6 +987,14 @@ pub fn series_stage(
 /// paper plan's widest gap is 30°; the limit lies between the two.
 pub const MAX_PERIODIC_GAP_DEG: f64 = 45.0;
 
+/// Which tool-face harmonics `periodic_stage` tries: the envelopes, and
+/// whether the tool axis (z) carries them (`None`: held-out blocks choose).
+#[derive(Debug, Clone, Copy)]
+pub struct HarmonicsChoice<'a> {
+    pub envelopes: &'a [periodic::Envelope],
+    pub axial: Option<bool>,
+}
+
 /// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
 /// fitted to what the live tumble (the series with each band's blend)
 /// leaves at every band's stations, jointly with each band's correction.
@@ -996,9 +1008,10 @@ pub fn periodic_stage(
     g: &GlobalStage,
     bands: &[BandFit],
     live: &TumbleSeries,
-    envelopes: &[periodic::Envelope],
+    choice: &HarmonicsChoice,
     notes: &mut Vec<String>,
 ) -> Option<(PeriodicRecord, Vec<periodic::Solution>)> {
+    let envelopes = choice.envelopes;
     let stations: Vec<(usize, usize)> = bands
         .iter()
         .enumerate()
@@ -1022,10 +1035,11 @@ pub fn periodic_stage(
         band_without[h.band] += g.held_out(h.station, &h.before).score;
     }
     let without = band_without.iter().sum::<f64>() / scored;
-    let counts = admissible_counts(bands, notes);
+    let counts = admissible_counts(bands, choice.axial.unwrap_or(true), notes);
     let mut totals = Vec::new();
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
+    let mut reduced_of = Vec::new();
     for (&envelope, blocks) in envelopes.iter().zip(&blocks) {
         let mut total = periodic::PeriodicSums::new(envelope);
         for b in blocks {
@@ -1038,6 +1052,14 @@ pub fn periodic_stage(
             folds_of.push(folds);
         }
         totals.push(total);
+        reduced_of.push(reduced_folds);
+    }
+    if choice.axial.is_none()
+        && let Some((envelope, c, score, folds)) =
+            radial_candidate(g, &held, &reduced_of, envelopes, &scores, &band_without)
+    {
+        scores.push((envelope, c, score * without));
+        folds_of.push(folds);
     }
     if scores.is_empty() || held.is_empty() {
         notes.push(
@@ -1061,10 +1083,40 @@ pub fn periodic_stage(
         Some(total.reduced().solve(counts)?.coefficients)
     };
     let (best, coefficients) = plausible_best(&scores, without, solve, notes)?;
+    let (envelope, counts, _) = scores[best];
+    notes.push(kept_note(envelopes, &scores, best, without));
+    Some((
+        periodic_record(counts, envelope, &coefficients, without, &scores),
+        folds_of.swap_remove(best),
+    ))
+}
+
+/// The note on the harmonics kept, `scores[best]`.
+fn kept_note(
+    envelopes: &[periodic::Envelope],
+    scores: &[(periodic::Envelope, periodic::Counts, f64)],
+    best: usize,
+    without: f64,
+) -> String {
     let (envelope, counts, score) = scores[best];
-    notes.push(format!(
+    // The candidate without the tool axis is in no list of the record:
+    // the note says how it compared.
+    let radial = scores
+        .iter()
+        .find(|s| !s.1.axial)
+        .and_then(|r| {
+            if counts.axial {
+                Some(format!("; not on the tool axis (z): {:.3}", r.2))
+            } else {
+                let on_every_axis = periodic::Counts { axial: true, ..r.1 };
+                let s = scores.iter().find(|s| s.0 == r.0 && s.1 == on_every_axis)?;
+                Some(format!("; on every axis: {:.3}", s.2))
+            }
+        })
+        .unwrap_or_default();
+    format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
-         (the best plausible of {} candidates tried: tumble.periodic.{})",
+         (the best plausible of {} candidates tried: tumble.periodic.{}{radial})",
         counts_text(envelope, counts),
         scores.len(),
         match envelopes {
@@ -1072,11 +1124,42 @@ pub fn periodic_stage(
             [periodic::Envelope::Vanishing] => "cross_validation_vanishing",
             _ => "cross_validation and cross_validation_vanishing",
         }
-    ));
-    Some((
-        periodic_record(counts, envelope, &coefficients, without, &scores),
-        folds_of.swap_remove(best),
-    ))
+    )
+}
+
+/// The best of `scores` with the tool axis's (z) series held at zero, as
+/// one more candidate (score relative to the tumble's, as `score_counts`).
+/// A sensor error that is a smooth function of gravity puts a 2T or 3T on
+/// an axis through that axis's products of the transverse components
+/// (`K a_x a_y`, `a_x³`): the transverse axes have them, the tool axis
+/// only through its small misalignment. The tool axis's series are then
+/// fitted to the references' error along the inclination, which at 60°
+/// lies mostly along z: on seeds of family (a), real stand, the
+/// calibration added 2.5-3.3 µrad RMS to dI at 59.994°, most of it 2T,
+/// and 1.3-1.9 without the z series. A rotating part or a case asymmetry
+/// can put them on z (family c): held-out blocks choose.
+fn radial_candidate(
+    g: &GlobalStage,
+    held: &[PeriodicHeldOut],
+    reduced_of: &[Vec<periodic::Reduced>],
+    envelopes: &[periodic::Envelope],
+    scores: &[(periodic::Envelope, periodic::Counts, f64)],
+    band_without: &[f64],
+) -> Option<(
+    periodic::Envelope,
+    periodic::Counts,
+    f64,
+    Vec<periodic::Solution>,
+)> {
+    let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2))?;
+    let (envelope, counts, _) = scores[best];
+    let reduced = &reduced_of[envelopes.iter().position(|&e| e == envelope)?];
+    let radial = periodic::Counts {
+        axial: false,
+        ..counts
+    };
+    let (c, score, folds) = score_counts(g, held, reduced, &[radial], band_without).pop()?;
+    Some((envelope, c, score, folds))
 }
 
 /// The best of the candidates `scores` that beat `without`, with its
@@ -1164,7 +1247,7 @@ fn periodic_record(
     let tried = |e: periodic::Envelope| {
         scores
             .iter()
-            .filter(|s| s.0 == e)
+            .filter(|s| s.0 == e && s.1.axial)
             .map(|(_, c, s)| (c.two, c.three, *s))
             .collect()
     };
@@ -1249,7 +1332,12 @@ fn counts_text(envelope: periodic::Envelope, c: periodic::Counts) -> String {
         periodic::Envelope::Free => "",
         periodic::Envelope::Vanishing => " (times sinⁿ I: vanishing at vertical)",
     };
-    format!("{}, {}{shape}", one("2T", c.two), one("3T", c.three))
+    let axes = if c.axial {
+        ""
+    } else {
+        ", not on the tool axis (z)"
+    };
+    format!("{}, {}{shape}{axes}", one("2T", c.two), one("3T", c.three))
 }
 
 /// A candidate's held-out score over the tumble's without harmonics, per
@@ -1278,8 +1366,13 @@ fn per_band_score(
 /// The harmonic counts the bands can determine. As the series across
 /// inclination, a count needs more distinct inclinations than terms; and a
 /// series that varies in I is pinned only where bands are near enough:
-/// across a wider gap it is held constant (`MAX_PERIODIC_GAP_DEG`).
-fn admissible_counts(bands: &[BandFit], notes: &mut Vec<String>) -> Vec<periodic::Counts> {
+/// across a wider gap it is held constant (`MAX_PERIODIC_GAP_DEG`). On
+/// the tool axis too where `axial`.
+fn admissible_counts(
+    bands: &[BandFit],
+    axial: bool,
+    notes: &mut Vec<String>,
+) -> Vec<periodic::Counts> {
     let mut inclinations: Vec<f64> = bands
         .iter()
         .filter(|b| !b.tumble.stations.is_empty() && !b.suspect)
@@ -1301,6 +1394,7 @@ fn admissible_counts(bands: &[BandFit], notes: &mut Vec<String>) -> Vec<periodic
     };
     periodic::Counts::candidates()
         .into_iter()
+        .map(|c| periodic::Counts { axial, ..c })
         .filter(|c| {
             (0..periodic::SERIES)
                 .all(|q| c.terms(q) < inclinations.len() && c.terms(q) <= most_terms)
@@ -1928,7 +2022,7 @@ pub fn balance_stage(g: &GlobalStage, band: BandFit, series: Option<&TumbleSerie
 fn tumble_and_harmonics(
     g: &mut GlobalStage,
     mut bands: Vec<BandFit>,
-    harmonics: Option<&[periodic::Envelope]>,
+    harmonics: Option<&HarmonicsChoice>,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
     let mut series_notes = Vec::new();
     let mut series = series_stage(g, &mut bands, &mut series_notes);
@@ -1938,16 +2032,13 @@ fn tumble_and_harmonics(
             "tool-face harmonics left out: not asked for (fit --no-toolface-harmonics)".into(),
         );
     }
-    let kept = series
-        .as_ref()
-        .zip(harmonics)
-        .and_then(|(record, envelopes)| {
-            let live = TumbleSeries::from_record(record);
-            let (p, folds) = periodic_stage(g, &bands, &live, envelopes, &mut notes)?;
-            let mut with = record.clone();
-            with.periodic = Some(p.clone());
-            Some((p, folds, TumbleSeries::from_record(&with)))
-        });
+    let kept = series.as_ref().zip(harmonics).and_then(|(record, choice)| {
+        let live = TumbleSeries::from_record(record);
+        let (p, folds) = periodic_stage(g, &bands, &live, choice, &mut notes)?;
+        let mut with = record.clone();
+        with.periodic = Some(p.clone());
+        Some((p, folds, TumbleSeries::from_record(&with)))
+    });
     if let Some((periodic, folds, live)) = kept {
         for (h, first) in g.periodic.iter_mut().zip(&g.corrected) {
             if let Some((ct, st)) = periodic::toolface_of(first) {
@@ -2033,7 +2124,11 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         Some(only) => vec![only],
         None => periodic::Envelope::ALL.to_vec(),
     };
-    let harmonics = options.toolface_harmonics.then_some(&envelopes[..]);
+    let choice = HarmonicsChoice {
+        envelopes: &envelopes,
+        axial: options.toolface_axial,
+    };
+    let harmonics = options.toolface_harmonics.then_some(&choice);
     let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
@@ -2087,6 +2182,7 @@ mod tests {
         let two = |n| Counts {
             two: Some(n),
             three: None,
+            axial: true,
         };
         let scores = [
             (Envelope::Free, two(0), 0.9),

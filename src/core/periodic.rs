@@ -35,24 +35,33 @@ pub fn toolface_of(g: &Vector3<f64>) -> Option<(f64, f64)> {
 }
 
 /// Harmonics in I of the 2T and of the 3T series; `None` leaves that
-/// tool-face harmonic out.
+/// tool-face harmonic out. `axial: false` leaves the tool axis's (z)
+/// series out of the fit (held at zero).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Counts {
     pub two: Option<usize>,
     pub three: Option<usize>,
+    pub axial: bool,
 }
 
 impl Counts {
-    /// Every pair with something in it, the 2T alone first.
+    /// Every pair with something in it, the 2T alone first, on all axes.
     pub fn candidates() -> Vec<Counts> {
         let each = || std::iter::once(None).chain((0..=MAX_HARMONICS).map(Some));
         each()
-            .flat_map(|three| each().map(move |two| Counts { two, three }))
+            .flat_map(|three| {
+                each().map(move |two| Counts {
+                    two,
+                    three,
+                    axial: true,
+                })
+            })
             .filter(|c| c.two.is_some() || c.three.is_some())
             .collect()
     }
 
-    /// Terms of series `q` (axis-major, then cos 2T, sin 2T, cos 3T, sin 3T).
+    /// Terms of series `q` (axis-major, then cos 2T, sin 2T, cos 3T, sin 3T)
+    /// as a file holds them: the tool axis's too, zero where not fitted.
     pub fn terms(self, q: usize) -> usize {
         let count = if q % COMPONENTS < 2 {
             self.two
@@ -60,6 +69,15 @@ impl Counts {
             self.three
         };
         count.map_or(0, |h| 1 + 2 * h)
+    }
+
+    /// Terms of series `q` that are fitted.
+    pub fn fitted_terms(self, q: usize) -> usize {
+        if self.axial || q < 2 * COMPONENTS {
+            self.terms(q)
+        } else {
+            0
+        }
     }
 }
 
@@ -378,7 +396,7 @@ impl Reduced {
     /// taken in. `None` where singular.
     pub fn solve(&self, counts: Counts) -> Option<Solution> {
         let index: Vec<usize> = (0..SERIES)
-            .flat_map(|q| (0..counts.terms(q)).map(move |j| q * MAX_TERMS + j))
+            .flat_map(|q| (0..counts.fitted_terms(q)).map(move |j| q * MAX_TERMS + j))
             .collect();
         if index.is_empty() {
             return None;
@@ -473,6 +491,7 @@ mod tests {
         let counts = Counts {
             two: Some(2),
             three: Some(0),
+            axial: true,
         };
         let p = sums.reduced().solve(counts).expect("determined");
         for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
@@ -505,6 +524,7 @@ mod tests {
             let counts = Counts {
                 two: Some(0),
                 three: Some(0),
+                axial: true,
             };
             sums.reduced().solve(counts).expect("determined")
         };
@@ -605,6 +625,7 @@ mod tests {
         let counts = Counts {
             two: Some(0),
             three: None,
+            axial: true,
         };
         let amplitude = |p: &[[f64; MAX_TERMS]; SERIES]| (p[0][0] + p[COMPONENTS + 1][0]) / 2.0;
         let joint = sums.reduced().solve(counts).expect("determined");

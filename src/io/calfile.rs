@@ -129,7 +129,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "periodic",
-        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. Absent where no count beat\nthe tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
+        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where held-out blocks kept them off the tool axis. Absent where no count beat\nthe tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
     ),
     (
         "harmonics_2t",
