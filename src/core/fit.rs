@@ -2234,16 +2234,26 @@ mod tests {
         rows
     }
 
+    /// The global stage and the bands of `plan_rows`, stand 0.001°.
+    fn plan_stages() -> (GlobalStage, Vec<BandFit>) {
+        let g = global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
+        let bands = tumble_stage(&g);
+        (g, bands)
+    }
+
+    fn tumble_at_30(bands: &[BandFit]) -> &BandFit {
+        bands
+            .iter()
+            .find(|b| (b.tumble.inclination.to_degrees() - 30.0).abs() < 0.1)
+            .unwrap()
+    }
+
     /// A blend that does not beat EF+PF on the band's blocks is not
     /// applied: the band passes through EF+PF, with EF+PF's held-out sums.
     #[test]
     fn a_blend_no_better_than_efpf_passes_through_efpf() {
-        let g = global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
-        let bands = tumble_stage(&g);
-        let band = bands
-            .iter()
-            .find(|b| (b.tumble.inclination.to_degrees() - 30.0).abs() < 0.1)
-            .unwrap();
+        let (g, bands) = plan_stages();
+        let band = tumble_at_30(&bands);
         let tv = band.validation.as_ref().unwrap();
         assert!(tv.folds.len() >= 2, "{tv:?}");
         let mut far = [0.0; 9];
@@ -2266,13 +2276,8 @@ mod tests {
     /// fitted without the block it scores, not those fitted with it.
     #[test]
     fn the_cells_are_scored_with_harmonics_fitted_without_the_block() {
-        let mut g =
-            global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
-        let bands = tumble_stage(&g);
-        let band = bands
-            .iter()
-            .find(|b| (b.tumble.inclination.to_degrees() - 30.0).abs() < 0.1)
-            .unwrap();
+        let (mut g, bands) = plan_stages();
+        let band = tumble_at_30(&bands);
         let tv = band.validation.as_ref().unwrap();
         let clean = validate_balance(&g, &band.tumble, tv);
         // Harmonics fitted with every block, and none without: the score
