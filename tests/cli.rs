@@ -214,11 +214,13 @@ fn bad_calibration_files_name_the_key() {
     let d = calibrated("bad_cal");
     let good = std::fs::read_to_string(d.join("cal.yaml")).unwrap();
     let input = d.join("test.csv");
-    let id_line = good
-        .lines()
-        .find(|l| l.starts_with("id:"))
-        .unwrap()
-        .to_string();
+    let line_of = |key: &str| {
+        good.lines()
+            .find(|l| l.starts_with(key))
+            .unwrap()
+            .to_string()
+    };
+    let (id_line, version_line) = (line_of("id:"), line_of("format_version:"));
     // The first band's validation edited, the id made to match.
     let validation = |edit: &dyn Fn(&mut tiltcal::core::record::ValidationRecord)| {
         let mut f: tiltcal::core::record::CalibrationRecord = serde_yaml::from_str(&good).unwrap();
@@ -227,8 +229,8 @@ fn bad_calibration_files_name_the_key() {
     };
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
-            good.replace("format_version: 4", "format_version: 7"),
-            vec!["format_version", "version 7"],
+            good.replacen(&version_line, "format_version: 99", 1),
+            vec!["format_version", "version 99"],
         ),
         (
             {
@@ -550,19 +552,22 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     let (shared, said) = fit_to("real", Some("0.001,0.001,0.0003,0.0004"), "shared.yaml");
     assert_eq!(shared, Some(vec![0.001, 0.001, 0.0003, 0.0004]));
     assert!(said.contains("shared stand errors declared"), "{said}");
-    let written = calfile::load(s(&d.join("real/shared.yaml"))).unwrap();
-    assert_eq!(
-        written.record.format_version, 5,
-        "shared errors are format 5"
-    );
-    assert_eq!(
-        calfile::load(s(&d.join("real/cal.yaml")))
-            .unwrap()
-            .record
-            .format_version,
-        4,
-        "without them a file stays format 4"
-    );
+    // Format 5 for the shared errors, 4 without them; 6 where the
+    // harmonics say which axes carry them, whatever the stand.
+    let version = |name: &str, otherwise: u32| {
+        let record = calfile::load(s(&d.join(name))).unwrap().record;
+        let axes = record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
+        let expected = if axes.is_some_and(|p| p.has_tool_axis_choice()) {
+            6
+        } else {
+            otherwise
+        };
+        (record.format_version, expected)
+    };
+    let (written, expected) = version("real/shared.yaml", 5);
+    assert_eq!(written, expected, "shared errors are format 5 or later");
+    let (written, expected) = version("real/cal.yaml", 4);
+    assert_eq!(written, expected, "without them a file stays format 4");
     let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();
     std::fs::write(d.join("bad.csv"), csv.replacen("0.002, 0.0005", "-1, 0", 1)).unwrap();
     let (bad, never) = (d.join("bad.csv"), d.join("never.yaml"));

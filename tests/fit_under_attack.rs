@@ -217,11 +217,13 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
 /// error 1T in tool face, family (c)'s stand) is the pattern a sensor's
 /// `x cos 2T + y sin 2T` and a bias leave together: the tool-face
 /// harmonics take it for the sensor's and correct the sensor for the
-/// stand's error. That is what `--no-toolface-harmonics` is for: on seed
-/// 4's stand (a wobble of 0.00093°) the fit without them is better in dI
-/// at the lowest tumble.
+/// stand's error. On seed 4's stand (a wobble of 0.00093°) the harmonics on
+/// every axis took so much of it that the fit without them
+/// (`--no-toolface-harmonics`) was better in dI at the lowest tumble; the
+/// held-out blocks now keep them off the tool axis there, and the fit with
+/// them is the better one.
 #[test]
-fn a_wobbling_stand_is_fitted_better_without_tool_face_harmonics() {
+fn a_wobbling_stand_is_fitted_better_with_the_harmonics_off_the_tool_axis() {
     let run = simulate_run(
         &plan("paper_plan.yaml"),
         &ErrorModel::family(tiltcal::sim::Family::C, None),
@@ -235,24 +237,37 @@ fn a_wobbling_stand_is_fitted_better_without_tool_face_harmonics() {
         stand_accuracy: Turntable::REAL.accuracy(),
         ..FitOptions::default()
     };
-    let with = fit(&rows, &options).unwrap();
-    let without = fit(
-        &rows,
-        &FitOptions {
-            toolface_harmonics: false,
-            ..options
-        },
-    )
-    .unwrap();
+    let fitted = |o: FitOptions| fit(&rows, &o).unwrap();
+    let chosen = fitted(options.clone());
+    let periodic = chosen
+        .record
+        .tumble
+        .as_ref()
+        .and_then(|t| t.periodic.as_ref());
+    assert!(periodic.is_some_and(|p| !p.tool_axis), "{periodic:?}");
+    let every_axis = fitted(FitOptions {
+        toolface_axial: Some(true),
+        ..options.clone()
+    });
+    let without = fitted(FitOptions {
+        toolface_harmonics: false,
+        ..options
+    });
     let test = test_rows(&run.test);
     let di = |cal| {
         let ev = evaluate(cal, None, &test);
         ev.get(1.8, FULL).unwrap().inclination.rms()
             / ev.get(1.8, Method::Floor).unwrap().inclination.rms()
     };
-    let (with, without) = (di(&with), di(&without));
-    eprintln!("dI over the floor at 1.8°: with harmonics {with:.3}, without {without:.3}");
-    assert!(without < with, "with {with:.3} without {without:.3}");
+    let (chosen, every_axis, without) = (di(&chosen), di(&every_axis), di(&without));
+    eprintln!(
+        "dI over the floor at 1.8°: chosen {chosen:.3}, on every axis {every_axis:.3}, \
+         without harmonics {without:.3}"
+    );
+    assert!(
+        chosen < without && without < every_axis,
+        "chosen {chosen:.3} every axis {every_axis:.3} without {without:.3}"
+    );
 }
 
 /// A later stage is kept only where it beats, on held-out blocks, the

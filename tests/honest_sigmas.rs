@@ -165,7 +165,7 @@ fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
         .tumble
         .as_ref()
         .and_then(|t| t.periodic.as_ref())
-        .is_some_and(|p| p.harmonics_2t.is_some());
+        .is_some_and(|p| p.harmonics_2t.is_some() && p.tool_axis);
     let wobble_share = if takes_2t {
         1.0
     } else {

@@ -237,7 +237,8 @@ fn added_inclination_error(
 }
 
 /// Families (a) and (b) put their 2T and 3T on the transverse axes (`K a_x
-/// a_y`, `a_x³`), none on the tool axis. Fitted on z as well, the
+/// a_y`, `a_x³`), none on the tool axis (the fit holds z at zero, and says
+/// so). Fitted on z as well, the
 /// harmonics take the references' inclination error there for a 2T: 2.5-
 /// 3.3 µrad of dI at 59.994° on these seeds of (a), real stand, where the
 /// fit leaves the tool axis out when held-out blocks say so. Family (c)'s
@@ -256,6 +257,9 @@ fn tool_face_harmonics_stay_off_the_tool_axis_where_held_out_blocks_say_so() {
             ..FitOptions::default()
         };
         let on_z = fit(&rows, &every_axis).unwrap();
+        let periodic = cal.record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
+        let periodic = periodic.expect("harmonics kept");
+        assert!(!periodic.tool_axis, "seed {seed}");
         let (chosen, forced) = (
             added_inclination_error(&cal, &test, 59.994) * 1e6,
             added_inclination_error(&on_z, &test, 59.994) * 1e6,

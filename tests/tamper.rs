@@ -233,6 +233,15 @@ fn tool_face_harmonics_are_checked_by_key() {
             },
             &["tumble.periodic.cross_validation_vanishing[1]"],
         ),
+        (
+            // The choice of axes in a format 4 file.
+            |p| p["tool_axis"] = Value::Bool(false),
+            &["tumble.periodic", "format_version 6"],
+        ),
+        (
+            |p| p["cross_validation_off_axis"] = serde_yaml::from_str("[[0, null, 1.0]]").unwrap(),
+            &["tumble.periodic", "format_version 6"],
+        ),
     ];
     for (edit, needles) in cases {
         let e = load_edited(with(edit)).expect_err("refused");

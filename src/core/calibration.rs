@@ -374,7 +374,11 @@ impl Uncertainty {
             .tumble
             .as_ref()
             .and_then(|t| t.periodic.as_ref())
-            .is_some_and(|p| p.harmonics_2t.is_some());
+            // Held off the tool axis, the harmonics took less of a
+            // wobble (family (c) seed 4, real stand: the calibration added
+            // 11.1 µrad of dI at 4.806° where on every axis it added 13.8),
+            // and the sigma counts it as without a 2T.
+            .is_some_and(|p| p.harmonics_2t.is_some() && p.tool_axis);
         // Per band what its references' shared errors leave in a stage
         // fitted to them, and its row, `None` where nothing was validated.
         let shared: Vec<f64> = record
@@ -770,6 +774,23 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             ));
         }
     }
+    let tool_axis = crate::core::record::TOOL_AXIS_FORMAT_VERSION;
+    if record
+        .tumble
+        .as_ref()
+        .and_then(|t| t.periodic.as_ref())
+        .is_some_and(PeriodicRecord::has_tool_axis_choice)
+        && record.format_version < tool_axis
+    {
+        return Err(invalid(
+            "tumble.periodic",
+            format!(
+                "says which axes carry the harmonics (tool_axis, cross_validation*_off_axis), \
+                 which appears only from format_version {tool_axis}, the file says {}",
+                record.format_version
+            ),
+        ));
+    }
     for (b, band) in record.bands.iter().enumerate() {
         if let Some(v) = &band.validation {
             band_validation_of(b, band, v)?;
@@ -1072,6 +1093,11 @@ fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
     let tried = [
         ("cross_validation", &p.cross_validation),
         ("cross_validation_vanishing", &p.cross_validation_vanishing),
+        ("cross_validation_off_axis", &p.cross_validation_off_axis),
+        (
+            "cross_validation_vanishing_off_axis",
+            &p.cross_validation_vanishing_off_axis,
+        ),
     ];
     for (list, k, &(two, three, score)) in tried
         .iter()
@@ -1155,6 +1181,13 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
         }
         finite(&key, c)?;
         within(&key, c, limits::PERIODIC_G)?;
+        // Series 8..12 are the tool axis's.
+        if !p.tool_axis && q >= 2 * periodic::COMPONENTS && c.iter().any(|&v| v != 0.0) {
+            return Err(invalid(
+                &key,
+                "holds a tool-axis (z) coefficient, but tool_axis is false: they are held at zero",
+            ));
+        }
     }
     Ok(())
 }
@@ -1388,6 +1421,48 @@ mod tests {
             let c = cal.correct(&g, stage);
             assert_eq!(cal.sigmas(&c, 1e-5), c.sigmas(1e-5), "{stage:?}");
         }
+    }
+
+    /// Tool-face harmonics held off the tool axis: format 6, and the z
+    /// series zeros, or the file is refused naming the key.
+    #[test]
+    fn harmonics_off_the_tool_axis_need_format_6_and_zeros_on_z() {
+        let mut record = CalibrationRecord::identity("2026-12-17T00:00:00Z", 1e-5);
+        let mut coefficients = vec![vec![1e-6]; periodic::SERIES];
+        coefficients[8..].iter_mut().for_each(|c| c[0] = 0.0);
+        record.tumble = Some(TumbleRecord {
+            harmonics: 0,
+            coefficients: vec![vec![0.0]; 9],
+            cross_validation: vec![(0, 1.0)],
+            band_inclinations_deg: vec![2.0, 60.0],
+            band_residuals: vec![[0.0; 9]; 2],
+            periodic: Some(PeriodicRecord {
+                harmonics_2t: Some(0),
+                harmonics_3t: Some(0),
+                coefficients,
+                held_out_without: 1.0,
+                cross_validation: vec![(Some(0), Some(0), 0.99)],
+                envelope: periodic::Envelope::Free,
+                cross_validation_vanishing: vec![],
+                tool_axis: false,
+                cross_validation_off_axis: vec![(Some(0), Some(0), 0.98)],
+                cross_validation_vanishing_off_axis: vec![],
+            }),
+        });
+        let err = Calibration::from_record(record.clone()).unwrap_err();
+        assert!(
+            err.key == "tumble.periodic" && err.reason.contains("format_version 6"),
+            "{err}"
+        );
+        record.format_version = crate::core::record::TOOL_AXIS_FORMAT_VERSION;
+        Calibration::from_record(record.clone()).unwrap();
+        let periodic = record.tumble.as_mut().unwrap().periodic.as_mut().unwrap();
+        periodic.coefficients[9][0] = 1e-7;
+        let err = Calibration::from_record(record).unwrap_err();
+        assert!(
+            err.key == "tumble.periodic.coefficients[9]" && err.reason.contains("tool_axis"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -1035,11 +1035,10 @@ pub fn periodic_stage(
         band_without[h.band] += g.held_out(h.station, &h.before).score;
     }
     let without = band_without.iter().sum::<f64>() / scored;
-    let counts = admissible_counts(bands, choice.axial.unwrap_or(true), notes);
+    let counts = admissible_counts(bands, choice.axial, notes);
     let mut totals = Vec::new();
     let mut scores = Vec::new();
     let mut folds_of = Vec::new();
-    let mut reduced_of = Vec::new();
     for (&envelope, blocks) in envelopes.iter().zip(&blocks) {
         let mut total = periodic::PeriodicSums::new(envelope);
         for b in blocks {
@@ -1052,14 +1051,6 @@ pub fn periodic_stage(
             folds_of.push(folds);
         }
         totals.push(total);
-        reduced_of.push(reduced_folds);
-    }
-    if choice.axial.is_none()
-        && let Some((envelope, c, score, folds)) =
-            radial_candidate(g, &held, &reduced_of, envelopes, &scores, &band_without)
-    {
-        scores.push((envelope, c, score * without));
-        folds_of.push(folds);
     }
     if scores.is_empty() || held.is_empty() {
         notes.push(
@@ -1099,67 +1090,44 @@ fn kept_note(
     without: f64,
 ) -> String {
     let (envelope, counts, score) = scores[best];
-    // The candidate without the tool axis is in no list of the record:
-    // the note says how it compared.
-    let radial = scores
-        .iter()
-        .find(|s| !s.1.axial)
-        .and_then(|r| {
-            if counts.axial {
-                Some(format!("; not on the tool axis (z): {:.3}", r.2))
-            } else {
-                let on_every_axis = periodic::Counts { axial: true, ..r.1 };
-                let s = scores.iter().find(|s| s.0 == r.0 && s.1 == on_every_axis)?;
-                Some(format!("; on every axis: {:.3}", s.2))
-            }
-        })
-        .unwrap_or_default();
-    format!(
-        "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them \
-         (the best plausible of {} candidates tried: tumble.periodic.{}{radial})",
-        counts_text(envelope, counts),
-        scores.len(),
-        match envelopes {
-            [periodic::Envelope::Free] => "cross_validation",
-            [periodic::Envelope::Vanishing] => "cross_validation_vanishing",
-            _ => "cross_validation and cross_validation_vanishing",
-        }
-    )
-}
-
-/// The best of `scores` with the tool axis's (z) series held at zero, as
-/// one more candidate (score relative to the tumble's, as `score_counts`).
-/// A sensor error that is a smooth function of gravity puts a 2T or 3T on
-/// an axis through that axis's products of the transverse components
-/// (`K a_x a_y`, `a_x³`): the transverse axes have them, the tool axis
-/// only through its small misalignment. The tool axis's series are then
-/// fitted to the references' error along the inclination, which at 60°
-/// lies mostly along z: on seeds of family (a), real stand, the
-/// calibration added 2.5-3.3 µrad RMS to dI at 59.994°, most of it 2T,
-/// and 1.3-1.9 without the z series. A rotating part or a case asymmetry
-/// can put them on z (family c): held-out blocks choose.
-fn radial_candidate(
-    g: &GlobalStage,
-    held: &[PeriodicHeldOut],
-    reduced_of: &[Vec<periodic::Reduced>],
-    envelopes: &[periodic::Envelope],
-    scores: &[(periodic::Envelope, periodic::Counts, f64)],
-    band_without: &[f64],
-) -> Option<(
-    periodic::Envelope,
-    periodic::Counts,
-    f64,
-    Vec<periodic::Solution>,
-)> {
-    let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2))?;
-    let (envelope, counts, _) = scores[best];
-    let reduced = &reduced_of[envelopes.iter().position(|&e| e == envelope)?];
-    let radial = periodic::Counts {
-        axial: false,
+    // The same counts on the other axes, where tried.
+    let other = periodic::Counts {
+        axial: !counts.axial,
         ..counts
     };
-    let (c, score, folds) = score_counts(g, held, reduced, &[radial], band_without).pop()?;
-    Some((envelope, c, score, folds))
+    let other = scores
+        .iter()
+        .find(|s| s.0 == envelope && s.1 == other)
+        .map(|s| {
+            let axes = if other.axial {
+                "on every axis"
+            } else {
+                "not on the tool axis (z)"
+            };
+            format!("; {axes} {:.3}", s.2)
+        })
+        .unwrap_or_default();
+    let lists = match envelopes {
+        [periodic::Envelope::Free] => "cross_validation",
+        [periodic::Envelope::Vanishing] => "cross_validation_vanishing",
+        _ => "cross_validation and cross_validation_vanishing",
+    };
+    // Which of each list's two forms hold what was tried.
+    let (on, off) = (
+        scores.iter().any(|s| s.1.axial),
+        scores.iter().any(|s| !s.1.axial),
+    );
+    let axes = match (on, off) {
+        (true, true) => ", each also _off_axis",
+        (false, _) => " (each _off_axis)",
+        (true, false) => "",
+    };
+    format!(
+        "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them{other} \
+         (the best plausible of {} candidates tried: tumble.periodic.{lists}{axes})",
+        counts_text(envelope, counts),
+        scores.len(),
+    )
 }
 
 /// The best of the candidates `scores` that beat `without`, with its
@@ -1244,10 +1212,10 @@ fn periodic_record(
     without: f64,
     scores: &[(periodic::Envelope, periodic::Counts, f64)],
 ) -> PeriodicRecord {
-    let tried = |e: periodic::Envelope| {
+    let tried = |e: periodic::Envelope, axial: bool| {
         scores
             .iter()
-            .filter(|s| s.0 == e && s.1.axial)
+            .filter(|s| s.0 == e && s.1.axial == axial)
             .map(|(_, c, s)| (c.two, c.three, *s))
             .collect()
     };
@@ -1260,9 +1228,12 @@ fn periodic_record(
             .map(|(q, c)| c[..counts.terms(q)].to_vec())
             .collect(),
         held_out_without: without,
-        cross_validation: tried(periodic::Envelope::Free),
+        cross_validation: tried(periodic::Envelope::Free, true),
         envelope,
-        cross_validation_vanishing: tried(periodic::Envelope::Vanishing),
+        cross_validation_vanishing: tried(periodic::Envelope::Vanishing, true),
+        tool_axis: counts.axial,
+        cross_validation_off_axis: tried(periodic::Envelope::Free, false),
+        cross_validation_vanishing_off_axis: tried(periodic::Envelope::Vanishing, false),
     }
 }
 
@@ -1366,11 +1337,22 @@ fn per_band_score(
 /// The harmonic counts the bands can determine. As the series across
 /// inclination, a count needs more distinct inclinations than terms; and a
 /// series that varies in I is pinned only where bands are near enough:
-/// across a wider gap it is held constant (`MAX_PERIODIC_GAP_DEG`). On
-/// the tool axis too where `axial`.
+/// across a wider gap it is held constant (`MAX_PERIODIC_GAP_DEG`).
+///
+/// Each count on every axis and with the tool axis's (z) series held at
+/// zero (`axial`: `None` both, else that one). A sensor error that is a
+/// smooth function of gravity gives an axis a 2T or 3T through that
+/// axis's products of the transverse components (`K a_x a_y`, `a_x³`):
+/// the transverse axes have them, the tool axis only through its small
+/// misalignment. Fitted there anyway, the z series take the references'
+/// error along the inclination, which at 60° lies mostly along z: on
+/// seeds of family (a), real stand, the calibration added 2.5-3.3 µrad
+/// RMS to dI at 59.994°, most of it 2T, and 1.3-1.9 without them. A
+/// rotating part or a case asymmetry can put them on z (family c): the
+/// held-out blocks choose.
 fn admissible_counts(
     bands: &[BandFit],
-    axial: bool,
+    axial: Option<bool>,
     notes: &mut Vec<String>,
 ) -> Vec<periodic::Counts> {
     let mut inclinations: Vec<f64> = bands
@@ -1392,9 +1374,13 @@ fn admissible_counts(
     } else {
         periodic::MAX_TERMS
     };
+    let axes = axial.map_or(vec![true, false], |a| vec![a]);
     periodic::Counts::candidates()
         .into_iter()
-        .map(|c| periodic::Counts { axial, ..c })
+        .flat_map(|c| {
+            axes.iter()
+                .map(move |&axial| periodic::Counts { axial, ..c })
+        })
         .filter(|c| {
             (0..periodic::SERIES)
                 .all(|q| c.terms(q) < inclinations.len() && c.terms(q) <= most_terms)
@@ -2089,6 +2075,18 @@ fn tumble_and_harmonics(
     (series, bands)
 }
 
+/// The lowest format that holds a fit's content: 6 with the harmonics'
+/// choice of axes, 5 with the stand's shared errors, else 4.
+fn format_for(shared_errors: bool, periodic: Option<&PeriodicRecord>) -> u32 {
+    if periodic.is_some_and(PeriodicRecord::has_tool_axis_choice) {
+        record::TOOL_AXIS_FORMAT_VERSION
+    } else if shared_errors {
+        record::SHARED_ERRORS_FORMAT_VERSION
+    } else {
+        record::FORMAT_VERSION
+    }
+}
+
 /// The calibration's `input_hash` of these rows.
 pub fn rows_hash(rows: &[FitRow]) -> String {
     record::input_hash(rows.iter().flat_map(|r| {
@@ -2136,11 +2134,10 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
     let record = CalibrationRecord {
-        format_version: if options.stand_accuracy.has_shared_errors() {
-            record::SHARED_ERRORS_FORMAT_VERSION
-        } else {
-            record::FORMAT_VERSION
-        },
+        format_version: format_for(
+            options.stand_accuracy.has_shared_errors(),
+            series.as_ref().and_then(|t| t.periodic.as_ref()),
+        ),
         id: String::new(),
         created: options.created.clone(),
         input_hash: rows_hash(rows),
@@ -2234,6 +2231,30 @@ mod tests {
         rows
     }
 
+    #[test]
+    fn a_fit_writes_the_lowest_format_that_holds_it() {
+        let mut periodic = PeriodicRecord {
+            harmonics_2t: Some(0),
+            harmonics_3t: None,
+            coefficients: vec![],
+            held_out_without: 1.0,
+            cross_validation: vec![(Some(0), None, 0.9)],
+            envelope: periodic::Envelope::Free,
+            cross_validation_vanishing: vec![],
+            tool_axis: true,
+            cross_validation_off_axis: vec![],
+            cross_validation_vanishing_off_axis: vec![],
+        };
+        assert_eq!(format_for(false, None), 4);
+        assert_eq!(format_for(true, None), 5);
+        assert_eq!(format_for(true, Some(&periodic)), 5);
+        periodic.cross_validation_off_axis = vec![(Some(0), None, 0.8)];
+        assert_eq!(format_for(false, Some(&periodic)), 6);
+        periodic.cross_validation_off_axis.clear();
+        periodic.tool_axis = false;
+        assert_eq!(format_for(true, Some(&periodic)), 6);
+    }
+
     /// The global stage and the bands of `plan_rows`, stand 0.001°.
     fn plan_stages() -> (GlobalStage, Vec<BandFit>) {
         let g = global_stage(&plan_rows(), StandAccuracy::from_degrees([0.001, 0.001])).unwrap();
@@ -2278,33 +2299,40 @@ mod tests {
     fn the_cells_are_scored_with_harmonics_fitted_without_the_block() {
         let (mut g, bands) = plan_stages();
         let band = tumble_at_30(&bands);
-        let tv = band.validation.as_ref().unwrap();
-        let clean = validate_balance(&g, &band.tumble, tv);
+        // One held-out block, not block 0, as the only fold: its position
+        // in the folds (0) and its block differ.
+        let mut tv = band.validation.clone().unwrap();
+        let (k, fold_tumble) = tv.folds[5];
+        assert_ne!(k, 0);
+        tv.folds = vec![(k, fold_tumble)];
+        let clean = validate_balance(&g, &band.tumble, &tv);
         // Harmonics fitted with every block, and none without: the score
         // must not see them.
         g.periodic
             .iter_mut()
             .for_each(|h| *h = Vector3::new(1e-3, 0.0, 0.0));
-        assert_eq!(validate_balance(&g, &band.tumble, tv), clean);
-        // Harmonics fitted without one block move that block's score.
+        assert_eq!(validate_balance(&g, &band.tumble, &tv), clean);
         let mut coefficients = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
         coefficients[0][0] = 1e-3;
-        let fold = |coefficients| periodic::Solution {
-            coefficients,
-            envelope: periodic::Envelope::Free,
-            adjustments: Vec::new(),
-        };
-        let (k, _) = tv.folds[0];
-        g.periodic_folds = (0..FOLDS)
-            .map(|b| {
-                fold(if b == k {
-                    coefficients
-                } else {
-                    [[0.0; periodic::MAX_TERMS]; periodic::SERIES]
+        let folds_with = |with: &dyn Fn(usize) -> bool| {
+            (0..FOLDS)
+                .map(|b| periodic::Solution {
+                    coefficients: if with(b) {
+                        coefficients
+                    } else {
+                        [[0.0; periodic::MAX_TERMS]; periodic::SERIES]
+                    },
+                    envelope: periodic::Envelope::Free,
+                    adjustments: Vec::new(),
                 })
-            })
-            .collect();
-        assert!(validate_balance(&g, &band.tumble, tv).score > clean.score);
+                .collect()
+        };
+        // Fitted without every other block: they do not score this one.
+        g.periodic_folds = folds_with(&|b| b != k);
+        assert_eq!(validate_balance(&g, &band.tumble, &tv), clean);
+        // Fitted without this block: they move its score.
+        g.periodic_folds = folds_with(&|b| b == k);
+        assert!(validate_balance(&g, &band.tumble, &tv).score > clean.score);
     }
 
     #[test]

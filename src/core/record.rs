@@ -14,7 +14,9 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 5: `stand_accuracy_deg` with the stand's shared
+/// The content's version. 6: the tool-face harmonics' choice of axes
+/// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
+/// lists; written only where a fit has them). 5: `stand_accuracy_deg` with the stand's shared
 /// errors, four values (written only where they are declared, so that
 /// every other file stays readable where format 4 is the newest known). 4: the stand's accuracy and each band's held-out
 /// validation (`stand_accuracy_deg`, `bands[].validation`). 3: the optional `input` block (the sensor's unit,
@@ -26,7 +28,8 @@ pub const FORMAT_VERSION: u32 = 4;
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 5] = [
+pub const READABLE_FORMAT_VERSIONS: [u32; 6] = [
+    TOOL_AXIS_FORMAT_VERSION,
     SHARED_ERRORS_FORMAT_VERSION,
     FORMAT_VERSION,
     3,
@@ -36,6 +39,9 @@ pub const READABLE_FORMAT_VERSIONS: [u32; 5] = [
 
 /// The first version whose `stand_accuracy_deg` may hold the shared errors.
 pub const SHARED_ERRORS_FORMAT_VERSION: u32 = 5;
+
+/// The first version whose tool-face harmonics say which axes carry them.
+pub const TOOL_AXIS_FORMAT_VERSION: u32 = 6;
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;
@@ -196,6 +202,33 @@ pub struct PeriodicRecord {
     /// The pairs tried with the vanishing envelope, as `cross_validation`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cross_validation_vanishing: Vec<(Option<usize>, Option<usize>, f64)>,
+    /// `false` where the tool axis's (z) four series are held at zero (they
+    /// are zeros in `coefficients`); absent: on every axis.
+    #[serde(default = "on_every_axis", skip_serializing_if = "is_on_every_axis")]
+    pub tool_axis: bool,
+    /// The pairs tried with the tool axis's series held at zero, free and
+    /// vanishing envelope, as `cross_validation` (from format 6).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cross_validation_off_axis: Vec<(Option<usize>, Option<usize>, f64)>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cross_validation_vanishing_off_axis: Vec<(Option<usize>, Option<usize>, f64)>,
+}
+
+fn on_every_axis() -> bool {
+    true
+}
+
+fn is_on_every_axis(on: &bool) -> bool {
+    *on
+}
+
+impl PeriodicRecord {
+    /// Whether it holds what only format 6 may (`TOOL_AXIS_FORMAT_VERSION`).
+    pub fn has_tool_axis_choice(&self) -> bool {
+        !self.tool_axis
+            || !self.cross_validation_off_axis.is_empty()
+            || !self.cross_validation_vanishing_off_axis.is_empty()
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

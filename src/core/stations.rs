@@ -183,7 +183,7 @@ impl StandAccuracy {
     /// band, which the band's fit takes whole. A wobble `w cos(T + ψ)` is in
     /// gravity a part linear in G (a bias and a tilt), which the band's fit
     /// takes, and a 2T part radially of `w cos I / 2`, which only tool-face
-    /// harmonics with a 2T take (`takes_2t`); left, the held-out residual
+    /// harmonics with a 2T on every axis take (`takes_2t`); left, the held-out residual
     /// shows it: `(1 - cos²I/2)² - (cos²I/2)² = sin² I` of the wobble's
     /// variance is then unseen. A wobble component `w_c cos T + w_s sin T`
     /// has one component's variance.

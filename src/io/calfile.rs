@@ -47,7 +47,7 @@ const HEADER: &str = "# tiltcal calibration (format {version}). Written by `tilt
 const KEY_DOCS: &[(&str, &str)] = &[
     (
         "format_version",
-        "Schema version of this file; this tiltcal reads 4, 3, 2 and 1.",
+        "Schema version of this file; this tiltcal reads 6, 5, 4, 3, 2 and 1 (6: the harmonics'\naxes; 5: the stand's shared errors; 4: the stand's accuracy and held-out validation).",
     ),
     (
         "input",
@@ -129,7 +129,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "periodic",
-        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where held-out blocks kept them off the tool axis. Absent where no count beat\nthe tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
+        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where held-out blocks kept them off the tool axis (tool_axis). Absent where no count beat\nthe tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
     ),
     (
         "harmonics_2t",
@@ -146,6 +146,18 @@ const KEY_DOCS: &[(&str, &str)] = &[
     (
         "cross_validation_vanishing",
         "[2T count, 3T count, held-out score] for each pair tried with the vanishing envelope;\ncross_validation holds those of the free one.",
+    ),
+    (
+        "tool_axis",
+        "false: the tool axis's (z) series are held at zero (their coefficients are zeros), as\nthe held-out blocks chose; absent: the harmonics are on every axis.",
+    ),
+    (
+        "cross_validation_off_axis",
+        "As cross_validation, each pair tried with the tool axis's (z) series held at zero.",
+    ),
+    (
+        "cross_validation_vanishing_off_axis",
+        "As cross_validation_vanishing, with the tool axis's (z) series held at zero.",
     ),
     (
         "bands",
