@@ -67,8 +67,8 @@ pub struct FitOptions {
     /// The harmonics' envelope towards vertical; `None`: both are tried and
     /// held-out blocks choose (`periodic::Envelope`).
     pub toolface_envelope: Option<periodic::Envelope>,
-    /// Whether the tool axis (z) carries harmonics too; `None`: the best
-    /// candidate is tried without them, and held-out blocks choose.
+    /// Whether the tool axis (z) carries harmonics too; `None`: every
+    /// candidate is tried both ways, and held-out blocks choose.
     pub toolface_axial: Option<bool>,
 }
 

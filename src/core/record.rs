@@ -16,7 +16,7 @@ use sha2::{Digest, Sha256};
 
 /// The content's version. 6: the tool-face harmonics' choice of axes
 /// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
-/// lists; written only where a fit has them). 5: `stand_accuracy_deg` with the stand's shared
+/// lists; written by every fit that keeps harmonics). 5: `stand_accuracy_deg` with the stand's shared
 /// errors, four values (written only where they are declared, so that
 /// every other file stays readable where format 4 is the newest known). 4: the stand's accuracy and each band's held-out
 /// validation (`stand_accuracy_deg`, `bands[].validation`). 3: the optional `input` block (the sensor's unit,
