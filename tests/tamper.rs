@@ -234,6 +234,11 @@ fn tool_face_harmonics_are_checked_by_key() {
             &["tumble.periodic.cross_validation_vanishing[1]"],
         ),
         (
+            // Counts kept that the list of their envelope never tried.
+            |p| p["cross_validation"] = serde_yaml::from_str("[[1, null, 1.2]]").unwrap(),
+            &["tumble.periodic.harmonics_2t", "not among the pairs tried"],
+        ),
+        (
             // The choice of axes in a format 4 file.
             |p| p["tool_axis"] = Value::Bool(false),
             &["tumble.periodic", "format_version 6"],

@@ -1121,6 +1121,35 @@ fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
     Ok(())
 }
 
+/// The counts kept are among those tried with their envelope and axes,
+/// where the file lists any of those.
+fn kept_among_tried(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
+    let (name, list) = match (p.envelope, p.tool_axis) {
+        (periodic::Envelope::Free, true) => ("cross_validation", &p.cross_validation),
+        (periodic::Envelope::Vanishing, true) => {
+            ("cross_validation_vanishing", &p.cross_validation_vanishing)
+        }
+        (periodic::Envelope::Free, false) => {
+            ("cross_validation_off_axis", &p.cross_validation_off_axis)
+        }
+        (periodic::Envelope::Vanishing, false) => (
+            "cross_validation_vanishing_off_axis",
+            &p.cross_validation_vanishing_off_axis,
+        ),
+    };
+    let kept = (p.harmonics_2t, p.harmonics_3t);
+    if list.is_empty() || list.iter().any(|&(two, three, _)| (two, three) == kept) {
+        return Ok(());
+    }
+    Err(invalid(
+        "tumble.periodic.harmonics_2t",
+        format!(
+            "the kept counts [{:?}, {:?}] are not among the pairs tried in tumble.periodic.{name}",
+            kept.0, kept.1
+        ),
+    ))
+}
+
 fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
     let counts = periodic::Counts {
         two: p.harmonics_2t,
@@ -1161,6 +1190,7 @@ fn periodic_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
         ));
     }
     tried_counts_of(p)?;
+    kept_among_tried(p)?;
     if p.coefficients.len() != periodic::SERIES {
         return Err(invalid(
             "tumble.periodic.coefficients",
