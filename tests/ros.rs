@@ -451,7 +451,16 @@ fn sigterm_ends_the_corrector_within_a_second_behind_a_stalled_subscriber() {
     sigterm_under_load(119, 60_000, 5000.0, true);
 }
 
+/// The load tests, one at a time: on two cores a flood beside the other
+/// test measures the machine, not the node (the stalled subscriber's
+/// corrector once took over a second to stop, in a run where the flood
+/// test ended beside it; alone, 5 runs of 5 stopped within it).
+static ONE_LOAD_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn sigterm_under_load(domain: u16, count: usize, rate_hz: f64, stalled_subscriber: bool) {
+    let _alone = ONE_LOAD_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = tmp(&format!("flooded{domain}"));
     let (cal_path, samples) = calibration(&dir, "cal.yaml", 18);
     let cal_arg = format!("calibration_file:={}", cal_path.display());
