@@ -1089,19 +1089,38 @@ fn global_of(record: &CalibrationRecord) -> Result<Global, InvalidRecord> {
 }
 
 /// Each count pair tried, with its held-out score, of either envelope.
-fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
-    let tried = [
-        ("cross_validation", &p.cross_validation),
-        ("cross_validation_vanishing", &p.cross_validation_vanishing),
-        ("cross_validation_off_axis", &p.cross_validation_off_axis),
+type TriedPairs = Vec<(Option<usize>, Option<usize>, f64)>;
+
+/// Each list of pairs tried: its key, its envelope, whether on every axis.
+fn tried_lists(p: &PeriodicRecord) -> [(&'static str, periodic::Envelope, bool, &TriedPairs); 4] {
+    use periodic::Envelope::{Free, Vanishing};
+    [
+        ("cross_validation", Free, true, &p.cross_validation),
+        (
+            "cross_validation_vanishing",
+            Vanishing,
+            true,
+            &p.cross_validation_vanishing,
+        ),
+        (
+            "cross_validation_off_axis",
+            Free,
+            false,
+            &p.cross_validation_off_axis,
+        ),
         (
             "cross_validation_vanishing_off_axis",
+            Vanishing,
+            false,
             &p.cross_validation_vanishing_off_axis,
         ),
-    ];
-    for (list, k, &(two, three, score)) in tried
-        .iter()
-        .flat_map(|(list, v)| v.iter().enumerate().map(move |(k, e)| (list, k, e)))
+    ]
+}
+
+fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
+    for (list, k, &(two, three, score)) in tried_lists(p)
+        .into_iter()
+        .flat_map(|(list, _, _, v)| v.iter().enumerate().map(move |(k, e)| (list, k, e)))
     {
         let bad_count = [two, three]
             .iter()
@@ -1124,19 +1143,10 @@ fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
 /// The counts kept are among those tried with their envelope and axes,
 /// where the file lists any of those.
 fn kept_among_tried(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
-    let (name, list) = match (p.envelope, p.tool_axis) {
-        (periodic::Envelope::Free, true) => ("cross_validation", &p.cross_validation),
-        (periodic::Envelope::Vanishing, true) => {
-            ("cross_validation_vanishing", &p.cross_validation_vanishing)
-        }
-        (periodic::Envelope::Free, false) => {
-            ("cross_validation_off_axis", &p.cross_validation_off_axis)
-        }
-        (periodic::Envelope::Vanishing, false) => (
-            "cross_validation_vanishing_off_axis",
-            &p.cross_validation_vanishing_off_axis,
-        ),
-    };
+    let (name, _, _, list) = tried_lists(p)
+        .into_iter()
+        .find(|&(_, envelope, axial, _)| envelope == p.envelope && axial == p.tool_axis)
+        .expect("one list per envelope and axes");
     let kept = (p.harmonics_2t, p.harmonics_3t);
     if list.is_empty() || list.iter().any(|&(two, three, _)| (two, three) == kept) {
         return Ok(());
