@@ -452,13 +452,27 @@ impl NodeBase {
     }
 
     /// Stops the spinner and gives the participant a moment to announce its
-    /// departure, so peers do not wait out its lease.
+    /// departure, so peers do not wait out its lease. From then on the
+    /// process ends within `EXIT_GRACE`, whatever dropping the participant
+    /// waits on.
     pub async fn leave(self, why: &str) {
         self.log(LogLevel::Info, &format!("{why}, leaving DDS"));
         self.node.stop_spinner();
         tokio::time::sleep(Duration::from_millis(100)).await;
+        std::thread::spawn(|| {
+            std::thread::sleep(EXIT_GRACE);
+            std::process::exit(0);
+        });
     }
 }
+
+/// How long a node that has left DDS may take to drop its participant
+/// before it exits anyway. Behind a reliable subscriber that stopped
+/// reading, the drop can wait on writers whose send window is full: on two
+/// busy cores a corrector once took over a second after SIGTERM. Nothing is
+/// lost by not waiting: the recorder's journal is durable at every
+/// acknowledgement, not at exit.
+pub const EXIT_GRACE: Duration = Duration::from_millis(400);
 
 /// A node's health, as the pure parts report it.
 #[derive(Debug, Clone, PartialEq)]

@@ -1271,6 +1271,8 @@ async fn run(
     if let Some((id, reply)) = recorder.stop() {
         dds::reply(&record, id, reply);
     }
+    // Its journal lock goes now, not in a drop that `leave`'s deadline may cut.
+    drop(recorder);
     drop(events);
     base.leave(why).await;
     Ok(())
