@@ -1,6 +1,7 @@
 //! Seeded simulations calibrated back to their truth: each stage within its
 //! bound, and the stage before it shown to fail that same bound.
 
+use tiltcal::core::attitude::Attitude;
 use tiltcal::core::balance::BalanceVariant;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
@@ -217,23 +218,48 @@ fn near_vertical_a_smooth_sensor_gets_harmonics_that_vanish_at_vertical() {
     }
 }
 
-/// RMS over the test rows at `inclination_deg` of the full pipeline's dI
-/// less the exact sensor's (the floor's) on the same sample: what the
-/// calibration adds to the noise, radians.
-fn added_inclination_error(
+/// RMS over the test rows at `inclination_deg` of the full pipeline's error
+/// less the exact sensor's (the floor's) on the same sample, `along` each
+/// pair: what the calibration adds to the noise, radians.
+fn added_error(
     cal: &tiltcal::core::calibration::Calibration,
     test: &[tiltcal::core::stations::TestRow],
     inclination_deg: f64,
+    along: impl Fn(&Attitude, &Attitude) -> f64,
 ) -> f64 {
     let added: Vec<f64> = test
         .iter()
         .filter(|r| (r.reference.inclination.to_degrees() - inclination_deg).abs() < 1e-3)
         .map(|r| {
             let got = cal.correct(&r.accel_g, Stage::Balance).attitude;
-            got.inclination - r.floor.expect("simulated").inclination
+            along(&got, &r.floor.expect("simulated"))
         })
         .collect();
     (added.iter().map(|e| e * e).sum::<f64>() / added.len() as f64).sqrt()
+}
+
+/// `added_error` in dI.
+fn added_inclination_error(
+    cal: &tiltcal::core::calibration::Calibration,
+    test: &[tiltcal::core::stations::TestRow],
+    inclination_deg: f64,
+) -> f64 {
+    added_error(cal, test, inclination_deg, |got, floor| {
+        got.inclination - floor.inclination
+    })
+}
+
+/// `added_error` in tool face, times sin I (radians of arc).
+fn added_toolface_error(
+    cal: &tiltcal::core::calibration::Calibration,
+    test: &[tiltcal::core::stations::TestRow],
+    inclination_deg: f64,
+) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    added_error(cal, test, inclination_deg, |got, floor| {
+        let d = (got.toolface - floor.toolface + PI).rem_euclid(TAU) - PI;
+        d * floor.inclination.sin()
+    })
 }
 
 /// Families (a) and (b) put their 2T and 3T on the transverse axes (`K a_x
@@ -276,4 +302,39 @@ fn tool_face_harmonics_stay_off_the_tool_axis_where_held_out_blocks_say_so() {
         z.iter().flatten().any(|c| c.abs() > 1e-6),
         "family (c) keeps its tool-axis harmonics: {z:?}"
     );
+}
+
+/// On these seeds of (a), real stand, no harmonics score better on the
+/// held-out blocks than any candidate, the second-order prior included,
+/// but not by 2 standard errors: the prior is kept, and the tool face at
+/// 59.994° carries 0.44-0.56 times what the fit without harmonics adds
+/// (README, the second-order prior).
+#[test]
+fn the_second_order_prior_stands_where_the_blocks_cannot_tell() {
+    let plan = plan();
+    let model = ErrorModel::family(tiltcal::sim::Family::A, None);
+    for seed in [3, 15, 16] {
+        let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let rows = fit_rows(&sim.fit);
+        let test = test_rows(&sim.test);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let notes = &cal.record.statistics.notes;
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.contains("second-order prior") && n.contains("rival, no harmonics")),
+            "seed {seed}: {notes:?}"
+        );
+        let none = fit(&rows, &without_harmonics(FitOptions::default())).unwrap();
+        let (with, without) = (
+            added_toolface_error(&cal, &test, 59.994),
+            added_toolface_error(&none, &test, 59.994),
+        );
+        assert!(
+            with < 0.6 * without,
+            "seed {seed}: {:.2} µrad with the prior, {:.2} without harmonics",
+            with * 1e6,
+            without * 1e6
+        );
+    }
 }

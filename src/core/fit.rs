@@ -1000,10 +1000,13 @@ pub struct HarmonicsChoice<'a> {
 /// leaves at every band's stations, jointly with each band's correction.
 /// Validated by 30° tool-face blocks of all bands at once: each block is
 /// scored with the band's blend and the harmonics both fitted without it.
-/// The harmonic counts and the envelope (of `envelopes`) with the best
-/// score are kept where they beat the blend alone, with the harmonics
-/// fitted without each block (for `rescore_with_harmonics`). `None`, with
-/// the reason in `notes`, where no candidate beats it.
+/// The second-order prior (`periodic::Counts::SECOND_ORDER`, vanishing) is
+/// kept where it was tried and its best rival, no harmonics included, does
+/// not beat it by `PRIOR_DISPLACED_Z` standard errors; elsewhere the
+/// harmonic counts and the envelope (of `envelopes`) with the best score,
+/// where they beat the blend alone. Returned with the harmonics fitted
+/// without each block (for `rescore_with_harmonics`). `None`, with the
+/// reason in `notes`, where nothing is kept.
 pub fn periodic_stage(
     g: &GlobalStage,
     bands: &[BandFit],
@@ -1060,8 +1063,19 @@ pub fn periodic_stage(
         );
         return None;
     }
-    let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
-    if best.is_none_or(|b| scores[b].2 >= without) {
+    let order = candidate_order(
+        &PriorInputs {
+            g,
+            held: &held,
+            band_without: &band_without,
+        },
+        &scores,
+        &folds_of,
+        without,
+        notes,
+    );
+    if order.is_empty() {
+        let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
         notes.push(format!(
             "tool-face harmonics left out: none beats the tumble without them on held-out \
              tool-face blocks ({without:.3}; {})",
@@ -1073,7 +1087,7 @@ pub fn periodic_stage(
         let total = &totals[envelopes.iter().position(|&e| e == envelope)?];
         Some(total.reduced().solve(counts)?.coefficients)
     };
-    let (best, coefficients) = plausible_best(&scores, without, solve, notes)?;
+    let (best, coefficients) = plausible_best(&scores, order, solve, notes)?;
     let (envelope, counts, _) = scores[best];
     notes.push(kept_note(envelopes, &scores, best, without));
     Some((
@@ -1124,28 +1138,24 @@ fn kept_note(
     };
     format!(
         "tool-face harmonics kept, {}: held out {score:.3} against {without:.3} without them{other} \
-         (the best plausible of {} candidates tried: tumble.periodic.{lists}{axes})",
+         (the first plausible of {} candidates tried, the prior first where it stands, then by score: tumble.periodic.{lists}{axes})",
         counts_text(envelope, counts),
         scores.len(),
     )
 }
 
-/// The best of the candidates `scores` that beat `without`, with its
-/// coefficients from `solve`: one with a coefficient no calibration file
-/// may hold gives way to the next, named in `notes` (as is none left).
+/// The first of the candidates `scores[order]` with coefficients from
+/// `solve` that a calibration file may hold: one that has none gives way
+/// to the next, named in `notes` (as is none left).
 fn plausible_best(
     scores: &[(periodic::Envelope, periodic::Counts, f64)],
-    without: f64,
+    order: Vec<usize>,
     solve: impl Fn(
         periodic::Envelope,
         periodic::Counts,
     ) -> Option<[[f64; periodic::MAX_TERMS]; periodic::SERIES]>,
     notes: &mut Vec<String>,
 ) -> Option<(usize, [[f64; periodic::MAX_TERMS]; periodic::SERIES])> {
-    let mut order: Vec<usize> = (0..scores.len())
-        .filter(|&b| scores[b].2 < without)
-        .collect();
-    order.sort_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
     let limit = crate::core::calibration::limits::PERIODIC_G;
     let mut implausible = Vec::new();
     let chosen = order.into_iter().find_map(|b| {
@@ -1309,6 +1319,117 @@ fn counts_text(envelope: periodic::Envelope, c: periodic::Counts) -> String {
         ", not on the tool axis (z)"
     };
     format!("{}, {}{shape}{axes}", one("2T", c.two), one("3T", c.three))
+}
+
+/// How many standard errors of the paired held-out difference the best
+/// rival (another candidate, or no harmonics) must gain over the
+/// second-order prior (`periodic::Counts::SECOND_ORDER`) to displace it. As
+/// for a band's blend weight and the cells' F test, a gain the blocks
+/// cannot tell from chance does not decide.
+pub const PRIOR_DISPLACED_Z: f64 = 2.0;
+
+/// What the held-out scores of `candidate_order` are summed from.
+struct PriorInputs<'a> {
+    g: &'a GlobalStage,
+    held: &'a [PeriodicHeldOut],
+    band_without: &'a [f64],
+}
+
+impl PriorInputs<'_> {
+    /// Each (band, tool-face block)'s share of a candidate's score
+    /// (`per_band_score` is their sum) with its fits without each block;
+    /// `None`: without harmonics.
+    fn shares(&self, folds: Option<&[periodic::Solution]>) -> Vec<f64> {
+        let bands = self
+            .band_without
+            .iter()
+            .filter(|w| **w > 0.0)
+            .count()
+            .max(1) as f64;
+        let mut shares = vec![0.0; self.band_without.len() * FOLDS];
+        for h in self.held {
+            let without = self.band_without[h.band];
+            if without > 0.0 {
+                let score = match folds {
+                    Some(f) => h.score(self.g, f).score,
+                    None => self.g.held_out(h.station, &h.before).score,
+                };
+                shares[h.band * FOLDS + h.block] += score / (bands * without);
+            }
+        }
+        shares
+    }
+}
+
+/// The standard error of the sum over (band, block) units of `a - b`,
+/// from the units' scatter: blocks, not stations, are what a held-out fit
+/// leaves out together.
+fn paired_standard_error(a: &[f64], b: &[f64], units: &[usize]) -> f64 {
+    let n = units.len() as f64;
+    if n < 2.0 {
+        return f64::INFINITY;
+    }
+    let d: Vec<f64> = units.iter().map(|&u| a[u] - b[u]).collect();
+    let mean = d.iter().sum::<f64>() / n;
+    (n / (n - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
+}
+
+/// The order in which candidates are tried: the second-order prior first
+/// where it was scored and no rival beats it by `PRIOR_DISPLACED_Z`
+/// standard errors, then every candidate that beats the tumble without
+/// harmonics, best first. Empty: none is kept.
+fn candidate_order(
+    inputs: &PriorInputs,
+    scores: &[(periodic::Envelope, periodic::Counts, f64)],
+    folds_of: &[Vec<periodic::Solution>],
+    without: f64,
+    notes: &mut Vec<String>,
+) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len())
+        .filter(|&b| scores[b].2 < without)
+        .collect();
+    order.sort_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
+    let prior = scores.iter().position(|s| {
+        s.0 == periodic::Envelope::Vanishing && s.1 == periodic::Counts::SECOND_ORDER
+    });
+    let Some(prior) = prior else {
+        return order;
+    };
+    // The best rival: the best other candidate, or none where that is better.
+    let best = (0..scores.len())
+        .filter(|&b| b != prior)
+        .min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2))
+        .filter(|&b| scores[b].2 < without);
+    let prior_shares = inputs.shares(Some(&folds_of[prior]));
+    let rival_shares = inputs.shares(best.map(|b| folds_of[b].as_slice()));
+    let units: Vec<usize> = (0..prior_shares.len())
+        .filter(|&u| prior_shares[u] != 0.0 || rival_shares[u] != 0.0)
+        .collect();
+    let se = paired_standard_error(&rival_shares, &prior_shares, &units) * without;
+    let (rival, rival_score) = match best {
+        Some(b) => (counts_text(scores[b].0, scores[b].1), scores[b].2),
+        None => ("no harmonics".to_string(), without),
+    };
+    let gain = scores[prior].2 - rival_score;
+    let prior_text = counts_text(scores[prior].0, scores[prior].1);
+    if gain > PRIOR_DISPLACED_Z * se {
+        notes.push(format!(
+            "tool-face harmonics: the second-order prior ({prior_text}, held out {:.3}) gives way \
+             to {rival} ({rival_score:.3}), better by {gain:.4}, over {PRIOR_DISPLACED_Z} \
+             standard errors ({se:.4})",
+            scores[prior].2
+        ));
+        return order;
+    }
+    notes.push(format!(
+        "tool-face harmonics: the second-order prior ({prior_text}) is kept, held out {:.3}: its \
+         best rival, {rival} ({rival_score:.3}), is not better by {PRIOR_DISPLACED_Z} standard \
+         errors ({se:.4})",
+        scores[prior].2
+    ));
+    order.retain(|&b| b != prior);
+    order.insert(0, prior);
+    order
 }
 
 /// A candidate's held-out score over the tumble's without harmonics, per
@@ -2171,8 +2292,19 @@ mod tests {
     use crate::core::lm::SolverReport;
     use crate::core::tumble::AxisFit;
 
+    /// The paired standard error comes from the units' scatter, and a
+    /// single unit cannot give one.
+    #[test]
+    fn the_paired_standard_error_is_that_of_a_sum_over_units() {
+        let (a, b) = ([1.0, 2.0, 9.0, 3.0, 4.0], [0.0; 5]);
+        // Units 0, 1, 3 and 4: differences 1..4, mean 2.5, scatter 5.
+        let se = paired_standard_error(&a, &b, &[0, 1, 3, 4]);
+        assert!((se - (4.0 / 3.0 * 5.0_f64).sqrt()).abs() < 1e-12, "{se}");
+        assert!(paired_standard_error(&a, &b, &[2]).is_infinite());
+    }
+
     /// A harmonics candidate with a coefficient no file may hold gives way
-    /// to the next best, by name; none left, the harmonics are left out.
+    /// to the next in order, by name; none left, the harmonics are left out.
     #[test]
     fn an_implausible_harmonics_candidate_gives_way_to_the_next() {
         use periodic::{Counts, Envelope};
@@ -2189,7 +2321,7 @@ mod tests {
         let value = |v: f64| [[v; periodic::MAX_TERMS]; periodic::SERIES];
         let mut notes = Vec::new();
         let solve = |_, c: Counts| Some(value(if c.two == Some(1) { 0.5 } else { 1e-6 }));
-        let (best, coefficients) = plausible_best(&scores, 1.0, solve, &mut notes).unwrap();
+        let (best, coefficients) = plausible_best(&scores, vec![1, 0], solve, &mut notes).unwrap();
         assert_eq!(best, 0);
         assert_eq!(coefficients, value(1e-6));
         assert!(
@@ -2198,7 +2330,7 @@ mod tests {
         );
         notes.clear();
         let solve = |_, _| Some(value(f64::NAN));
-        assert!(plausible_best(&scores, 1.0, solve, &mut notes).is_none());
+        assert!(plausible_best(&scores, vec![1, 0], solve, &mut notes).is_none());
         assert!(notes.iter().any(|n| n.contains("left out")), "{notes:?}");
     }
 

@@ -45,6 +45,17 @@ pub struct Counts {
 }
 
 impl Counts {
+    /// With the vanishing envelope, the prior the held-out blocks must beat
+    /// to depart from: a 2T of constant size times `sin² I` on the
+    /// transverse axes, four numbers. It is what a sensor's second-order
+    /// error (`K₂ a_x²`, cross-coupling `K a_x a_y`), the first beyond any
+    /// linear correction, leaves in tool face.
+    pub const SECOND_ORDER: Counts = Counts {
+        two: Some(0),
+        three: None,
+        axial: false,
+    };
+
     /// Every pair with something in it, the 2T alone first, on all axes.
     pub fn candidates() -> Vec<Counts> {
         let each = || std::iter::once(None).chain((0..=MAX_HARMONICS).map(Some));
