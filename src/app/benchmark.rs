@@ -84,6 +84,19 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
             format!("{} of {seeds} ({failing:?})", failing.len())
         }
     );
+    for (lines, seed) in per_seed.iter().zip(0..) {
+        let missed: Vec<String> = lines
+            .iter()
+            .flat_map(|l| {
+                l.missed()
+                    .into_iter()
+                    .map(|m| format!("{:.3}° {m}", l.inclination_deg))
+            })
+            .collect();
+        if !missed.is_empty() {
+            println!("  seed {seed}: {}", missed.join("; "));
+        }
+    }
     let honest = print_pooled_honesty(&total, bounds, seeds);
     Ok(failing.is_empty() && honest)
 }

@@ -80,17 +80,7 @@ fn both_within((a, b): (f64, f64), bound: f64) -> bool {
 
 impl CheckLine {
     pub fn within(&self) -> bool {
-        let b = &self.bounds;
-        b.floor.is_none_or(|f| both_within(self.full, f))
-            && b.exact
-                .is_none_or(|e| self.exact.is_some_and(|x| both_within(x, e)))
-            // Raw → EF+PF is not a claim: raw is no calibration.
-            && self
-                .chain
-                .iter()
-                .filter(|c| c.1 != Method::Stage(Stage::Raw))
-                .all(|c| both_within((c.2, c.3), b.step))
-            && self.linear.is_none_or(|l| both_within(l, b.step))
+        self.missed().is_empty()
     }
 
     /// The error over the published sigma within its range. Checked on
@@ -100,6 +90,36 @@ impl CheckLine {
         let (low, high) = self.bounds.standardized;
         self.standardized
             .is_none_or(|(di, dt)| [di, dt].iter().all(|z| (low..=high).contains(z)))
+    }
+
+    /// The bounds this line misses, each with its ratios: "full/exact dI
+    /// 1.072 dT 1.078 (1.05)". Empty where it is within all.
+    pub fn missed(&self) -> Vec<String> {
+        let b = &self.bounds;
+        let text = |what: &str, (di, dt): (f64, f64), bound: f64| {
+            format!("{what} dI {di:.3} dT {dt:.3} (bound {bound})")
+        };
+        let mut missed = Vec::new();
+        if let Some(f) = b.floor.filter(|&f| !both_within(self.full, f)) {
+            missed.push(text("full/floor", self.full, f));
+        }
+        if let Some(e) = b.exact {
+            match self.exact {
+                Some(x) if both_within(x, e) => {}
+                Some(x) => missed.push(text("full/exact", x, e)),
+                None => missed.push("full/exact not fitted".into()),
+            }
+        }
+        for (later, earlier, di, dt) in &self.chain {
+            if *earlier != Method::Stage(Stage::Raw) && !both_within((*di, *dt), b.step) {
+                let what = format!("{}/{}", later.name(), earlier.name());
+                missed.push(text(&what, (*di, *dt), b.step));
+            }
+        }
+        if let Some(l) = self.linear.filter(|&l| !both_within(l, b.step)) {
+            missed.push(text("full/linear12", l, b.step));
+        }
+        missed
     }
 
     pub fn render(&self) -> String {
@@ -194,4 +214,49 @@ pub fn worst(runs: &[Vec<CheckLine>]) -> Vec<CheckLine> {
     }
     out.sort_by(|a, b| a.inclination_deg.total_cmp(&b.inclination_deg));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(full: (f64, f64), exact: Option<(f64, f64)>) -> CheckLine {
+        CheckLine {
+            inclination_deg: 59.994,
+            full,
+            exact,
+            bounds: Bounds::stated(false, false),
+            chain: vec![
+                (
+                    Method::Stage(Stage::EfPf),
+                    Method::Stage(Stage::Raw),
+                    0.01,
+                    0.01,
+                ),
+                (
+                    Method::Stage(Stage::Tumble),
+                    Method::Stage(Stage::EfPf),
+                    1.03,
+                    0.9,
+                ),
+            ],
+            linear: Some((0.8, 0.8)),
+            standardized: None,
+        }
+    }
+
+    /// Each bound missed is named with its ratios; raw → EF+PF is none.
+    #[test]
+    fn a_line_names_the_bounds_it_misses() {
+        let mut within = line((1.1, 1.1), Some((1.04, 1.0)));
+        within.chain.truncate(1);
+        within.chain[0].2 = 50.0;
+        assert!(within.within() && within.missed().is_empty());
+        let missed = line((1.16, 1.0), Some((1.0, 1.06))).missed();
+        assert_eq!(missed.len(), 3, "{missed:?}");
+        assert!(missed[0].starts_with("full/floor dI 1.160"), "{missed:?}");
+        assert!(missed[1].starts_with("full/exact dI 1.000 dT 1.060 (bound 1.05)"));
+        assert!(missed[2].starts_with("tumble/efpf dI 1.030"), "{missed:?}");
+        assert_eq!(line((1.0, 1.0), None).missed()[0], "full/exact not fitted");
+    }
 }
