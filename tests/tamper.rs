@@ -239,6 +239,19 @@ fn tool_face_harmonics_are_checked_by_key() {
             &["tumble.periodic.harmonics_2t", "not among the pairs tried"],
         ),
         (
+            // One pair with two scores.
+            |p| {
+                p["cross_validation"] =
+                    serde_yaml::from_str("[[0, null, 1.1], [1, null, 1.2], [0, null, 0.9]]")
+                        .unwrap()
+            },
+            &[
+                "tumble.periodic.cross_validation[2]",
+                "repeats the pair",
+                "[0]",
+            ],
+        ),
+        (
             // The choice of axes in a format 4 file.
             |p| p["tool_axis"] = Value::Bool(false),
             &["tumble.periodic", "format_version 6"],

@@ -1137,6 +1137,21 @@ fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
             ));
         }
     }
+    // A pair is tried once: two scores for one pair say one of them is not
+    // what the fit measured.
+    for (list, _, _, pairs) in tried_lists(p) {
+        for (k, &(two, three, _)) in pairs.iter().enumerate() {
+            if let Some(j) = pairs[..k]
+                .iter()
+                .position(|&(a, b, _)| (a, b) == (two, three))
+            {
+                return Err(invalid(
+                    &format!("tumble.periodic.{list}[{k}]"),
+                    format!("repeats the pair [{two:?}, {three:?}] of {list}[{j}]"),
+                ));
+            }
+        }
+    }
     Ok(())
 }
 
