@@ -129,7 +129,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "periodic",
-        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where held-out blocks kept them off the tool axis (tool_axis). Absent where no count beat\nthe tumble without them, or with fit --no-toolface-harmonics (fit's notes).",
+        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where they are kept off the tool axis (tool_axis). Absent where nothing was kept: the\nsecond-order prior (2T, 0 in I, vanishing, off the tool axis) gave way to no harmonics on\nheld-out blocks, or no count beat the tumble without them where it was not tried, or with\nfit --no-toolface-harmonics (fit's notes).",
     ),
     (
         "harmonics_2t",
@@ -149,7 +149,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "tool_axis",
-        "false: the tool axis's (z) series are held at zero (their coefficients are zeros), as\nthe held-out blocks chose; absent: the harmonics are on every axis.",
+        "false: the tool axis's (z) series are held at zero (their coefficients are zeros), as\nthe held-out blocks or the second-order prior chose; absent: the harmonics are on every axis.",
     ),
     (
         "cross_validation_off_axis",
