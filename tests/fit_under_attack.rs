@@ -489,3 +489,54 @@ fn a_strong_tool_face_term_is_not_taken_for_references_that_disagree() {
         "the term scores {worst} before any harmonics"
     );
 }
+
+/// With tumbles at 1.8° and 3.006° only, a second-order term is too small
+/// there (sin² I ≤ 0.0027) to pin the prior's four numbers: kept as the
+/// prior, they came out at 450-1100 µg and dI near vertical went 1.06-1.08
+/// times the floor where the fit without harmonics gave 1.01-1.04 (hostile
+/// pass). Below `PRIOR_MIN_TILT_DEG` the prior is a candidate like the
+/// others, and the harmonics cost nothing near vertical.
+#[test]
+fn the_second_order_prior_has_no_standing_where_no_band_reaches_its_tilt() {
+    let text = "
+fit:
+  - name: rotation about x
+    inclinations_deg: {from: 0, to: 180, step: 10}
+    toolfaces_deg: [90, 270]
+  - name: rotation about y
+    inclinations_deg: {from: 0, to: 180, step: 10}
+    toolfaces_deg: [0, 180]
+  - name: tumbles
+    inclinations_deg: [1.8, 3.006]
+    toolfaces_deg: {from: 0, to: 355, step: 5}
+samples_per_station: 8
+test:
+  - name: near vertical
+    inclinations_deg: [1.8, 3.006]
+    toolfaces_deg: {from: 2.5, to: 357.5, step: 10}
+";
+    let plan = Plan::from_yaml("near_vertical_tumbles.yaml", text).unwrap();
+    let model = ErrorModel::family(tiltcal::sim::Family::A, None);
+    for seed in [0, 2, 3] {
+        let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let rows = fit_rows(&sim.fit);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let notes = &cal.record.statistics.notes;
+        assert!(
+            !notes.iter().any(|n| n.contains("second-order prior")),
+            "seed {seed}: {notes:?}"
+        );
+        let options = FitOptions {
+            toolface_harmonics: false,
+            ..FitOptions::default()
+        };
+        let without = fit(&rows, &options).unwrap();
+        let test = test_rows(&sim.test);
+        let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
+        for i in with.inclinations_deg() {
+            let (a, b) = (with.get(i, FULL).unwrap(), without.get(i, FULL).unwrap());
+            let di = a.inclination.rms() / b.inclination.rms();
+            assert!(di <= 1.02, "seed {seed}, I {i}: dI {di:.3} of without");
+        }
+    }
+}

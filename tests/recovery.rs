@@ -322,7 +322,7 @@ fn the_second_order_prior_stands_where_the_blocks_cannot_tell() {
         assert!(
             notes
                 .iter()
-                .any(|n| n.contains("second-order prior") && n.contains("rival, no harmonics")),
+                .any(|n| n.contains("second-order prior") && n.contains("is kept")),
             "seed {seed}: {notes:?}"
         );
         let none = fit(&rows, &without_harmonics(FitOptions::default())).unwrap();

@@ -1063,7 +1063,7 @@ pub fn periodic_stage(
         );
         return None;
     }
-    let order = candidate_order(
+    let (order, prior) = candidate_order(
         &PriorInputs {
             g,
             held: &held,
@@ -1088,6 +1088,9 @@ pub fn periodic_stage(
         Some(total.reduced().solve(counts)?.coefficients)
     };
     let (best, coefficients) = plausible_best(&scores, order, solve, notes)?;
+    if let Some((_, note)) = prior.filter(|p| p.0 == best) {
+        notes.push(note);
+    }
     let (envelope, counts, _) = scores[best];
     notes.push(kept_note(envelopes, &scores, best, without));
     Some((
@@ -1179,9 +1182,9 @@ fn plausible_best(
     });
     if !implausible.is_empty() {
         notes.push(format!(
-            "tool-face harmonics {} passed over: a coefficient beyond the plausible ±{limit} g \
+            "tool-face harmonics passed over, {}: a coefficient beyond the plausible ±{limit} g \
              or none at all",
-            implausible.join(", ")
+            implausible.join("; ")
         ));
     }
     if chosen.is_none() {
@@ -1321,12 +1324,22 @@ fn counts_text(envelope: periodic::Envelope, c: periodic::Counts) -> String {
     format!("{}, {}{shape}{axes}", one("2T", c.two), one("3T", c.three))
 }
 
-/// How many standard errors of the paired held-out difference the best
-/// rival (another candidate, or no harmonics) must gain over the
-/// second-order prior (`periodic::Counts::SECOND_ORDER`) to displace it. As
-/// for a band's blend weight and the cells' F test, a gain the blocks
+/// How many standard errors of the paired held-out difference a rival (the
+/// best other candidate, or no harmonics) must gain over the second-order
+/// prior (`periodic::Counts::SECOND_ORDER`) to displace it: one-sided,
+/// with the 12 tool-face blocks as the units (about 3.5% by Student's t
+/// with 11 degrees of freedom where nothing is to gain). A gain the blocks
 /// cannot tell from chance does not decide.
 pub const PRIOR_DISPLACED_Z: f64 = 2.0;
+
+/// The prior stands only where a band reaches this tilt, where a
+/// second-order term has a quarter of its size (sin² I = 1/4) or more.
+/// Below it the term is too small to pin its four numbers: with tumbles
+/// at 1.8° and 3.006° only they came out at 450-1100 µg against about 9
+/// µg on the paper plan, and dI near vertical 1.06-1.08 times the floor
+/// where no harmonics gave 1.01-1.04 (hostile pass). There the prior is a
+/// candidate like the others.
+pub const PRIOR_MIN_TILT_DEG: f64 = 30.0;
 
 /// What the held-out scores of `candidate_order` are summed from.
 struct PriorInputs<'a> {
@@ -1336,17 +1349,18 @@ struct PriorInputs<'a> {
 }
 
 impl PriorInputs<'_> {
-    /// Each (band, tool-face block)'s share of a candidate's score
-    /// (`per_band_score` is their sum) with its fits without each block;
-    /// `None`: without harmonics.
-    fn shares(&self, folds: Option<&[periodic::Solution]>) -> Vec<f64> {
+    /// Each tool-face block's share of a candidate's score
+    /// (`per_band_score` is their sum) with its fits without each block,
+    /// summed over bands: a block's fit is one for all bands, so their
+    /// residuals are not independent; `None`: without harmonics.
+    fn shares(&self, folds: Option<&[periodic::Solution]>) -> [f64; FOLDS] {
         let bands = self
             .band_without
             .iter()
             .filter(|w| **w > 0.0)
             .count()
             .max(1) as f64;
-        let mut shares = vec![0.0; self.band_without.len() * FOLDS];
+        let mut shares = [0.0; FOLDS];
         for h in self.held {
             let without = self.band_without[h.band];
             if without > 0.0 {
@@ -1354,16 +1368,24 @@ impl PriorInputs<'_> {
                     Some(f) => h.score(self.g, f).score,
                     None => self.g.held_out(h.station, &h.before).score,
                 };
-                shares[h.band * FOLDS + h.block] += score / (bands * without);
+                shares[h.block] += score / (bands * without);
             }
         }
         shares
     }
+
+    /// The blocks scored, and whether a band reaches `PRIOR_MIN_TILT_DEG`.
+    fn blocks_and_reach(&self) -> (Vec<usize>, bool) {
+        let mut blocks: Vec<usize> = self.held.iter().map(|h| h.block).collect();
+        blocks.sort_unstable();
+        blocks.dedup();
+        let reach = PRIOR_MIN_TILT_DEG.to_radians().sin();
+        (blocks, self.held.iter().any(|h| h.inclination.1 >= reach))
+    }
 }
 
-/// The standard error of the sum over (band, block) units of `a - b`,
-/// from the units' scatter: blocks, not stations, are what a held-out fit
-/// leaves out together.
+/// The standard error of the sum over `units` of `a - b`, from the units'
+/// scatter; infinite with fewer than two.
 fn paired_standard_error(a: &[f64], b: &[f64], units: &[usize]) -> f64 {
     let n = units.len() as f64;
     if n < 2.0 {
@@ -1375,16 +1397,18 @@ fn paired_standard_error(a: &[f64], b: &[f64], units: &[usize]) -> f64 {
 }
 
 /// The order in which candidates are tried: the second-order prior first
-/// where it was scored and no rival beats it by `PRIOR_DISPLACED_Z`
-/// standard errors, then every candidate that beats the tumble without
-/// harmonics, best first. Empty: none is kept.
+/// where it stands (scored, a band at `PRIOR_MIN_TILT_DEG` or more, and
+/// neither the best other candidate nor no harmonics better by
+/// `PRIOR_DISPLACED_Z` standard errors), then every candidate that beats
+/// the tumble without harmonics, best first (empty: none is kept). With
+/// the prior's index and the note to give where it is what is kept.
 fn candidate_order(
     inputs: &PriorInputs,
     scores: &[(periodic::Envelope, periodic::Counts, f64)],
     folds_of: &[Vec<periodic::Solution>],
     without: f64,
     notes: &mut Vec<String>,
-) -> Vec<usize> {
+) -> (Vec<usize>, Option<(usize, String)>) {
     let mut order: Vec<usize> = (0..scores.len())
         .filter(|&b| scores[b].2 < without)
         .collect();
@@ -1392,44 +1416,45 @@ fn candidate_order(
     let prior = scores.iter().position(|s| {
         s.0 == periodic::Envelope::Vanishing && s.1 == periodic::Counts::SECOND_ORDER
     });
-    let Some(prior) = prior else {
-        return order;
+    let (blocks, reach) = inputs.blocks_and_reach();
+    let Some(prior) = prior.filter(|_| reach) else {
+        return (order, None);
     };
-    // The best rival: the best other candidate, or none where that is better.
-    let best = (0..scores.len())
-        .filter(|&b| b != prior)
-        .min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2))
-        .filter(|&b| scores[b].2 < without);
-    let prior_shares = inputs.shares(Some(&folds_of[prior]));
-    let rival_shares = inputs.shares(best.map(|b| folds_of[b].as_slice()));
-    let units: Vec<usize> = (0..prior_shares.len())
-        .filter(|&u| prior_shares[u] != 0.0 || rival_shares[u] != 0.0)
-        .collect();
-    let se = paired_standard_error(&rival_shares, &prior_shares, &units) * without;
-    let (rival, rival_score) = match best {
-        Some(b) => (counts_text(scores[b].0, scores[b].1), scores[b].2),
-        None => ("no harmonics".to_string(), without),
-    };
-    let gain = scores[prior].2 - rival_score;
     let prior_text = counts_text(scores[prior].0, scores[prior].1);
-    if gain > PRIOR_DISPLACED_Z * se {
-        notes.push(format!(
-            "tool-face harmonics: the second-order prior ({prior_text}, held out {:.3}) gives way \
-             to {rival} ({rival_score:.3}), better by {gain:.4}, over {PRIOR_DISPLACED_Z} \
-             standard errors ({se:.4})",
-            scores[prior].2
-        ));
-        return order;
+    let prior_score = scores[prior].2;
+    let prior_shares = inputs.shares(Some(&folds_of[prior]));
+    let best_other = (0..scores.len())
+        .filter(|&b| b != prior)
+        .min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
+    let mut rivals = vec![("no harmonics".to_string(), without, inputs.shares(None))];
+    if let Some(b) = best_other {
+        let text = counts_text(scores[b].0, scores[b].1);
+        rivals.push((text, scores[b].2, inputs.shares(Some(&folds_of[b]))));
     }
-    notes.push(format!(
-        "tool-face harmonics: the second-order prior ({prior_text}) is kept, held out {:.3}: its \
-         best rival, {rival} ({rival_score:.3}), is not better by {PRIOR_DISPLACED_Z} standard \
-         errors ({se:.4})",
-        scores[prior].2
-    ));
+    let mut judged = Vec::new();
+    for (rival, score, shares) in rivals {
+        let se = paired_standard_error(&shares, &prior_shares, &blocks) * without;
+        let gain = prior_score - score;
+        // Where the blocks give no finite judgement the prior has no standing.
+        if !(gain.is_finite() && se.is_finite()) || gain > PRIOR_DISPLACED_Z * se {
+            notes.push(format!(
+                "tool-face harmonics: the second-order prior ({prior_text}, held out \
+                 {prior_score:.3}) gives way to {rival} ({score:.3}): better by {gain:.4}, \
+                 {PRIOR_DISPLACED_Z} standard errors being {:.4}",
+                PRIOR_DISPLACED_Z * se
+            ));
+            return (order, None);
+        }
+        judged.push(format!("{rival} {score:.3} (standard error {se:.4})"));
+    }
+    let note = format!(
+        "tool-face harmonics: the second-order prior ({prior_text}) is kept, held out \
+         {prior_score:.3}: no rival beats it by {PRIOR_DISPLACED_Z} standard errors ({})",
+        judged.join(", ")
+    );
     order.retain(|&b| b != prior);
     order.insert(0, prior);
-    order
+    (order, Some((prior, note)))
 }
 
 /// A candidate's held-out score over the tumble's without harmonics, per

@@ -129,9 +129,17 @@ pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<()
         .build()
         .expect("tokio runtime");
     let local = tokio::task::LocalSet::new();
-    if let Err(e) = local.block_on(&runtime, main) {
-        eprintln!("{node}: error: {e}");
-        std::process::exit(e.exit_code());
+    let result = local.block_on(&runtime, main);
+    drop(local);
+    drop(runtime);
+    // Through `std::process::exit` as `leave`'s deadline does, which Rust
+    // serialises; a return from main would race it in libc's `exit`.
+    match result {
+        Ok(()) => std::process::exit(0),
+        Err(e) => {
+            eprintln!("{node}: error: {e}");
+            std::process::exit(e.exit_code());
+        }
     }
 }
 
@@ -471,7 +479,9 @@ impl NodeBase {
 /// reading, the drop can wait on writers whose send window is full: on two
 /// busy cores a corrector once took over a second after SIGTERM. Nothing is
 /// lost by not waiting: the recorder's journal is durable at every
-/// acknowledgement, not at exit.
+/// acknowledgement, not at exit, and a journal lock left behind names a
+/// process that is gone, which the next recorder takes over. Peers then
+/// wait out the participant's lease.
 pub const EXIT_GRACE: Duration = Duration::from_millis(400);
 
 /// A node's health, as the pure parts report it.

@@ -1271,8 +1271,9 @@ async fn run(
     if let Some((id, reply)) = recorder.stop() {
         dds::reply(&record, id, reply);
     }
-    // Its journal lock goes now, not in a drop that `leave`'s deadline may cut.
-    drop(recorder);
+    for (level, line) in recorder.drain_log() {
+        base.log(level, &line);
+    }
     drop(events);
     base.leave(why).await;
     Ok(())
