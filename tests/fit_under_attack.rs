@@ -29,6 +29,27 @@ fn plan(name: &str) -> Plan {
     Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
+/// `run` fitted with the defaults, and evaluated on its test set with them
+/// and without tool-face harmonics.
+fn with_and_without_harmonics(
+    run: &tiltcal::sim::experiment::SimulatedRun,
+) -> (
+    tiltcal::core::calibration::Calibration,
+    Evaluation,
+    Evaluation,
+) {
+    let rows = fit_rows(&run.fit);
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    let options = FitOptions {
+        toolface_harmonics: false,
+        ..FitOptions::default()
+    };
+    let without = fit(&rows, &options).unwrap();
+    let test = test_rows(&run.test);
+    let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
+    (cal, with, without)
+}
+
 /// Each test inclination with the full pipeline's RMS over EF+PF's, dI and dT.
 fn full_over_efpf(ev: &Evaluation) -> Vec<(f64, f64, f64)> {
     ev.inclinations_deg()
@@ -187,17 +208,9 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
     // The stand's errors each station's own: where they are shared, a
     // wobble of the tool-face axis is (`a_wobbling_stand_...`).
     let sim = simulate_run_with(&plan, &model, Turntable::REAL, 4, false);
-    let rows = fit_rows(&sim.fit);
-    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    let (cal, with, without) = with_and_without_harmonics(&sim);
     let tumble = cal.record.tumble.as_ref().expect("a tumble series");
     assert!(tumble.periodic.is_some(), "harmonics kept near vertical");
-    let options = FitOptions {
-        toolface_harmonics: false,
-        ..FitOptions::default()
-    };
-    let without = fit(&rows, &options).unwrap();
-    let test = test_rows(&sim.test);
-    let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
     let tumble = Method::Stage(Stage::Tumble);
     for i in with.inclinations_deg() {
         let (a, b) = (
@@ -519,20 +532,12 @@ test:
     let model = ErrorModel::family(tiltcal::sim::Family::A, None);
     for seed in [0, 2, 3] {
         let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
-        let rows = fit_rows(&sim.fit);
-        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let (cal, with, without) = with_and_without_harmonics(&sim);
         let notes = &cal.record.statistics.notes;
         assert!(
             !notes.iter().any(|n| n.contains("second-order prior")),
             "seed {seed}: {notes:?}"
         );
-        let options = FitOptions {
-            toolface_harmonics: false,
-            ..FitOptions::default()
-        };
-        let without = fit(&rows, &options).unwrap();
-        let test = test_rows(&sim.test);
-        let (with, without) = (evaluate(&cal, None, &test), evaluate(&without, None, &test));
         for i in with.inclinations_deg() {
             let (a, b) = (with.get(i, FULL).unwrap(), without.get(i, FULL).unwrap());
             let di = a.inclination.rms() / b.inclination.rms();

@@ -1063,17 +1063,8 @@ pub fn periodic_stage(
         );
         return None;
     }
-    let (order, prior) = candidate_order(
-        &PriorInputs {
-            g,
-            held: &held,
-            band_without: &band_without,
-        },
-        &scores,
-        &folds_of,
-        without,
-        notes,
-    );
+    let inputs = PriorInputs::new(g, &held, &band_without);
+    let (order, prior) = candidate_order(&inputs, &scores, &folds_of, without, notes);
     if order.is_empty() {
         let best = (0..scores.len()).min_by(|&a, &b| scores[a].2.total_cmp(&scores[b].2));
         notes.push(format!(
@@ -1348,7 +1339,15 @@ struct PriorInputs<'a> {
     band_without: &'a [f64],
 }
 
-impl PriorInputs<'_> {
+impl<'a> PriorInputs<'a> {
+    fn new(g: &'a GlobalStage, held: &'a [PeriodicHeldOut], band_without: &'a [f64]) -> Self {
+        Self {
+            g,
+            held,
+            band_without,
+        }
+    }
+
     /// Each tool-face block's share of a candidate's score
     /// (`per_band_score` is their sum) with its fits without each block,
     /// summed over bands: a block's fit is one for all bands, so their

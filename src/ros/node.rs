@@ -459,6 +459,13 @@ impl NodeBase {
         });
     }
 
+    /// Logs each of a pure part's drained lines.
+    pub fn log_all(&self, lines: Vec<(LogLevel, String)>) {
+        for (level, line) in lines {
+            self.log(level, &line);
+        }
+    }
+
     /// Stops the spinner and gives the participant a moment to announce its
     /// departure, so peers do not wait out its lease. From then on the
     /// process ends within `EXIT_GRACE`, whatever dropping the participant

@@ -775,9 +775,7 @@ async fn run(
                 BaseEvent::Diagnostics => base.publish_status(corrector.health()),
             },
         }
-        for (level, line) in corrector.drain_log() {
-            base.log(level, &line);
-        }
+        base.log_all(corrector.drain_log());
     };
     drop(events);
     base.leave(why).await;

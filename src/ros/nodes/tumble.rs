@@ -1148,9 +1148,7 @@ fn wire(base: &mut NodeBase, s: &TumbleSettings) -> Result<Wiring, NodeError> {
 
 /// The journal's warnings (a torn tail cut off) first, then the ready line.
 fn announce_ready(base: &NodeBase, recorder: &mut Recorder<RmwRequestId>) {
-    for (level, line) in recorder.drain_log() {
-        base.log(level, &line);
-    }
+    base.log_all(recorder.drain_log());
     base.log(LogLevel::Info, &ready_line(base, recorder));
 }
 
@@ -1264,16 +1262,12 @@ async fn run(
                 BaseEvent::Diagnostics => base.publish_status(recorder.health()),
             },
         }
-        for (level, line) in recorder.drain_log() {
-            base.log(level, &line);
-        }
+        base.log_all(recorder.drain_log());
     };
     if let Some((id, reply)) = recorder.stop() {
         dds::reply(&record, id, reply);
     }
-    for (level, line) in recorder.drain_log() {
-        base.log(level, &line);
-    }
+    base.log_all(recorder.drain_log());
     drop(events);
     base.leave(why).await;
     Ok(())
