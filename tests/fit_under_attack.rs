@@ -545,3 +545,39 @@ test:
         }
     }
 }
+
+/// Scrambling the 60° tumble's tool faces (by multiples of 97°, so that
+/// some land on 0°, 90°, 180° and 270°) gave some of its stations the
+/// references of the rotations about x and y: the plane fit took them into
+/// those circles, EF+PF was 0.0057 g off at 30° (0.0001 clean), and the
+/// fit failed its self-check at 123° (hostile pass). Stations off a
+/// rotation set's plane by more than `OFF_PLANE_G` are left out of it now:
+/// the fit completes, the band is left out, and EF+PF is as clean.
+#[test]
+fn a_scrambled_tumble_does_not_bend_the_rotation_planes() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        4,
+    );
+    let clean = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let mut rows = fit_rows(&run.fit);
+    for r in rows.iter_mut() {
+        if (r.reference.inclination - 59.994f64.to_radians()).abs() < 1e-3f64.to_radians() {
+            let station = (r.reference.toolface.to_degrees() / 5.0).round() as u64;
+            r.reference.toolface = (r.reference.toolface
+                + (station * 97) as f64 * 1f64.to_radians())
+            .rem_euclid(std::f64::consts::TAU);
+        }
+    }
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    assert!(band_at(&cal, 59.994).tumble.is_none());
+    let efpf = |c: &tiltcal::core::calibration::Calibration| band_at(c, 30.006).stage_rms.efpf_g;
+    assert!(
+        efpf(&cal) < 1.5 * efpf(&clean),
+        "EF+PF at 30°: {:e} g against {:e} clean",
+        efpf(&cal),
+        efpf(&clean)
+    );
+}

@@ -168,6 +168,37 @@ pub fn ellipsoid_fit(
     ))
 }
 
+/// A station of a rotation set whose reading lies further than this (g, a
+/// degree and more: beyond any stand accuracy a fit takes) off the set's
+/// plane is not on that circle: its reference put it there, as a slipped
+/// tool-face encoder does for stations of another tumble.
+pub const OFF_PLANE_G: f64 = 0.02;
+
+/// The plane through points: their centroid, the normal (the scatter's
+/// smallest eigenvector) and the in-plane spread (its middle eigenvalue).
+struct Plane {
+    centroid: Vector3<f64>,
+    normal: Vector3<f64>,
+    spread: f64,
+}
+
+fn plane_of(pts: &[Vector3<f64>]) -> Result<Plane, EfPfError> {
+    let centroid = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+    let scatter: Matrix3<f64> = pts
+        .iter()
+        .map(|p| (p - centroid) * (p - centroid).transpose())
+        .sum();
+    let eig = eigen(scatter)
+        .ok_or_else(|| EfPfError::Plane("the scatter's eigenvalues did not converge".into()))?;
+    let mut order = [0, 1, 2];
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    Ok(Plane {
+        centroid,
+        normal: eig.eigenvectors.column(order[0]).into(),
+        spread: eig.eigenvalues[order[1]],
+    })
+}
+
 /// Fits the plane of each rotation set and returns the misalignment rotation.
 pub fn plane_fit(
     corrected: &[Vector3<f64>],
@@ -178,22 +209,23 @@ pub fn plane_fit(
     let mut reports = Vec::new();
     let mut axes_seen = [false; 3];
     for (set, &level) in sets.iter().zip(levels) {
-        let pts: Vec<Vector3<f64>> = set.stations.iter().map(|&i| corrected[i]).collect();
-        let centroid = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
-        let scatter: Matrix3<f64> = pts
-            .iter()
-            .map(|p| (p - centroid) * (p - centroid).transpose())
-            .sum();
-        let eig = eigen(scatter)
-            .ok_or_else(|| EfPfError::Plane("the scatter's eigenvalues did not converge".into()))?;
-        let mut order = [0, 1, 2];
-        order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-        let mut normal: Vector3<f64> = eig.eigenvectors.column(order[0]).into();
+        let mut pts: Vec<Vector3<f64>> = set.stations.iter().map(|&i| corrected[i]).collect();
+        let mut plane = plane_of(&pts)?;
+        // A station whose reference puts it on the circle but whose reading
+        // lies off its plane by more than any stand error (a slipped
+        // encoder) is not on it: the plane is fitted again without it.
+        let on_plane =
+            |p: &Vector3<f64>| (p - plane.centroid).dot(&plane.normal).abs() <= OFF_PLANE_G;
+        if pts.iter().any(|p| !on_plane(p)) && pts.iter().filter(|p| on_plane(p)).count() >= 3 {
+            pts.retain(on_plane);
+            plane = plane_of(&pts)?;
+        }
+        let (centroid, mut normal) = (plane.centroid, plane.normal);
         if normal[set.axis] < 0.0 {
             normal = -normal;
         }
         // Weight: the normal's information grows with points and in-plane spread.
-        let weight = eig.eigenvalues[order[1]];
+        let weight = plane.spread;
         let mut axis = Vector3::zeros();
         axis[set.axis] = 1.0;
         b += weight * axis * normal.transpose();
