@@ -573,6 +573,11 @@ fn a_scrambled_tumble_does_not_bend_the_rotation_planes() {
     }
     let cal = fit(&rows, &FitOptions::default()).unwrap();
     assert!(band_at(&cal, 59.994).tumble.is_none());
+    let notes = &cal.record.statistics.notes;
+    assert!(
+        notes.iter().any(|n| n.contains("off its plane")),
+        "{notes:?}"
+    );
     let efpf = |c: &tiltcal::core::calibration::Calibration| band_at(c, 30.006).stage_rms.efpf_g;
     assert!(
         efpf(&cal) < 1.5 * efpf(&clean),

@@ -188,6 +188,20 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
             ellipsoid.radius_rms_g.max(1e-9)
         }
     };
+    for (set, plane) in sets.iter().zip(&planes) {
+        let off = set.stations.len() - plane.stations;
+        if off > 0 {
+            notes.push(format!(
+                "rotation set about {} at level {:.4}: {off} of its {} stations read more than \
+                 {} g off its plane and were left out of it (references that put them on the \
+                 circle where the stand was not)",
+                plane.axis,
+                plane.level,
+                set.stations.len(),
+                efpf::OFF_PLANE_G
+            ));
+        }
+    }
     for (deg, faces) in stations::short_tumbles(&stations) {
         notes.push(format!(
             "inclination {deg:.3}°: {faces} tool faces, a tumble needs {}: no band there",
