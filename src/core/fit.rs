@@ -1015,8 +1015,9 @@ pub struct HarmonicsChoice<'a> {
 /// Validated by 30° tool-face blocks of all bands at once: each block is
 /// scored with the band's blend and the harmonics both fitted without it.
 /// The second-order prior (`periodic::Counts::SECOND_ORDER`, vanishing) is
-/// kept where it was tried and its best rival, no harmonics included, does
-/// not beat it by `PRIOR_DISPLACED_Z` standard errors; elsewhere the
+/// kept where it stands (`candidate_order`: tried, a band at
+/// `PRIOR_MIN_TILT_DEG` or more, and no rival, no harmonics included,
+/// better by `PRIOR_DISPLACED_Z` standard errors); elsewhere the
 /// harmonic counts and the envelope (of `envelopes`) with the best score,
 /// where they beat the blend alone. Returned with the harmonics fitted
 /// without each block (for `rescore_with_harmonics`). `None`, with the

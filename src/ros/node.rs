@@ -122,20 +122,22 @@ impl<S: NodeParams> Startup<S> {
 }
 
 /// Runs a node's main future on a single-threaded runtime inside a
-/// `LocalSet`, and exits the process with the error's code if it fails.
+/// `LocalSet`, and exits the process: 0 once it has finished, the error's
+/// code if it fails.
 pub fn run_or_exit(node: &str, main: impl std::future::Future<Output = Result<(), NodeError>>) {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .expect("tokio runtime");
     let local = tokio::task::LocalSet::new();
-    let result = local.block_on(&runtime, main);
-    drop(local);
-    drop(runtime);
     // Through `std::process::exit` as `leave`'s deadline does, which Rust
     // serialises; a return from main would race it in libc's `exit`.
-    match result {
-        Ok(()) => std::process::exit(0),
+    match local.block_on(&runtime, main) {
+        Ok(()) => {
+            drop(local);
+            drop(runtime);
+            std::process::exit(0)
+        }
         Err(e) => {
             eprintln!("{node}: error: {e}");
             std::process::exit(e.exit_code());
