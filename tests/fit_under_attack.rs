@@ -555,14 +555,7 @@ test:
 /// the fit completes, the band is left out, and EF+PF is as clean.
 #[test]
 fn a_scrambled_tumble_does_not_bend_the_rotation_planes() {
-    let run = simulate_run(
-        &plan("paper_plan.yaml"),
-        &ErrorModel::default(),
-        Turntable::REAL,
-        4,
-    );
-    let clean = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
-    let mut rows = fit_rows(&run.fit);
+    let (clean, mut rows) = paper_seed_4();
     for r in rows.iter_mut() {
         if (r.reference.inclination - 59.994f64.to_radians()).abs() < 1e-3f64.to_radians() {
             let station = (r.reference.toolface.to_degrees() / 5.0).round() as u64;
@@ -573,16 +566,68 @@ fn a_scrambled_tumble_does_not_bend_the_rotation_planes() {
     }
     let cal = fit(&rows, &FitOptions::default()).unwrap();
     assert!(band_at(&cal, 59.994).tumble.is_none());
-    let notes = &cal.record.statistics.notes;
-    assert!(
-        notes.iter().any(|n| n.contains("off its plane")),
-        "{notes:?}"
+    assert_planes_as_clean(&cal, &clean, "off its plane");
+}
+
+/// Half a tumble read at another tumble's tilt (the 10° tumble's tool
+/// faces below 180° with the 30° tumble's readings): judged against the
+/// plane through all its stations, which both halves tilt, the rotation
+/// set kept stations of both and EF+PF was 4.6e-3 g off in every band
+/// (hostile pass). The plane that holds the most stations through three
+/// of them is the right half's: EF+PF within 1.5 times the clean fit's at
+/// 30°, and the note counts the half left out.
+#[test]
+fn half_a_tumble_read_at_another_tilt_does_not_tilt_its_plane() {
+    let (clean, mut rows) = paper_seed_4();
+    let at = |r: &tiltcal::core::stations::FitRow, deg: f64| {
+        (r.reference.inclination.to_degrees() - deg).abs() < 1e-3
+    };
+    let thirty: Vec<_> = rows.iter().filter(|r| at(r, 30.006)).cloned().collect();
+    let mut moved = 0;
+    for r in rows.iter_mut().filter(|r| at(r, 10.008)) {
+        if r.reference.toolface.to_degrees() < 180.0 {
+            let same_face = thirty
+                .iter()
+                .find(|t| (t.reference.toolface - r.reference.toolface).abs() < 1e-9)
+                .expect("the 30° tumble has the same tool faces");
+            r.accel_g = same_face.accel_g;
+            moved += 1;
+        }
+    }
+    assert!(moved > 100, "{moved} rows moved");
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    assert_planes_as_clean(&cal, &clean, "36 of its 72 stations");
+}
+
+/// The paper plan's seed 4 on the real stand, fitted clean, and its rows.
+fn paper_seed_4() -> (
+    tiltcal::core::calibration::Calibration,
+    Vec<tiltcal::core::stations::FitRow>,
+) {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        4,
     );
+    let rows = fit_rows(&run.fit);
+    (fit(&rows, &FitOptions::default()).unwrap(), rows)
+}
+
+/// A note of `cal`'s names the stations left off a plane (`needle`), and
+/// EF+PF at 30° is within 1.5 times `clean`'s.
+fn assert_planes_as_clean(
+    cal: &tiltcal::core::calibration::Calibration,
+    clean: &tiltcal::core::calibration::Calibration,
+    needle: &str,
+) {
+    let notes = &cal.record.statistics.notes;
+    assert!(notes.iter().any(|n| n.contains(needle)), "{notes:?}");
     let efpf = |c: &tiltcal::core::calibration::Calibration| band_at(c, 30.006).stage_rms.efpf_g;
     assert!(
-        efpf(&cal) < 1.5 * efpf(&clean),
+        efpf(cal) < 1.5 * efpf(clean),
         "EF+PF at 30°: {:e} g against {:e} clean",
-        efpf(&cal),
-        efpf(&clean)
+        efpf(cal),
+        efpf(clean)
     );
 }

@@ -199,6 +199,52 @@ fn plane_of(pts: &[Vector3<f64>]) -> Result<Plane, EfPfError> {
     })
 }
 
+/// The stations of a rotation set about `axis` that the plane through
+/// three of them holding the most within `OFF_PLANE_G` holds, where that
+/// leaves some out and keeps `MIN_ROTATION_SET` distinct directions;
+/// `None` where every station is on it or too few would be. The triples
+/// span a third of the circle each (in order of angle about the axis), so
+/// that one lies within any half the set has right.
+fn most_coplanar(pts: &[Vector3<f64>], axis: usize) -> Option<Vec<Vector3<f64>>> {
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    let mut around: Vec<usize> = (0..pts.len()).collect();
+    around.sort_by(|&a, &b| {
+        pts[a][v]
+            .atan2(pts[a][u])
+            .total_cmp(&pts[b][v].atan2(pts[b][u]))
+    });
+    let n = around.len();
+    let on = |normal: &Vector3<f64>, origin: &Vector3<f64>, p: &Vector3<f64>| {
+        (p - origin).dot(normal).abs() <= OFF_PLANE_G
+    };
+    let best = (0..n)
+        .filter_map(|i| {
+            let (a, b, c) = (
+                pts[around[i]],
+                pts[around[(i + n / 6) % n]],
+                pts[around[(i + n / 3) % n]],
+            );
+            let normal = (b - a).cross(&(c - a)).try_normalize(1e-9)?;
+            Some((pts.iter().filter(|p| on(&normal, &a, p)).count(), normal, a))
+        })
+        .max_by_key(|c| c.0)?;
+    if best.0 == n {
+        return None;
+    }
+    let kept: Vec<Vector3<f64>> = pts
+        .iter()
+        .copied()
+        .filter(|p| on(&best.1, &best.2, p))
+        .collect();
+    let mut distinct: Vec<Vector3<f64>> = Vec::new();
+    for p in &kept {
+        if distinct.iter().all(|d| (d - p).norm() > OFF_PLANE_G) {
+            distinct.push(*p);
+        }
+    }
+    (distinct.len() >= crate::core::stations::MIN_ROTATION_SET).then_some(kept)
+}
+
 /// Fits the plane of each rotation set and returns the misalignment rotation.
 pub fn plane_fit(
     corrected: &[Vector3<f64>],
@@ -211,13 +257,12 @@ pub fn plane_fit(
     for (set, &level) in sets.iter().zip(levels) {
         let mut pts: Vec<Vector3<f64>> = set.stations.iter().map(|&i| corrected[i]).collect();
         let mut plane = plane_of(&pts)?;
-        // A station whose reference puts it on the circle but whose reading
-        // lies off its plane by more than any stand error (a slipped
-        // encoder) is not on it: the plane is fitted again without it.
-        let on_plane =
-            |p: &Vector3<f64>| (p - plane.centroid).dot(&plane.normal).abs() <= OFF_PLANE_G;
-        if pts.iter().any(|p| !on_plane(p)) && pts.iter().filter(|p| on_plane(p)).count() >= 3 {
-            pts.retain(on_plane);
+        // Stations whose references put them on the circle but whose
+        // readings lie off its plane by more than any stand error (a
+        // slipped encoder) are not on it: the plane is fitted again to the
+        // most stations any plane through three of them holds.
+        if let Some(inliers) = most_coplanar(&pts, set.axis) {
+            pts = inliers;
             plane = plane_of(&pts)?;
         }
         let (centroid, mut normal) = (plane.centroid, plane.normal);
