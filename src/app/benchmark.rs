@@ -55,12 +55,21 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
     }
     eprintln!();
     print!("{}", crate::eval::report::text(&total));
-    let failing: Vec<u64> = per_seed
+    // Each seed's misses, "I° bound ratios", once for the list and the lines.
+    let missed: Vec<(u64, Vec<String>)> = per_seed
         .iter()
         .zip(0..)
-        .filter(|(lines, _)| !lines.iter().all(|l| l.within()))
-        .map(|(_, seed)| seed)
+        .map(|(lines, seed)| {
+            let each = lines.iter().flat_map(|l| {
+                l.missed()
+                    .into_iter()
+                    .map(|m| format!("{:.3}° {m}", l.inclination_deg))
+            });
+            (seed, each.collect::<Vec<_>>())
+        })
+        .filter(|(_, m)| !m.is_empty())
         .collect();
+    let failing: Vec<u64> = missed.iter().map(|(seed, _)| *seed).collect();
     println!(
         "checks, worst seed at each inclination ({seeds} seeds, family {}, {} turntable, \
          noise {} µg, full pipeline = {}; bounds: floor {}, exact {}, stage step {}):",
@@ -84,18 +93,8 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
             format!("{} of {seeds} ({failing:?})", failing.len())
         }
     );
-    for (lines, seed) in per_seed.iter().zip(0..) {
-        let missed: Vec<String> = lines
-            .iter()
-            .flat_map(|l| {
-                l.missed()
-                    .into_iter()
-                    .map(|m| format!("{:.3}° {m}", l.inclination_deg))
-            })
-            .collect();
-        if !missed.is_empty() {
-            println!("  seed {seed}: {}", missed.join("; "));
-        }
+    for (seed, m) in &missed {
+        println!("  seed {seed}: {}", m.join("; "));
     }
     let honest = print_pooled_honesty(&total, bounds, seeds);
     Ok(failing.is_empty() && honest)

@@ -1118,35 +1118,31 @@ fn tried_lists(p: &PeriodicRecord) -> [(&'static str, periodic::Envelope, bool, 
 }
 
 fn tried_counts_of(p: &PeriodicRecord) -> Result<(), InvalidRecord> {
-    for (list, k, &(two, three, score)) in tried_lists(p)
-        .into_iter()
-        .flat_map(|(list, _, _, v)| v.iter().enumerate().map(move |(k, e)| (list, k, e)))
-    {
-        let bad_count = [two, three]
-            .iter()
-            .flatten()
-            .any(|&h| h > periodic::MAX_HARMONICS);
-        if bad_count || !(score.is_finite() && score >= 0.0) {
-            return Err(invalid(
-                &format!("tumble.periodic.{list}[{k}]"),
-                format!(
-                    "[{two:?}, {three:?}, {score}] is not a count pair (each 0..{} or null) with a \
-                     held-out score (finite, 0 or more)",
-                    periodic::MAX_HARMONICS
-                ),
-            ));
-        }
-    }
-    // A pair is tried once: two scores for one pair say one of them is not
-    // what the fit measured.
     for (list, _, _, pairs) in tried_lists(p) {
-        for (k, &(two, three, _)) in pairs.iter().enumerate() {
+        for (k, &(two, three, score)) in pairs.iter().enumerate() {
+            let bad_count = [two, three]
+                .iter()
+                .flatten()
+                .any(|&h| h > periodic::MAX_HARMONICS);
+            let key = format!("tumble.periodic.{list}[{k}]");
+            if bad_count || !(score.is_finite() && score >= 0.0) {
+                return Err(invalid(
+                    &key,
+                    format!(
+                        "[{two:?}, {three:?}, {score}] is not a count pair (each 0..{} or null) \
+                         with a held-out score (finite, 0 or more)",
+                        periodic::MAX_HARMONICS
+                    ),
+                ));
+            }
+            // A pair is tried once: two scores for one pair say one of them
+            // is not what the fit measured.
             if let Some(j) = pairs[..k]
                 .iter()
                 .position(|&(a, b, _)| (a, b) == (two, three))
             {
                 return Err(invalid(
-                    &format!("tumble.periodic.{list}[{k}]"),
+                    &key,
                     format!("repeats the pair [{two:?}, {three:?}] of {list}[{j}]"),
                 ));
             }

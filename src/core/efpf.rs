@@ -236,13 +236,8 @@ fn most_coplanar(pts: &[Vector3<f64>], axis: usize) -> Option<Vec<Vector3<f64>>>
         .copied()
         .filter(|p| on(&best.1, &best.2, p))
         .collect();
-    let mut distinct: Vec<Vector3<f64>> = Vec::new();
-    for p in &kept {
-        if distinct.iter().all(|d| (d - p).norm() > OFF_PLANE_G) {
-            distinct.push(*p);
-        }
-    }
-    (distinct.len() >= crate::core::stations::MIN_ROTATION_SET).then_some(kept)
+    let distinct = crate::core::stations::distinct_count(kept.iter(), OFF_PLANE_G);
+    (distinct >= crate::core::stations::MIN_ROTATION_SET).then_some(kept)
 }
 
 /// Fits the plane of each rotation set and returns the misalignment rotation.

@@ -320,6 +320,17 @@ fn clusters(mut items: Vec<(f64, usize)>, tol: f64) -> Vec<Vec<usize>> {
     out
 }
 
+/// How many of `points` are more than `apart` from every one before them.
+pub fn distinct_count<'a>(points: impl Iterator<Item = &'a Vector3<f64>>, apart: f64) -> usize {
+    let mut distinct: Vec<&Vector3<f64>> = Vec::new();
+    for p in points {
+        if distinct.iter().all(|d| (*d - p).norm() > apart) {
+            distinct.push(p);
+        }
+    }
+    distinct.len()
+}
+
 /// Rotation sets about x, y and z, found from the reference gravity.
 pub fn rotation_sets(stations: &[Station]) -> Vec<RotationSet> {
     let gravities: Vec<Vector3<f64>> = stations.iter().map(|s| s.reference.gravity()).collect();
@@ -332,14 +343,9 @@ pub fn rotation_sets(stations: &[Station]) -> Vec<RotationSet> {
             .collect();
         for run in clusters(items, 1e-8) {
             // Distinct directions on the circle (the pole may repeat under many tool faces).
-            let mut distinct: Vec<Vector3<f64>> = Vec::new();
-            for &i in &run {
-                if distinct.iter().all(|d| (d - gravities[i]).norm() > 1e-7) {
-                    distinct.push(gravities[i]);
-                }
-            }
+            let distinct = distinct_count(run.iter().map(|&i| &gravities[i]), 1e-7);
             let radius = (1.0 - gravities[run[0]][axis].powi(2)).max(0.0).sqrt();
-            if distinct.len() >= MIN_ROTATION_SET && radius > 0.01 {
+            if distinct >= MIN_ROTATION_SET && radius > 0.01 {
                 sets.push(RotationSet {
                     axis,
                     stations: run,
