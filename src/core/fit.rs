@@ -70,6 +70,10 @@ pub struct FitOptions {
     /// Whether the tool axis (z) carries harmonics too; `None`: every
     /// candidate is tried both ways, and held-out blocks choose.
     pub toolface_axial: Option<bool>,
+    /// Whether each harmonic term of the series across inclination has a
+    /// prior set by the stations' evidence (`StationSeries::relevance`);
+    /// off: plain generalised least squares, for comparison.
+    pub series_relevance: bool,
 }
 
 impl Default for FitOptions {
@@ -82,6 +86,7 @@ impl Default for FitOptions {
             toolface_harmonics: true,
             toolface_envelope: None,
             toolface_axial: None,
+            series_relevance: true,
         }
     }
 }
@@ -685,6 +690,9 @@ struct SeriesSums {
     /// Per station: of a band left out (`BandFit::suspect`), so neither
     /// fitted nor scored.
     left_out: Vec<bool>,
+    /// The harmonic terms' prior (`StationSeries::relevance`), once the
+    /// count is chosen; none until then.
+    relevance: series::Relevance,
 }
 
 impl SeriesSums {
@@ -737,6 +745,7 @@ impl SeriesSums {
             blocks,
             inclinations,
             left_out,
+            relevance: series::Relevance::none(),
         }
     }
 
@@ -795,7 +804,8 @@ fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64
     'count: for harmonics in 0..=series::MAX_HARMONICS {
         let mut total = HeldOutSums::default();
         for block in 0..FOLDS {
-            let Some(coefficients) = sums.without_block(block).solve(harmonics) else {
+            let Some(coefficients) = sums.without_block(block).solve(harmonics, &sums.relevance)
+            else {
                 continue 'count;
             };
             for i in 0..g.stations.len() {
@@ -860,7 +870,10 @@ fn leave_one_band_out(
     let mut scores = Vec::new();
     for &out in interior {
         let band = inputs[out].band;
-        let Some(coefficients) = series_sums.without_band(band).solve(harmonics) else {
+        let Some(coefficients) = series_sums
+            .without_band(band)
+            .solve(harmonics, &series_sums.relevance)
+        else {
             continue;
         };
         let kept: Vec<&SeriesInput> = order
@@ -912,6 +925,7 @@ fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],
+    relevance: bool,
     notes: &mut Vec<String>,
 ) -> Option<TumbleRecord> {
     let inputs = series_inputs(bands);
@@ -921,7 +935,7 @@ pub fn series_stage(
         );
         return None;
     }
-    let sums = SeriesSums::new(g, bands);
+    let mut sums = SeriesSums::new(g, bands);
     // Two held-out scores for each count: blocks of every station (what
     // the series predicts where stations are) and each interior band left
     // out (what it predicts between them, which blocks never test). The
@@ -950,6 +964,18 @@ pub fn series_stage(
         return None;
     };
     let scores: Vec<(usize, f64)> = candidates.iter().map(|c| (c.0, c.1)).collect();
+    // The count is chosen by least squares, each held-out series fitted
+    // without the prior: a prior set by every station's evidence would
+    // have seen the held-out ones, and favour more harmonics. Then the
+    // chosen count's terms take the prior.
+    if relevance && harmonics > 0 {
+        sums.relevance = sums.total.relevance(harmonics);
+        let (kept, all) = sums.relevance.kept(harmonics);
+        notes.push(format!(
+            "tumble series: {kept} of its {all} harmonic terms kept by the stations' evidence \
+             (the others held at zero)"
+        ));
+    }
     if !interpolation.is_empty() {
         let each: Vec<String> = interpolation
             .iter()
@@ -960,7 +986,7 @@ pub fn series_stage(
             each.join(", ")
         ));
     }
-    let Some(coefficients) = sums.total.solve(harmonics) else {
+    let Some(coefficients) = sums.total.solve(harmonics, &sums.relevance) else {
         notes.push("tumble series left out: singular fit across inclination".into());
         return None;
     };
@@ -1679,7 +1705,7 @@ fn own_weight(
         let own = if tv.kept { own } else { Correction::NONE };
         let coefficients = sums
             .without_band_block(index, k)
-            .solve(harmonics)
+            .solve(harmonics, &sums.relevance)
             .ok_or_else(|| {
                 Some(format!(
                     "the band keeps its own fit over the series: the series without \
@@ -2169,9 +2195,10 @@ fn tumble_and_harmonics(
     g: &mut GlobalStage,
     mut bands: Vec<BandFit>,
     harmonics: Option<&HarmonicsChoice>,
+    relevance: bool,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
     let mut series_notes = Vec::new();
-    let mut series = series_stage(g, &mut bands, &mut series_notes);
+    let mut series = series_stage(g, &mut bands, relevance, &mut series_notes);
     let mut notes = Vec::new();
     if series.is_some() && harmonics.is_none() {
         notes.push(
@@ -2203,7 +2230,8 @@ fn tumble_and_harmonics(
             .zip(&bands)
             .any(|(a, b)| a.suspect && !b.suspect);
         let mut refit_notes = Vec::new();
-        let refit = series_stage(g, &mut again, &mut refit_notes).filter(|_| !newly_suspect);
+        let refit =
+            series_stage(g, &mut again, relevance, &mut refit_notes).filter(|_| !newly_suspect);
         g.references = references;
         if let Some(mut record) = refit {
             rescore_with_harmonics(g, &mut again, &folds);
@@ -2287,7 +2315,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         axial: options.toolface_axial,
     };
     let harmonics = options.toolface_harmonics.then_some(&choice);
-    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics);
+    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics, options.series_relevance);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
         .into_iter()

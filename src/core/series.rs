@@ -140,24 +140,169 @@ impl StationSeries {
         }
     }
 
-    /// The nine series of `harmonics`, `[a0, a1, b1, ...]` each; `None`
-    /// where fewer than `2h + 2` distinct inclinations (half a degree
-    /// apart) hold stations or the system is singular.
-    pub fn solve(&self, harmonics: usize) -> Option<Vec<Vec<f64>>> {
-        let terms = 1 + 2 * harmonics;
-        if harmonics > MAX_HARMONICS || self.inclinations.len() < terms + 1 {
+    /// Whether `harmonics` has the `2h + 2` distinct inclinations it needs.
+    fn determines(&self, harmonics: usize) -> bool {
+        harmonics <= MAX_HARMONICS && self.inclinations.len() > 1 + 2 * harmonics
+    }
+
+    /// The nine series of `harmonics`, `[a0, a1, b1, ...]` each, with the
+    /// prior `relevance` on their harmonic terms (a pruned term is zero);
+    /// `None` where fewer than `2h + 2` distinct inclinations (half a
+    /// degree apart) hold stations or the system is singular.
+    pub fn solve(&self, harmonics: usize, relevance: &Relevance) -> Option<Vec<Vec<f64>>> {
+        if !self.determines(harmonics) {
             return None;
         }
-        let index: Vec<usize> = (0..9 * terms)
-            .map(|n| (n / terms) * MAX_TERMS + n % terms)
+        let terms = 1 + 2 * harmonics;
+        let free: Vec<usize> = unknowns(harmonics)
+            .iter()
+            .copied()
+            .filter(|&u| relevance.precision[u].is_finite())
             .collect();
-        let x = solve_subsystem(&self.normal, &self.right, &index)?;
+        let x = solve_subsystem_with(&self.normal, &self.right, &free, |u| relevance.precision[u])?;
+        let mut full = vec![0.0; 9 * MAX_TERMS];
+        for (&u, v) in free.iter().zip(x.iter()) {
+            full[u] = *v;
+        }
         Some(
             (0..9)
-                .map(|q| x.rows(q * terms, terms).iter().copied().collect())
+                .map(|q| full[q * MAX_TERMS..q * MAX_TERMS + terms].to_vec())
                 .collect(),
         )
     }
+
+    /// Each harmonic term's prior precision by the evidence of these
+    /// stations (automatic relevance determination: MacKay 1992, Tipping
+    /// 2001), for series of `harmonics`. Every cos kI and sin kI term of
+    /// each of the nine series has its own zero-mean Gaussian prior; the
+    /// constant terms have none. The precisions maximise the marginal
+    /// likelihood of the whitened stations, by the fixed point
+    /// `α_j = γ_j / μ_j²`, `γ_j = 1 - α_j Σ_jj` (μ and Σ the posterior mean
+    /// and covariance), from `α_j = 1 / μ_j²` of least squares. A term
+    /// whose prior outweighs its data `PRUNED_PRECISION` times is pruned
+    /// (held at zero). The likelihood is the one the stations' stated
+    /// covariances give, so the shrinkage is as honest as they are. No
+    /// prior (`Relevance::none`) where `harmonics` is 0 or not determined,
+    /// or the system is singular.
+    pub fn relevance(&self, harmonics: usize) -> Relevance {
+        if harmonics == 0 || !self.determines(harmonics) {
+            return Relevance::none();
+        }
+        let unknowns = unknowns(harmonics);
+        let harmonic = |u: usize| !u.is_multiple_of(MAX_TERMS);
+        let Some(start) = solve_subsystem(&self.normal, &self.right, &unknowns) else {
+            return Relevance::none();
+        };
+        let mut precision = vec![0.0; 9 * MAX_TERMS];
+        for (&u, v) in unknowns.iter().zip(start.iter()) {
+            if harmonic(u) {
+                precision[u] = 1.0 / (v * v).max(f64::MIN_POSITIVE);
+            }
+        }
+        for _ in 0..RELEVANCE_ITERATIONS {
+            let free: Vec<usize> = unknowns
+                .iter()
+                .copied()
+                .filter(|&u| precision[u].is_finite())
+                .collect();
+            let Some((mean, variance)) = posterior(&self.normal, &self.right, &free, &precision)
+            else {
+                return Relevance::none();
+            };
+            let mut change: f64 = 0.0;
+            for (k, &u) in free.iter().enumerate() {
+                if !harmonic(u) {
+                    continue;
+                }
+                let gamma = (1.0 - precision[u] * variance[k]).max(0.0);
+                let next = gamma / (mean[k] * mean[k]).max(f64::MIN_POSITIVE);
+                change = change.max((next / precision[u]).ln().abs());
+                precision[u] = if next > PRUNED_PRECISION * self.normal[(u, u)] {
+                    f64::INFINITY
+                } else {
+                    next
+                };
+            }
+            if change < RELEVANCE_TOLERANCE {
+                break;
+            }
+        }
+        Relevance { precision }
+    }
+}
+
+/// The unknowns of series of `harmonics` in the normal matrix's index
+/// (`q * MAX_TERMS + j`): a series of fewer harmonics is a prefix.
+fn unknowns(harmonics: usize) -> Vec<usize> {
+    let terms = 1 + 2 * harmonics;
+    (0..9 * terms)
+        .map(|n| (n / terms) * MAX_TERMS + n % terms)
+        .collect()
+}
+
+/// Most fixed-point steps of `StationSeries::relevance`, and the largest
+/// change of a log precision in a step at which it stops.
+const RELEVANCE_ITERATIONS: usize = 50;
+const RELEVANCE_TOLERANCE: f64 = 1e-3;
+
+/// A prior precision this many times the data's (the normal matrix's
+/// diagonal) leaves a term under 1e-4 of its least-squares value: pruned.
+const PRUNED_PRECISION: f64 = 1e4;
+
+/// The prior precision of each unknown of the nine series (indexed as the
+/// normal matrix, `q * MAX_TERMS + j`): 0 for none, infinite for a term
+/// pruned to zero.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relevance {
+    precision: Vec<f64>,
+}
+
+impl Relevance {
+    /// No prior: generalised least squares.
+    pub fn none() -> Self {
+        Self {
+            precision: vec![0.0; 9 * MAX_TERMS],
+        }
+    }
+
+    /// How many harmonic terms of `harmonics` are kept (not pruned), of how many.
+    pub fn kept(&self, harmonics: usize) -> (usize, usize) {
+        let terms = 1 + 2 * harmonics;
+        let harmonic_terms = (0..9).flat_map(|q| (1..terms).map(move |j| q * MAX_TERMS + j));
+        let (mut kept, mut all) = (0, 0);
+        for u in harmonic_terms {
+            all += 1;
+            kept += usize::from(self.precision[u].is_finite());
+        }
+        (kept, all)
+    }
+}
+
+/// The posterior mean and the diagonal of its covariance over the unknowns
+/// `free`, each with the prior `precision`; `None` where singular.
+fn posterior(
+    normal: &DMatrix<f64>,
+    right: &DVector<f64>,
+    free: &[usize],
+    precision: &[f64],
+) -> Option<(DVector<f64>, Vec<f64>)> {
+    let size = free.len();
+    let sub = DMatrix::from_fn(size, size, |r, c| {
+        normal[(free[r], free[c])] + if r == c { precision[free[r]] } else { 0.0 }
+    });
+    let rhs = DVector::from_fn(size, |r, _| right[free[r]]);
+    let cholesky = conditioned_cholesky(sub)?;
+    let mean = cholesky.solve(&rhs);
+    // diag (L Lᵀ)⁻¹ = the squared column norms of L⁻¹.
+    let inverse_factor = cholesky
+        .l_dirty()
+        .solve_lower_triangular(&DMatrix::identity(size, size))?;
+    let variance = (0..size)
+        .map(|c| inverse_factor.column(c).norm_squared())
+        .collect();
+    mean.iter()
+        .all(|v| v.is_finite())
+        .then_some((mean, variance))
 }
 
 /// The Cholesky factor of normal equations; `None` where singular or so
@@ -178,8 +323,20 @@ pub fn solve_subsystem(
     right: &DVector<f64>,
     index: &[usize],
 ) -> Option<DVector<f64>> {
+    solve_subsystem_with(normal, right, index, |_| 0.0)
+}
+
+/// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal.
+fn solve_subsystem_with(
+    normal: &DMatrix<f64>,
+    right: &DVector<f64>,
+    index: &[usize],
+    prior: impl Fn(usize) -> f64,
+) -> Option<DVector<f64>> {
     let size = index.len();
-    let sub = DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]);
+    let sub = DMatrix::from_fn(size, size, |r, c| {
+        normal[(index[r], index[c])] + if r == c { prior(index[r]) } else { 0.0 }
+    });
     let rhs = DVector::from_fn(size, |r, _| right[index[r]]);
     let x = conditioned_cholesky(sub)?.solve(&rhs);
     x.iter().all(|v| v.is_finite()).then_some(x)
@@ -235,7 +392,7 @@ mod tests {
                 one.add_station(i, &identity, &values);
             }
         }
-        let c = sums.solve(2).unwrap();
+        let c = sums.solve(2, &Relevance::none()).unwrap();
         for d in [2.4, 7.0, 45.0, 75.0] {
             let i = f64::to_radians(d);
             for (q, c) in c.iter().enumerate() {
@@ -244,8 +401,54 @@ mod tests {
         }
         // Six inclinations left determine two harmonics (five terms), not three.
         let without = sums.without(&one);
-        assert!(without.solve(2).is_some());
-        assert!(without.solve(3).is_none());
-        assert!(StationSeries::default().solve(0).is_none());
+        let none = Relevance::none();
+        assert!(without.solve(2, &none).is_some());
+        assert!(without.solve(3, &none).is_none());
+        assert!(StationSeries::default().solve(0, &none).is_none());
+    }
+
+    #[test]
+    fn the_evidence_prunes_terms_the_stations_do_not_hold_and_keeps_those_they_do() {
+        // Noisy direct observations of nine numbers (1σ 1e-5) at 41
+        // inclinations; the truth has four harmonic terms of the 54 that
+        // three harmonics give the nine series.
+        let sigma = 1e-5;
+        let truth = |q: usize, i: f64| match q {
+            0 => 2e-4 + 8e-5 * i.cos(),
+            4 => -1e-4 + 6e-5 * (2.0 * i).sin(),
+            8 => 5e-5 * i.sin() + 4e-5 * (3.0 * i).cos(),
+            _ => 1e-5 * q as f64,
+        };
+        let mut rng = crate::sim::rng::Rng::new(7);
+        let mut sums = StationSeries::default();
+        let information = nalgebra::SMatrix::<f64, 9, 9>::identity() / (sigma * sigma);
+        for k in 0..41 {
+            let i = f64::to_radians(4.5 * k as f64);
+            let seen =
+                nalgebra::SVector::<f64, 9>::from_fn(|q, _| truth(q, i) + sigma * rng.normal());
+            sums.add_station(i, &information, &(information * seen));
+        }
+        let relevance = sums.relevance(3);
+        let (kept, all) = relevance.kept(3);
+        assert_eq!(all, 54);
+        // Measured: 13 kept, and 0.60 of the error without the prior.
+        assert!((4..=18).contains(&kept), "kept {kept} of {all}");
+        // The true terms are among those kept: [a0, a1, b1, a2, b2, a3, b3].
+        for (q, j) in [(0, 1), (4, 4), (8, 2), (8, 5)] {
+            assert!(
+                relevance.precision[q * MAX_TERMS + j].is_finite(),
+                "term {j} of {q}"
+            );
+        }
+        let rms_error = |prior: &Relevance| {
+            let c = sums.solve(3, prior).unwrap();
+            let squares: f64 = (0..90)
+                .flat_map(|d| (0..9).map(move |q| (q, f64::to_radians(2.0 * d as f64 + 1.0))))
+                .map(|(q, i)| (evaluate(&c[q], i) - truth(q, i)).powi(2))
+                .sum();
+            (squares / 810.0).sqrt()
+        };
+        let (with, without) = (rms_error(&relevance), rms_error(&Relevance::none()));
+        assert!(with < 0.75 * without, "{with:e} against {without:e}");
     }
 }
