@@ -399,7 +399,7 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
         assert!(
             notes
                 .iter()
-                .any(|n| n.contains("kept by the stations' evidence")),
+                .any(|n| n.contains("the stations' evidence keeps")),
             "{family:?} seed {seed}: {notes:?}"
         );
         let (with, without) = (
@@ -412,4 +412,51 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
             "{family:?} seed {seed}: {without:.3} over exact without the prior"
         );
     }
+}
+
+/// A stand declared ten times worse than it is (0.01° on the simulated
+/// 0.001°) weights the references as noise, and the evidence would shrink
+/// series terms the stations hold: in a hostile pass, unchecked, (b) seed
+/// 6 went to 1.70 times the floor in dI at 19.998° against 1.02 by least
+/// squares. The prior is scored on held-out tool-face blocks (estimated
+/// again without each) and refused there: the series is least squares',
+/// and the pipeline stays near the floor up to 30° (measured 1.001-1.042).
+#[test]
+fn the_evidence_prior_gives_way_where_its_held_out_blocks_score_worse() {
+    use tiltcal::core::stations::StandAccuracy;
+    let plan = plan();
+    let model = ErrorModel::family(tiltcal::sim::Family::B, None);
+    let sim = simulate_run(&plan, &model, Turntable::REAL, 6);
+    let rows = fit_rows(&sim.fit);
+    let pessimistic = FitOptions {
+        stand_accuracy: StandAccuracy::from_degrees([0.01, 0.01]),
+        ..FitOptions::default()
+    };
+    let cal = fit(&rows, &pessimistic).unwrap();
+    let notes = &cal.record.statistics.notes;
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.starts_with("tumble series by least squares: the evidence prior")),
+        "{notes:?}"
+    );
+    let least_squares = fit(
+        &rows,
+        &FitOptions {
+            series_relevance: false,
+            ..pessimistic
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        cal.record.tumble.as_ref().map(|t| &t.coefficients),
+        least_squares
+            .record
+            .tumble
+            .as_ref()
+            .map(|t| &t.coefficients)
+    );
+    let ev = evaluate(&cal, None, &test_rows(&sim.test));
+    let (di, dt) = worst(&ev, Method::Stage(Stage::Balance), |i| i < 31.0);
+    assert!(di < 1.06 && dt < 1.06, "dI {di:.3} dT {dt:.3} up to 30°");
 }

@@ -800,26 +800,45 @@ fn series_correction(coefficients: &[Vec<f64>], first: &Vector3<f64>) -> Correct
 /// every inclination the plan has; `None` for a count some block leaves
 /// undetermined.
 fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64)> {
-    let mut scores = Vec::new();
-    'count: for harmonics in 0..=series::MAX_HARMONICS {
-        let mut total = HeldOutSums::default();
-        for block in 0..FOLDS {
-            let Some(coefficients) = sums.without_block(block).solve(harmonics, &sums.relevance)
-            else {
-                continue 'count;
-            };
-            for i in 0..g.stations.len() {
-                if fold_of(g.stations[i].reference.toolface) == block && !sums.left_out[i] {
-                    let first = g.corrected[i];
-                    total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
-                }
+    (0..=series::MAX_HARMONICS)
+        .filter_map(|h| Some((h, block_score(g, sums, h, None)?)))
+        .collect()
+}
+
+/// Steps of the evidence prior's fixed point on all stations, and inside
+/// each held-out fit, started from the one on all stations.
+const RELEVANCE_STEPS: usize = 50;
+const FOLD_RELEVANCE_STEPS: usize = 5;
+
+/// The mean held-out score of series of `harmonics` over the tool-face
+/// blocks of every station: least squares, or with `prior` the evidence
+/// prior estimated again without each block (from `prior`), so that the
+/// prior is scored on stations it did not see. `None` where a block leaves
+/// the count undetermined.
+fn block_score(
+    g: &GlobalStage,
+    sums: &SeriesSums,
+    harmonics: usize,
+    prior: Option<&series::Relevance>,
+) -> Option<f64> {
+    let mut total = HeldOutSums::default();
+    for block in 0..FOLDS {
+        let without = sums.without_block(block);
+        let relevance = match prior {
+            Some(p) => without
+                .relevance(harmonics, Some(p), FOLD_RELEVANCE_STEPS)
+                .unwrap_or_else(|| p.clone()),
+            None => series::Relevance::none(),
+        };
+        let coefficients = without.solve(harmonics, &relevance)?;
+        for i in 0..g.stations.len() {
+            if fold_of(g.stations[i].reference.toolface) == block && !sums.left_out[i] {
+                let first = g.corrected[i];
+                total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
             }
         }
-        if total.stations > 0 {
-            scores.push((harmonics, total.score / total.stations as f64));
-        }
     }
-    scores
+    (total.stations > 0).then(|| total.score / total.stations as f64)
 }
 
 /// The series `coefficients` with what they leave at each band of
@@ -913,6 +932,50 @@ fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
         .collect()
 }
 
+/// The evidence prior of the chosen count's terms
+/// (`StationSeries::relevance`), kept only where its held-out blocks
+/// (the prior estimated again without each) score no worse than least
+/// squares': it weighs the stations by their stated covariance, and where
+/// the stand is declared worse than it is the evidence would shrink terms
+/// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
+/// 19.998° 1.70 times the floor against 1.02). The note says which, with
+/// both scores.
+fn evidence_prior(
+    g: &GlobalStage,
+    sums: &SeriesSums,
+    harmonics: usize,
+    notes: &mut Vec<String>,
+) -> series::Relevance {
+    let Some(prior) = sums.total.relevance(harmonics, None, RELEVANCE_STEPS) else {
+        notes.push("tumble series by least squares: no evidence prior (singular)".into());
+        return series::Relevance::none();
+    };
+    let (kept, all) = prior.kept(harmonics);
+    match (
+        block_score(g, sums, harmonics, Some(&prior)),
+        block_score(g, sums, harmonics, None),
+    ) {
+        (Some(with), Some(without)) if with <= without => {
+            notes.push(format!(
+                "tumble series: the stations' evidence keeps {kept} of its {all} harmonic \
+                 terms (the others held at zero), held out by tool-face blocks {with:.3} \
+                 against {without:.3} by least squares"
+            ));
+            prior
+        }
+        (with, without) => {
+            let score = |s: Option<f64>| s.map_or("-".into(), |s| format!("{s:.3}"));
+            notes.push(format!(
+                "tumble series by least squares: the evidence prior ({kept} of {all} harmonic \
+                 terms) held out by tool-face blocks {} against {}",
+                score(with),
+                score(without)
+            ));
+            series::Relevance::none()
+        }
+    }
+}
+
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
 /// cosine series of I, fitted by generalised least squares to every
 /// station with a reference (the tumbles and the plan's rotations, each
@@ -967,14 +1030,9 @@ pub fn series_stage(
     // The count is chosen by least squares, each held-out series fitted
     // without the prior: a prior set by every station's evidence would
     // have seen the held-out ones, and favour more harmonics. Then the
-    // chosen count's terms take the prior.
+    // chosen count's terms take the prior where it validates.
     if relevance && harmonics > 0 {
-        sums.relevance = sums.total.relevance(harmonics);
-        let (kept, all) = sums.relevance.kept(harmonics);
-        notes.push(format!(
-            "tumble series: {kept} of its {all} harmonic terms kept by the stations' evidence \
-             (the others held at zero)"
-        ));
+        sums.relevance = evidence_prior(g, &sums, harmonics, notes);
     }
     if !interpolation.is_empty() {
         let each: Vec<String> = interpolation
@@ -982,7 +1040,8 @@ pub fn series_stage(
             .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
             .collect();
         notes.push(format!(
-            "band interpolation, each band left out and predicted from the others: {}",
+            "band interpolation (the series by least squares that chose the count), each band \
+             left out and predicted from the others: {}",
             each.join(", ")
         ));
     }

@@ -178,56 +178,63 @@ impl StationSeries {
     /// constant terms have none. The precisions maximise the marginal
     /// likelihood of the whitened stations, by the fixed point
     /// `α_j = γ_j / μ_j²`, `γ_j = 1 - α_j Σ_jj` (μ and Σ the posterior mean
-    /// and covariance), from `α_j = 1 / μ_j²` of least squares. A term
-    /// whose prior outweighs its data `PRUNED_PRECISION` times is pruned
-    /// (held at zero). The likelihood is the one the stations' stated
-    /// covariances give, so the shrinkage is as honest as they are. No
-    /// prior (`Relevance::none`) where `harmonics` is 0 or not determined,
-    /// or the system is singular.
-    pub fn relevance(&self, harmonics: usize) -> Relevance {
+    /// and covariance; γ_j is how much of term j the data determine), from
+    /// `start`'s precisions or else `α_j = 1 / μ_j²` of least squares, for
+    /// at most `steps` steps. A term the data determine less than
+    /// `PRUNED_GAMMA` of is pruned (held at zero). The likelihood is the one
+    /// the stations' stated covariances give, so the shrinkage is only as
+    /// honest as they are (`fit` checks it on held-out blocks). `None`
+    /// where `harmonics` is 0 or not determined, or least squares is
+    /// singular.
+    pub fn relevance(
+        &self,
+        harmonics: usize,
+        start: Option<&Relevance>,
+        steps: usize,
+    ) -> Option<Relevance> {
         if harmonics == 0 || !self.determines(harmonics) {
-            return Relevance::none();
+            return None;
         }
         let unknowns = unknowns(harmonics);
         let harmonic = |u: usize| !u.is_multiple_of(MAX_TERMS);
-        let Some(start) = solve_subsystem(&self.normal, &self.right, &unknowns) else {
-            return Relevance::none();
-        };
+        // Least squares must be determined: the prior only shrinks terms.
+        let least_squares = solve_subsystem(&self.normal, &self.right, &unknowns)?;
         let mut precision = vec![0.0; 9 * MAX_TERMS];
-        for (&u, v) in unknowns.iter().zip(start.iter()) {
+        for (&u, v) in unknowns.iter().zip(least_squares.iter()) {
             if harmonic(u) {
-                precision[u] = 1.0 / (v * v).max(f64::MIN_POSITIVE);
+                precision[u] = match start {
+                    Some(r) => r.precision[u],
+                    None => 1.0 / (v * v).max(f64::MIN_POSITIVE),
+                };
             }
         }
-        for _ in 0..RELEVANCE_ITERATIONS {
+        for _ in 0..steps {
             let free: Vec<usize> = unknowns
                 .iter()
                 .copied()
                 .filter(|&u| precision[u].is_finite())
                 .collect();
-            let Some((mean, variance)) = posterior(&self.normal, &self.right, &free, &precision)
-            else {
-                return Relevance::none();
-            };
+            let (mean, variance) = posterior(&self.normal, &self.right, &free, &precision)?;
             let mut change: f64 = 0.0;
             for (k, &u) in free.iter().enumerate() {
                 if !harmonic(u) {
                     continue;
                 }
                 let gamma = (1.0 - precision[u] * variance[k]).max(0.0);
+                if gamma < PRUNED_GAMMA {
+                    precision[u] = f64::INFINITY;
+                    change = f64::INFINITY;
+                    continue;
+                }
                 let next = gamma / (mean[k] * mean[k]).max(f64::MIN_POSITIVE);
                 change = change.max((next / precision[u]).ln().abs());
-                precision[u] = if next > PRUNED_PRECISION * self.normal[(u, u)] {
-                    f64::INFINITY
-                } else {
-                    next
-                };
+                precision[u] = next;
             }
             if change < RELEVANCE_TOLERANCE {
                 break;
             }
         }
-        Relevance { precision }
+        Some(Relevance { precision })
     }
 }
 
@@ -240,14 +247,13 @@ fn unknowns(harmonics: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Most fixed-point steps of `StationSeries::relevance`, and the largest
-/// change of a log precision in a step at which it stops.
-const RELEVANCE_ITERATIONS: usize = 50;
+/// The largest change of a log precision in a step of
+/// `StationSeries::relevance` at which it stops.
 const RELEVANCE_TOLERANCE: f64 = 1e-3;
 
-/// A prior precision this many times the data's (the normal matrix's
-/// diagonal) leaves a term under 1e-4 of its least-squares value: pruned.
-const PRUNED_PRECISION: f64 = 1e4;
+/// A term whose data determine less than this of it (`γ`) is pruned: its
+/// prior holds it within a thousandth of zero.
+const PRUNED_GAMMA: f64 = 1e-3;
 
 /// The prior precision of each unknown of the nine series (indexed as the
 /// normal matrix, `q * MAX_TERMS + j`): 0 for none, infinite for a term
@@ -279,7 +285,10 @@ impl Relevance {
 }
 
 /// The posterior mean and the diagonal of its covariance over the unknowns
-/// `free`, each with the prior `precision`; `None` where singular.
+/// `free`, each with the prior `precision`; `None` where singular. `free`
+/// is part of a system least squares determines, and a prior only makes it
+/// firmer: the Cholesky factor is not judged by its conditioning, which a
+/// large precision on one diagonal entry would make look poor.
 fn posterior(
     normal: &DMatrix<f64>,
     right: &DVector<f64>,
@@ -291,7 +300,7 @@ fn posterior(
         normal[(free[r], free[c])] + if r == c { precision[free[r]] } else { 0.0 }
     });
     let rhs = DVector::from_fn(size, |r, _| right[free[r]]);
-    let cholesky = conditioned_cholesky(sub)?;
+    let cholesky = sub.cholesky()?;
     let mean = cholesky.solve(&rhs);
     // diag (L Lᵀ)⁻¹ = the squared column norms of L⁻¹.
     let inverse_factor = cholesky
@@ -326,7 +335,9 @@ pub fn solve_subsystem(
     solve_subsystem_with(normal, right, index, |_| 0.0)
 }
 
-/// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal.
+/// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal:
+/// the system without it must be a `conditioned_cholesky` (a prior only
+/// shrinks what the stations determine), the solution is the one with it.
 fn solve_subsystem_with(
     normal: &DMatrix<f64>,
     right: &DVector<f64>,
@@ -334,11 +345,19 @@ fn solve_subsystem_with(
     prior: impl Fn(usize) -> f64,
 ) -> Option<DVector<f64>> {
     let size = index.len();
-    let sub = DMatrix::from_fn(size, size, |r, c| {
-        normal[(index[r], index[c])] + if r == c { prior(index[r]) } else { 0.0 }
-    });
+    let sub = DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]);
     let rhs = DVector::from_fn(size, |r, _| right[index[r]]);
-    let x = conditioned_cholesky(sub)?.solve(&rhs);
+    let plain = conditioned_cholesky(sub.clone())?;
+    let precision: Vec<f64> = index.iter().map(|&u| prior(u)).collect();
+    let x = if precision.iter().all(|&p| p == 0.0) {
+        plain.solve(&rhs)
+    } else {
+        let mut with = sub;
+        for (k, p) in precision.iter().enumerate() {
+            with[(k, k)] += p;
+        }
+        with.cholesky()?.solve(&rhs)
+    };
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
@@ -428,7 +447,7 @@ mod tests {
                 nalgebra::SVector::<f64, 9>::from_fn(|q, _| truth(q, i) + sigma * rng.normal());
             sums.add_station(i, &information, &(information * seen));
         }
-        let relevance = sums.relevance(3);
+        let relevance = sums.relevance(3, None, 200).unwrap();
         let (kept, all) = relevance.kept(3);
         assert_eq!(all, 54);
         // Measured: 13 kept, and 0.60 of the error without the prior.
