@@ -51,6 +51,24 @@ fn all(_: f64) -> bool {
     true
 }
 
+/// The fit and test rows of `seed` of `family` on the real stand.
+fn real_stand_rows(
+    plan: &Plan,
+    family: tiltcal::sim::Family,
+    seed: u64,
+) -> (
+    Vec<tiltcal::core::stations::FitRow>,
+    Vec<tiltcal::core::stations::TestRow>,
+) {
+    let sim = simulate_run(
+        plan,
+        &ErrorModel::family(family, None),
+        Turntable::REAL,
+        seed,
+    );
+    (fit_rows(&sim.fit), test_rows(&sim.test))
+}
+
 fn without_harmonics(options: FitOptions) -> FitOptions {
     FitOptions {
         toolface_harmonics: false,
@@ -188,14 +206,7 @@ fn near_vertical_a_smooth_sensor_gets_harmonics_that_vanish_at_vertical() {
         (tiltcal::sim::Family::A, 17),
         (tiltcal::sim::Family::B, 17),
     ] {
-        let sim = simulate_run(
-            &plan,
-            &ErrorModel::family(family, None),
-            Turntable::REAL,
-            seed,
-        );
-        let rows = fit_rows(&sim.fit);
-        let test = test_rows(&sim.test);
+        let (rows, test) = real_stand_rows(&plan, family, seed);
         let cal = fit(&rows, &FitOptions::default()).unwrap();
         let chosen = cal.record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
         assert_eq!(chosen.map(|p| p.envelope), Some(Envelope::Vanishing));
@@ -381,14 +392,7 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
     use tiltcal::sim::Family;
     let plan = plan();
     for (family, seed) in [(Family::B, 13), (Family::B, 16), (Family::A, 11)] {
-        let sim = simulate_run(
-            &plan,
-            &ErrorModel::family(family, None),
-            Turntable::REAL,
-            seed,
-        );
-        let rows = fit_rows(&sim.fit);
-        let test = test_rows(&sim.test);
+        let (rows, test) = real_stand_rows(&plan, family, seed);
         let with = fit(&rows, &FitOptions::default()).unwrap();
         let least_squares = FitOptions {
             series_relevance: false,
@@ -425,9 +429,7 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
 fn the_evidence_prior_gives_way_where_its_held_out_blocks_score_worse() {
     use tiltcal::core::stations::StandAccuracy;
     let plan = plan();
-    let model = ErrorModel::family(tiltcal::sim::Family::B, None);
-    let sim = simulate_run(&plan, &model, Turntable::REAL, 6);
-    let rows = fit_rows(&sim.fit);
+    let (rows, test) = real_stand_rows(&plan, tiltcal::sim::Family::B, 6);
     let pessimistic = FitOptions {
         stand_accuracy: StandAccuracy::from_degrees([0.01, 0.01]),
         ..FitOptions::default()
@@ -456,7 +458,7 @@ fn the_evidence_prior_gives_way_where_its_held_out_blocks_score_worse() {
             .as_ref()
             .map(|t| &t.coefficients)
     );
-    let ev = evaluate(&cal, None, &test_rows(&sim.test));
+    let ev = evaluate(&cal, None, &test);
     let (di, dt) = worst(&ev, Method::Stage(Stage::Balance), |i| i < 31.0);
     assert!(di < 1.06 && dt < 1.06, "dI {di:.3} dT {dt:.3} up to 30°");
 }
