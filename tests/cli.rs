@@ -144,7 +144,12 @@ fn fit_accepts_rows_in_any_order_with_extra_columns() {
         a.correct(&sample, Stage::Balance),
         b.correct(&sample, Stage::Balance),
     );
-    assert!((x.attitude.inclination - y.attitude.inclination).abs() < 1e-12);
+    // The same calibration to a nanoradian: the series' evidence prior is
+    // a fixed point stopped after at most 50 steps, so the rounding of
+    // sums taken in another order moves it a little (measured 7e-12 rad in
+    // inclination and 1.1e-10 in tool face here; before the prior, 1e-12
+    // held).
+    assert!((x.attitude.inclination - y.attitude.inclination).abs() < 1e-9);
     assert!((x.attitude.toolface - y.attitude.toolface).abs() < 1e-9);
 }
 
