@@ -984,7 +984,9 @@ fn evidence_prior(
 /// its own fit the band's held-out blocks keep (`own_weight`). The harmonic
 /// count is the one whose series best predicts, on the mean, held-out
 /// tool-face blocks of every station and interior bands left out; the
-/// chosen count's score per band left out goes into the notes.
+/// chosen count's score per band left out goes into the notes. With
+/// `relevance`, the chosen count's harmonic terms then take the evidence
+/// prior where it validates (`evidence_prior`).
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],

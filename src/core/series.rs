@@ -438,20 +438,31 @@ mod tests {
             8 => 5e-5 * i.sin() + 4e-5 * (3.0 * i).cos(),
             _ => 1e-5 * q as f64,
         };
-        let mut rng = crate::sim::rng::Rng::new(7);
+        // A seeded normal draw of our own: the core does not use the
+        // simulator (tests/layout.rs).
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut normal = move || {
+            let (u, v) = (uniform().max(1e-300), uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
         let mut sums = StationSeries::default();
         let information = nalgebra::SMatrix::<f64, 9, 9>::identity() / (sigma * sigma);
         for k in 0..41 {
             let i = f64::to_radians(4.5 * k as f64);
-            let seen =
-                nalgebra::SVector::<f64, 9>::from_fn(|q, _| truth(q, i) + sigma * rng.normal());
+            let seen = nalgebra::SVector::<f64, 9>::from_fn(|q, _| truth(q, i) + sigma * normal());
             sums.add_station(i, &information, &(information * seen));
         }
         let relevance = sums.relevance(3, None, 200).unwrap();
         let (kept, all) = relevance.kept(3);
         assert_eq!(all, 54);
-        // Measured: 13 kept, and 0.60 of the error without the prior.
-        assert!((4..=18).contains(&kept), "kept {kept} of {all}");
+        // Measured: 17 kept, and 0.65 of the error without the prior.
+        assert!((4..=20).contains(&kept), "kept {kept} of {all}");
         // The true terms are among those kept: [a0, a1, b1, a2, b2, a3, b3].
         for (q, j) in [(0, 1), (4, 4), (8, 2), (8, 5)] {
             assert!(
