@@ -935,7 +935,7 @@ fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
 /// The evidence prior of the chosen count's terms
 /// (`StationSeries::relevance`), kept only where its held-out blocks
 /// (the prior estimated again without each) score no worse than least
-/// squares': it weighs the stations by their stated covariance, and where
+/// squares' (`least_squares`, the count's block score): it weighs the stations by their stated covariance, and where
 /// the stand is declared worse than it is the evidence would shrink terms
 /// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
 /// 19.998° 1.70 times the floor against 1.02). The note says which, with
@@ -944,6 +944,7 @@ fn evidence_prior(
     g: &GlobalStage,
     sums: &SeriesSums,
     harmonics: usize,
+    least_squares: Option<f64>,
     notes: &mut Vec<String>,
 ) -> series::Relevance {
     let Some(prior) = sums.total.relevance(harmonics, None, RELEVANCE_STEPS) else {
@@ -951,10 +952,7 @@ fn evidence_prior(
         return series::Relevance::none();
     };
     let (kept, all) = prior.kept(harmonics);
-    match (
-        block_score(g, sums, harmonics, Some(&prior)),
-        block_score(g, sums, harmonics, None),
-    ) {
+    match (block_score(g, sums, harmonics, Some(&prior)), least_squares) {
         (Some(with), Some(without)) if with <= without => {
             notes.push(format!(
                 "tumble series: the stations' evidence keeps {kept} of its {all} harmonic \
@@ -1005,9 +1003,10 @@ pub fn series_stage(
     // the series predicts where stations are) and each interior band left
     // out (what it predicts between them, which blocks never test). The
     // count is the one with the best mean of the two.
-    let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = block_cross_validation(g, &sums)
-        .into_iter()
-        .filter_map(|(h, blocks)| {
+    let by_blocks = block_cross_validation(g, &sums);
+    let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = by_blocks
+        .iter()
+        .filter_map(|&(h, blocks)| {
             let bands_out = leave_one_band_out(g, bands, &inputs, &sums, h);
             let n: usize = bands_out.iter().map(|b| b.2).sum();
             let score = if bands_out.is_empty() {
@@ -1034,7 +1033,8 @@ pub fn series_stage(
     // have seen the held-out ones, and favour more harmonics. Then the
     // chosen count's terms take the prior where it validates.
     if relevance && harmonics > 0 {
-        sums.relevance = evidence_prior(g, &sums, harmonics, notes);
+        let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
+        sums.relevance = evidence_prior(g, &sums, harmonics, least_squares, notes);
     }
     if !interpolation.is_empty() {
         let each: Vec<String> = interpolation

@@ -296,10 +296,10 @@ fn posterior(
     precision: &[f64],
 ) -> Option<(DVector<f64>, Vec<f64>)> {
     let size = free.len();
-    let sub = DMatrix::from_fn(size, size, |r, c| {
-        normal[(free[r], free[c])] + if r == c { precision[free[r]] } else { 0.0 }
-    });
-    let rhs = DVector::from_fn(size, |r, _| right[free[r]]);
+    let (mut sub, rhs) = subsystem(normal, right, free);
+    for (k, &u) in free.iter().enumerate() {
+        sub[(k, k)] += precision[u];
+    }
     let cholesky = sub.cholesky()?;
     let mean = cholesky.solve(&rhs);
     // diag (L Lᵀ)⁻¹ = the squared column norms of L⁻¹.
@@ -335,6 +335,19 @@ pub fn solve_subsystem(
     solve_subsystem_with(normal, right, index, |_| 0.0)
 }
 
+/// The normal equations restricted to the unknowns `index`.
+fn subsystem(
+    normal: &DMatrix<f64>,
+    right: &DVector<f64>,
+    index: &[usize],
+) -> (DMatrix<f64>, DVector<f64>) {
+    let size = index.len();
+    (
+        DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]),
+        DVector::from_fn(size, |r, _| right[index[r]]),
+    )
+}
+
 /// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal:
 /// the system without it must be a `conditioned_cholesky` (a prior only
 /// shrinks what the stations determine), the solution is the one with it.
@@ -344,9 +357,7 @@ fn solve_subsystem_with(
     index: &[usize],
     prior: impl Fn(usize) -> f64,
 ) -> Option<DVector<f64>> {
-    let size = index.len();
-    let sub = DMatrix::from_fn(size, size, |r, c| normal[(index[r], index[c])]);
-    let rhs = DVector::from_fn(size, |r, _| right[index[r]]);
+    let (sub, rhs) = subsystem(normal, right, index);
     let plain = conditioned_cholesky(sub.clone())?;
     let precision: Vec<f64> = index.iter().map(|&u| prior(u)).collect();
     let x = if precision.iter().all(|&p| p == 0.0) {
