@@ -974,6 +974,50 @@ fn evidence_prior(
     }
 }
 
+/// The series stage's record, with what the tool-face harmonics' joint fit
+/// takes from it (`periodic::PeriodicSums`).
+pub struct SeriesFit {
+    pub record: TumbleRecord,
+    /// The series' terms as fitted, with their evidence prior.
+    pub terms: Vec<periodic::SeriesTerm>,
+    /// Per station: of a band left out, so not fitted.
+    pub left_out: Vec<bool>,
+}
+
+impl SeriesFit {
+    fn new(record: TumbleRecord, relevance: &series::Relevance, left_out: Vec<bool>) -> Self {
+        let terms = relevance
+            .free(record.harmonics)
+            .into_iter()
+            .map(|(index, precision)| periodic::SeriesTerm {
+                index,
+                precision,
+                value: record.coefficients[index / series::MAX_TERMS][index % series::MAX_TERMS],
+            })
+            .collect();
+        Self {
+            record,
+            terms,
+            left_out,
+        }
+    }
+
+    /// The stations the series was fitted to, each with its band if it is
+    /// a tumble's.
+    fn stations(&self, bands: &[BandFit]) -> Vec<(Option<usize>, usize)> {
+        let mut band_of = vec![None; self.left_out.len()];
+        for (k, b) in bands.iter().enumerate() {
+            for &i in &b.tumble.stations {
+                band_of[i] = Some(k);
+            }
+        }
+        (0..self.left_out.len())
+            .filter(|&i| !self.left_out[i])
+            .map(|i| (band_of[i], i))
+            .collect()
+    }
+}
+
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
 /// cosine series of I, fitted by generalised least squares to every
 /// station with a reference (the tumbles and the plan's rotations, each
@@ -990,7 +1034,7 @@ pub fn series_stage(
     bands: &mut [BandFit],
     relevance: bool,
     notes: &mut Vec<String>,
-) -> Option<TumbleRecord> {
+) -> Option<SeriesFit> {
     let inputs = series_inputs(bands);
     if inputs.is_empty() {
         notes.push(
@@ -1077,7 +1121,7 @@ pub fn series_stage(
             v.blend = Some(blend);
         }
     }
-    Some(record)
+    Some(SeriesFit::new(record, &sums.relevance, sums.left_out))
 }
 
 /// Bands further apart than this (degrees of inclination) leave the
@@ -1098,9 +1142,10 @@ pub struct HarmonicsChoice<'a> {
 
 /// Stage 3b, the tool-face harmonics across inclination (`core::periodic`),
 /// fitted to what the live tumble (the series with each band's blend)
-/// leaves at every band's stations, jointly with each band's correction.
-/// Validated by 30° tool-face blocks of all bands at once: each block is
-/// scored with the band's blend and the harmonics both fitted without it.
+/// leaves at every station the series was fitted to, jointly with the
+/// series (`series.terms`, each with its evidence prior). Validated by 30°
+/// tool-face blocks of all bands' stations at once: each block is scored
+/// with the band's blend and the harmonics both fitted without it.
 /// The second-order prior (`periodic::Counts::SECOND_ORDER`, vanishing) is
 /// kept where it stands (`candidate_order`: tried, a band at
 /// `PRIOR_MIN_TILT_DEG` or more, and no rival, no harmonics included,
@@ -1112,17 +1157,14 @@ pub struct HarmonicsChoice<'a> {
 pub fn periodic_stage(
     g: &GlobalStage,
     bands: &[BandFit],
-    live: &TumbleSeries,
+    series: &SeriesFit,
     choice: &HarmonicsChoice,
     notes: &mut Vec<String>,
 ) -> Option<(PeriodicRecord, Vec<periodic::Solution>)> {
     let envelopes = choice.envelopes;
-    let stations: Vec<(usize, usize)> = bands
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| !b.suspect)
-        .flat_map(|(k, b)| b.tumble.stations.iter().map(move |&i| (k, i)))
-        .collect();
+    let live = &TumbleSeries::from_record(&series.record);
+    let stations = series.stations(bands);
+    let fitted_stations = stations.len();
     if !stations.iter().all(|&(_, i)| g.validates(i)) {
         notes.push(
             "tool-face harmonics left out: references declared weaker than EF+PF's direction \
@@ -1132,6 +1174,7 @@ pub fn periodic_stage(
         return None;
     }
     let (blocks, held) = periodic_inputs(g, bands, live, stations, envelopes);
+    let terms = &series.terms;
     let scored = held.len().max(1) as f64;
     // The tumble's score without harmonics, per station; each candidate's
     // is this times its mean ratio over bands (`per_band_score`).
@@ -1149,13 +1192,15 @@ pub fn periodic_stage(
         for b in blocks {
             total.add(b);
         }
-        let reduced_folds: Vec<periodic::Reduced> =
-            blocks.iter().map(|b| total.without(b).reduced()).collect();
+        let reduced_folds = held_out_folds(&total, blocks, terms, notes);
+        totals.push(total);
+        let Some(reduced_folds) = reduced_folds else {
+            continue;
+        };
         for (c, score, folds) in score_counts(g, &held, &reduced_folds, &counts, &band_without) {
             scores.push((envelope, c, score * without));
             folds_of.push(folds);
         }
-        totals.push(total);
     }
     if scores.is_empty() || held.is_empty() {
         notes.push(
@@ -1177,8 +1222,9 @@ pub fn periodic_stage(
         return None;
     }
     let solve = |envelope: periodic::Envelope, counts: periodic::Counts| {
-        let total = &totals[envelopes.iter().position(|&e| e == envelope)?];
-        Some(total.reduced().solve(counts)?.coefficients)
+        let total: &periodic::PeriodicSums =
+            &totals[envelopes.iter().position(|&e| e == envelope)?];
+        Some(total.reduced(terms)?.solve(counts)?.coefficients)
     };
     let (best, coefficients) = plausible_best(&scores, order, solve, notes)?;
     if let Some((_, note)) = prior.filter(|p| p.0 == best) {
@@ -1186,10 +1232,40 @@ pub fn periodic_stage(
     }
     let (envelope, counts, _) = scores[best];
     notes.push(kept_note(envelopes, &scores, best, without));
+    notes.push(format!(
+        "tool-face harmonics fitted jointly with the series across inclination (its {} terms, \
+         with the evidence prior where the series keeps it), at the {} stations the series was \
+         fitted to",
+        terms.len(),
+        fitted_stations,
+    ));
     Some((
         periodic_record(counts, envelope, &coefficients, without, &scores),
         folds_of.swap_remove(best),
     ))
+}
+
+/// The harmonics' equations without each tool-face block of `total`, the
+/// series' `terms` solved out; `None`, with a note, where the series is
+/// singular without one.
+fn held_out_folds(
+    total: &periodic::PeriodicSums,
+    blocks: &[periodic::PeriodicSums],
+    terms: &[periodic::SeriesTerm],
+    notes: &mut Vec<String>,
+) -> Option<Vec<periodic::Reduced>> {
+    let folds: Option<Vec<periodic::Reduced>> = blocks
+        .iter()
+        .map(|b| total.without(b).reduced(terms))
+        .collect();
+    if folds.is_none() {
+        notes.push(format!(
+            "tool-face harmonics ({} envelope) not tried: the series across inclination is \
+             singular without a tool-face block",
+            total.envelope().name()
+        ));
+    }
+    folds
 }
 
 /// The note on the harmonics kept, `scores[best]`.
@@ -1384,7 +1460,7 @@ fn held_out_harmonics(
     let first = g.corrected[i];
     match (folds.get(block), periodic::toolface_of(&first)) {
         (Some(fold), Some(toolface)) => {
-            fold.correction_at(None, &first, inclination_of(&first), toolface)
+            fold.correction_at(false, &first, inclination_of(&first), toolface)
         }
         _ => Vector3::zeros(),
     }
@@ -1642,9 +1718,9 @@ struct PeriodicHeldOut {
     block: usize,
     /// The band's blend fitted without the station's block.
     before: Vector3<f64>,
-    /// The band's place among the tumble series' bands, whose correction
-    /// the harmonics adjust.
-    position: Option<usize>,
+    /// Whether the live path takes the series here, which the harmonics
+    /// adjust (not where the band passes through EF+PF).
+    adjusted: bool,
     inclination: (f64, f64),
     toolface: (f64, f64),
 }
@@ -1653,19 +1729,19 @@ impl PeriodicHeldOut {
     fn score(&self, g: &GlobalStage, folds: &[periodic::Solution]) -> HeldOutSums {
         let first = g.corrected[self.station];
         let p =
-            folds[self.block].correction_at(self.position, &first, self.inclination, self.toolface);
+            folds[self.block].correction_at(self.adjusted, &first, self.inclination, self.toolface);
         g.held_out(self.station, &(self.before + p))
     }
 }
 
 /// The harmonics' sums per tool-face block, fitted to what the live tumble
-/// leaves at `stations`, and the stations they are scored on: those whose
-/// band has a held-out blend.
+/// leaves at `stations` (each with its band, if a tumble's), and the
+/// stations they are scored on: those whose band has a held-out blend.
 fn periodic_inputs(
     g: &GlobalStage,
     bands: &[BandFit],
     live: &TumbleSeries,
-    stations: Vec<(usize, usize)>,
+    stations: Vec<(Option<usize>, usize)>,
     envelopes: &[periodic::Envelope],
 ) -> (Vec<Vec<periodic::PeriodicSums>>, Vec<PeriodicHeldOut>) {
     let mut held_blend: Vec<Option<Vector3<f64>>> = vec![None; g.stations.len()];
@@ -1676,20 +1752,21 @@ fn periodic_inputs(
             }
         }
     }
-    // Each band's place in the series' bands, whose correction there took
-    // in part of the harmonics; none where the band's own fit is not used
-    // (not kept, or the band passes through EF+PF).
-    let positions: Vec<Option<usize>> = bands
+    // Whether the series applies at each band's stations, and so took in
+    // part of the harmonics there: not where the band's own fit is not
+    // used (not kept, or the band passes through EF+PF).
+    let series_applies: Vec<bool> = bands
         .iter()
         .map(|b| {
             let unused = b
                 .validation
                 .as_ref()
                 .is_some_and(|v| !v.kept || v.blend.as_ref().is_some_and(|b| b.efpf));
-            live.band_inclinations
+            let in_series = live
+                .band_inclinations
                 .iter()
-                .position(|&i| (i - b.tumble.inclination).abs() < 1e-12)
-                .filter(|_| !unused)
+                .any(|&i| (i - b.tumble.inclination).abs() < 1e-12);
+            in_series && !unused
         })
         .collect();
     let mut blocks: Vec<Vec<periodic::PeriodicSums>> = envelopes
@@ -1698,6 +1775,7 @@ fn periodic_inputs(
         .collect();
     let mut held = Vec::new();
     for (band, i) in stations {
+        let across = band.is_none_or(|k| series_applies[k]);
         let first = g.corrected[i];
         let Some(toolface) = periodic::toolface_of(&first) else {
             continue;
@@ -1711,18 +1789,18 @@ fn periodic_inputs(
             first: &first,
             target: &(g.references[i] - before),
             whiten: &g.whiten[i],
-            band: positions[band],
+            across,
         };
         for sums in &mut blocks {
             sums[block].add_station(&station);
         }
-        if let Some(before) = held_blend[i] {
+        if let (Some(before), Some(band)) = (held_blend[i], band) {
             held.push(PeriodicHeldOut {
                 band,
                 station: i,
                 block,
                 before,
-                position: positions[band],
+                adjusted: across,
                 inclination,
                 toolface,
             });
@@ -2259,17 +2337,17 @@ fn tumble_and_harmonics(
     relevance: bool,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
     let mut series_notes = Vec::new();
-    let mut series = series_stage(g, &mut bands, relevance, &mut series_notes);
+    let first = series_stage(g, &mut bands, relevance, &mut series_notes);
+    let mut series = first.as_ref().map(|s| s.record.clone());
     let mut notes = Vec::new();
-    if series.is_some() && harmonics.is_none() {
+    if first.is_some() && harmonics.is_none() {
         notes.push(
             "tool-face harmonics left out: not asked for (fit --no-toolface-harmonics)".into(),
         );
     }
-    let kept = series.as_ref().zip(harmonics).and_then(|(record, choice)| {
-        let live = TumbleSeries::from_record(record);
-        let (p, folds) = periodic_stage(g, &bands, &live, choice, &mut notes)?;
-        let mut with = record.clone();
+    let kept = first.as_ref().zip(harmonics).and_then(|(fit, choice)| {
+        let (p, folds) = periodic_stage(g, &bands, fit, choice, &mut notes)?;
+        let mut with = fit.record.clone();
         with.periodic = Some(p.clone());
         Some((p, folds, TumbleSeries::from_record(&with)))
     });
@@ -2291,8 +2369,9 @@ fn tumble_and_harmonics(
             .zip(&bands)
             .any(|(a, b)| a.suspect && !b.suspect);
         let mut refit_notes = Vec::new();
-        let refit =
-            series_stage(g, &mut again, relevance, &mut refit_notes).filter(|_| !newly_suspect);
+        let refit = series_stage(g, &mut again, relevance, &mut refit_notes)
+            .map(|s| s.record)
+            .filter(|_| !newly_suspect);
         g.references = references;
         if let Some(mut record) = refit {
             rescore_with_harmonics(g, &mut again, &folds);
@@ -2583,7 +2662,7 @@ mod tests {
                         [[0.0; periodic::MAX_TERMS]; periodic::SERIES]
                     },
                     envelope: periodic::Envelope::Free,
-                    adjustments: Vec::new(),
+                    across: Vec::new(),
                 })
                 .collect()
         };

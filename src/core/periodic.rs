@@ -183,59 +183,67 @@ pub fn along_toolface(
     })
 }
 
-/// Per band the nine numbers of its linear correction (`Correction`: L
-/// row-major, then m), fitted jointly with the harmonics.
-pub const BAND_TERMS: usize = 9;
+/// The nine numbers of the linear correction (`Correction`: L row-major,
+/// then m) whose series across inclination are fitted jointly with the
+/// harmonics.
+pub const CORRECTION_TERMS: usize = 9;
 
-/// The unknowns every station shares: the twelve series.
+/// The unknowns of the harmonics: the twelve series.
 const SHARED: usize = SERIES * MAX_TERMS;
 
-/// What the harmonics move a band's correction by, `Correction::to_array`
-/// order.
-pub type BandAdjustment = [f64; BAND_TERMS];
+/// The harmonics' unknowns of one axis: its four series.
+const PER_AXIS: usize = COMPONENTS * MAX_TERMS;
 
-/// One band's part of the normal equations: its correction's own block,
-/// its coupling to the harmonics and its right-hand side.
-#[derive(Debug, Clone)]
-struct BandSums {
-    own: DMatrix<f64>,
-    coupling: DMatrix<f64>,
-    right: DVector<f64>,
-}
+/// The unknowns of the series across inclination: nine numbers, each of
+/// `series::MAX_TERMS` terms (index `q * series::MAX_TERMS + j`, as
+/// `series::StationSeries`).
+const ACROSS: usize = CORRECTION_TERMS * series::MAX_TERMS;
 
-impl Default for BandSums {
-    fn default() -> Self {
-        Self {
-            own: DMatrix::zeros(BAND_TERMS, BAND_TERMS),
-            coupling: DMatrix::zeros(BAND_TERMS, SHARED),
-            right: DVector::zeros(BAND_TERMS),
-        }
-    }
+/// A term of the series across inclination, fitted jointly with the
+/// harmonics: its index (`q * series::MAX_TERMS + j`), the precision of
+/// its prior (0 for none) and its value as fitted without harmonics (the
+/// prior's zero-mean pull is on the term itself, not on its change).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesTerm {
+    pub index: usize,
+    pub precision: f64,
+    pub value: f64,
 }
 
 /// Normal equations of the twelve series at the most harmonics, jointly
-/// with each band's nine correction numbers; fewer harmonics take a
-/// sub-block. Sums add and subtract, so a tool-face block is held out by
-/// one subtraction.
+/// with the nine series across inclination of the linear correction; fewer
+/// harmonics take a sub-block. Sums add and subtract, so a tool-face
+/// block is held out by one subtraction.
 ///
 /// Why jointly: on a real stand a station's reference is weak along the
 /// inclination (radial at low tilt) and strong across it, and that uneven
-/// weight couples a 2T term to a band's bias. The band fits, made first,
-/// take the part of `x cos 2T + y sin 2T` they can (the tangential half,
-/// which a bias also makes), and harmonics fitted to what they leave see
-/// only the radial half, which their own tangential half contradicts: the
-/// sequential fit kept 0.3-0.9 µg of 1.6-3.9 µg (family (c), real stand
-/// with independent errors). Fitted with each band's correction free, the
-/// harmonics are what the data hold; a held-out block is scored with its
-/// band's correction moved by what the harmonics had pushed into it
-/// (`Solution::adjustments`), and the fit then fits the bands again to the
-/// references less the harmonics (`fit::tumble_and_harmonics`).
+/// weight couples a 2T term to the linear correction's bias. A linear
+/// correction fitted first takes the part of `x cos 2T + y sin 2T` it can
+/// (the tangential half, which a bias also makes), and harmonics fitted to
+/// what it leaves see only the radial half, which their own tangential
+/// half contradicts: the sequential fit kept 0.3-0.9 µg of 1.6-3.9 µg
+/// (family (c), real stand with independent errors).
+///
+/// Why with the series, not with each band's nine numbers free: in the
+/// well-measured |g| direction a transverse 2T's 1T part is what a band's
+/// bias and tool-axis tilt make too, so free band numbers traded with the
+/// harmonics band by band, and the trade left a 1T in dI (family (b), real
+/// stand: 4-6 µrad at 45-60° against 1.4-2.1 for its exact-form fit). The
+/// series, smooth in I and held by its evidence prior, and fitted to the
+/// plan's rotations too, cannot follow each band. A held-out block is
+/// scored with the series moved by what the harmonics had pushed into it
+/// (`Solution::across`), and the fit then fits the bands and the series
+/// again to the references less the harmonics (`fit::tumble_and_harmonics`).
 #[derive(Debug, Clone)]
 pub struct PeriodicSums {
     envelope: Envelope,
     normal: DMatrix<f64>,
     right: DVector<f64>,
-    bands: Vec<BandSums>,
+    /// The series across inclination's own block, its coupling to the
+    /// harmonics and its right-hand side.
+    across_own: DMatrix<f64>,
+    across_coupling: DMatrix<f64>,
+    across_right: DVector<f64>,
 }
 
 impl Default for PeriodicSums {
@@ -249,25 +257,31 @@ pub struct PeriodicStation<'a> {
     /// cos and sin of the sensor's inclination and tool face.
     pub inclination: (f64, f64),
     pub toolface: (f64, f64),
-    /// The stage-before input (EF+PF's output), which a band's correction
-    /// takes.
+    /// The stage-before input (EF+PF's output), which the linear
+    /// correction takes.
     pub first: &'a Vector3<f64>,
     /// Reference minus the stage before's output.
     pub target: &'a Vector3<f64>,
     pub whiten: &'a Matrix3<f64>,
-    /// The band whose correction applies here, if one does.
-    pub band: Option<usize>,
+    /// Whether the series across inclination's correction applies here
+    /// (not where the live path passes the station through EF+PF).
+    pub across: bool,
 }
 
 impl PeriodicSums {
     pub fn new(envelope: Envelope) -> Self {
-        let n = SHARED;
         Self {
             envelope,
-            normal: DMatrix::zeros(n, n),
-            right: DVector::zeros(n),
-            bands: Vec::new(),
+            normal: DMatrix::zeros(SHARED, SHARED),
+            right: DVector::zeros(SHARED),
+            across_own: DMatrix::zeros(ACROSS, ACROSS),
+            across_coupling: DMatrix::zeros(ACROSS, SHARED),
+            across_right: DVector::zeros(ACROSS),
         }
+    }
+
+    pub fn envelope(&self) -> Envelope {
+        self.envelope
     }
 
     pub fn add_station(&mut self, s: &PeriodicStation) {
@@ -275,29 +289,56 @@ impl PeriodicSums {
         let (cos_t, sin_t) = s.toolface;
         let basis: [f64; MAX_TERMS] = series::basis_array(cos_i, sin_i);
         let h = enveloped_harmonics(self.envelope, sin_i, cos_t, sin_t);
-        // The correction's derivative: axis a's row holds h_c φ_j in the
-        // columns of (a, c, j).
-        let mut phi = nalgebra::OMatrix::<f64, nalgebra::U3, nalgebra::Dyn>::zeros(SHARED);
+        // The correction's derivative: axis a's row holds `v = h_c φ_j` in
+        // the columns of (a, c, j), so with the weight `G = Wᵀ W` the
+        // normal matrix is `G[a, a'] v vᵀ` block by block, taken so rather
+        // than as a product of mostly zeros.
+        let v: [f64; PER_AXIS] = std::array::from_fn(|n| h[n / MAX_TERMS] * basis[n % MAX_TERMS]);
+        let gram = s.whiten.transpose() * s.whiten;
+        let weighted_target = gram * s.target;
         for axis in 0..3 {
-            for c in 0..COMPONENTS {
-                for j in 0..MAX_TERMS {
-                    phi[(axis, (axis * COMPONENTS + c) * MAX_TERMS + j)] = h[c] * basis[j];
+            for (n, vn) in v.iter().enumerate() {
+                let row = axis * PER_AXIS + n;
+                self.right[row] += weighted_target[axis] * vn;
+                for other in 0..3 {
+                    let g = gram[(axis, other)] * vn;
+                    for (m, vm) in v.iter().enumerate() {
+                        self.normal[(row, other * PER_AXIS + m)] += g * vm;
+                    }
                 }
             }
         }
-        let a = s.whiten * &phi;
-        let b = s.whiten * s.target;
-        self.normal += a.transpose() * &a;
-        self.right += a.transpose() * b;
-        let Some(band) = s.band else { return };
-        if self.bands.len() <= band {
-            self.bands.resize_with(band + 1, BandSums::default);
+        if !s.across {
+            return;
         }
-        let w = s.whiten * tumble::correction_design(s.first);
-        let sums = &mut self.bands[band];
-        sums.own += DMatrix::from_fn(BAND_TERMS, BAND_TERMS, |r, c| w.column(r).dot(&w.column(c)));
-        sums.coupling += w.transpose() * &a;
-        sums.right += DVector::from_fn(BAND_TERMS, |r, _| w.column(r).dot(&b));
+        // The series' derivative is the correction's design D times the
+        // basis in I, column (q, j): its sums are the nine numbers' (`Dᵀ G
+        // D`, `Dᵀ G` times the harmonics' v) spread over the basis, as
+        // `series::StationSeries` spreads them.
+        let design = tumble::correction_design(s.first);
+        let design_gram = design.transpose() * gram;
+        let own = design_gram * design;
+        let right = design_gram * s.target;
+        let across_basis: [f64; series::MAX_TERMS] = series::basis_array(cos_i, sin_i);
+        const T: usize = series::MAX_TERMS;
+        for q in 0..CORRECTION_TERMS {
+            for (j, f) in across_basis.iter().enumerate() {
+                let row = q * T + j;
+                self.across_right[row] += right[q] * f;
+                for axis in 0..3 {
+                    let g = design_gram[(q, axis)] * f;
+                    for (n, vn) in v.iter().enumerate() {
+                        self.across_coupling[(row, axis * PER_AXIS + n)] += g * vn;
+                    }
+                }
+                for r in 0..CORRECTION_TERMS {
+                    let m = own[(q, r)] * f;
+                    for (k, g) in across_basis.iter().enumerate() {
+                        self.across_own[(row, r * T + k)] += m * g;
+                    }
+                }
+            }
+        }
     }
 
     pub fn add(&mut self, other: &Self) {
@@ -314,69 +355,95 @@ impl PeriodicSums {
         assert_eq!(self.envelope, other.envelope, "sums of one envelope");
         self.normal += &other.normal * sign;
         self.right += &other.right * sign;
-        if self.bands.len() < other.bands.len() {
-            self.bands.resize_with(other.bands.len(), BandSums::default);
-        }
-        for (mine, theirs) in self.bands.iter_mut().zip(&other.bands) {
-            mine.own += &theirs.own * sign;
-            mine.coupling += &theirs.coupling * sign;
-            mine.right += &theirs.right * sign;
-        }
+        self.across_own += &other.across_own * sign;
+        self.across_coupling += &other.across_coupling * sign;
+        self.across_right += &other.across_right * sign;
     }
 
-    /// The harmonics' equations with every band's correction solved out
-    /// (Schur complement, band by band). A band whose own block is
-    /// singular (too few tool faces left) is not solved out.
-    pub fn reduced(&self) -> Reduced {
+    /// The harmonics' equations with the series across inclination's
+    /// `terms` solved out (Schur complement), each with its prior; `None`
+    /// where their block is singular.
+    pub fn reduced(&self, terms: &[SeriesTerm]) -> Option<Reduced> {
         let mut normal = self.normal.clone();
         let mut right = self.right.clone();
-        let response = self
-            .bands
-            .iter()
-            .map(|b| {
-                let response = series::conditioned_cholesky(b.own.clone())?.solve(&b.coupling);
-                normal -= b.coupling.transpose() * &response;
-                right -= response.transpose() * &b.right;
-                Some(response)
+        let index: Vec<usize> = terms.iter().map(|t| t.index).collect();
+        let n = index.len();
+        let across = if n == 0 {
+            None
+        } else {
+            let mut own = DMatrix::from_fn(n, n, |r, c| self.across_own[(index[r], index[c])]);
+            // Determined by the stations alone, as `series::solve_subsystem_with`
+            // judges it: a large precision would make the pivots look poor.
+            series::conditioned_cholesky(own.clone())?;
+            for (k, t) in terms.iter().enumerate() {
+                own[(k, k)] += t.precision;
+            }
+            let coupling = DMatrix::from_fn(n, SHARED, |r, c| self.across_coupling[(index[r], c)]);
+            // The prior pulls each term, not its change, towards zero.
+            let own_right = DVector::from_fn(n, |r, _| {
+                self.across_right[index[r]] - terms[r].precision * terms[r].value
+            });
+            // With own = L Lᵀ and Y = L⁻¹ coupling the complement is
+            // coupling ᵀ own⁻¹ coupling = Yᵀ Y: one triangular solve, and
+            // the series' response (L⁻ᵀ Y) taken only for a solution.
+            let factor = own.cholesky()?.unpack();
+            let scaled = factor.solve_lower_triangular(&coupling)?;
+            normal -= scaled.transpose() * &scaled;
+            right -= scaled.transpose() * factor.solve_lower_triangular(&own_right)?;
+            Some(AcrossResponse {
+                index,
+                factor,
+                scaled,
             })
-            .collect();
-        Reduced {
+        };
+        Some(Reduced {
             envelope: self.envelope,
             normal,
             right,
-            response,
-        }
+            across,
+        })
     }
 }
 
-/// The harmonics' normal equations with the bands' corrections solved out,
-/// and per band how its correction responds to the harmonics.
+/// The harmonics' normal equations with the series across inclination
+/// solved out, and how the series responds to the harmonics.
 #[derive(Debug, Clone)]
 pub struct Reduced {
     envelope: Envelope,
     normal: DMatrix<f64>,
     right: DVector<f64>,
-    /// Per band `own⁻¹ coupling`: the band's correction fitted to the
-    /// harmonics' pattern.
-    response: Vec<Option<DMatrix<f64>>>,
+    across: Option<AcrossResponse>,
 }
 
-/// The harmonics of some counts, and what they move each band's correction by.
+/// How the series across inclination responds to the harmonics: its
+/// unknowns, the Cholesky factor L of their block (prior included) and
+/// `L⁻¹ coupling`; the series fitted to the harmonics' pattern `x` is
+/// `L⁻ᵀ (L⁻¹ coupling) x`.
+#[derive(Debug, Clone)]
+struct AcrossResponse {
+    index: Vec<usize>,
+    factor: DMatrix<f64>,
+    scaled: DMatrix<f64>,
+}
+
+/// The harmonics of some counts, and what they move the series across
+/// inclination by.
 #[derive(Debug, Clone)]
 pub struct Solution {
     pub coefficients: [[f64; MAX_TERMS]; SERIES],
     pub envelope: Envelope,
-    /// Per band (the index `add_station` was given); zero where the band
-    /// was not solved out.
-    pub adjustments: Vec<BandAdjustment>,
+    /// The change of each of the series' terms (`q * series::MAX_TERMS +
+    /// j`): minus its response to the harmonics, which the series fitted
+    /// without them had taken in. Empty where none was solved out.
+    pub across: Vec<f64>,
 }
 
 impl Solution {
-    /// The harmonics and the adjustment of `band` at a station whose
-    /// stage-before input is `first`.
+    /// The harmonics, and with `adjusted` the series' change, at a station
+    /// whose stage-before input is `first`.
     pub fn correction_at(
         &self,
-        band: Option<usize>,
+        adjusted: bool,
         first: &Vector3<f64>,
         (cos_i, sin_i): (f64, f64),
         (cos_t, sin_t): (f64, f64),
@@ -389,22 +456,21 @@ impl Solution {
             cos_t,
             sin_t,
         );
-        match band.and_then(|b| self.adjustments.get(b)) {
-            Some(d) => p + adjustment(d, first),
-            None => p,
+        if !adjusted || self.across.is_empty() {
+            return p;
         }
+        let basis: [f64; series::MAX_TERMS] = series::basis_array(cos_i, sin_i);
+        let change: [f64; CORRECTION_TERMS] = std::array::from_fn(|q| {
+            let terms = &self.across[q * series::MAX_TERMS..(q + 1) * series::MAX_TERMS];
+            terms.iter().zip(&basis).map(|(t, b)| t * b).sum()
+        });
+        p + tumble::correction_design(first) * nalgebra::SVector::from(change)
     }
 }
 
-/// What a band adjustment adds at stage-before input `first`: `L G_xy + m`.
-pub fn adjustment(d: &BandAdjustment, first: &Vector3<f64>) -> Vector3<f64> {
-    tumble::correction_design(first) * nalgebra::SVector::from(*d)
-}
-
 impl Reduced {
-    /// The twelve series of `counts`, padded, with each band's adjustment:
-    /// minus its correction's response to them, which the band fit had
-    /// taken in. `None` where singular.
+    /// The twelve series of `counts`, padded, with the series across
+    /// inclination's change. `None` where singular.
     pub fn solve(&self, counts: Counts) -> Option<Solution> {
         let index: Vec<usize> = (0..SERIES)
             .flat_map(|q| (0..counts.fitted_terms(q)).map(move |j| q * MAX_TERMS + j))
@@ -419,21 +485,21 @@ impl Reduced {
             coefficients[n / MAX_TERMS][n % MAX_TERMS] = x[k];
             full[n] = x[k];
         }
-        let adjustments = self
-            .response
-            .iter()
-            .map(|r| match r {
-                Some(r) => {
-                    let d = -(r * &full);
-                    std::array::from_fn(|k| d[k])
+        let across = match &self.across {
+            Some(r) => {
+                let change = -r.factor.tr_solve_lower_triangular(&(&r.scaled * &full))?;
+                let mut out = vec![0.0; ACROSS];
+                for (k, &u) in r.index.iter().enumerate() {
+                    out[u] = change[k];
                 }
-                None => [0.0; BAND_TERMS],
-            })
-            .collect();
+                out
+            }
+            None => Vec::new(),
+        };
         Some(Solution {
             coefficients,
             envelope: self.envelope,
-            adjustments,
+            across,
         })
     }
 }
@@ -449,7 +515,7 @@ mod tests {
         first: &'a Vector3<f64>,
         target: &'a Vector3<f64>,
         whiten: &'a Matrix3<f64>,
-        band: usize,
+        across: bool,
     ) -> PeriodicStation<'a> {
         PeriodicStation {
             inclination: i.sin_cos().swap(),
@@ -457,12 +523,26 @@ mod tests {
             first,
             target,
             whiten,
-            band: Some(band),
+            across,
         }
     }
 
-    /// Tumbles at `degrees`, tool face every 15°, each a band, fitted to
-    /// `truth` with 1 µg isotropic errors.
+    /// The series across inclination's terms of `harmonics`, no prior,
+    /// fitted without harmonics to `values` (zero where not given).
+    fn series_terms(harmonics: usize, values: &[f64]) -> Vec<SeriesTerm> {
+        (0..CORRECTION_TERMS)
+            .flat_map(|q| (0..1 + 2 * harmonics).map(move |j| q * series::MAX_TERMS + j))
+            .enumerate()
+            .map(|(k, index)| SeriesTerm {
+                index,
+                precision: 0.0,
+                value: values.get(k).copied().unwrap_or(0.0),
+            })
+            .collect()
+    }
+
+    /// Tumbles at `degrees`, tool face every 15°, fitted to `truth` with
+    /// 1 µg isotropic errors, jointly with a linear correction constant in I.
     fn tumbles(
         envelope: Envelope,
         degrees: &[f64],
@@ -470,7 +550,7 @@ mod tests {
     ) -> PeriodicSums {
         let mut sums = PeriodicSums::new(envelope);
         let whiten = Matrix3::identity() / 1e-6;
-        for (band, deg) in degrees.iter().enumerate() {
+        for deg in degrees {
             for k in 0..24 {
                 let (i, t) = (deg.to_radians(), (15.0 * k as f64).to_radians());
                 let first = Attitude {
@@ -478,7 +558,7 @@ mod tests {
                     toolface: t,
                 }
                 .gravity();
-                sums.add_station(&station(i, t, &first, &truth(i, t), &whiten, band));
+                sums.add_station(&station(i, t, &first, &truth(i, t), &whiten, true));
             }
         }
         sums
@@ -504,19 +584,22 @@ mod tests {
             three: Some(0),
             axial: true,
         };
-        let p = sums.reduced().solve(counts).expect("determined");
+        let p = sums
+            .reduced(&series_terms(0, &[]))
+            .and_then(|r| r.solve(counts))
+            .expect("determined");
         for (deg, tdeg) in [(7.0f64, 33.0f64), (50.0, 200.0)] {
             let (i, t) = (deg.to_radians(), tdeg.to_radians());
             let got = p.correction_at(
-                None,
+                false,
                 &Vector3::zeros(),
                 i.sin_cos().swap(),
                 t.sin_cos().swap(),
             );
             assert!((got - truth(i, t)).norm() < 1e-9, "{deg} {tdeg}: {got:?}");
         }
-        // Nothing of these was in the bands' corrections.
-        assert!(p.adjustments.iter().flatten().all(|d| d.abs() < 1e-12));
+        // Nothing of these was in the linear correction.
+        assert!(p.across.iter().all(|d| d.abs() < 1e-12), "{:?}", p.across);
     }
 
     #[test]
@@ -537,7 +620,9 @@ mod tests {
                 three: Some(0),
                 axial: true,
             };
-            sums.reduced().solve(counts).expect("determined")
+            sums.reduced(&series_terms(0, &[]))
+                .and_then(|r| r.solve(counts))
+                .expect("determined")
         };
         let worst = |p: &Solution| {
             [1.0f64, 7.0, 45.0, 75.0]
@@ -545,7 +630,7 @@ mod tests {
                 .map(|deg| {
                     let (i, t) = (deg.to_radians(), 0.3f64);
                     let got = p.correction_at(
-                        None,
+                        false,
                         &Vector3::zeros(),
                         i.sin_cos().swap(),
                         t.sin_cos().swap(),
@@ -581,57 +666,48 @@ mod tests {
     }
 
     #[test]
-    fn harmonics_a_band_fit_took_half_of_are_recovered_whole() {
+    fn harmonics_a_linear_fit_took_half_of_are_recovered_whole() {
         // x cos 2T + y sin 2T, 3 µg, constant in I: on uneven weights a
-        // band's bias takes its tangential half.
+        // linear correction's bias takes its tangential half.
         let truth = |t: f64| Vector3::new(3e-6 * (2.0 * t).cos(), 3e-6 * (2.0 * t).sin(), 0.0);
-        let degrees = [1.8f64, 3.0, 4.8, 10.0, 30.0, 60.0];
-        let mut sums = PeriodicSums::default();
-        let mut sequential = PeriodicSums::default();
-        let mut left = Vec::new();
-        for (band, deg) in degrees.into_iter().enumerate() {
+        let harmonics = 1;
+        let terms = CORRECTION_TERMS * (1 + 2 * harmonics);
+        let design = |i: f64, g: &Vector3<f64>| {
+            let basis = series::basis(i, harmonics);
+            let psi = tumble::correction_design(g);
+            DMatrix::from_fn(3, terms, |r, c| {
+                psi[(r, c / basis.len())] * basis[c % basis.len()]
+            })
+        };
+        let mut stations = Vec::new();
+        for deg in [1.8f64, 3.0, 4.8, 10.0, 30.0, 60.0] {
             let i = deg.to_radians();
-            let stations: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = (0..72)
-                .map(|k| {
-                    let t = (5.0 * k as f64).to_radians();
-                    (
-                        t,
-                        Attitude {
-                            inclination: i,
-                            toolface: t,
-                        }
-                        .gravity(),
-                        uneven_whitening(i, t),
-                    )
-                })
-                .collect();
-            // The band's own correction fitted first, by the same weights.
-            let mut own = nalgebra::SMatrix::<f64, BAND_TERMS, BAND_TERMS>::zeros();
-            let mut right = nalgebra::SVector::<f64, BAND_TERMS>::zeros();
-            let design = |g: &Vector3<f64>| {
-                let mut psi = nalgebra::SMatrix::<f64, 3, BAND_TERMS>::zeros();
-                for axis in 0..3 {
-                    psi[(axis, 2 * axis)] = g.x;
-                    psi[(axis, 2 * axis + 1)] = g.y;
-                    psi[(axis, 6 + axis)] = 1.0;
+            for k in 0..72 {
+                let t = (5.0 * k as f64).to_radians();
+                let g = Attitude {
+                    inclination: i,
+                    toolface: t,
                 }
-                psi
-            };
-            for (t, g, w) in &stations {
-                let a = w * design(g);
-                own += a.transpose() * a;
-                right += a.transpose() * (w * truth(*t));
+                .gravity();
+                stations.push((i, t, g, uneven_whitening(i, t)));
             }
-            let fitted = own.cholesky().unwrap().solve(&right);
-            for (t, g, w) in stations {
-                let target = truth(t) - design(&g) * fitted;
-                sums.add_station(&station(i, t, &g, &target, &w, band));
-                sequential.add_station(&PeriodicStation {
-                    band: None,
-                    ..station(i, t, &g, &target, &w, band)
-                });
-                left.push((band, i, t, g, target));
-            }
+        }
+        // The series across inclination fitted first, by the same weights.
+        let (mut own, mut right) = (DMatrix::zeros(terms, terms), DVector::zeros(terms));
+        for (i, t, g, w) in &stations {
+            let a = w * design(*i, g);
+            own += a.transpose() * &a;
+            right += a.transpose() * (w * truth(*t));
+        }
+        let fitted = own.cholesky().unwrap().solve(&right);
+        let (mut sums, mut sequential) = (PeriodicSums::default(), PeriodicSums::default());
+        let mut left = Vec::new();
+        for (i, t, g, w) in stations {
+            let target = truth(t) - design(i, &g) * &fitted;
+            let target = Vector3::new(target[0], target[1], target[2]);
+            sums.add_station(&station(i, t, &g, &target, &w, true));
+            sequential.add_station(&station(i, t, &g, &target, &w, false));
+            left.push((i, t, g, target));
         }
         let counts = Counts {
             two: Some(0),
@@ -639,8 +715,15 @@ mod tests {
             axial: true,
         };
         let amplitude = |p: &[[f64; MAX_TERMS]; SERIES]| (p[0][0] + p[COMPONENTS + 1][0]) / 2.0;
-        let joint = sums.reduced().solve(counts).expect("determined");
-        let alone = sequential.reduced().solve(counts).expect("determined");
+        let fitted: Vec<f64> = fitted.iter().copied().collect();
+        let joint = sums
+            .reduced(&series_terms(harmonics, &fitted))
+            .and_then(|r| r.solve(counts))
+            .expect("determined");
+        let alone = sequential
+            .reduced(&[])
+            .and_then(|r| r.solve(counts))
+            .expect("determined");
         assert!(
             (amplitude(&joint.coefficients) - 3e-6).abs() < 1e-9,
             "{:?}",
@@ -651,10 +734,10 @@ mod tests {
             "{:?}",
             alone.coefficients
         );
-        // With each band's correction moved back, the stations' whole
-        // pattern is taken out.
-        for (band, i, t, g, target) in left {
-            let got = joint.correction_at(Some(band), &g, i.sin_cos().swap(), t.sin_cos().swap());
+        // With the series moved back, the stations' whole pattern is
+        // taken out.
+        for (i, t, g, target) in left {
+            let got = joint.correction_at(true, &g, i.sin_cos().swap(), t.sin_cos().swap());
             assert!(
                 (got - target).norm() < 1e-10,
                 "{}° {}°: {got:?} {target:?}",

@@ -271,6 +271,16 @@ impl Relevance {
         }
     }
 
+    /// The unknowns of series of `harmonics` that are not pruned, each
+    /// with its precision.
+    pub fn free(&self, harmonics: usize) -> Vec<(usize, f64)> {
+        unknowns(harmonics)
+            .into_iter()
+            .filter(|&u| self.precision[u].is_finite())
+            .map(|u| (u, self.precision[u]))
+            .collect()
+    }
+
     /// How many harmonic terms of `harmonics` are kept (not pruned), of how many.
     pub fn kept(&self, harmonics: usize) -> (usize, usize) {
         let terms = 1 + 2 * harmonics;

@@ -129,7 +129,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "periodic",
-        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with each band's correction; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where they are kept off the tool axis (tool_axis). Absent where nothing was kept: the\nsecond-order prior (2T, 0 in I, vanishing, off the tool axis) gave way to no harmonics on\nheld-out blocks, or no count beat the tumble without them where it was not tried, or with\nfit --no-toolface-harmonics (fit's notes).",
+        "Tool-face harmonics across inclination, added to the tumble correction: per axis\nx, y, z the cos 2T, sin 2T, cos 3T, sin 3T terms of the measured tool face, each a\nseries in I, fitted jointly with the series above; where present, the bands and\nthe series above are fitted to the references less them. The z axis's series are\nzeros where they are kept off the tool axis (tool_axis). Absent where nothing was kept: the\nsecond-order prior (2T, 0 in I, vanishing, off the tool axis) gave way to no harmonics on\nheld-out blocks, or no count beat the tumble without them where it was not tried, or with\nfit --no-toolface-harmonics (fit's notes).",
     ),
     (
         "harmonics_2t",
