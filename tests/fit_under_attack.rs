@@ -230,13 +230,16 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
 /// error 1T in tool face, family (c)'s stand) is the pattern a sensor's
 /// `x cos 2T + y sin 2T` and a bias leave together: the tool-face
 /// harmonics take it for the sensor's and correct the sensor for the
-/// stand's error. On seed 4's stand (a wobble of 0.00093°) the harmonics on
-/// every axis took so much of it that the fit without them
-/// (`--no-toolface-harmonics`) was better in dI at the lowest tumble; the
-/// held-out blocks now keep them off the tool axis there, and the fit with
+/// stand's error. On seed 4's stand (a wobble of 0.00093°), fitted with
+/// each band's numbers free, the harmonics on every axis took so much of it
+/// that the fit without them (`--no-toolface-harmonics`) was better in dI
+/// at the lowest tumble (1.846 against 1.762 times the floor; held off the
+/// tool axis 1.549). Fitted with the series across inclination, which
+/// cannot follow one band, they no longer do (measured 1.647 on every axis,
+/// 1.644 off it, the held-out blocks choosing every axis), and the fit with
 /// them is the better one.
 #[test]
-fn a_wobbling_stand_is_fitted_better_with_the_harmonics_off_the_tool_axis() {
+fn a_wobbling_stand_is_fitted_better_with_the_harmonics_than_without() {
     let run = simulate_run(
         &plan("paper_plan.yaml"),
         &ErrorModel::family(tiltcal::sim::Family::C, None),
@@ -257,7 +260,7 @@ fn a_wobbling_stand_is_fitted_better_with_the_harmonics_off_the_tool_axis() {
         .tumble
         .as_ref()
         .and_then(|t| t.periodic.as_ref());
-    assert!(periodic.is_some_and(|p| !p.tool_axis), "{periodic:?}");
+    assert!(periodic.is_some(), "harmonics kept");
     let every_axis = fitted(FitOptions {
         toolface_axial: Some(true),
         ..options.clone()
@@ -278,7 +281,7 @@ fn a_wobbling_stand_is_fitted_better_with_the_harmonics_off_the_tool_axis() {
          without harmonics {without:.3}"
     );
     assert!(
-        chosen < without && without < every_axis,
+        chosen < without && every_axis < without,
         "chosen {chosen:.3} every axis {every_axis:.3} without {without:.3}"
     );
 }
