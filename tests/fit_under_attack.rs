@@ -634,3 +634,69 @@ fn assert_planes_as_clean(
         efpf(clean)
     );
 }
+
+/// The paper plan with its text changed by `edit`.
+fn edited_paper_plan(name: &str, edit: impl Fn(&str) -> String) -> Plan {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let text = edit(&std::fs::read_to_string(&path).unwrap());
+    Plan::from_yaml(name, &text).unwrap()
+}
+
+/// The harmonics are fitted with the series at every station it takes,
+/// the plan's rotations included. A tool face declared 0.062° is weaker
+/// than EF+PF's direction (1e-3) at the rotations' 90° (no tumble there
+/// without the rotation about z) and not at the tumbles' 60°: those
+/// rotation stations are left out of the harmonics' fit, not the
+/// harmonics (hostile pass: they were all dropped, and dT at 59.994° went
+/// 1.068 → 7.174 times the floor).
+#[test]
+fn rotations_too_weak_to_weigh_the_harmonics_leave_the_harmonics_in() {
+    let plan = edited_paper_plan("no_z_rotation.yaml", |text| {
+        text.replacen(
+            "  - name: rotation about z\n    inclinations_deg: [90]\n    toolfaces_deg: {from: 0, to: 350, step: 10}\n",
+            "",
+            1,
+        )
+    });
+    assert!(plan.fit.iter().all(|s| s.name != "rotation about z"));
+    let run = simulate_run(
+        &plan,
+        &ErrorModel::family(tiltcal::sim::Family::C, None),
+        Turntable::REAL,
+        0,
+    );
+    let options = FitOptions {
+        stand_accuracy: StandAccuracy::from_degrees([0.001, 0.062]),
+        ..FitOptions::default()
+    };
+    let cal = fit(&fit_rows(&run.fit), &options).unwrap();
+    let notes = &cal.record.statistics.notes;
+    assert!(
+        cal.record
+            .tumble
+            .as_ref()
+            .is_some_and(|t| t.periodic.is_some()),
+        "{notes:?}"
+    );
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.starts_with("tool-face harmonics fitted jointly with the series")),
+        "{notes:?}"
+    );
+    let ev = evaluate(&cal, None, &test_rows(&run.test));
+    let (_, dt) = worst_over_floor(&ev);
+    // Measured 1.214 (dT at 59.994°).
+    assert!(dt < 1.3, "dT {dt:.3} over the floor");
+}
+
+/// Worst full pipeline over the floor, dI and dT, over the test inclinations.
+fn worst_over_floor(ev: &Evaluation) -> (f64, f64) {
+    let mut w: (f64, f64) = (0.0, 0.0);
+    for i in ev.inclinations_deg() {
+        let (c, f) = (ev.get(i, FULL).unwrap(), ev.get(i, Method::Floor).unwrap());
+        w.0 = w.0.max(c.inclination.rms() / f.inclination.rms());
+        w.1 = w.1.max(c.toolface.rms() / f.toolface.rms());
+    }
+    w
+}

@@ -114,9 +114,9 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
     };
     assert!(declared.stand_accuracy.has_shared_errors());
     let (mut with, mut without) = (Sums::new(), Sums::new());
-    // The shared errors are drawn once per seed: ten seeds pooled, so that
-    // the RMS is over stands as well as samples.
-    for seed in 1..=10 {
+    // The shared errors are drawn once per seed: twenty seeds pooled, so
+    // that the RMS is over stands as well as samples (over ten, 0.98-1.10).
+    for seed in 1..=20 {
         add_seed_as(&model, &declared, seed, |cal| {
             let mut record = cal.record.clone();
             let stated = record.stand_accuracy_deg.as_mut().unwrap();
@@ -142,8 +142,8 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
 
 /// The declared shared errors widen the inclination sigma of the stages
 /// fitted to a band's references by what those take in and their held-out
-/// residuals do not show: the offset's variance, and the wobble's whole
-/// where tool-face harmonics take its 2T, else its sin² I share. EF+PF
+/// residuals do not show: the offset's variance, and the wobble's sin² I
+/// share (`StandAccuracy::shared_variance_taken_in`). EF+PF
 /// (which takes no reference's angle) and every tool-face sigma stay.
 #[test]
 fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
@@ -160,17 +160,7 @@ fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
     let mut record = declared.record.clone();
     record.stand_accuracy_deg.as_mut().unwrap().truncate(2);
     let undeclared = Calibration::from_record(record).unwrap();
-    let takes_2t = declared
-        .record
-        .tumble
-        .as_ref()
-        .and_then(|t| t.periodic.as_ref())
-        .is_some_and(|p| p.harmonics_2t.is_some() && p.tool_axis);
-    let wobble_share = if takes_2t {
-        1.0
-    } else {
-        30.006f64.to_radians().sin().powi(2)
-    };
+    let wobble_share = 30.006f64.to_radians().sin().powi(2);
     let shared = (0.0003f64.to_radians()).powi(2) + (0.0004f64.to_radians()).powi(2) * wobble_share;
     let row = test_rows(&run.test)
         .into_iter()

@@ -370,15 +370,6 @@ impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
         let mut out = Self::default();
         let stand = declared_stand(record).unwrap_or(StandAccuracy::EXACT);
-        let takes_2t = record
-            .tumble
-            .as_ref()
-            .and_then(|t| t.periodic.as_ref())
-            // Held off the tool axis, the harmonics took less of a
-            // wobble (family (c) seed 4, real stand: the calibration added
-            // 11.1 µrad of dI at 4.806° where on every axis it added 13.8),
-            // and the sigma counts it as without a 2T.
-            .is_some_and(|p| p.harmonics_2t.is_some() && p.tool_axis);
         // Per band what its references' shared errors leave in a stage
         // fitted to them, and its row, `None` where nothing was validated.
         let shared: Vec<f64> = record
@@ -386,7 +377,7 @@ impl Uncertainty {
             .iter()
             .map(|b| {
                 let sin_sq = b.inclination_deg.to_radians().sin().powi(2);
-                stand.shared_variance_taken_in(takes_2t, sin_sq)
+                stand.shared_variance_taken_in(sin_sq)
             })
             .collect();
         let rows: Vec<Option<[f64; 6]>> = record

@@ -1002,9 +1002,17 @@ impl SeriesFit {
         }
     }
 
-    /// The stations the series was fitted to, each with its band if it is
-    /// a tumble's.
-    fn stations(&self, bands: &[BandFit]) -> Vec<(Option<usize>, usize)> {
+    /// The stations the series was fitted to, for the harmonics' joint
+    /// fit: a tumble's with its band; another (the plan's rotations) where
+    /// its references validate (else it is left out: its references
+    /// cannot weigh the harmonics, hostile pass: a tool face declared
+    /// 0.062° failed at the rotations' 90° and dropped every harmonic),
+    /// each with the harmonics where it has a tool face. Below the lowest
+    /// band, where the live path holds the harmonics at that band, the
+    /// stations take them too: with the series alone there, (c) real
+    /// pooled dI went 1.219 → 1.231 at 1.8° (40 seeds), though a plan with
+    /// a tumble at 0° gained (1.217 → 1.126).
+    fn stations(&self, g: &GlobalStage, bands: &[BandFit]) -> Vec<FitStation> {
         let mut band_of = vec![None; self.left_out.len()];
         for (k, b) in bands.iter().enumerate() {
             for &i in &b.tumble.stations {
@@ -1012,10 +1020,23 @@ impl SeriesFit {
             }
         }
         (0..self.left_out.len())
-            .filter(|&i| !self.left_out[i])
-            .map(|i| (band_of[i], i))
+            .filter(|&i| !self.left_out[i] && (band_of[i].is_some() || g.validates(i)))
+            .map(|i| FitStation {
+                band: band_of[i],
+                index: i,
+                harmonics: periodic::toolface_of(&g.corrected[i]).is_some(),
+            })
             .collect()
     }
+}
+
+/// A station of the harmonics' joint fit (`SeriesFit::stations`).
+#[derive(Debug, Clone, Copy)]
+struct FitStation {
+    band: Option<usize>,
+    index: usize,
+    /// Whether the harmonics are fitted here, not only the series.
+    harmonics: bool,
 }
 
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
@@ -1163,9 +1184,9 @@ pub fn periodic_stage(
 ) -> Option<(PeriodicRecord, Vec<periodic::Solution>)> {
     let envelopes = choice.envelopes;
     let live = &TumbleSeries::from_record(&series.record);
-    let stations = series.stations(bands);
-    let fitted_stations = stations.len();
-    if !stations.iter().all(|&(_, i)| g.validates(i)) {
+    let stations = series.stations(g, bands);
+    let joint = joint_note(&stations, series.terms.len());
+    if !stations.iter().all(|s| g.validates(s.index)) {
         notes.push(
             "tool-face harmonics left out: references declared weaker than EF+PF's direction \
              (1σ 1e-3) cannot weigh them"
@@ -1232,17 +1253,22 @@ pub fn periodic_stage(
     }
     let (envelope, counts, _) = scores[best];
     notes.push(kept_note(envelopes, &scores, best, without));
-    notes.push(format!(
-        "tool-face harmonics fitted jointly with the series across inclination (its {} terms, \
-         with the evidence prior where the series keeps it), at the {} stations the series was \
-         fitted to",
-        terms.len(),
-        fitted_stations,
-    ));
+    notes.push(joint);
     Some((
         periodic_record(counts, envelope, &coefficients, without, &scores),
         folds_of.swap_remove(best),
     ))
+}
+
+/// The note on the stations of the harmonics' joint fit with the series.
+fn joint_note(stations: &[FitStation], terms: usize) -> String {
+    let with_harmonics = stations.iter().filter(|s| s.harmonics).count();
+    format!(
+        "tool-face harmonics fitted jointly with the series across inclination (its {terms} \
+         terms in I, with the evidence prior where the series keeps it), at {with_harmonics} \
+         stations of the series; {} without a tool face took the series alone",
+        stations.len() - with_harmonics
+    )
 }
 
 /// The harmonics' equations without each tool-face block of `total`, the
@@ -1741,7 +1767,7 @@ fn periodic_inputs(
     g: &GlobalStage,
     bands: &[BandFit],
     live: &TumbleSeries,
-    stations: Vec<(Option<usize>, usize)>,
+    stations: Vec<FitStation>,
     envelopes: &[periodic::Envelope],
 ) -> (Vec<Vec<periodic::PeriodicSums>>, Vec<PeriodicHeldOut>) {
     let mut held_blend: Vec<Option<Vector3<f64>>> = vec![None; g.stations.len()];
@@ -1774,12 +1800,17 @@ fn periodic_inputs(
         .map(|&e| vec![periodic::PeriodicSums::new(e); FOLDS])
         .collect();
     let mut held = Vec::new();
-    for (band, i) in stations {
+    for FitStation {
+        band,
+        index: i,
+        harmonics,
+    } in stations
+    {
         let across = band.is_none_or(|k| series_applies[k]);
         let first = g.corrected[i];
-        let Some(toolface) = periodic::toolface_of(&first) else {
-            continue;
-        };
+        // Without a tool face (`harmonics` is then false) the harmonics'
+        // design is zero whatever it is given.
+        let toolface = periodic::toolface_of(&first).unwrap_or((1.0, 0.0));
         let inclination = inclination_of(&first);
         let before = tumble_at(live, &first).apply(&first);
         let block = fold_of(g.stations[i].reference.toolface);
@@ -1790,11 +1821,12 @@ fn periodic_inputs(
             target: &(g.references[i] - before),
             whiten: &g.whiten[i],
             across,
+            harmonics,
         };
         for sums in &mut blocks {
             sums[block].add_station(&station);
         }
-        if let (Some(before), Some(band)) = (held_blend[i], band) {
+        if let (Some(before), Some(band), true) = (held_blend[i], band, harmonics) {
             held.push(PeriodicHeldOut {
                 band,
                 station: i,

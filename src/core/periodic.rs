@@ -266,6 +266,9 @@ pub struct PeriodicStation<'a> {
     /// Whether the series across inclination's correction applies here
     /// (not where the live path passes the station through EF+PF).
     pub across: bool,
+    /// Whether the harmonics are fitted here (else the station holds the
+    /// series alone).
+    pub harmonics: bool,
 }
 
 impl PeriodicSums {
@@ -293,7 +296,11 @@ impl PeriodicSums {
         // the columns of (a, c, j), so with the weight `G = Wᵀ W` the
         // normal matrix is `G[a, a'] v vᵀ` block by block, taken so rather
         // than as a product of mostly zeros.
-        let v: [f64; PER_AXIS] = std::array::from_fn(|n| h[n / MAX_TERMS] * basis[n % MAX_TERMS]);
+        let v: [f64; PER_AXIS] = if s.harmonics {
+            std::array::from_fn(|n| h[n / MAX_TERMS] * basis[n % MAX_TERMS])
+        } else {
+            [0.0; PER_AXIS]
+        };
         let gram = s.whiten.transpose() * s.whiten;
         let weighted_target = gram * s.target;
         for axis in 0..3 {
@@ -524,6 +531,7 @@ mod tests {
             target,
             whiten,
             across,
+            harmonics: true,
         }
     }
 

@@ -182,14 +182,17 @@ impl StandAccuracy {
     /// band's held-out residuals show. A tumble's offset is a scale of the
     /// band, which the band's fit takes whole. A wobble `w cos(T + ψ)` is in
     /// gravity a part linear in G (a bias and a tilt), which the band's fit
-    /// takes, and a 2T part radially of `w cos I / 2`, which only tool-face
-    /// harmonics with a 2T on every axis take (`takes_2t`); left, the held-out residual
-    /// shows it: `(1 - cos²I/2)² - (cos²I/2)² = sin² I` of the wobble's
-    /// variance is then unseen. A wobble component `w_c cos T + w_s sin T`
-    /// has one component's variance.
-    pub fn shared_variance_taken_in(&self, takes_2t: bool, sin_sq_i: f64) -> f64 {
-        let wobble = self.shared_wobble.powi(2);
-        self.shared_offset.powi(2) + if takes_2t { wobble } else { wobble * sin_sq_i }
+    /// takes, and a 2T part radially of `w cos I / 2`, which the held-out
+    /// residual shows: `(1 - cos²I/2)² - (cos²I/2)² = sin² I` of the
+    /// wobble's variance is unseen. Tool-face harmonics with a 2T on every
+    /// axis took that 2T too while they were fitted with each band's
+    /// numbers free; fitted with the series across inclination they take
+    /// little of it (family (c), real stand, 40 seeds pooled: error over
+    /// sigma in dI 0.890-0.952 counting the whole wobble for them,
+    /// 0.984-1.043 counting its sin² I share). A wobble component
+    /// `w_c cos T + w_s sin T` has one component's variance.
+    pub fn shared_variance_taken_in(&self, sin_sq_i: f64) -> f64 {
+        self.shared_offset.powi(2) + self.shared_wobble.powi(2) * sin_sq_i
     }
 
     /// Covariance (g²) of a station mean of `samples` samples about its
