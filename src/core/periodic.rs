@@ -4,9 +4,10 @@
 //! constant size). Per sensor
 //! axis, `Σ_c P_c(I) h_c(T)` with `h = [cos 2T, sin 2T, cos 3T, sin 3T]`
 //! of the measured tool face and each `P_c` a short series in I: twelve
-//! series of few terms, fitted to every tumble station of every band at
-//! once, where the balance cells fit 36 numbers to one band's stations and
-//! drown in the stand's error on a real stand.
+//! series of few terms, fitted at once to every station the series across
+//! inclination takes (the tumbles and the plan's rotations), jointly with
+//! that series, where the balance cells fit 36 numbers to one band's
+//! stations and drown in the stand's error on a real stand.
 
 use crate::core::{series, tumble};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
