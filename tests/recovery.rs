@@ -162,7 +162,7 @@ fn tool_face_harmonics_hold_on_a_real_stand_where_its_errors_bend_the_band_fits(
     // band fits take part of x cos 2T + y sin 2T into their biases;
     // harmonics fitted after them kept a third of it (dI 1.12-1.23 times
     // the floor on 8 seeds, README), fitted jointly with the bands' corrections
-    // 1.02-1.06.
+    // 1.02-1.06 (since 2026-12-18 they are fitted with the series instead).
     let plan = plan();
     let model = ErrorModel::family(tiltcal::sim::Family::C, None);
     let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
