@@ -393,20 +393,34 @@ fn worst_over_exact(
 #[test]
 fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
     use tiltcal::sim::Family;
-    let plan = plan();
-    for (family, seed) in [(Family::B, 16), (Family::B, 23), (Family::A, 28)] {
-        let (rows, test) = real_stand_rows(&plan, family, seed);
-        let with = fit(&rows, &FitOptions::default()).unwrap();
-        let least_squares = FitOptions {
+    within_exact_where_the_alternative_misses(
+        &[(Family::B, 16), (Family::B, 23), (Family::A, 28)],
+        |n| n.contains("the stations' evidence keeps"),
+        &FitOptions {
             series_relevance: false,
             ..FitOptions::default()
-        };
-        let without = fit(&rows, &least_squares).unwrap();
+        },
+        "without the prior",
+    );
+}
+
+/// On each of `seeds` (real stand), the fit with the defaults has a note
+/// that is `note` and is within 1.05 times the exact-form reference at
+/// every test inclination, and the fit with `alternative` misses that bound.
+fn within_exact_where_the_alternative_misses(
+    seeds: &[(tiltcal::sim::Family, u64)],
+    note: impl Fn(&str) -> bool,
+    alternative: &FitOptions,
+    what: &str,
+) {
+    let plan = plan();
+    for &(family, seed) in seeds {
+        let (rows, test) = real_stand_rows(&plan, family, seed);
+        let with = fit(&rows, &FitOptions::default()).unwrap();
+        let without = fit(&rows, alternative).unwrap();
         let notes = &with.record.statistics.notes;
         assert!(
-            notes
-                .iter()
-                .any(|n| n.contains("the stations' evidence keeps")),
+            notes.iter().any(|n| note(n)),
             "{family:?} seed {seed}: {notes:?}"
         );
         let (with, without) = (
@@ -416,7 +430,7 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
         assert!(with <= 1.05, "{family:?} seed {seed}: {with:.3} over exact");
         assert!(
             without > 1.05,
-            "{family:?} seed {seed}: {without:.3} over exact without the prior"
+            "{family:?} seed {seed}: {without:.3} over exact {what}"
         );
     }
 }
@@ -432,28 +446,12 @@ fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
 #[test]
 fn harmonics_fitted_with_the_series_come_within_the_exact_bound() {
     use tiltcal::sim::Family;
-    let plan = plan();
-    for (family, seed) in [(Family::A, 0), (Family::A, 28), (Family::B, 18)] {
-        let (rows, test) = real_stand_rows(&plan, family, seed);
-        let cal = fit(&rows, &FitOptions::default()).unwrap();
-        let notes = &cal.record.statistics.notes;
-        assert!(
-            notes
-                .iter()
-                .any(|n| n.starts_with("tool-face harmonics fitted jointly with the series")),
-            "{family:?} seed {seed}: {notes:?}"
-        );
-        let without = fit(&rows, &without_harmonics(FitOptions::default())).unwrap();
-        let (with, without) = (
-            worst_over_exact(&cal, family, &rows, &test),
-            worst_over_exact(&without, family, &rows, &test),
-        );
-        assert!(with <= 1.05, "{family:?} seed {seed}: {with:.3} over exact");
-        assert!(
-            without > 1.05,
-            "{family:?} seed {seed}: {without:.3} over exact without harmonics"
-        );
-    }
+    within_exact_where_the_alternative_misses(
+        &[(Family::A, 0), (Family::A, 28), (Family::B, 18)],
+        |n| n.starts_with("tool-face harmonics fitted jointly with the series"),
+        &without_harmonics(FitOptions::default()),
+        "without harmonics",
+    );
 }
 
 /// A stand declared ten times worse than it is (0.01° on the simulated

@@ -1024,7 +1024,7 @@ impl SeriesFit {
             .map(|i| FitStation {
                 band: band_of[i],
                 index: i,
-                harmonics: periodic::toolface_of(&g.corrected[i]).is_some(),
+                toolface: periodic::toolface_of(&g.corrected[i]),
             })
             .collect()
     }
@@ -1035,8 +1035,9 @@ impl SeriesFit {
 struct FitStation {
     band: Option<usize>,
     index: usize,
-    /// Whether the harmonics are fitted here, not only the series.
-    harmonics: bool,
+    /// The measured tool face, where the harmonics are fitted (none:
+    /// the series alone).
+    toolface: Option<(f64, f64)>,
 }
 
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
@@ -1262,7 +1263,7 @@ pub fn periodic_stage(
 
 /// The note on the stations of the harmonics' joint fit with the series.
 fn joint_note(stations: &[FitStation], terms: usize) -> String {
-    let with_harmonics = stations.iter().filter(|s| s.harmonics).count();
+    let with_harmonics = stations.iter().filter(|s| s.toolface.is_some()).count();
     format!(
         "tool-face harmonics fitted jointly with the series across inclination (its {terms} \
          terms in I, with the evidence prior where the series keeps it), at {with_harmonics} \
@@ -1803,14 +1804,15 @@ fn periodic_inputs(
     for FitStation {
         band,
         index: i,
-        harmonics,
+        toolface,
     } in stations
     {
         let across = band.is_none_or(|k| series_applies[k]);
         let first = g.corrected[i];
-        // Without a tool face (`harmonics` is then false) the harmonics'
-        // design is zero whatever it is given.
-        let toolface = periodic::toolface_of(&first).unwrap_or((1.0, 0.0));
+        // Without a tool face the harmonics' design is zero whatever it is
+        // given.
+        let harmonics = toolface.is_some();
+        let toolface = toolface.unwrap_or((1.0, 0.0));
         let inclination = inclination_of(&first);
         let before = tumble_at(live, &first).apply(&first);
         let block = fold_of(g.stations[i].reference.toolface);

@@ -379,22 +379,16 @@ impl PeriodicSums {
         let across = if n == 0 {
             None
         } else {
-            let mut own = DMatrix::from_fn(n, n, |r, c| self.across_own[(index[r], index[c])]);
-            // Determined by the stations alone, as `series::solve_subsystem_with`
-            // judges it: a large precision would make the pivots look poor.
-            series::conditioned_cholesky(own.clone())?;
-            for (k, t) in terms.iter().enumerate() {
-                own[(k, k)] += t.precision;
-            }
+            let (own, own_right) = series::subsystem(&self.across_own, &self.across_right, &index);
             let coupling = DMatrix::from_fn(n, SHARED, |r, c| self.across_coupling[(index[r], c)]);
             // The prior pulls each term, not its change, towards zero.
-            let own_right = DVector::from_fn(n, |r, _| {
-                self.across_right[index[r]] - terms[r].precision * terms[r].value
-            });
+            let own_right =
+                own_right - DVector::from_fn(n, |r, _| terms[r].precision * terms[r].value);
+            let precision: Vec<f64> = terms.iter().map(|t| t.precision).collect();
             // With own = L Lᵀ and Y = L⁻¹ coupling the complement is
             // coupling ᵀ own⁻¹ coupling = Yᵀ Y: one triangular solve, and
             // the series' response (L⁻ᵀ Y) taken only for a solution.
-            let factor = own.cholesky()?.unpack();
+            let factor = series::prior_cholesky(own, &precision)?.unpack();
             let scaled = factor.solve_lower_triangular(&coupling)?;
             normal -= scaled.transpose() * &scaled;
             right -= scaled.transpose() * factor.solve_lower_triangular(&own_right)?;

@@ -346,7 +346,7 @@ pub fn solve_subsystem(
 }
 
 /// The normal equations restricted to the unknowns `index`.
-fn subsystem(
+pub fn subsystem(
     normal: &DMatrix<f64>,
     right: &DVector<f64>,
     index: &[usize],
@@ -358,9 +358,24 @@ fn subsystem(
     )
 }
 
-/// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal:
-/// the system without it must be a `conditioned_cholesky` (a prior only
-/// shrinks what the stations determine), the solution is the one with it.
+/// The Cholesky factor of `normal` with `precision` added to its diagonal:
+/// `normal` without it must be a `conditioned_cholesky` (a prior only
+/// shrinks what the stations determine, and a large precision would make
+/// the pivots look poor); `None` where it is not.
+pub fn prior_cholesky(normal: DMatrix<f64>, precision: &[f64]) -> Option<Cholesky<f64, Dyn>> {
+    let plain = conditioned_cholesky(normal.clone())?;
+    if precision.iter().all(|&p| p == 0.0) {
+        return Some(plain);
+    }
+    let mut with = normal;
+    for (k, p) in precision.iter().enumerate() {
+        with[(k, k)] += p;
+    }
+    with.cholesky()
+}
+
+/// As `solve_subsystem`, with `prior(u)` added to unknown `u`'s diagonal
+/// (`prior_cholesky`).
 fn solve_subsystem_with(
     normal: &DMatrix<f64>,
     right: &DVector<f64>,
@@ -368,17 +383,8 @@ fn solve_subsystem_with(
     prior: impl Fn(usize) -> f64,
 ) -> Option<DVector<f64>> {
     let (sub, rhs) = subsystem(normal, right, index);
-    let plain = conditioned_cholesky(sub.clone())?;
     let precision: Vec<f64> = index.iter().map(|&u| prior(u)).collect();
-    let x = if precision.iter().all(|&p| p == 0.0) {
-        plain.solve(&rhs)
-    } else {
-        let mut with = sub;
-        for (k, p) in precision.iter().enumerate() {
-            with[(k, k)] += p;
-        }
-        with.cholesky()?.solve(&rhs)
-    };
+    let x = prior_cholesky(sub, &precision)?.solve(&rhs);
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
