@@ -155,8 +155,6 @@ pub enum CellError {
     SparseQuadrant { quadrant: usize, stations: usize },
     #[error("stations do not determine the cells (singular)")]
     Undetermined,
-    #[error("{0}")]
-    Solve(&'static str),
     #[error(
         "left out: {stations} stations leave {dof} degrees of freedom, the significance test needs 36 (24 stations)"
     )]
@@ -237,39 +235,49 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
             stations: per_quadrant[q],
         });
     }
-    // Unknowns: 4 cells × 9 entries; each station gives 3 equations.
-    let rows = 3 * residuals.len();
-    let mut a = DMatrix::<f64>::zeros(rows, 36);
-    let mut b = DVector::<f64>::zeros(rows);
-    for (j, r) in residuals.iter().enumerate() {
+    // Unknowns: 4 cells × 9 entries; each station gives 3 equations,
+    // `Σ_q w_q W (dS_q G)`, whose normal matrix is, quadrant pair by pair,
+    // `w_q w_q' (Wᵀ W) ⊗ (G Gᵀ)`: summed so, rather than as the stations'
+    // rows (the refit does this per band, variant and fold).
+    let mut normal = DMatrix::<f64>::zeros(36, 36);
+    let mut right = DVector::<f64>::zeros(36);
+    for r in residuals {
         let w = quadrant_weights(r.toolface_deg);
-        // Row `row` of the station's equations, whitened: Σ_k W[row,k] (dS G)_k.
+        let gram = r.whiten.transpose() * r.whiten;
+        let g = r.gravity;
+        // Entry (3k + col, 3k' + col') of the 9×9 block: G[k, k'] g_col g_col'.
+        let block = nalgebra::SMatrix::<f64, 9, 9>::from_fn(|a, b| {
+            gram[(a / 3, b / 3)] * g[a % 3] * g[b % 3]
+        });
+        let weighted = gram * r.residual;
+        let block_right = nalgebra::SVector::<f64, 9>::from_fn(|a, _| weighted[a / 3] * g[a % 3]);
         for (q, &wq) in w.iter().enumerate().filter(|(_, w)| **w > 0.0) {
-            for row in 0..3 {
-                for k in 0..3 {
-                    for col in 0..3 {
-                        a[(3 * j + row, 9 * q + 3 * k + col)] +=
-                            r.whiten[(row, k)] * wq * r.gravity[col];
-                    }
-                }
+            let mut rows = right.fixed_rows_mut::<9>(9 * q);
+            rows += block_right * wq;
+            for (p, &wp) in w.iter().enumerate().filter(|(_, w)| **w > 0.0) {
+                let mut cell = normal.fixed_view_mut::<9, 9>(9 * q, 9 * p);
+                cell += block * (wq * wp);
             }
         }
-        let wb = r.whiten * r.residual;
-        for row in 0..3 {
-            b[3 * j + row] = wb[row];
-        }
     }
-    // QR first: R (36×36) has A's singular values, and its SVD costs a
-    // fraction of A's (three rows per station); the refit does this per
-    // band, variant and fold.
-    let qr = a.qr();
-    qr.q_tr_mul(&mut b);
-    let svd = crate::core::efpf::svd(qr.r()).ok_or(CellError::Undetermined)?;
-    let max = svd.singular_values.max();
-    if svd.singular_values.min() <= max * 1e-12 {
+    // Determined where the normal matrix's Cholesky has no pivot below
+    // 1e-12 of its largest diagonal entry (the stations' singular values
+    // no lower than about 1e-6 of the largest: a quadrant without x or y
+    // in its gravity, a band at vertical, has pivots at round-off).
+    if !normal.iter().chain(right.iter()).all(|v| v.is_finite()) {
         return Err(CellError::Undetermined);
     }
-    let x = svd.solve(&b.rows(0, 36), 0.0).map_err(CellError::Solve)?;
+    let largest = normal.diagonal().max();
+    let factor = nalgebra::Cholesky::new(normal).ok_or(CellError::Undetermined)?;
+    let smallest = factor
+        .l_dirty()
+        .diagonal()
+        .iter()
+        .fold(f64::INFINITY, |m, d| m.min(d * d));
+    if !(largest.is_finite() && smallest > largest * 1e-12) {
+        return Err(CellError::Undetermined);
+    }
+    let x = factor.solve(&right);
     let cells: [Matrix3<f64>; 4] =
         std::array::from_fn(|q| Matrix3::from_fn(|row, col| x[9 * q + 3 * row + col]));
     for cell in cells {
@@ -415,6 +423,12 @@ mod tests {
             assert!((cell - ds).norm() < 1e-12);
         }
         let cells = all_station_cells(&residuals).unwrap();
+        // At vertical and level the stations' gravity has no x and y, or
+        // no z: the cells' columns for them are undetermined, not guessed.
+        for inclination in [0.0, 90.0] {
+            let flat = residuals_of(&ds, inclination, (0..72).map(|k| k as f64 * 5.0));
+            assert_eq!(all_station_cells(&flat), Err(CellError::Undetermined));
+        }
         // A horizontal tool: the balance points' gravity vectors lie in one
         // plane, and the cell is refused rather than inverted.
         let level = residuals_of(&ds, 90.0, balance_positions_deg().into_iter());

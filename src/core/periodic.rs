@@ -304,14 +304,20 @@ impl PeriodicSums {
         };
         let gram = s.whiten.transpose() * s.whiten;
         let weighted_target = gram * s.target;
+        // Column by column (the matrices are column-major), each entry
+        // taking `(G[a, a'] v_n) v_m` as a row-wise loop would.
+        let rows = SHARED;
         for axis in 0..3 {
             for (n, vn) in v.iter().enumerate() {
-                let row = axis * PER_AXIS + n;
-                self.right[row] += weighted_target[axis] * vn;
-                for other in 0..3 {
-                    let g = gram[(axis, other)] * vn;
-                    for (m, vm) in v.iter().enumerate() {
-                        self.normal[(row, other * PER_AXIS + m)] += g * vm;
+                self.right[axis * PER_AXIS + n] += weighted_target[axis] * vn;
+            }
+            for other in 0..3 {
+                let scaled: [f64; PER_AXIS] = v.map(|vn| gram[(axis, other)] * vn);
+                for (m, vm) in v.iter().enumerate() {
+                    let start = (other * PER_AXIS + m) * rows + axis * PER_AXIS;
+                    let column = &mut self.normal.as_mut_slice()[start..start + PER_AXIS];
+                    for (x, g) in column.iter_mut().zip(&scaled) {
+                        *x += g * vm;
                     }
                 }
             }
@@ -327,23 +333,32 @@ impl PeriodicSums {
         let design_gram = design.transpose() * gram;
         let own = design_gram * design;
         let right = design_gram * s.target;
-        let across_basis: [f64; series::MAX_TERMS] = series::basis_array(cos_i, sin_i);
         const T: usize = series::MAX_TERMS;
-        for q in 0..CORRECTION_TERMS {
-            for (j, f) in across_basis.iter().enumerate() {
-                let row = q * T + j;
-                self.across_right[row] += right[q] * f;
-                for axis in 0..3 {
-                    let g = design_gram[(q, axis)] * f;
-                    for (n, vn) in v.iter().enumerate() {
-                        self.across_coupling[(row, axis * PER_AXIS + n)] += g * vn;
-                    }
+        let across_basis: [f64; T] = series::basis_array(cos_i, sin_i);
+        // `spread(c)[(q, j)] = c(q) f_j`, the rows of one column.
+        fn spread(c: impl Fn(usize) -> f64, basis: &[f64; T]) -> [f64; ACROSS] {
+            std::array::from_fn(|row| c(row / T) * basis[row % T])
+        }
+        for (row, r) in spread(|q| right[q], &across_basis).iter().enumerate() {
+            self.across_right[row] += r;
+        }
+        for axis in 0..3 {
+            let scaled = spread(|q| design_gram[(q, axis)], &across_basis);
+            for (n, vn) in v.iter().enumerate() {
+                let start = (axis * PER_AXIS + n) * ACROSS;
+                let column = &mut self.across_coupling.as_mut_slice()[start..start + ACROSS];
+                for (x, g) in column.iter_mut().zip(&scaled) {
+                    *x += g * vn;
                 }
-                for r in 0..CORRECTION_TERMS {
-                    let m = own[(q, r)] * f;
-                    for (k, g) in across_basis.iter().enumerate() {
-                        self.across_own[(row, r * T + k)] += m * g;
-                    }
+            }
+        }
+        for r in 0..CORRECTION_TERMS {
+            let scaled = spread(|q| own[(q, r)], &across_basis);
+            for (k, g) in across_basis.iter().enumerate() {
+                let start = (r * T + k) * ACROSS;
+                let column = &mut self.across_own.as_mut_slice()[start..start + ACROSS];
+                for (x, m) in column.iter_mut().zip(&scaled) {
+                    *x += m * g;
                 }
             }
         }

@@ -93,17 +93,22 @@ impl StationSeries {
         right: &nalgebra::SVector<f64, 9>,
     ) {
         let phi: [f64; MAX_TERMS] = basis_array(inclination.cos(), inclination.sin());
-        for q in 0..9 {
-            for j in 0..MAX_TERMS {
-                self.right[q * MAX_TERMS + j] += right[q] * phi[j];
-                for r in 0..9 {
-                    let m = normal[(q, r)];
-                    if m == 0.0 {
-                        continue;
-                    }
-                    for k in 0..MAX_TERMS {
-                        self.normal[(q * MAX_TERMS + j, r * MAX_TERMS + k)] += m * phi[j] * phi[k];
-                    }
+        const ROWS: usize = 9 * MAX_TERMS;
+        for (row, x) in self.right.iter_mut().enumerate() {
+            *x += right[row / MAX_TERMS] * phi[row % MAX_TERMS];
+        }
+        // Column by column (column-major), each entry `(M[q, r] φ_j) φ_k`.
+        for r in 0..9 {
+            if normal.column(r).iter().all(|&m| m == 0.0) {
+                continue;
+            }
+            let scaled: [f64; ROWS] =
+                std::array::from_fn(|row| normal[(row / MAX_TERMS, r)] * phi[row % MAX_TERMS]);
+            for (k, pk) in phi.iter().enumerate() {
+                let start = (r * MAX_TERMS + k) * ROWS;
+                let column = &mut self.normal.as_mut_slice()[start..start + ROWS];
+                for (x, m) in column.iter_mut().zip(&scaled) {
+                    *x += m * pk;
                 }
             }
         }
