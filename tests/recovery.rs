@@ -366,22 +366,11 @@ fn worst_over_exact(
     rows: &[tiltcal::core::stations::FitRow],
     test: &[tiltcal::core::stations::TestRow],
 ) -> f64 {
-    worst_over_exact_where(cal, family, rows, test, |_| true)
-}
-
-/// `worst_over_exact` at the test inclinations (degrees) `at` takes.
-fn worst_over_exact_where(
-    cal: &tiltcal::core::calibration::Calibration,
-    family: tiltcal::sim::Family,
-    rows: &[tiltcal::core::stations::FitRow],
-    test: &[tiltcal::core::stations::TestRow],
-    at: impl Fn(f64) -> bool,
-) -> f64 {
     let mut ev = evaluate(cal, None, test);
     let exact = tiltcal::sim::exact::fit(family, rows, cal.stand_accuracy()).unwrap();
     tiltcal::app::offline::score_exact(&exact, test, &mut ev);
     let mut w: f64 = 0.0;
-    for i in ev.inclinations_deg().into_iter().filter(|&i| at(i)) {
+    for i in ev.inclinations_deg() {
         let (Some(c), Some(e)) = (
             ev.get(i, Method::Stage(Stage::Balance)),
             ev.get(i, Method::Exact),
@@ -444,52 +433,6 @@ fn within_exact_where_the_alternative_misses(
             "{family:?} seed {seed}: {without:.3} over exact {what}"
         );
     }
-}
-
-/// Between bands each band's residual (its own fit less the series) is
-/// faded to none half way where the plan's rotations between bands score
-/// better so (`record::BetweenBands`). On (a) seed 24, real stand, the
-/// band at 10° keeps 0.81 of its own fit, and carried linearly to 19.998°
-/// that was 1.149 times the exact form in dI; faded, the test
-/// inclinations between bands are within 1.05 of it (measured 1.013).
-/// Over 200 seeds of (a) and (b) the seeds missing a bound went 15 → 15
-/// and 31 → 30.
-#[test]
-fn band_residuals_faded_between_bands_come_within_the_exact_bound_there() {
-    use tiltcal::core::record::BetweenBands;
-    use tiltcal::sim::Family;
-    let plan = plan();
-    let (rows, test) = real_stand_rows(&plan, Family::A, 24);
-    let between = |i: f64| {
-        [2.394, 3.906, 7.002, 19.998, 45.0]
-            .iter()
-            .any(|b| (b - i).abs() < 1e-6)
-    };
-    let faded = fit(&rows, &FitOptions::default()).unwrap();
-    let notes = &faded.record.statistics.notes;
-    assert!(
-        notes
-            .iter()
-            .any(|n| n.starts_with("band residuals between bands faded")),
-        "{notes:?}"
-    );
-    let interpolated = fit(
-        &rows,
-        &FitOptions {
-            between_bands: Some(BetweenBands::Interpolated),
-            ..FitOptions::default()
-        },
-    )
-    .unwrap();
-    let (faded, interpolated) = (
-        worst_over_exact_where(&faded, Family::A, &rows, &test, between),
-        worst_over_exact_where(&interpolated, Family::A, &rows, &test, between),
-    );
-    assert!(faded <= 1.05, "faded: {faded:.3} over exact between bands");
-    assert!(
-        interpolated > 1.05,
-        "interpolated: {interpolated:.3} over exact between bands"
-    );
 }
 
 /// The tool-face harmonics are fitted jointly with the series across

@@ -10,7 +10,7 @@ use crate::core::balance::{BalanceTable, BalanceVariant};
 use crate::core::efpf::Global;
 use crate::core::periodic;
 use crate::core::record::{
-    BetweenBands, CalibrationRecord, PeriodicRecord, TumbleRecord, ValidationRecord, candidate,
+    CalibrationRecord, PeriodicRecord, TumbleRecord, ValidationRecord, candidate,
 };
 use crate::core::series;
 use crate::core::series::MAX_HARMONICS;
@@ -131,8 +131,6 @@ pub struct TumbleSeries {
     /// band's used correction there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
-    /// How the band residuals go between bands.
-    pub between_bands: BetweenBands,
     /// The coefficients padded and term-major (`series::add_series`), and
     /// `1 - cos I` of the bands, for the live path.
     by_term: [[f64; 9]; TERMS],
@@ -164,12 +162,7 @@ impl TumbleSeries {
     }
 
     fn values_at(&self, cos_i: f64, basis: &[f64; TERMS]) -> [f64; 9] {
-        let mut values = series::piecewise(
-            &self.knots,
-            &self.band_residuals,
-            1.0 - cos_i,
-            self.between_bands,
-        );
+        let mut values = series::piecewise_linear(&self.knots, &self.band_residuals, 1.0 - cos_i);
         series::add_series(&mut values, &self.by_term, basis);
         values
     }
@@ -190,13 +183,6 @@ impl TumbleSeries {
 
     pub fn has_periodic(&self) -> bool {
         self.periodic.is_some()
-    }
-
-    /// With the band residuals going between bands as `between` says
-    /// (`new` interpolates them).
-    pub fn with_between_bands(mut self, between: BetweenBands) -> Self {
-        self.between_bands = between;
-        self
     }
 
     /// With tool-face harmonics: twelve padded series, as
@@ -272,8 +258,7 @@ impl TumbleSeries {
                 .map(|d| d.to_radians())
                 .collect(),
             t.band_residuals.clone(),
-        )
-        .with_between_bands(t.between_bands);
+        );
         match &t.periodic {
             Some(p) => {
                 let mut padded = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
@@ -317,7 +302,6 @@ impl TumbleSeries {
             coefficients,
             band_inclinations,
             band_residuals,
-            between_bands: BetweenBands::Interpolated,
             by_term,
             knots,
             periodic: None,
@@ -781,18 +765,6 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             ));
         }
     }
-    tumble_format_of(record)?;
-    for (b, band) in record.bands.iter().enumerate() {
-        if let Some(v) = &band.validation {
-            band_validation_of(b, band, v)?;
-        }
-    }
-    Ok(())
-}
-
-/// The tumble's content that only later formats may hold: the harmonics'
-/// choice of axes (6) and band residuals faded between bands (7).
-fn tumble_format_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     let tool_axis = crate::core::record::TOOL_AXIS_FORMAT_VERSION;
     if record
         .tumble
@@ -810,21 +782,10 @@ fn tumble_format_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
             ),
         ));
     }
-    let between = crate::core::record::BETWEEN_BANDS_FORMAT_VERSION;
-    if let Some(t) = record
-        .tumble
-        .as_ref()
-        .filter(|t| !t.between_bands.is_interpolated())
-        && record.format_version < between
-    {
-        return Err(invalid(
-            "tumble.between_bands",
-            format!(
-                "`{}` appears only from format_version {between}, the file says {}",
-                t.between_bands.name(),
-                record.format_version
-            ),
-        ));
+    for (b, band) in record.bands.iter().enumerate() {
+        if let Some(v) = &band.validation {
+            band_validation_of(b, band, v)?;
+        }
     }
     Ok(())
 }
@@ -1504,51 +1465,6 @@ mod tests {
         }
     }
 
-    /// Band residuals faded between bands: each band's own at the band,
-    /// none half way (in `1 - cos I`), continuous; only from format 7,
-    /// else the file is refused naming the key.
-    #[test]
-    fn band_residuals_faded_between_bands_need_format_7() {
-        let mut record = CalibrationRecord::identity("2026-12-17T00:00:00Z", 1e-5);
-        let (low, high) = ([2e-6; 9], [-4e-6; 9]);
-        record.tumble = Some(TumbleRecord {
-            harmonics: 0,
-            coefficients: vec![vec![0.0]; 9],
-            cross_validation: vec![(0, 1.0)],
-            band_inclinations_deg: vec![10.0, 30.0],
-            band_residuals: vec![low, high],
-            between_bands: BetweenBands::Faded,
-            periodic: None,
-        });
-        record.format_version = crate::core::record::TOOL_AXIS_FORMAT_VERSION;
-        let err = Calibration::from_record(record.clone()).unwrap_err();
-        assert!(
-            err.key == "tumble.between_bands" && err.reason.contains("format_version 7"),
-            "{err}"
-        );
-        record.format_version = crate::core::record::BETWEEN_BANDS_FORMAT_VERSION;
-        let faded = Calibration::from_record(record.clone()).unwrap();
-        let series = faded.tumble.as_ref().unwrap();
-        let m_z = |series: &TumbleSeries, versine: f64| series.at(1.0 - versine, 0.0).m.z;
-        let (a, b) = (
-            1.0 - 10f64.to_radians().cos(),
-            1.0 - 30f64.to_radians().cos(),
-        );
-        assert!((m_z(series, a) - low[8]).abs() < 1e-18);
-        assert!((m_z(series, b) - high[8]).abs() < 1e-18);
-        assert!(m_z(series, (a + b) / 2.0).abs() < 1e-18);
-        // A step of 1e-9 in 1 - cos I moves it by far less than a residual.
-        for k in 1..100 {
-            let x = a + (b - a) * k as f64 / 100.0;
-            assert!((m_z(series, x + 1e-9) - m_z(series, x)).abs() < 1e-12);
-        }
-        // Interpolated, the same file is linear half way.
-        record.tumble.as_mut().unwrap().between_bands = BetweenBands::Interpolated;
-        let linear = Calibration::from_record(record).unwrap();
-        let half = m_z(linear.tumble.as_ref().unwrap(), (a + b) / 2.0);
-        assert!((half - (low[8] + high[8]) / 2.0).abs() < 1e-18);
-    }
-
     /// Tool-face harmonics held off the tool axis: format 6, and the z
     /// series zeros, or the file is refused naming the key.
     #[test]
@@ -1562,7 +1478,6 @@ mod tests {
             cross_validation: vec![(0, 1.0)],
             band_inclinations_deg: vec![2.0, 60.0],
             band_residuals: vec![[0.0; 9]; 2],
-            between_bands: BetweenBands::Interpolated,
             periodic: Some(PeriodicRecord {
                 harmonics_2t: Some(0),
                 harmonics_3t: Some(0),

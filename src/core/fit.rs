@@ -14,7 +14,7 @@ use crate::core::record::{
     self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
     PeriodicRecord, QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
-use crate::core::record::{BetweenBands, HeldOutScore, ValidationRecord, candidate};
+use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
@@ -74,10 +74,6 @@ pub struct FitOptions {
     /// prior set by the stations' evidence (`StationSeries::relevance`);
     /// off: plain generalised least squares, for comparison.
     pub series_relevance: bool,
-    /// How the band residuals go between bands; `None`: the stations
-    /// between bands that are no band's choose (`BetweenBands`), for
-    /// comparison.
-    pub between_bands: Option<BetweenBands>,
 }
 
 impl Default for FitOptions {
@@ -91,7 +87,6 @@ impl Default for FitOptions {
             toolface_envelope: None,
             toolface_axial: None,
             series_relevance: true,
-            between_bands: None,
         }
     }
 }
@@ -852,7 +847,6 @@ fn interpolant(
     coefficients: Vec<Vec<f64>>,
     inputs: &[&SeriesInput],
     harmonics: usize,
-    between_bands: BetweenBands,
 ) -> TumbleRecord {
     let band_residuals = inputs
         .iter()
@@ -867,7 +861,6 @@ fn interpolant(
         cross_validation: Vec::new(),
         band_inclinations_deg: inputs.iter().map(|f| f.inclination.to_degrees()).collect(),
         band_residuals,
-        between_bands,
         periodic: None,
     }
 }
@@ -907,12 +900,7 @@ fn leave_one_band_out(
             .filter(|&&k| k != out)
             .map(|&k| &inputs[k])
             .collect();
-        let live = TumbleSeries::from_record(&interpolant(
-            coefficients,
-            &kept,
-            harmonics,
-            BetweenBands::Interpolated,
-        ));
+        let live = TumbleSeries::from_record(&interpolant(coefficients, &kept, harmonics));
         let mut sums = HeldOutSums::default();
         for &i in &bands[band].tumble.stations {
             let first = g.corrected[i];
@@ -927,73 +915,6 @@ fn leave_one_band_out(
         }
     }
     scores
-}
-
-/// How the band residuals go between bands (`BetweenBands`), scored on
-/// the stations between bands that are no band's (the plan's rotations):
-/// the residuals are the bands' own fits, which never saw those stations,
-/// and both ways share the series, so the comparison is held out though
-/// the series took the stations in. Faded where it scores lower on them;
-/// interpolated, as before there was a choice, where it does not or no
-/// such station is there. The note gives both scores and the count.
-fn between_bands(
-    g: &GlobalStage,
-    bands: &[BandFit],
-    record: &TumbleRecord,
-    forced: Option<BetweenBands>,
-    notes: &mut Vec<String>,
-) -> BetweenBands {
-    if let Some(between) = forced {
-        return between;
-    }
-    let in_band: std::collections::BTreeSet<usize> = bands
-        .iter()
-        .flat_map(|b| b.tumble.stations.iter().copied())
-        .collect();
-    let (Some(&first), Some(&last)) = (
-        record.band_inclinations_deg.first(),
-        record.band_inclinations_deg.last(),
-    ) else {
-        return BetweenBands::Interpolated;
-    };
-    let between: Vec<usize> = (0..g.stations.len())
-        .filter(|i| !in_band.contains(i))
-        .filter(|&i| {
-            let deg = g.stations[i].reference.inclination.to_degrees();
-            deg > first + NEAR_BAND_DEG && deg < last - NEAR_BAND_DEG
-        })
-        .collect();
-    if between.is_empty() {
-        return BetweenBands::Interpolated;
-    }
-    let score = |way| {
-        let live = TumbleSeries::from_record(&TumbleRecord {
-            between_bands: way,
-            ..record.clone()
-        });
-        let mut sums = HeldOutSums::default();
-        for &i in &between {
-            let first = g.corrected[i];
-            sums += g.held_out(i, &tumble_at(&live, &first).apply(&first));
-        }
-        sums.score / sums.stations as f64
-    };
-    let (faded, interpolated) = (
-        score(BetweenBands::Faded),
-        score(BetweenBands::Interpolated),
-    );
-    let chosen = if faded < interpolated {
-        BetweenBands::Faded
-    } else {
-        BetweenBands::Interpolated
-    };
-    notes.push(format!(
-        "band residuals between bands {}: on the {} stations between bands that are no band's, \
-         faded half way {faded:.3}, interpolated {interpolated:.3}",
-        chosen.name(),
-        between.len()
-    ));
-    chosen
 }
 
 /// Each band with a tumble the live path uses, and its correction.
@@ -1119,13 +1040,6 @@ struct FitStation {
     toolface: Option<(f64, f64)>,
 }
 
-/// What `series_stage` is asked for (`FitOptions` has each).
-#[derive(Debug, Clone, Copy)]
-pub struct SeriesOptions {
-    pub relevance: bool,
-    pub between_bands: Option<BetweenBands>,
-}
-
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
 /// cosine series of I, fitted by generalised least squares to every
 /// station with a reference (the tumbles and the plan's rotations, each
@@ -1140,7 +1054,7 @@ pub struct SeriesOptions {
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],
-    options: SeriesOptions,
+    relevance: bool,
     notes: &mut Vec<String>,
 ) -> Option<SeriesFit> {
     let inputs = series_inputs(bands);
@@ -1184,7 +1098,7 @@ pub fn series_stage(
     // without the prior: a prior set by every station's evidence would
     // have seen the held-out ones, and favour more harmonics. Then the
     // chosen count's terms take the prior where it validates.
-    if options.relevance && harmonics > 0 {
+    if relevance && harmonics > 0 {
         let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
         sums.relevance = evidence_prior(g, &sums, harmonics, least_squares, notes);
     }
@@ -1204,7 +1118,7 @@ pub fn series_stage(
         return None;
     };
     let all: Vec<&SeriesInput> = inputs.iter().collect();
-    let mut record = interpolant(coefficients, &all, harmonics, BetweenBands::Interpolated);
+    let mut record = interpolant(coefficients, &all, harmonics);
     record.cross_validation = scores;
     for (residual, input) in record.band_residuals.iter_mut().zip(&inputs) {
         let band = &mut bands[input.band];
@@ -1229,7 +1143,6 @@ pub fn series_stage(
             v.blend = Some(blend);
         }
     }
-    record.between_bands = between_bands(g, bands, &record, options.between_bands, notes);
     Some(SeriesFit::new(record, &sums.relevance, sums.left_out))
 }
 
@@ -2455,10 +2368,10 @@ fn tumble_and_harmonics(
     g: &mut GlobalStage,
     mut bands: Vec<BandFit>,
     harmonics: Option<&HarmonicsChoice>,
-    series_options: SeriesOptions,
+    relevance: bool,
 ) -> (Option<TumbleRecord>, Vec<BandFit>) {
     let mut series_notes = Vec::new();
-    let first = series_stage(g, &mut bands, series_options, &mut series_notes);
+    let first = series_stage(g, &mut bands, relevance, &mut series_notes);
     let mut series = first.as_ref().map(|s| s.record.clone());
     let mut notes = Vec::new();
     if first.is_some() && harmonics.is_none() {
@@ -2490,7 +2403,7 @@ fn tumble_and_harmonics(
             .zip(&bands)
             .any(|(a, b)| a.suspect && !b.suspect);
         let mut refit_notes = Vec::new();
-        let refit = series_stage(g, &mut again, series_options, &mut refit_notes)
+        let refit = series_stage(g, &mut again, relevance, &mut refit_notes)
             .map(|s| s.record)
             .filter(|_| !newly_suspect);
         g.references = references;
@@ -2524,14 +2437,10 @@ fn tumble_and_harmonics(
     (series, bands)
 }
 
-/// The lowest format that holds a fit's content: 7 with band residuals
-/// faded between bands, 6 with the harmonics' choice of axes, 5 with the
-/// stand's shared errors, else 4.
-fn format_for(shared_errors: bool, tumble: Option<&TumbleRecord>) -> u32 {
-    let periodic = tumble.and_then(|t| t.periodic.as_ref());
-    if tumble.is_some_and(|t| !t.between_bands.is_interpolated()) {
-        record::BETWEEN_BANDS_FORMAT_VERSION
-    } else if periodic.is_some_and(PeriodicRecord::has_tool_axis_choice) {
+/// The lowest format that holds a fit's content: 6 with the harmonics'
+/// choice of axes, 5 with the stand's shared errors, else 4.
+fn format_for(shared_errors: bool, periodic: Option<&PeriodicRecord>) -> u32 {
+    if periodic.is_some_and(PeriodicRecord::has_tool_axis_choice) {
         record::TOOL_AXIS_FORMAT_VERSION
     } else if shared_errors {
         record::SHARED_ERRORS_FORMAT_VERSION
@@ -2580,18 +2489,17 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         axial: options.toolface_axial,
     };
     let harmonics = options.toolface_harmonics.then_some(&choice);
-    let series_options = SeriesOptions {
-        relevance: options.series_relevance,
-        between_bands: options.between_bands,
-    };
-    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics, series_options);
+    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics, options.series_relevance);
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
         .into_iter()
         .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
     let record = CalibrationRecord {
-        format_version: format_for(options.stand_accuracy.has_shared_errors(), series.as_ref()),
+        format_version: format_for(
+            options.stand_accuracy.has_shared_errors(),
+            series.as_ref().and_then(|t| t.periodic.as_ref()),
+        ),
         id: String::new(),
         created: options.created.clone(),
         input_hash: rows_hash(rows),
@@ -2710,32 +2618,14 @@ mod tests {
             cross_validation_off_axis: vec![],
             cross_validation_vanishing_off_axis: vec![],
         };
-        let tumble = |periodic: &PeriodicRecord, between_bands| TumbleRecord {
-            harmonics: 0,
-            coefficients: vec![vec![0.0]; 9],
-            cross_validation: vec![],
-            band_inclinations_deg: vec![],
-            band_residuals: vec![],
-            between_bands,
-            periodic: Some(periodic.clone()),
-        };
-        let interpolated = BetweenBands::Interpolated;
         assert_eq!(format_for(false, None), 4);
         assert_eq!(format_for(true, None), 5);
-        assert_eq!(format_for(true, Some(&tumble(&periodic, interpolated))), 5);
-        assert_eq!(
-            format_for(false, Some(&tumble(&periodic, BetweenBands::Faded))),
-            7
-        );
+        assert_eq!(format_for(true, Some(&periodic)), 5);
         periodic.cross_validation_off_axis = vec![(Some(0), None, 0.8)];
-        assert_eq!(format_for(false, Some(&tumble(&periodic, interpolated))), 6);
+        assert_eq!(format_for(false, Some(&periodic)), 6);
         periodic.cross_validation_off_axis.clear();
         periodic.tool_axis = false;
-        assert_eq!(format_for(true, Some(&tumble(&periodic, interpolated))), 6);
-        assert_eq!(
-            format_for(true, Some(&tumble(&periodic, BetweenBands::Faded))),
-            7
-        );
+        assert_eq!(format_for(true, Some(&periodic)), 6);
     }
 
     /// The global stage and the bands of `plan_rows`, stand 0.001°.

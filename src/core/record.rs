@@ -10,14 +10,11 @@
 use crate::core::balance::{BalanceVariant, DEFAULT_BALANCE_VARIANT};
 use crate::core::efpf::{EllipsoidReport, PlaneReport};
 use crate::core::periodic::Envelope;
-pub use crate::core::series::BetweenBands;
 use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 7: band residuals that fade between bands
-/// (`tumble.between_bands: faded`; written only where the fit chose it).
-/// 6: the tool-face harmonics' choice of axes
+/// The content's version. 6: the tool-face harmonics' choice of axes
 /// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
 /// lists; written by every fit that keeps harmonics). 5: `stand_accuracy_deg` with the stand's shared
 /// errors, four values (written only where they are declared, so that
@@ -31,8 +28,7 @@ pub const FORMAT_VERSION: u32 = 4;
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 7] = [
-    BETWEEN_BANDS_FORMAT_VERSION,
+pub const READABLE_FORMAT_VERSIONS: [u32; 6] = [
     TOOL_AXIS_FORMAT_VERSION,
     SHARED_ERRORS_FORMAT_VERSION,
     FORMAT_VERSION,
@@ -46,9 +42,6 @@ pub const SHARED_ERRORS_FORMAT_VERSION: u32 = 5;
 
 /// The first version whose tool-face harmonics say which axes carry them.
 pub const TOOL_AXIS_FORMAT_VERSION: u32 = 6;
-
-/// The first version whose band residuals may fade between bands.
-pub const BETWEEN_BANDS_FORMAT_VERSION: u32 = 7;
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;
@@ -166,13 +159,9 @@ pub struct TumbleRecord {
     pub cross_validation: Vec<(usize, f64)>,
     /// Band inclinations (degrees, ascending) and, per band, its own fit
     /// minus the series, times the weight the band's held-out blocks give
-    /// its own fit, interpolated linearly (in `1 - cos I`) between bands,
-    /// faded as `between_bands` says.
+    /// its own fit, interpolated linearly (in `1 - cos I`) between bands.
     pub band_inclinations_deg: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
-    /// How the band residuals go between bands; absent: `interpolated`.
-    #[serde(default, skip_serializing_if = "BetweenBands::is_interpolated")]
-    pub between_bands: BetweenBands,
     /// The tool-face harmonics across inclination, where they validated
     /// (files before them have none).
     #[serde(default, skip_serializing_if = "Option::is_none")]

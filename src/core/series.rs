@@ -10,7 +10,6 @@
 //! `fit.rs` by held-out tool-face blocks and bands left out.
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
-use serde::{Deserialize, Serialize};
 
 /// Most harmonics a series may have (the live path sizes its buffer by it).
 pub const MAX_HARMONICS: usize = 3;
@@ -406,58 +405,13 @@ pub fn evaluate(coefficients: &[f64], inclination: f64) -> f64 {
 /// Linear interpolation of `values` over ascending `knots`, held constant
 /// beyond the ends; zeros when there are no knots.
 pub fn piecewise_linear<const N: usize>(knots: &[f64], values: &[[f64; N]], x: f64) -> [f64; N] {
-    piecewise(knots, values, x, BetweenBands::Interpolated)
-}
-
-/// How a tumble's band residuals (each band's own fit less the series)
-/// go between two bands, in `1 - cos I`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BetweenBands {
-    /// Linearly from one band's to the next's (files before format 7).
-    #[default]
-    Interpolated,
-    /// As `Interpolated`, times `(1 - 2t)²` at the fraction t of the way:
-    /// each band's own at the band, none half way, where the series
-    /// alone carries the correction. Each residual is what its band's
-    /// held-out blocks validated at the band, not between bands; the fit
-    /// takes this where the stations between bands say so
-    /// (`fit::series_stage`).
-    Faded,
-}
-
-impl BetweenBands {
-    pub fn is_interpolated(&self) -> bool {
-        *self == BetweenBands::Interpolated
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            BetweenBands::Interpolated => "interpolated",
-            BetweenBands::Faded => "faded",
-        }
-    }
-}
-
-/// `piecewise_linear`, between knots shaped as `between` says
-/// (`BetweenBands::Faded`: times `(1 - 2t)²` at the fraction t of the way).
-pub fn piecewise<const N: usize>(
-    knots: &[f64],
-    values: &[[f64; N]],
-    x: f64,
-    between: BetweenBands,
-) -> [f64; N] {
     match knots.iter().position(|&k| k > x) {
         _ if knots.is_empty() => [0.0; N],
         Some(0) => values[0],
         None => values[knots.len() - 1],
         Some(k) => {
             let t = (x - knots[k - 1]) / (knots[k] - knots[k - 1]);
-            let fade = match between {
-                BetweenBands::Interpolated => 1.0,
-                BetweenBands::Faded => (1.0 - 2.0 * t).powi(2),
-            };
-            std::array::from_fn(|q| (values[k - 1][q] * (1.0 - t) + values[k][q] * t) * fade)
+            std::array::from_fn(|q| values[k - 1][q] * (1.0 - t) + values[k][q] * t)
         }
     }
 }

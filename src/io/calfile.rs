@@ -125,11 +125,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "band_residuals",
-        "Per band: its own fit minus the series (same nine numbers), times the weight its\nheld-out blocks give its own fit against the series (bands[].validation.reason),\ninterpolated linearly in 1 - cos I between bands (faded as between_bands says).",
-    ),
-    (
-        "between_bands",
-        "faded: the band residuals, interpolated, times (1 - 2t)^2 at the fraction t of the\nway to the next band (none half way, where the series alone corrects): chosen where\nthe stations between bands that are no band's (the plan's rotations) score better so\n(fit's notes). Absent: interpolated.",
+        "Per band: its own fit minus the series (same nine numbers), times the weight its\nheld-out blocks give its own fit against the series (bands[].validation.reason),\ninterpolated linearly in 1 - cos I between bands.",
     ),
     (
         "periodic",
