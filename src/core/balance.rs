@@ -260,13 +260,13 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
             }
         }
     }
+    if !normal.iter().chain(right.iter()).all(|v| v.is_finite()) {
+        return Err(CellError::Undetermined);
+    }
     // Determined where the normal matrix's Cholesky has no pivot below
     // 1e-12 of its largest diagonal entry (the stations' singular values
     // no lower than about 1e-6 of the largest: a quadrant without x or y
     // in its gravity, a band at vertical, has pivots at round-off).
-    if !normal.iter().chain(right.iter()).all(|v| v.is_finite()) {
-        return Err(CellError::Undetermined);
-    }
     let largest = normal.diagonal().max();
     let factor = nalgebra::Cholesky::new(normal).ok_or(CellError::Undetermined)?;
     let smallest = factor
@@ -274,7 +274,7 @@ pub fn all_station_cells(residuals: &[Residual]) -> Result<[Matrix3<f64>; 4], Ce
         .diagonal()
         .iter()
         .fold(f64::INFINITY, |m, d| m.min(d * d));
-    if !(largest.is_finite() && smallest > largest * 1e-12) {
+    if smallest <= largest * 1e-12 {
         return Err(CellError::Undetermined);
     }
     let x = factor.solve(&right);

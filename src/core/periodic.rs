@@ -306,7 +306,6 @@ impl PeriodicSums {
         let weighted_target = gram * s.target;
         // Column by column (the matrices are column-major), each entry
         // taking `(G[a, a'] v_n) v_m` as a row-wise loop would.
-        let rows = SHARED;
         for axis in 0..3 {
             for (n, vn) in v.iter().enumerate() {
                 self.right[axis * PER_AXIS + n] += weighted_target[axis] * vn;
@@ -314,7 +313,7 @@ impl PeriodicSums {
             for other in 0..3 {
                 let scaled: [f64; PER_AXIS] = v.map(|vn| gram[(axis, other)] * vn);
                 for (m, vm) in v.iter().enumerate() {
-                    let start = (other * PER_AXIS + m) * rows + axis * PER_AXIS;
+                    let start = (other * PER_AXIS + m) * SHARED + axis * PER_AXIS;
                     let column = &mut self.normal.as_mut_slice()[start..start + PER_AXIS];
                     for (x, g) in column.iter_mut().zip(&scaled) {
                         *x += g * vm;
