@@ -452,6 +452,58 @@ fn a_benchmark_of_no_seeds_is_refused_and_another_fit_set_is_warned_about() {
     );
 }
 
+/// The benchmark's ratios with the test noise averaged out (each seed's
+/// calibration scored on noise-free copies of its test points) leave out
+/// only the noise's cross term with the calibration's own error: on one
+/// seed they are a few percent from the measured ones, and not the same.
+#[test]
+fn the_benchmark_gives_its_ratios_with_the_test_noise_averaged_out() {
+    let o = tiltcal(&["benchmark", "--seeds", "1", "--family", "b"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let numbers = |text: &str, after: &str| -> Vec<f64> {
+        let rest = &text[text
+            .find(after)
+            .unwrap_or_else(|| panic!("{after} in {text}"))
+            + after.len()..];
+        rest.split([' ', ',', ';'])
+            .filter(|w| !w.is_empty() && *w != "dI" && *w != "dT")
+            .take(2)
+            .map(|w| w.parse().unwrap_or_else(|_| panic!("{w} in {text}")))
+            .collect()
+    };
+    let mut lines = 0;
+    let mut moved = 0.0;
+    for line in out
+        .lines()
+        .filter(|l| l.starts_with("  I ") && l.contains("full/exact"))
+    {
+        let (measured, expected) = line
+            .split_once("test noise averaged out:")
+            .unwrap_or_else(|| panic!("no expected ratios: {line}"));
+        for what in ["full/floor ", "full/exact "] {
+            let (m, x) = (numbers(measured, what), numbers(expected, what));
+            for (m, x) in m.iter().zip(&x) {
+                assert!(
+                    (m - x).abs() < 0.05 && *x >= 0.95,
+                    "{what}{m} against {x}: {line}"
+                );
+                moved += (m - x).abs();
+            }
+        }
+        lines += 1;
+    }
+    assert_eq!(
+        lines, 11,
+        "one line per test inclination of the paper plan:\n{out}"
+    );
+    assert!(
+        moved > 0.01,
+        "the expected ratios are the measured ones:\n{out}"
+    );
+    assert!(out.contains("with the test noise averaged out"), "{out}");
+}
+
 /// A recorder name that is no ROS name is refused by the flag, before any
 /// DDS is set up.
 #[test]

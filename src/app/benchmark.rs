@@ -3,9 +3,9 @@
 //! stated bounds checked on every seed on its own.
 
 use super::AppError;
-use super::offline::evaluation_with_reference;
+use super::offline::{evaluation, reference_fit, score_exact};
 use crate::core::fit::{self, FitOptions};
-use crate::eval::bounds::{self, Bounds, FULL};
+use crate::eval::bounds::{self, Bounds, CheckLine, FULL};
 use crate::eval::evaluate::{Evaluation, Method};
 use crate::io::plan::Plan;
 use crate::sim::{ErrorModel, Family, Turntable, experiment};
@@ -44,8 +44,17 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
             source,
         })?;
         let test = experiment::test_rows(&run.test);
-        let ev = evaluation_with_reference(&cal, &test, Some(&rows), Some(settings.family));
-        per_seed.push(bounds::check(&ev, bounds));
+        // The same points without noise: the calibration's error alone.
+        let clean = experiment::noise_free_test_rows(&run);
+        let mut ev = evaluation(&cal, &test, Some(&rows));
+        let mut ev_clean = evaluation(&cal, &clean, None);
+        if let Some(reference) = reference_fit(&cal, &rows, settings.family) {
+            score_exact(&reference, &test, &mut ev);
+            score_exact(&reference, &clean, &mut ev_clean);
+        }
+        let mut lines = bounds::check(&ev, bounds);
+        bounds::add_expected(&mut lines, &ev, &ev_clean);
+        per_seed.push(lines);
         total.merge(&ev);
         eprint!(
             "\rtiltcal benchmark: seed {}/{seeds}, {:.0} s",
@@ -55,21 +64,7 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
     }
     eprintln!();
     print!("{}", crate::eval::report::text(&total));
-    // Each seed's misses, "I° bound ratios", once for the list and the lines.
-    let missed: Vec<(u64, Vec<String>)> = per_seed
-        .iter()
-        .zip(0..)
-        .map(|(lines, seed)| {
-            let each = lines.iter().flat_map(|l| {
-                l.missed()
-                    .into_iter()
-                    .map(|m| format!("{:.3}° {m}", l.inclination_deg))
-            });
-            (seed, each.collect::<Vec<_>>())
-        })
-        .filter(|(_, m)| !m.is_empty())
-        .collect();
-    let failing: Vec<u64> = missed.iter().map(|(seed, _)| *seed).collect();
+    let failing = seeds_missing(&per_seed, CheckLine::missed);
     println!(
         "checks, worst seed at each inclination ({seeds} seeds, family {}, {} turntable, \
          noise {} µg, full pipeline = {}; bounds: floor {}, exact {}, stage step {}):",
@@ -81,23 +76,55 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
         bounds.exact.map_or("-".into(), |b| b.to_string()),
         bounds.step,
     );
-    let worst = bounds::worst(&per_seed);
-    for line in &worst {
+    for line in &bounds::worst(&per_seed) {
         println!("{}", line.render());
     }
-    println!(
-        "seeds missing a bound: {}",
-        if failing.is_empty() {
-            "none".to_string()
-        } else {
-            format!("{} of {seeds} ({failing:?})", failing.len())
-        }
+    print_missing("seeds missing a bound", &failing, seeds);
+    print_missing(
+        "with the test noise averaged out (each seed's calibration scored on noise-free \
+         copies of its test points; a diagnostic, not a bound), seeds whose ratios miss the \
+         floor or exact-form bound",
+        &seeds_missing(&per_seed, CheckLine::missed_expected),
+        seeds,
     );
-    for (seed, m) in &missed {
-        println!("  seed {seed}: {}", m.join("; "));
-    }
     let honest = print_pooled_honesty(&total, bounds, seeds);
     Ok(failing.is_empty() && honest)
+}
+
+/// Each seed that misses something by `what`, with the misses ("I° bound
+/// ratios").
+fn seeds_missing(
+    per_seed: &[Vec<CheckLine>],
+    what: fn(&CheckLine) -> Vec<String>,
+) -> Vec<(u64, Vec<String>)> {
+    per_seed
+        .iter()
+        .zip(0..)
+        .map(|(lines, seed)| {
+            let each = lines.iter().flat_map(|l| {
+                what(l)
+                    .into_iter()
+                    .map(|m| format!("{:.3}° {m}", l.inclination_deg))
+            });
+            (seed, each.collect::<Vec<_>>())
+        })
+        .filter(|(_, m)| !m.is_empty())
+        .collect()
+}
+
+fn print_missing(title: &str, missing: &[(u64, Vec<String>)], seeds: u64) {
+    let list: Vec<u64> = missing.iter().map(|(seed, _)| *seed).collect();
+    println!(
+        "{title}: {}",
+        if list.is_empty() {
+            "none".to_string()
+        } else {
+            format!("{} of {seeds} ({list:?})", list.len())
+        }
+    );
+    for (seed, m) in missing {
+        println!("  seed {seed}: {}", m.join("; "));
+    }
 }
 
 /// The error over the published sigma, all seeds pooled, beside what the

@@ -475,15 +475,27 @@ pub fn evaluation_with_reference(
         );
     }
     let mut ev = evaluation(cal, test, fit_rows);
-    if let (Some(rows), Some(family)) = (fit_rows, family) {
-        match crate::sim::exact::fit(family, rows, cal.stand_accuracy()) {
-            Some(reference) => score_exact(&reference, test, &mut ev),
-            None => eprintln!(
-                "tiltcal: the exact-form reference could not be fitted (too few stations)"
-            ),
-        }
+    if let (Some(rows), Some(family)) = (fit_rows, family)
+        && let Some(reference) = reference_fit(cal, rows, family)
+    {
+        score_exact(&reference, test, &mut ev);
     }
     ev
+}
+
+/// `family`'s exact form fitted to the fit rows, weighted by the stand
+/// accuracy the calibration states; `None`, said on stderr, where there
+/// are too few stations for its numbers.
+pub fn reference_fit(
+    cal: &Calibration,
+    fit_rows: &[FitRow],
+    family: Family,
+) -> Option<crate::sim::exact::ExactFit> {
+    let reference = crate::sim::exact::fit(family, fit_rows, cal.stand_accuracy());
+    if reference.is_none() {
+        eprintln!("tiltcal: the exact-form reference could not be fitted (too few stations)");
+    }
+    reference
 }
 
 /// `tiltcal evaluate`: the tables on stdout.

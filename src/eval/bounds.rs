@@ -72,6 +72,35 @@ pub struct CheckLine {
     pub linear: Option<(f64, f64)>,
     /// RMS of the full pipeline's error over its published sigma, dI and dT.
     pub standardized: Option<(f64, f64)>,
+    /// The ratios with the test set's noise averaged out, where noise-free
+    /// copies of the test points were scored (`add_expected`).
+    pub expected: Option<Expected>,
+}
+
+/// The full pipeline's ratios to the floor and to the exact form as the
+/// test noise leaves them on average. On one seed's 288 samples the
+/// measured ratio also holds the cross term of the noise with the
+/// calibration's own error, `2 mean(n s)`, which moves it by a few percent
+/// either way; its expectation is 0. From the RMS `s` of the error on
+/// noise-free copies of the test points (the calibration's error alone)
+/// and the floor's RMS `f`: `√(1 + s²/f²)` and `√((f² + s²)/(f² + s_e²))`.
+/// Needs the simulator's truth: a benchmark's diagnostic, not a bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Expected {
+    pub full: (f64, f64),
+    pub exact: Option<(f64, f64)>,
+}
+
+impl Expected {
+    /// From the floor's RMS and the noise-free RMS of the full pipeline and
+    /// of the exact form, each (dI, dT).
+    pub fn from_rms(floor: (f64, f64), full: (f64, f64), exact: Option<(f64, f64)>) -> Self {
+        let over = |f: f64, s: f64, s_e: f64| ((f * f + s * s) / (f * f + s_e * s_e)).sqrt();
+        Expected {
+            full: (over(floor.0, full.0, 0.0), over(floor.1, full.1, 0.0)),
+            exact: exact.map(|e| (over(floor.0, full.0, e.0), over(floor.1, full.1, e.1))),
+        }
+    }
 }
 
 fn both_within((a, b): (f64, f64), bound: f64) -> bool {
@@ -122,6 +151,27 @@ impl CheckLine {
         missed
     }
 
+    /// The floor and exact-form bounds this line's expected ratios miss
+    /// (empty where none were scored).
+    pub fn missed_expected(&self) -> Vec<String> {
+        let (b, Some(x)) = (&self.bounds, self.expected) else {
+            return Vec::new();
+        };
+        let mut missed = Vec::new();
+        if let Some(f) = b.floor.filter(|&f| !both_within(x.full, f)) {
+            missed.push(format!(
+                "full/floor {:.3}/{:.3} (bound {f})",
+                x.full.0, x.full.1
+            ));
+        }
+        if let (Some(e), Some(r)) = (b.exact, x.exact)
+            && !both_within(r, e)
+        {
+            missed.push(format!("full/exact {:.3}/{:.3} (bound {e})", r.0, r.1));
+        }
+        missed
+    }
+
     pub fn render(&self) -> String {
         let mut line = format!(
             "  I {:7.3}: full/floor dI {:.3} dT {:.3}",
@@ -139,6 +189,15 @@ impl CheckLine {
         }
         if let Some((di, dt)) = self.standardized {
             line += &format!("; error/sigma {di:.3} {dt:.3}");
+        }
+        if let Some(x) = self.expected {
+            line += &format!(
+                "; test noise averaged out: full/floor {:.3} {:.3}",
+                x.full.0, x.full.1
+            );
+            if let Some((di, dt)) = x.exact {
+                line += &format!(", full/exact {di:.3} {dt:.3}");
+            }
         }
         line
     }
@@ -173,9 +232,30 @@ pub fn check(total: &Evaluation, bounds: Bounds) -> Vec<CheckLine> {
             chain,
             linear: rms(i, Method::LinearBaseline).map(|l| ratio(best, l)),
             standardized: rms(i, Method::Standardized),
+            expected: None,
         });
     }
     lines
+}
+
+/// Fills each line's expected ratios from `clean`, the same calibration
+/// and exact form scored on noise-free copies of the test points of
+/// `noisy`.
+pub fn add_expected(lines: &mut [CheckLine], noisy: &Evaluation, clean: &Evaluation) {
+    let rms = |ev: &Evaluation, i: f64, m: Method| {
+        ev.get(i, m)
+            .map(|c| (c.inclination.rms(), c.toolface.rms()))
+    };
+    for line in lines {
+        let i = line.inclination_deg;
+        if let (Some(floor), Some(full)) = (rms(noisy, i, Method::Floor), rms(clean, i, FULL)) {
+            line.expected = Some(Expected::from_rms(
+                floor,
+                full,
+                rms(clean, i, Method::Exact),
+            ));
+        }
+    }
 }
 
 /// The worst of several runs' lines, inclination by inclination: each
@@ -193,6 +273,10 @@ pub fn worst(runs: &[Vec<CheckLine>]) -> Vec<CheckLine> {
                 w.full = max2(w.full, line.full);
                 w.exact = w.exact.zip(line.exact).map(|(a, b)| max2(a, b));
                 w.linear = w.linear.zip(line.linear).map(|(a, b)| max2(a, b));
+                w.expected = w.expected.zip(line.expected).map(|(a, b)| Expected {
+                    full: max2(a.full, b.full),
+                    exact: a.exact.zip(b.exact).map(|(x, y)| max2(x, y)),
+                });
                 // The worst honesty is the farthest from 1, either way.
                 let farther = |a: f64, b: f64| {
                     if (b - 1.0).abs() > (a - 1.0).abs() {
@@ -242,6 +326,7 @@ mod tests {
             ],
             linear: Some((0.8, 0.8)),
             standardized: None,
+            expected: None,
         }
     }
 
@@ -258,5 +343,30 @@ mod tests {
         assert!(missed[1].starts_with("full/exact dI 1.000 dT 1.060 (bound 1.05)"));
         assert!(missed[2].starts_with("tumble/efpf dI 1.030"), "{missed:?}");
         assert_eq!(line((1.0, 1.0), None).missed()[0], "full/exact not fitted");
+    }
+
+    /// With no error of its own the pipeline is expected at the floor and
+    /// at the exact form's ratio to it; an error the size of the floor
+    /// (s = f) takes √2; the exact form's own error counts against it.
+    #[test]
+    fn expected_ratios_add_the_errors_to_the_floor_in_quadrature() {
+        let x = Expected::from_rms((2.0, 1.0), (0.0, 1.0), Some((0.0, 1.0)));
+        assert_eq!(x.full, (1.0, 2f64.sqrt()));
+        assert_eq!(x.exact, Some((1.0, 1.0)));
+        let x = Expected::from_rms((3.0, 1.0), (4.0, 0.0), Some((0.0, 1.0)));
+        assert!((x.full.0 - 5.0 / 3.0).abs() < 1e-12);
+        assert!((x.exact.unwrap().1 - 0.5f64.sqrt()).abs() < 1e-12);
+        let mut l = line((1.0, 1.0), Some((1.0, 1.0)));
+        assert!(l.missed_expected().is_empty(), "none scored");
+        l.expected = Some(Expected {
+            full: (1.1, 1.0),
+            exact: Some((1.06, 1.0)),
+        });
+        assert_eq!(l.missed_expected(), ["full/exact 1.060/1.000 (bound 1.05)"]);
+        assert!(
+            l.render().contains(
+                "test noise averaged out: full/floor 1.100 1.000, full/exact 1.060 1.000"
+            )
+        );
     }
 }

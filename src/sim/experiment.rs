@@ -99,6 +99,21 @@ pub fn every_term_calibration(
     (cal, run)
 }
 
+/// The test points as the seed's sensor reads them without noise: what a
+/// calibration does with them is its own error alone (no floor: the exact
+/// sensor model gives the truth).
+pub fn noise_free_test_rows(run: &SimulatedRun) -> Vec<TestRow> {
+    run.test
+        .iter()
+        .map(|s| TestRow {
+            accel_g: run.sensor.output(&s.truth.gravity()),
+            reference: s.reference,
+            truth: s.truth,
+            floor: None,
+        })
+        .collect()
+}
+
 pub fn fit_rows(samples: &[SimSample]) -> Vec<FitRow> {
     samples
         .iter()
