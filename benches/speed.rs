@@ -9,7 +9,7 @@ use std::time::Instant;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{every_term_calibration, fit_rows};
+use tiltcal::sim::experiment::{every_term_calibration, fit_rows, with_every_term_set};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -22,6 +22,9 @@ fn main() {
     // Every term of the live path: harmonics and balance cells.
     let (cal, run) = every_term_calibration(&plan, 1);
     let rows = fit_rows(&run.fit);
+    // The live path leaves out series terms that are 0: the same
+    // calibration with every term set is its worst case.
+    let densest = with_every_term_set(&cal);
     let samples: Vec<_> = run.test.iter().map(|s| s.accel_g).collect();
     assert_eq!(
         cal.best_stage(),
@@ -35,11 +38,12 @@ fn main() {
 
     // The live path publishes the sigmas with every sample; without them
     // in the same run, to show what they cost.
-    for (stage, sigmas) in [
-        (Stage::EfPf, true),
-        (Stage::Tumble, true),
-        (Stage::Balance, true),
-        (Stage::Balance, false),
+    for (stage, sigmas, cal, what) in [
+        (Stage::EfPf, true, &cal, ""),
+        (Stage::Tumble, true, &cal, ""),
+        (Stage::Balance, true, &cal, ""),
+        (Stage::Balance, false, &cal, ""),
+        (Stage::Balance, true, &densest, ", every series term set"),
     ] {
         let mut per_sample = Vec::new();
         for _ in 0..31 {
@@ -60,7 +64,7 @@ fn main() {
         }
         let (lo, mid, hi) = median(per_sample);
         println!(
-            "correct ({:>7}) {} sigmas per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
+            "correct ({:>7}) {} sigmas{what} per sample: median {mid:.1} ns (min {lo:.1}, max {hi:.1}; 31 batches of {})",
             stage.name(),
             if sigmas { "with" } else { "without" },
             20 * samples.len()

@@ -131,14 +131,17 @@ pub struct TumbleSeries {
     /// band's used correction there.
     pub band_inclinations: Vec<f64>,
     pub band_residuals: Vec<[f64; 9]>,
-    /// The coefficients padded and term-major (`series::add_series`), and
-    /// `1 - cos I` of the bands, for the live path.
+    /// The coefficients padded and term-major (`series::add_series`), the
+    /// terms the live path evaluates (`used_terms`), and `1 - cos I` of the
+    /// bands.
     by_term: [[f64; 9]; TERMS],
+    terms: usize,
     knots: Vec<f64>,
-    /// Tool-face harmonics (padded, term-major) and their envelope, where
-    /// the fit kept them.
+    /// Tool-face harmonics (padded, term-major), the terms evaluated, and
+    /// their envelope, where the fit kept them.
     periodic: Option<(
         [[f64; periodic::SERIES]; periodic::MAX_TERMS],
+        usize,
         periodic::Envelope,
     )>,
     /// cos and sin of the first and the last band's inclination, and
@@ -149,6 +152,19 @@ pub struct TumbleSeries {
 }
 
 const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
+
+/// The terms of term-major series up to the last that has a coefficient
+/// other than 0: the live path leaves the rest out. The evidence prior
+/// prunes terms to exactly 0 and the padding is 0, so a calibration of
+/// fewer harmonics costs fewer products (a tool-face harmonic of 0
+/// harmonics in I, the common case, one term of seven). Leaving out a 0
+/// product changes nothing but, at most, the sign of a 0 sum.
+fn used_terms<const N: usize>(by_term: &[[f64; N]]) -> usize {
+    by_term
+        .iter()
+        .rposition(|row| row.iter().any(|&c| c != 0.0))
+        .map_or(0, |j| j + 1)
+}
 
 /// `[1, cos I, sin I, ...]` at the most harmonics; a series of fewer has
 /// zeros past its own terms.
@@ -163,7 +179,7 @@ impl TumbleSeries {
 
     fn values_at(&self, cos_i: f64, basis: &[f64; TERMS]) -> [f64; 9] {
         let mut values = series::piecewise_linear(&self.knots, &self.band_residuals, 1.0 - cos_i);
-        series::add_series(&mut values, &self.by_term, basis);
+        series::add_series(&mut values, &self.by_term[..self.terms], basis);
         values
     }
 
@@ -192,7 +208,8 @@ impl TumbleSeries {
         rows: &[[f64; periodic::MAX_TERMS]; periodic::SERIES],
         envelope: periodic::Envelope,
     ) -> Self {
-        self.periodic = Some((series::term_major(rows), envelope));
+        let by_term = series::term_major(rows);
+        self.periodic = Some((by_term, used_terms(&by_term), envelope));
         self
     }
 
@@ -217,13 +234,13 @@ impl TumbleSeries {
         cos_t: f64,
         sin_t: f64,
     ) -> Vector3<f64> {
-        let Some((p, envelope)) = &self.periodic else {
+        let Some((p, terms, envelope)) = &self.periodic else {
             return Vector3::zeros();
         };
         let along = |basis: &[f64; TERMS], sin_at: f64| {
             let mut values = [0.0; periodic::SERIES];
             // The harmonics' series are the basis's first terms.
-            series::add_series(&mut values, p, basis);
+            series::add_series(&mut values, &p[..*terms], basis);
             periodic::along_toolface(&values, *envelope, sin_at, cos_t, sin_t)
         };
         let [(cos_first, sin_first), (cos_last, sin_last)] = self.band_range;
@@ -302,6 +319,7 @@ impl TumbleSeries {
             coefficients,
             band_inclinations,
             band_residuals,
+            terms: used_terms(&by_term),
             by_term,
             knots,
             periodic: None,
@@ -1444,6 +1462,39 @@ mod tests {
             vec![[0.0; 9]; 2],
         )
         .with_periodic(&p, envelope)
+    }
+
+    /// The live path evaluates each series up to its last term other than
+    /// 0: a series whose last harmonic alone is set still gets it, in the
+    /// nine numbers and in the tool-face harmonics.
+    #[test]
+    fn the_live_series_leave_out_only_their_zero_terms() {
+        let mut rows = [[0.0; 3]; 5];
+        assert_eq!(used_terms(&rows), 0);
+        rows[3][2] = 1e-9;
+        rows[0][0] = 1.0;
+        assert_eq!(used_terms(&rows), 4);
+        let mut coefficients: [Vec<f64>; 9] = std::array::from_fn(|_| vec![0.0; TERMS]);
+        coefficients[8][TERMS - 1] = 1e-4;
+        let mut p = [[0.0; periodic::MAX_TERMS]; periodic::SERIES];
+        p[2][periodic::MAX_TERMS - 1] = 1e-5;
+        let t = TumbleSeries::new(
+            series::MAX_HARMONICS,
+            coefficients,
+            vec![2f64.to_radians(), 60f64.to_radians()],
+            vec![[0.0; 9]; 2],
+        )
+        .with_periodic(&p, periodic::Envelope::Free);
+        let (i, toolface) = (0.5f64, 0.3f64);
+        let last = |n: usize, x: f64| (n as f64 * x).sin();
+        let m_z = t.at(i.cos(), i.sin()).m.z;
+        assert!(
+            (m_z - 1e-4 * last(series::MAX_HARMONICS, i)).abs() < 1e-18,
+            "{m_z}"
+        );
+        let h = t.periodic_at(i.cos(), i.sin(), toolface.cos(), toolface.sin());
+        let x = 1e-5 * last(periodic::MAX_HARMONICS, i) * (3.0 * toolface).cos();
+        assert!((h.x - x).abs() < 1e-18 && h.y == 0.0, "{h} against x {x}");
     }
 
     #[test]

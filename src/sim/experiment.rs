@@ -114,6 +114,43 @@ pub fn noise_free_test_rows(run: &SimulatedRun) -> Vec<TestRow> {
         .collect()
 }
 
+/// `cal` (a calibration with tool-face harmonics, as
+/// `every_term_calibration`'s) with every series at its most harmonics in
+/// I and every term set (1e-9 where the fit left one at 0): what the live
+/// path costs at worst, since it leaves out terms that are 0.
+pub fn with_every_term_set(
+    cal: &crate::core::calibration::Calibration,
+) -> crate::core::calibration::Calibration {
+    use crate::core::{periodic, series};
+    let mut record = cal.record.clone();
+    let fill = |c: &mut Vec<f64>, terms: usize| {
+        c.resize(terms, 0.0);
+        for v in c.iter_mut().filter(|v| **v == 0.0) {
+            *v = 1e-9;
+        }
+    };
+    let tumble = record
+        .tumble
+        .as_mut()
+        .expect("the calibration has a tumble");
+    tumble.harmonics = series::MAX_HARMONICS;
+    for c in &mut tumble.coefficients {
+        fill(c, series::MAX_TERMS);
+    }
+    let p = tumble
+        .periodic
+        .as_mut()
+        .expect("the calibration has tool-face harmonics");
+    p.harmonics_2t = Some(periodic::MAX_HARMONICS);
+    p.harmonics_3t = Some(periodic::MAX_HARMONICS);
+    p.tool_axis = true;
+    for c in &mut p.coefficients {
+        fill(c, periodic::MAX_TERMS);
+    }
+    crate::core::calibration::Calibration::from_record(record.with_id())
+        .expect("the filled record is valid")
+}
+
 pub fn fit_rows(samples: &[SimSample]) -> Vec<FitRow> {
     samples
         .iter()
