@@ -157,7 +157,7 @@ const TERMS: usize = 1 + 2 * series::MAX_HARMONICS;
 /// other than 0: the live path leaves the rest out. The evidence prior
 /// prunes terms to exactly 0 and the padding is 0, so a calibration of
 /// fewer harmonics costs fewer products (a tool-face harmonic of 0
-/// harmonics in I, the common case, one term of seven). Leaving out a 0
+/// harmonics in I, the common case, one term of five). Leaving out a 0
 /// product changes nothing but, at most, the sign of a 0 sum.
 fn used_terms<const N: usize>(by_term: &[[f64; N]]) -> usize {
     by_term

@@ -107,6 +107,20 @@ fn both_within((a, b): (f64, f64), bound: f64) -> bool {
     a <= bound && b <= bound
 }
 
+/// A missed bound with its ratios: "full/exact dI 1.072 dT 1.078 (bound
+/// 1.05)". A ratio over its bound by less than the rounding gets a fourth
+/// digit, so that it does not read as the bound itself.
+fn missed_text(what: &str, (di, dt): (f64, f64), bound: f64) -> String {
+    let shown = |r: f64| {
+        if r > bound && format!("{r:.3}").parse::<f64>().is_ok_and(|s| s <= bound) {
+            format!("{r:.4}")
+        } else {
+            format!("{r:.3}")
+        }
+    };
+    format!("{what} dI {} dT {} (bound {bound})", shown(di), shown(dt))
+}
+
 impl CheckLine {
     pub fn within(&self) -> bool {
         self.missed().is_empty()
@@ -125,28 +139,25 @@ impl CheckLine {
     /// 1.072 dT 1.078 (1.05)". Empty where it is within all.
     pub fn missed(&self) -> Vec<String> {
         let b = &self.bounds;
-        let text = |what: &str, (di, dt): (f64, f64), bound: f64| {
-            format!("{what} dI {di:.3} dT {dt:.3} (bound {bound})")
-        };
         let mut missed = Vec::new();
         if let Some(f) = b.floor.filter(|&f| !both_within(self.full, f)) {
-            missed.push(text("full/floor", self.full, f));
+            missed.push(missed_text("full/floor", self.full, f));
         }
         if let Some(e) = b.exact {
             match self.exact {
                 Some(x) if both_within(x, e) => {}
-                Some(x) => missed.push(text("full/exact", x, e)),
+                Some(x) => missed.push(missed_text("full/exact", x, e)),
                 None => missed.push("full/exact not fitted".into()),
             }
         }
         for (later, earlier, di, dt) in &self.chain {
             if *earlier != Method::Stage(Stage::Raw) && !both_within((*di, *dt), b.step) {
                 let what = format!("{}/{}", later.name(), earlier.name());
-                missed.push(text(&what, (*di, *dt), b.step));
+                missed.push(missed_text(&what, (*di, *dt), b.step));
             }
         }
         if let Some(l) = self.linear.filter(|&l| !both_within(l, b.step)) {
-            missed.push(text("full/linear12", l, b.step));
+            missed.push(missed_text("full/linear12", l, b.step));
         }
         missed
     }
@@ -159,15 +170,12 @@ impl CheckLine {
         };
         let mut missed = Vec::new();
         if let Some(f) = b.floor.filter(|&f| !both_within(x.full, f)) {
-            missed.push(format!(
-                "full/floor {:.3}/{:.3} (bound {f})",
-                x.full.0, x.full.1
-            ));
+            missed.push(missed_text("full/floor", x.full, f));
         }
         if let (Some(e), Some(r)) = (b.exact, x.exact)
             && !both_within(r, e)
         {
-            missed.push(format!("full/exact {:.3}/{:.3} (bound {e})", r.0, r.1));
+            missed.push(missed_text("full/exact", r, e));
         }
         missed
     }
@@ -192,11 +200,11 @@ impl CheckLine {
         }
         if let Some(x) = self.expected {
             line += &format!(
-                "; test noise averaged out: full/floor {:.3} {:.3}",
+                "; test noise averaged out: full/floor dI {:.3} dT {:.3}",
                 x.full.0, x.full.1
             );
             if let Some((di, dt)) = x.exact {
-                line += &format!(", full/exact {di:.3} {dt:.3}");
+                line += &format!(", full/exact dI {di:.3} dT {dt:.3}");
             }
         }
         line
@@ -362,11 +370,21 @@ mod tests {
             full: (1.1, 1.0),
             exact: Some((1.06, 1.0)),
         });
-        assert_eq!(l.missed_expected(), ["full/exact 1.060/1.000 (bound 1.05)"]);
-        assert!(
-            l.render().contains(
-                "test noise averaged out: full/floor 1.100 1.000, full/exact 1.060 1.000"
-            )
+        assert_eq!(
+            l.missed_expected(),
+            ["full/exact dI 1.060 dT 1.000 (bound 1.05)"]
+        );
+        assert!(l.render().contains(
+            "test noise averaged out: full/floor dI 1.100 dT 1.000, full/exact dI 1.060 dT 1.000"
+        ));
+        // Over the bound by less than the rounding: a fourth digit.
+        l.expected = Some(Expected {
+            full: (1.0, 1.0),
+            exact: Some((1.0504, 1.0)),
+        });
+        assert_eq!(
+            l.missed_expected(),
+            ["full/exact dI 1.0504 dT 1.000 (bound 1.05)"]
         );
     }
 }
