@@ -188,7 +188,18 @@ impl CheckLine {
         if let Some((di, dt)) = self.exact {
             line += &format!("; full/exact {di:.3} {dt:.3}");
         }
-        line += if self.within() { " ok" } else { " MISSED" };
+        // Which bounds are missed, by name: the mark sits after the exact
+        // form's ratios but may be a stage step's or the linear fit's.
+        let missed: Vec<String> = self
+            .missed()
+            .iter()
+            .filter_map(|m| m.split(' ').next().map(str::to_string))
+            .collect();
+        if missed.is_empty() {
+            line += " ok";
+        } else {
+            line += &format!(" MISSED ({})", missed.join(", "));
+        }
         for (later, earlier, di, dt) in &self.chain {
             line += &format!("; {}/{} {di:.3} {dt:.3}", later.name(), earlier.name());
         }
@@ -351,6 +362,11 @@ mod tests {
         assert!(missed[1].starts_with("full/exact dI 1.000 dT 1.060 (bound 1.05)"));
         assert!(missed[2].starts_with("tumble/efpf dI 1.030"), "{missed:?}");
         assert_eq!(line((1.0, 1.0), None).missed()[0], "full/exact not fitted");
+        let rendered = line((1.16, 1.0), Some((1.0, 1.06))).render();
+        assert!(
+            rendered.contains(" MISSED (full/floor, full/exact, tumble/efpf);"),
+            "{rendered}"
+        );
     }
 
     /// With no error of its own the pipeline is expected at the floor and
