@@ -700,3 +700,92 @@ fn worst_over_floor(ev: &Evaluation) -> (f64, f64) {
     }
     w
 }
+
+/// Two stations whose references slipped by 0.1° (a hundred times the
+/// stand's accuracy; seed 3, real stand), one of a rotation and one of the
+/// 30° tumble. Kept, they made dI 1.03-1.07 times the floor where the clean
+/// fit has 1.00-1.04, and nothing said so; now both are named and left
+/// out, and the fit is the clean one's to within the two stations.
+#[test]
+fn stations_whose_references_slipped_are_named_and_left_out() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        3,
+    );
+    let clean = fit_rows(&run.fit);
+    let slip = |r: &tiltcal::core::stations::FitRow, i: f64, t: f64| {
+        (r.reference.inclination.to_degrees() - i).abs() < 0.01
+            && (r.reference.toolface.to_degrees() - t).abs() < 0.01
+    };
+    let mut rows = clean.clone();
+    let mut slipped = 0;
+    for r in &mut rows {
+        if slip(r, 39.996, 90.0) || slip(r, 30.006, 45.0) {
+            r.reference.inclination += 0.1f64.to_radians();
+            slipped += 1;
+        }
+    }
+    assert_eq!(slipped, 16, "two stations of 8 rows");
+    let test = test_rows(&run.test);
+    let rms = |cal: &tiltcal::core::calibration::Calibration| {
+        let ev = evaluate(cal, None, &test);
+        ev.inclinations_deg()
+            .into_iter()
+            .map(|i| {
+                let c = ev.get(i, FULL).unwrap();
+                (i, c.inclination.rms(), c.toolface.rms())
+            })
+            .collect::<Vec<_>>()
+    };
+    let reference = fit(&clean, &FitOptions::default()).unwrap();
+    assert!(
+        !reference
+            .record
+            .statistics
+            .notes
+            .iter()
+            .any(|n| n.contains("slipped")),
+        "the clean fit leaves nothing out: {:?}",
+        reference.record.statistics.notes
+    );
+    let checked = fit(&rows, &FitOptions::default()).unwrap();
+    let note = &checked.record.statistics.notes[0];
+    assert!(
+        note.contains("slipped")
+            && note.contains("40.096°/90.000°")
+            && note.contains("30.106°/45.000°"),
+        "{note}"
+    );
+    assert_eq!(
+        checked.record.input_hash,
+        tiltcal::core::fit::rows_hash(&rows)
+    );
+    let unchecked = fit(
+        &rows,
+        &FitOptions {
+            leave_out_slipped: false,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    let (clean_rms, checked_rms, unchecked_rms) = (rms(&reference), rms(&checked), rms(&unchecked));
+    let mut worst_unchecked = 0.0f64;
+    for ((c, k), u) in clean_rms.iter().zip(&checked_rms).zip(&unchecked_rms) {
+        assert!(
+            k.1 <= 1.01 * c.1 && k.2 <= 1.01 * c.2,
+            "I {}: left out, dI {:.3e} dT {:.3e} against clean {:.3e} {:.3e}",
+            c.0,
+            k.1,
+            k.2,
+            c.1,
+            c.2
+        );
+        worst_unchecked = worst_unchecked.max(u.1 / c.1).max(u.2 / c.2);
+    }
+    assert!(
+        worst_unchecked > 1.03,
+        "kept, the slipped stations should cost over 3% somewhere: {worst_unchecked:.3}"
+    );
+}

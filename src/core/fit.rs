@@ -74,6 +74,10 @@ pub struct FitOptions {
     /// prior set by the stations' evidence (`StationSeries::relevance`);
     /// off: plain generalised least squares, for comparison.
     pub series_relevance: bool,
+    /// Whether a station whose reference disagrees with the calibration of
+    /// all the others far beyond the stated accuracy (`slipped_stations`)
+    /// is left out and the fit run again without it; off, for comparison.
+    pub leave_out_slipped: bool,
 }
 
 impl Default for FitOptions {
@@ -87,6 +91,7 @@ impl Default for FitOptions {
             toolface_envelope: None,
             toolface_axial: None,
             series_relevance: true,
+            leave_out_slipped: true,
         }
     }
 }
@@ -2457,7 +2462,151 @@ pub fn rows_hash(rows: &[FitRow]) -> String {
     }))
 }
 
+/// A station's score (residual² over its stated variance along inclination
+/// and tool face, halved: about 1 where the stated errors are all) above
+/// which, and above `SLIPPED_OVER_MEDIAN` times the median station's, its
+/// reference is taken to have slipped.
+pub const SLIPPED_SCORE: f64 = 100.0;
+pub const SLIPPED_OVER_MEDIAN: f64 = 25.0;
+
+/// At most this share of the stations is left out as slipped: more is not
+/// a slipped station but references or a stated accuracy wrong as a whole
+/// (or a band's, which the band checks take), and is only named.
+pub const MAX_SLIPPED_SHARE: f64 = 0.05;
+
+/// One station of the fit input with its score against a calibration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StationScore {
+    pub reference: Attitude,
+    pub rows: usize,
+    pub score: f64,
+    /// How far the calibrated reading is from the reference, degrees.
+    pub off_deg: f64,
+}
+
+/// Every station of `rows` scored against `cal`, its full pipeline: the
+/// calibrated station mean against the reference, along inclination and
+/// tool face, over the variance `stand` and the noise state.
+pub fn station_scores(
+    cal: &Calibration,
+    rows: &[FitRow],
+    stand: StandAccuracy,
+) -> Vec<StationScore> {
+    let stations = stations::group_stations(rows);
+    let noise = stations::pooled_noise(&stations)
+        .filter(|&n| n > 0.0)
+        .unwrap_or(cal.record.statistics.ellipsoid.radius_rms_g.max(1e-9));
+    stations
+        .iter()
+        .map(|s| {
+            let c = stand.covariance(&s.reference, s.count, noise);
+            let (e_i, e_t) = s.reference.tangents();
+            let (vi, vt) = (
+                (e_i.transpose() * c * e_i)[0],
+                (e_t.transpose() * c * e_t)[0],
+            );
+            let g = cal.correct(&s.mean_g, Stage::Balance).gravity_g;
+            let r = g / g.norm() - s.reference.gravity();
+            let (ri, rt) = (e_i.dot(&r), e_t.dot(&r));
+            StationScore {
+                reference: s.reference,
+                rows: s.count,
+                score: (ri * ri / vi + rt * rt / vt) / 2.0,
+                off_deg: ri.hypot(rt).to_degrees(),
+            }
+        })
+        .collect()
+}
+
+/// The stations whose references slipped: scored against the calibration
+/// of every station, over `SLIPPED_SCORE` and `SLIPPED_OVER_MEDIAN` times
+/// the median. A station a tenth of a degree off among 540 good to
+/// 0.001° scores about 10⁴; it would bend the series there and go
+/// unnoticed. In order of score, worst first.
+pub fn slipped_stations(scores: &[StationScore]) -> Vec<StationScore> {
+    let mut sorted: Vec<f64> = scores.iter().map(|s| s.score).collect();
+    sorted.sort_by(f64::total_cmp);
+    let Some(&median) = sorted.get(sorted.len() / 2) else {
+        return Vec::new();
+    };
+    let mut slipped: Vec<StationScore> = scores
+        .iter()
+        .filter(|s| s.score > SLIPPED_SCORE && s.score > SLIPPED_OVER_MEDIAN * median)
+        .copied()
+        .collect();
+    slipped.sort_by(|a, b| b.score.total_cmp(&a.score));
+    slipped
+}
+
+/// Fits the calibration; a station whose reference slipped (above) is
+/// left out and the fit run again without it, the note naming it. The
+/// input hash stays that of all `rows`: it names the input given.
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
+    let first = fit_every_row(rows, options)?;
+    if !options.leave_out_slipped {
+        return Ok(first);
+    }
+    let slipped = slipped_stations(&station_scores(&first, rows, options.stand_accuracy));
+    if slipped.is_empty() {
+        return Ok(first);
+    }
+    let named = |s: &StationScore| {
+        format!(
+            "{:.3}°/{:.3}° ({} rows, {:.3}° off, score {:.0})",
+            s.reference.inclination.to_degrees(),
+            s.reference.toolface.to_degrees(),
+            s.rows,
+            s.off_deg,
+            s.score
+        )
+    };
+    let list = slipped.iter().map(named).collect::<Vec<_>>().join(", ");
+    let stations = stations::group_stations(rows).len();
+    let (cal, note) = if slipped.len() as f64 > MAX_SLIPPED_SHARE * stations as f64 {
+        let note = format!(
+            "warning: {} of {stations} stations disagree with the calibration of the others far \
+             beyond the stated stand accuracy (score over {SLIPPED_SCORE} and \
+             {SLIPPED_OVER_MEDIAN} times the median; about 1 is expected), more than a slipped \
+             station or two: kept; check the references and the stand accuracy. Worst: {}",
+            slipped.len(),
+            slipped
+                .iter()
+                .take(5)
+                .map(named)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        (first, note)
+    } else {
+        let keys: Vec<(i64, i64)> = slipped.iter().map(|s| station_key(&s.reference)).collect();
+        let kept: Vec<FitRow> = rows
+            .iter()
+            .filter(|r| !keys.contains(&station_key(&r.reference)))
+            .copied()
+            .collect();
+        let note = format!(
+            "left out, their references slipped (inclination/tool face; each scored against the \
+             calibration of every station, over {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times \
+             the median; about 1 is expected), and the fit run again without them: {list}"
+        );
+        (fit_every_row(&kept, options)?, note)
+    };
+    let mut record = cal.record;
+    record.input_hash = rows_hash(rows);
+    record.statistics.notes.insert(0, note);
+    Ok(Calibration::from_record(record.with_id())?)
+}
+
+/// The station a row belongs to, as `stations::group_stations` keys it.
+fn station_key(reference: &Attitude) -> (i64, i64) {
+    (
+        stations::angle_key(reference.inclination),
+        stations::angle_key(reference.toolface),
+    )
+}
+
+/// The fit of every row as given.
+fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
     if rows.is_empty() {
         return Err(FitError::NoRows);
     }
