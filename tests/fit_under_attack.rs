@@ -789,3 +789,98 @@ fn stations_whose_references_slipped_are_named_and_left_out() {
         "kept, the slipped stations should cost over 3% somewhere: {worst_unchecked:.3}"
     );
 }
+
+/// The rows of `rows` at each `(inclination, tool face)` (degrees, within
+/// 0.01°) moved by `by_deg` in inclination.
+fn slipped(
+    rows: &[tiltcal::core::stations::FitRow],
+    stations: &[(f64, f64)],
+    by_deg: f64,
+) -> Vec<tiltcal::core::stations::FitRow> {
+    let mut out = rows.to_vec();
+    for r in &mut out {
+        let (i, t) = (
+            r.reference.inclination.to_degrees(),
+            r.reference.toolface.to_degrees(),
+        );
+        if stations
+            .iter()
+            .any(|&(si, st)| (i - si).abs() < 0.01 && (t - st).abs() < 0.01)
+        {
+            r.reference.inclination += by_deg.to_radians();
+        }
+    }
+    out
+}
+
+/// Five stations 10° off (hostile pass): the first fit, bent by them,
+/// pushed 30 good stations over the line as well, more than 5% of the
+/// stations, and every one was kept (dI 16.8 times the floor at 45°).
+/// Left out in rounds, the five go, no good one with them (but the one a
+/// slip landed on), and the fit is the clean one's to 2%.
+#[test]
+fn grossly_slipped_stations_are_left_out_in_rounds_sparing_the_good_ones() {
+    let run = simulate_run(
+        &plan("paper_plan.yaml"),
+        &ErrorModel::default(),
+        Turntable::REAL,
+        3,
+    );
+    let clean = fit_rows(&run.fit);
+    let five = [
+        (90.0, 199.998),
+        (90.0, 270.0),
+        (10.008, 225.0),
+        (59.994, 59.994),
+        (10.008, 5.004),
+    ];
+    let cal = fit(&slipped(&clean, &five, 10.0), &FitOptions::default()).unwrap();
+    let note = &cal.record.statistics.notes[0];
+    assert!(note.contains("slipped"), "{note}");
+    assert_eq!(note.matches(" rows, ").count(), 5, "the five alone: {note}");
+    let reference = fit(&clean, &FitOptions::default()).unwrap();
+    let test = test_rows(&run.test);
+    let (ev, clean_ev) = (
+        evaluate(&cal, None, &test),
+        evaluate(&reference, None, &test),
+    );
+    for i in ev.inclinations_deg() {
+        let (got, want) = (ev.get(i, FULL).unwrap(), clean_ev.get(i, FULL).unwrap());
+        assert!(
+            got.inclination.rms() <= 1.02 * want.inclination.rms()
+                && got.toolface.rms() <= 1.02 * want.toolface.rms(),
+            "I {i}: dI {:.3e} dT {:.3e} against clean {:.3e} {:.3e}",
+            got.inclination.rms(),
+            got.toolface.rms(),
+            want.inclination.rms(),
+            want.toolface.rms()
+        );
+    }
+}
+
+/// A plan too short for its sensor on a stand declared exact (family b, 5
+/// µg, seed 111, hostile pass): the fit's own misfit left stations 0.002-
+/// 0.004° off, over 100 times the median score, where the variance is the
+/// noise alone. They were left out (dI 1.235 -> 1.350 of the floor) or a
+/// warning blamed the references; none is a slipped station.
+#[test]
+fn a_fits_own_misfit_is_not_taken_for_slipped_stations() {
+    let run = simulate_run(
+        &plan("short_plan.yaml"),
+        &ErrorModel::family(tiltcal::sim::Family::B, Some(5.0)),
+        Turntable::Ideal,
+        111,
+    );
+    let options = FitOptions {
+        stand_accuracy: StandAccuracy::EXACT,
+        ..FitOptions::default()
+    };
+    let cal = fit(&fit_rows(&run.fit), &options).unwrap();
+    let notes = &cal.record.statistics.notes;
+    assert!(
+        !notes
+            .iter()
+            .any(|n| n.contains("slipped") || n.contains("disagree with the calibration")),
+        "{notes:?}"
+    );
+}

@@ -2465,14 +2465,27 @@ pub fn rows_hash(rows: &[FitRow]) -> String {
 /// A station's score (residual² over its stated variance along inclination
 /// and tool face, halved: about 1 where the stated errors are all) above
 /// which, and above `SLIPPED_OVER_MEDIAN` times the median station's, its
-/// reference is taken to have slipped.
+/// reference is taken to have slipped. The median keeps a fit's own misfit
+/// out of it: on an ideal stand (variance the noise alone) a short plan's
+/// misfit scored its worst stations 30 times the median (hostile pass).
 pub const SLIPPED_SCORE: f64 = 100.0;
-pub const SLIPPED_OVER_MEDIAN: f64 = 25.0;
+pub const SLIPPED_OVER_MEDIAN: f64 = 100.0;
+
+/// And more than this far off (degrees): a stand declared exact leaves the
+/// noise alone in the variance, and a plan too short for its sensor left
+/// stations 0.004° off by the fit's own misfit (hostile pass, family b, 5
+/// µg, the short plan); a slip of 0.03° among stations good to 0.001° is
+/// caught.
+pub const SLIPPED_MIN_DEG: f64 = 0.005;
 
 /// At most this share of the stations is left out as slipped: more is not
 /// a slipped station but references or a stated accuracy wrong as a whole
 /// (or a band's, which the band checks take), and is only named.
 pub const MAX_SLIPPED_SHARE: f64 = 0.05;
+
+/// Rounds of leaving out and fitting again (each leaves out one station
+/// or more).
+const MAX_SLIPPED_ROUNDS: usize = 10;
 
 /// One station of the fit input with its score against a calibration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -2520,8 +2533,8 @@ pub fn station_scores(
 
 /// The stations whose references slipped: scored against the calibration
 /// of every station, over `SLIPPED_SCORE` and `SLIPPED_OVER_MEDIAN` times
-/// the median. A station a tenth of a degree off among 540 good to
-/// 0.001° scores about 10⁴; it would bend the series there and go
+/// the median, and more than `SLIPPED_MIN_DEG` off. A station a tenth of a degree off among 540 good to
+/// 0.001° scores about 5000; it would bend the series there and go
 /// unnoticed. In order of score, worst first.
 pub fn slipped_stations(scores: &[StationScore]) -> Vec<StationScore> {
     let mut sorted: Vec<f64> = scores.iter().map(|s| s.score).collect();
@@ -2531,65 +2544,124 @@ pub fn slipped_stations(scores: &[StationScore]) -> Vec<StationScore> {
     };
     let mut slipped: Vec<StationScore> = scores
         .iter()
-        .filter(|s| s.score > SLIPPED_SCORE && s.score > SLIPPED_OVER_MEDIAN * median)
+        .filter(|s| {
+            s.score > SLIPPED_SCORE
+                && s.score > SLIPPED_OVER_MEDIAN * median
+                && s.off_deg > SLIPPED_MIN_DEG
+        })
         .copied()
         .collect();
     slipped.sort_by(|a, b| b.score.total_cmp(&a.score));
     slipped
 }
 
-/// Fits the calibration; a station whose reference slipped (above) is
-/// left out and the fit run again without it, the note naming it. The
-/// input hash stays that of all `rows`: it names the input given.
+fn named_station(s: &StationScore) -> String {
+    format!(
+        "{:.3}°/{:.3}° ({} rows, {:.4}° off, score {:.0})",
+        s.reference.inclination.to_degrees(),
+        s.reference.toolface.to_degrees(),
+        s.rows,
+        s.off_deg,
+        s.score
+    )
+}
+
+/// The note of a fit that left out `left_out`.
+fn slipped_note(left_out: &[StationScore]) -> String {
+    format!(
+        "left out, their references slipped (inclination/tool face; each scored against the \
+         calibration of the stations kept, over {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times \
+         the median, and over {SLIPPED_MIN_DEG}° off; about 1 is expected), and the fit run again \
+         without them: {}",
+        left_out
+            .iter()
+            .map(named_station)
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+/// The warning of a fit that found more than `limit` of its `stations` off.
+fn too_many_slipped(limit: usize, stations: usize, worst: &[StationScore]) -> String {
+    format!(
+        "warning: more than {limit} of the {stations} stations ({:.0}%) disagree with the \
+         calibration of the others far beyond the stated stand accuracy (score over \
+         {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times the median, and over {SLIPPED_MIN_DEG}° \
+         off; about 1 is expected): not slipped stations but references or a stand accuracy \
+         wrong as a whole; every station kept; check the references and the stand accuracy. \
+         Worst: {}",
+        MAX_SLIPPED_SHARE * 100.0,
+        worst
+            .iter()
+            .map(named_station)
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+/// Fits the calibration; stations whose references slipped (above) are
+/// left out and the fit run again without them, in rounds: each round
+/// leaves out the worst station and those within a tenth of its score,
+/// and scores the rest against the fit without them, since a grossly
+/// slipped station bends the fit enough to push good ones over the line
+/// (five stations 10° off pushed 30 more over it, hostile pass). The note
+/// names each. The input hash stays that of all `rows`: it names the input
+/// given.
 pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitError> {
     let first = fit_every_row(rows, options)?;
     if !options.leave_out_slipped {
         return Ok(first);
     }
-    let slipped = slipped_stations(&station_scores(&first, rows, options.stand_accuracy));
-    if slipped.is_empty() {
-        return Ok(first);
-    }
-    let named = |s: &StationScore| {
-        format!(
-            "{:.3}°/{:.3}° ({} rows, {:.3}° off, score {:.0})",
-            s.reference.inclination.to_degrees(),
-            s.reference.toolface.to_degrees(),
-            s.rows,
-            s.off_deg,
-            s.score
-        )
-    };
-    let list = slipped.iter().map(named).collect::<Vec<_>>().join(", ");
     let stations = stations::group_stations(rows).len();
-    let (cal, note) = if slipped.len() as f64 > MAX_SLIPPED_SHARE * stations as f64 {
-        let note = format!(
-            "warning: {} of {stations} stations disagree with the calibration of the others far \
-             beyond the stated stand accuracy (score over {SLIPPED_SCORE} and \
-             {SLIPPED_OVER_MEDIAN} times the median; about 1 is expected), more than a slipped \
-             station or two: kept; check the references and the stand accuracy. Worst: {}",
-            slipped.len(),
-            slipped
-                .iter()
-                .take(5)
-                .map(named)
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        (first, note)
-    } else {
-        let keys: Vec<(i64, i64)> = slipped.iter().map(|s| station_key(&s.reference)).collect();
-        let kept: Vec<FitRow> = rows
+    let limit = (MAX_SLIPPED_SHARE * stations as f64).floor() as usize;
+    let mut left_out: Vec<StationScore> = Vec::new();
+    let mut kept: Vec<FitRow> = rows.to_vec();
+    let mut current = first.clone();
+    let mut warning = None;
+    for _ in 0..MAX_SLIPPED_ROUNDS {
+        let slipped = slipped_stations(&station_scores(&current, &kept, options.stand_accuracy));
+        let Some(worst) = slipped.first().map(|s| s.score) else {
+            break;
+        };
+        let round: Vec<StationScore> = slipped
+            .into_iter()
+            .filter(|s| s.score >= worst / 10.0)
+            .collect();
+        if left_out.len() + round.len() > limit {
+            let worst: Vec<StationScore> = left_out.iter().chain(&round).take(5).copied().collect();
+            warning = Some(too_many_slipped(limit, stations, &worst));
+            break;
+        }
+        let keys: Vec<(i64, i64)> = round.iter().map(|s| station_key(&s.reference)).collect();
+        let without: Vec<FitRow> = kept
             .iter()
             .filter(|r| !keys.contains(&station_key(&r.reference)))
             .copied()
             .collect();
-        let note = format!(
-            "left out, their references slipped (inclination/tool face; each scored against the \
-             calibration of every station, over {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times \
-             the median; about 1 is expected), and the fit run again without them: {list}"
-        );
-        (fit_every_row(&kept, options)?, note)
+        match fit_every_row(&without, options) {
+            Ok(cal) => {
+                current = cal;
+                kept = without;
+                left_out.extend(round);
+            }
+            Err(e) => {
+                warning = Some(format!(
+                    "warning: stations whose references look slipped were kept, since the fit \
+                     without them fails ({e}): {}",
+                    round
+                        .iter()
+                        .map(named_station)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+                break;
+            }
+        }
+    }
+    let (cal, note) = match (warning, left_out.is_empty()) {
+        (Some(w), _) => (first, w),
+        (None, true) => return Ok(first),
+        (None, false) => (current, slipped_note(&left_out)),
     };
     let mut record = cal.record;
     record.input_hash = rows_hash(rows);
