@@ -884,37 +884,3 @@ fn a_fits_own_misfit_is_not_taken_for_slipped_stations() {
         "{notes:?}"
     );
 }
-
-/// A whole tumble tilted by 0.01° (ten times the stand's accuracy; the
-/// paper plan's 30° one, seed 3, hostile pass) is no slipped station,
-/// every station of it being off alike, and no band check caught it: 17
-/// times the floor at 30°, with nothing but a number in a note. Now a
-/// warning names the band; the clean fit has none.
-#[test]
-fn a_tilted_tumble_is_named_in_a_warning() {
-    let run = simulate_run(
-        &plan("paper_plan.yaml"),
-        &ErrorModel::default(),
-        Turntable::REAL,
-        3,
-    );
-    let clean = fit_rows(&run.fit);
-    let toolfaces: Vec<(f64, f64)> = (0..72).map(|k| (30.006, 5.0 * k as f64)).collect();
-    let tilted = slipped(&clean, &toolfaces, 0.01);
-    let warned = |rows: &[tiltcal::core::stations::FitRow]| {
-        fit(rows, &FitOptions::default())
-            .unwrap()
-            .record
-            .statistics
-            .notes
-            .into_iter()
-            .filter(|n| n.contains("disagrees with the bands around it"))
-            .collect::<Vec<_>>()
-    };
-    let notes = warned(&tilted);
-    assert!(
-        notes.len() == 1 && notes[0].contains("band at 30.016°"),
-        "{notes:?}"
-    );
-    assert!(warned(&clean).is_empty());
-}

@@ -100,14 +100,6 @@ impl Default for FitOptions {
 /// stated errors are all) beyond which a band's references are suspect.
 pub const IMPLAUSIBLE_HELD_OUT_SCORE: f64 = 100.0;
 
-/// A band left out and predicted from the others (the band interpolation's
-/// score) above this is named in a warning: its references may share an
-/// offset that no station check sees, since every station of the band is
-/// off alike. Clean simulations score at most 2.3 on the paper plan and
-/// 4.8 on the short one (five seeds of every family and stand); the paper
-/// plan's 30° tumble tilted by 0.01° scored 51 (17 times the floor there).
-pub const BAND_DISAGREES_SCORE: f64 = 10.0;
-
 /// Tool-face blocks a band's stations are held out by, in turn: 30° each,
 /// so that a held-out station's neighbours are held out with it. (60°
 /// blocks took two thirds of a quadrant away from its balance cell, which
@@ -572,51 +564,6 @@ fn score_past_harmonics(g: &GlobalStage, t: &Tumble, v: &TumbleValidation) -> Op
     let b = DVector::from_vec(target);
     let x = crate::core::efpf::svd(a.clone())?.solve(&b, 1e-12).ok()?;
     Some((&b - &a * x).norm_squared() / rows.len() as f64)
-}
-
-/// The band interpolation's note (each band left out and predicted from
-/// the others, `(inclination, score, stations)`) and the warning on the
-/// band that disagrees most.
-fn interpolation_notes(interpolation: &[(f64, f64, usize)], notes: &mut Vec<String>) {
-    if interpolation.is_empty() {
-        return;
-    }
-    let each: Vec<String> = interpolation
-        .iter()
-        .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
-        .collect();
-    notes.push(format!(
-        "band interpolation (the series by least squares that chose the count), each band \
-             left out and predicted from the others: {}",
-        each.join(", ")
-    ));
-    // The worst alone is named: a tilted band bends the series its
-    // neighbours are predicted from when they are left out in turn.
-    let mut off: Vec<&(f64, f64, usize)> = interpolation
-        .iter()
-        .filter(|b| b.1 > BAND_DISAGREES_SCORE)
-        .collect();
-    off.sort_by(|a, b| b.1.total_cmp(&a.1));
-    if let Some((deg, score, _)) = off.first() {
-        let others: Vec<String> = off[1..]
-            .iter()
-            .map(|(d, s, _)| format!("{d:.3}° {s:.1}"))
-            .collect();
-        notes.push(format!(
-            "warning: the band at {deg:.3}° disagrees with the bands around it: left out and \
-                 predicted from the others it scores {score:.1} (about 1 is expected): its \
-                 references may share an offset (the whole tumble tilted, or its inclination \
-                 entered wrong); check that tumble's inclination{}",
-            if others.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    " (also over {BAND_DISAGREES_SCORE}, perhaps through it: {})",
-                    others.join(", ")
-                )
-            }
-        ));
-    }
 }
 
 /// Bands whose references disagree with the sensor far beyond anything the
@@ -1160,7 +1107,17 @@ pub fn series_stage(
         let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
         sums.relevance = evidence_prior(g, &sums, harmonics, least_squares, notes);
     }
-    interpolation_notes(&interpolation, notes);
+    if !interpolation.is_empty() {
+        let each: Vec<String> = interpolation
+            .iter()
+            .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
+            .collect();
+        notes.push(format!(
+            "band interpolation (the series by least squares that chose the count), each band \
+             left out and predicted from the others: {}",
+            each.join(", ")
+        ));
+    }
     let Some(coefficients) = sums.total.solve(harmonics, &sums.relevance) else {
         notes.push("tumble series left out: singular fit across inclination".into());
         return None;
