@@ -2587,9 +2587,9 @@ fn too_many_slipped(limit: usize, stations: usize, worst: &[StationScore]) -> St
         "warning: more than {limit} of the {stations} stations ({:.0}%) disagree with the \
          calibration of the others far beyond the stated stand accuracy (score over \
          {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times the median, and over {SLIPPED_MIN_DEG}° \
-         off; about 1 is expected): not slipped stations but references or a stand accuracy \
-         wrong as a whole; every station kept; check the references and the stand accuracy. \
-         Worst: {}",
+         off; about 1 is expected): too many to leave out as slipped stations; every station \
+         kept. Check the references (a whole inclination or tumble off?) and the stand \
+         accuracy. Worst: {}",
         MAX_SLIPPED_SHARE * 100.0,
         worst
             .iter()
@@ -2658,14 +2658,37 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
             }
         }
     }
-    let (cal, note) = match (warning, left_out.is_empty()) {
-        (Some(w), _) => (first, w),
-        (None, true) => return Ok(first),
-        (None, false) => (current, slipped_note(&left_out)),
-    };
+    if let Some(w) = warning {
+        return noted(first, rows, vec![w]);
+    }
+    if left_out.is_empty() {
+        return Ok(first);
+    }
+    let mut notes = vec![slipped_note(&left_out)];
+    // Rounds spent with stations still over the line: kept, and said so.
+    let still = slipped_stations(&station_scores(&current, &kept, options.stand_accuracy));
+    if !still.is_empty() {
+        notes.push(format!(
+            "warning: after {MAX_SLIPPED_ROUNDS} rounds of leaving out slipped stations, {} more \
+             look slipped and were kept: {}",
+            still.len(),
+            still
+                .iter()
+                .take(5)
+                .map(named_station)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    noted(current, rows, notes)
+}
+
+/// `cal` with `notes` first among its notes and the input hash of all
+/// `rows`.
+fn noted(cal: Calibration, rows: &[FitRow], notes: Vec<String>) -> Result<Calibration, FitError> {
     let mut record = cal.record;
     record.input_hash = rows_hash(rows);
-    record.statistics.notes.insert(0, note);
+    record.statistics.notes.splice(0..0, notes);
     Ok(Calibration::from_record(record.with_id())?)
 }
 
