@@ -715,19 +715,9 @@ fn stations_whose_references_slipped_are_named_and_left_out() {
         3,
     );
     let clean = fit_rows(&run.fit);
-    let slip = |r: &tiltcal::core::stations::FitRow, i: f64, t: f64| {
-        (r.reference.inclination.to_degrees() - i).abs() < 0.01
-            && (r.reference.toolface.to_degrees() - t).abs() < 0.01
-    };
-    let mut rows = clean.clone();
-    let mut slipped = 0;
-    for r in &mut rows {
-        if slip(r, 39.996, 90.0) || slip(r, 30.006, 45.0) {
-            r.reference.inclination += 0.1f64.to_radians();
-            slipped += 1;
-        }
-    }
-    assert_eq!(slipped, 16, "two stations of 8 rows");
+    let rows = slipped(&clean, &[(39.996, 90.0), (30.006, 45.0)], 0.1);
+    let moved = rows.iter().zip(&clean).filter(|(a, b)| a != b).count();
+    assert_eq!(moved, 16, "two stations of 8 rows");
     let test = test_rows(&run.test);
     let rms = |cal: &tiltcal::core::calibration::Calibration| {
         let ev = evaluate(cal, None, &test);

@@ -2478,9 +2478,9 @@ pub const SLIPPED_OVER_MEDIAN: f64 = 100.0;
 /// caught.
 pub const SLIPPED_MIN_DEG: f64 = 0.005;
 
-/// At most this share of the stations is left out as slipped: more is not
-/// a slipped station but references or a stated accuracy wrong as a whole
-/// (or a band's, which the band checks take), and is only named.
+/// At most this share of the stations is left out as slipped: more is too
+/// many to call slipped (a whole inclination or tumble off, or a stated
+/// accuracy wrong), and is only named.
 pub const MAX_SLIPPED_SHARE: f64 = 0.05;
 
 /// Rounds of leaving out and fitting again (each leaves out one station
@@ -2499,7 +2499,8 @@ pub struct StationScore {
 
 /// Every station of `rows` scored against `cal`, its full pipeline: the
 /// calibrated station mean against the reference, along inclination and
-/// tool face, over the variance `stand` and the noise state.
+/// tool face, over the variance that `stand` and the noise pooled within
+/// stations give it.
 pub fn station_scores(
     cal: &Calibration,
     rows: &[FitRow],
@@ -2533,9 +2534,9 @@ pub fn station_scores(
 
 /// The stations whose references slipped: scored against the calibration
 /// of every station, over `SLIPPED_SCORE` and `SLIPPED_OVER_MEDIAN` times
-/// the median, and more than `SLIPPED_MIN_DEG` off. A station a tenth of a degree off among 540 good to
-/// 0.001° scores about 5000; it would bend the series there and go
-/// unnoticed. In order of score, worst first.
+/// the median, and more than `SLIPPED_MIN_DEG` off. A station a tenth of
+/// a degree off among 540 good to 0.001° scores about 5000; it would bend
+/// the series there and go unnoticed. In order of score, worst first.
 pub fn slipped_stations(scores: &[StationScore]) -> Vec<StationScore> {
     let mut sorted: Vec<f64> = scores.iter().map(|s| s.score).collect();
     sorted.sort_by(f64::total_cmp);
