@@ -2556,6 +2556,15 @@ pub fn slipped_stations(scores: &[StationScore]) -> Vec<StationScore> {
     slipped
 }
 
+/// Stations as the notes name them, comma-separated.
+fn named_stations(stations: &[StationScore]) -> String {
+    stations
+        .iter()
+        .map(named_station)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn named_station(s: &StationScore) -> String {
     format!(
         "{:.3}°/{:.3}° ({} rows, {:.4}° off, score {:.0})",
@@ -2574,11 +2583,7 @@ fn slipped_note(left_out: &[StationScore]) -> String {
          calibration of the stations kept, over {SLIPPED_SCORE} and {SLIPPED_OVER_MEDIAN} times \
          the median, and over {SLIPPED_MIN_DEG}° off; about 1 is expected), and the fit run again \
          without them: {}",
-        left_out
-            .iter()
-            .map(named_station)
-            .collect::<Vec<_>>()
-            .join(", ")
+        named_stations(left_out)
     )
 }
 
@@ -2592,11 +2597,7 @@ fn too_many_slipped(limit: usize, stations: usize, worst: &[StationScore]) -> St
          kept. Check the references (a whole inclination or tumble off?) and the stand \
          accuracy. Worst: {}",
         MAX_SLIPPED_SHARE * 100.0,
-        worst
-            .iter()
-            .map(named_station)
-            .collect::<Vec<_>>()
-            .join(", ")
+        named_stations(worst)
     )
 }
 
@@ -2613,17 +2614,23 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
     if !options.leave_out_slipped {
         return Ok(first);
     }
-    let stations = stations::group_stations(rows).len();
+    let stations = first.record.statistics.stations;
     let limit = (MAX_SLIPPED_SHARE * stations as f64).floor() as usize;
     let mut left_out: Vec<StationScore> = Vec::new();
     let mut kept: Vec<FitRow> = rows.to_vec();
     let mut current = first.clone();
     let mut warning = None;
-    for _ in 0..MAX_SLIPPED_ROUNDS {
+    // Still over the line when the rounds are spent: kept, and said so.
+    let mut still = Vec::new();
+    for round in 0..=MAX_SLIPPED_ROUNDS {
         let slipped = slipped_stations(&station_scores(&current, &kept, options.stand_accuracy));
         let Some(worst) = slipped.first().map(|s| s.score) else {
             break;
         };
+        if round == MAX_SLIPPED_ROUNDS {
+            still = slipped;
+            break;
+        }
         let round: Vec<StationScore> = slipped
             .into_iter()
             .filter(|s| s.score >= worst / 10.0)
@@ -2649,11 +2656,7 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
                 warning = Some(format!(
                     "warning: stations whose references look slipped were kept, since the fit \
                      without them fails ({e}): {}",
-                    round
-                        .iter()
-                        .map(named_station)
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    named_stations(&round)
                 ));
                 break;
             }
@@ -2666,19 +2669,12 @@ pub fn fit(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, FitErro
         return Ok(first);
     }
     let mut notes = vec![slipped_note(&left_out)];
-    // Rounds spent with stations still over the line: kept, and said so.
-    let still = slipped_stations(&station_scores(&current, &kept, options.stand_accuracy));
     if !still.is_empty() {
         notes.push(format!(
             "warning: after {MAX_SLIPPED_ROUNDS} rounds of leaving out slipped stations, {} more \
              look slipped and were kept: {}",
             still.len(),
-            still
-                .iter()
-                .take(5)
-                .map(named_station)
-                .collect::<Vec<_>>()
-                .join(", ")
+            named_stations(&still[..still.len().min(5)])
         ));
     }
     noted(current, rows, notes)

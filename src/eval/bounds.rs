@@ -222,13 +222,15 @@ impl CheckLine {
     }
 }
 
+/// RMS of `method`'s dI and dT at `inclination_deg`, where scored.
+fn rms_of(ev: &Evaluation, inclination_deg: f64, method: Method) -> Option<(f64, f64)> {
+    ev.get(inclination_deg, method)
+        .map(|c| (c.inclination.rms(), c.toolface.rms()))
+}
+
 /// The full pipeline against `bounds` at every inclination with a floor.
 pub fn check(total: &Evaluation, bounds: Bounds) -> Vec<CheckLine> {
-    let rms = |i: f64, m: Method| {
-        total
-            .get(i, m)
-            .map(|c| (c.inclination.rms(), c.toolface.rms()))
-    };
+    let rms = |i: f64, m: Method| rms_of(total, i, m);
     let ratio = |a: (f64, f64), b: (f64, f64)| (a.0 / b.0, a.1 / b.1);
     let mut lines = Vec::new();
     for i in total.inclinations_deg() {
@@ -261,17 +263,14 @@ pub fn check(total: &Evaluation, bounds: Bounds) -> Vec<CheckLine> {
 /// and exact form scored on noise-free copies of the test points of
 /// `noisy`.
 pub fn add_expected(lines: &mut [CheckLine], noisy: &Evaluation, clean: &Evaluation) {
-    let rms = |ev: &Evaluation, i: f64, m: Method| {
-        ev.get(i, m)
-            .map(|c| (c.inclination.rms(), c.toolface.rms()))
-    };
     for line in lines {
         let i = line.inclination_deg;
-        if let (Some(floor), Some(full)) = (rms(noisy, i, Method::Floor), rms(clean, i, FULL)) {
+        if let (Some(floor), Some(full)) = (rms_of(noisy, i, Method::Floor), rms_of(clean, i, FULL))
+        {
             line.expected = Some(Expected::from_rms(
                 floor,
                 full,
-                rms(clean, i, Method::Exact),
+                rms_of(clean, i, Method::Exact),
             ));
         }
     }
