@@ -610,11 +610,14 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     assert_eq!(shared, Some(vec![0.001, 0.001, 0.0003, 0.0004]));
     assert!(said.contains("shared stand errors declared"), "{said}");
     // Format 5 for the shared errors, 4 without them; 6 where the
-    // harmonics say which axes carry them, whatever the stand.
+    // harmonics say which axes carry them, whatever the stand; 7 where
+    // stations past the last band were held out.
     let version = |name: &str, otherwise: u32| {
         let record = calfile::load(s(&d.join(name))).unwrap().record;
         let axes = record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
-        let expected = if axes.is_some_and(|p| p.has_tool_axis_choice()) {
+        let expected = if record.beyond_last_band.is_some() {
+            7
+        } else if axes.is_some_and(|p| p.has_tool_axis_choice()) {
             6
         } else {
             otherwise

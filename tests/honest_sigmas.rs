@@ -214,41 +214,82 @@ fn each_stage_publishes_its_own_error() {
     assert_eq!(tumble, full);
 }
 
-/// Beyond the last band nothing was validated: the sigma grows to the
-/// largest EF+PF error of any band instead of keeping the last band's
-/// (error over sigma reached 11 at 150° when it did). At vertical the
-/// tool-face sigma is half a turn at most.
+/// Past the last band (the paper plan's 90°) the live path extrapolates
+/// the series; the plan's rotations have stations there, and the fit
+/// holds them out by tool-face blocks as it does a band's: the sigma there
+/// is what they measured. Five seeds pooled, error over sigma within
+/// 0.9..1.1 from 95° to 150° (within 0.85..1.15 at each); the rule for a
+/// calibration without those stations (the largest EF+PF error of any
+/// band, over the 15° past the last one) is several times too wide there.
+/// At vertical the tool-face sigma is half a turn at most.
 #[test]
-fn beyond_the_last_band_the_sigma_grows_and_at_vertical_it_is_capped() {
+fn past_the_last_band_the_sigma_is_what_its_stations_held_out() {
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap();
     let fit_part = &text[..text.find("\ntest:").unwrap()];
     let beyond = format!(
-        "{fit_part}\ntest:\n  - name: beyond\n    inclinations_deg: [105, 120, 150, 170]\n    toolfaces_deg: {{from: 5, to: 335, step: 30}}\n"
+        "{fit_part}\ntest:\n  - name: beyond\n    inclinations_deg: [95, 105, 120, 150]\n    toolfaces_deg: {{from: 5, to: 355, step: 10}}\n"
     );
     let plan = Plan::from_yaml("beyond.yaml", &beyond).unwrap();
-    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
-    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
-    let mut sums: BTreeMap<i64, ([f64; 2], f64)> = BTreeMap::new();
-    for row in test_rows(&run.test) {
-        let got = cal.correct(&row.accel_g, Stage::Balance);
-        let (si, st) = cal.sigmas(&got, cal.noise_g());
-        let di = got.attitude.inclination - row.truth.inclination;
-        let dt = angle_difference(got.attitude.toolface, row.truth.toolface);
-        let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
-        let e = sums.entry(key).or_default();
-        e.0[0] += (di / si).powi(2);
-        e.0[1] += (dt / st).powi(2);
-        e.1 += 1.0;
+    // Per test inclination (mdeg): squares of error over sigma, dI and dT,
+    // measured and by the rule without the stations; and samples.
+    let mut sums: BTreeMap<i64, ([[f64; 2]; 2], f64)> = BTreeMap::new();
+    for seed in 1..=5 {
+        let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, seed);
+        let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+        let measured = cal.record.beyond_last_band.as_ref().unwrap();
+        assert_eq!(measured.from_deg, 90.0);
+        assert_eq!(measured.scores[0].stations, 36, "{measured:?}");
+        let mut record = cal.record.clone();
+        record.beyond_last_band = None;
+        let unmeasured = Calibration::from_record(record).unwrap();
+        for row in test_rows(&run.test) {
+            let got = cal.correct(&row.accel_g, Stage::Balance);
+            let error = [
+                got.attitude.inclination - row.truth.inclination,
+                angle_difference(got.attitude.toolface, row.truth.toolface),
+            ];
+            let key = (row.reference.inclination.to_degrees() * 1000.0).round() as i64;
+            let e = sums.entry(key).or_default();
+            for (j, c) in [&cal, &unmeasured].into_iter().enumerate() {
+                let (si, st) = c.sigmas(&got, c.noise_g());
+                e.0[j][0] += (error[0] / si).powi(2);
+                e.0[j][1] += (error[1] / st).powi(2);
+            }
+            e.1 += 1.0;
+        }
+        let vertical = cal.correct(&nalgebra::Vector3::new(0.0, 0.0, -1.0), Stage::Raw);
+        let (_, toolface) = cal.sigmas(&vertical, cal.noise_g());
+        assert!(toolface <= std::f64::consts::PI, "{toolface}");
     }
+    let mut pooled = [[0.0; 2]; 2];
+    let mut samples = 0.0;
     for (key, (s, n)) in &sums {
-        let z = s.map(|v| (v / n).sqrt());
-        eprintln!("I {:.3}: error/sigma {z:.3?}", *key as f64 / 1000.0);
-        assert!(z.iter().all(|z| *z < 1.6), "I {key} mdeg: {z:?}");
+        let z = s.map(|s| s.map(|v| (v / n).sqrt()));
+        eprintln!(
+            "I {:.3}: error/sigma {:.3?}, by the rule without the stations {:.3?}",
+            *key as f64 / 1000.0,
+            z[0],
+            z[1]
+        );
+        assert!(
+            z[0].iter().all(|z| (0.85..=1.15).contains(z)),
+            "I {key} mdeg: {z:?}"
+        );
+        for j in 0..2 {
+            for k in 0..2 {
+                pooled[j][k] += s[j][k];
+            }
+        }
+        samples += n;
     }
-    let vertical = cal.correct(&nalgebra::Vector3::new(0.0, 0.0, -1.0), Stage::Raw);
-    let (_, toolface) = cal.sigmas(&vertical, cal.noise_g());
-    assert!(toolface <= std::f64::consts::PI, "{toolface}");
+    let pooled = pooled.map(|s| s.map(|v| (v / samples).sqrt()));
+    eprintln!("pooled: {pooled:.3?}");
+    assert!(
+        pooled[0].iter().all(|z| (0.9..=1.1).contains(z)),
+        "{pooled:?}"
+    );
+    assert!(pooled[1][0] < 0.5, "{pooled:?}");
 }
 
 /// The harmonic count across inclination is the one whose series best

@@ -353,10 +353,11 @@ pub struct Calibration {
 pub struct Uncertainty {
     knots: Vec<f64>,
     variances: Vec<[f64; 6]>,
-    /// Beyond the last band nothing was validated: every stage there gets
-    /// the largest EF+PF variance of any band (what no validated correction
-    /// leaves), never less than the last band's own, reached linearly over
-    /// the `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
+    /// Past the last band what its stations held out measured
+    /// (`BeyondRecord`), or where nothing was measured there the largest
+    /// EF+PF variance of any band (what no validated correction leaves),
+    /// never less than the last band's own; reached linearly over the
+    /// `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
     beyond: [f64; 6],
     beyond_knot: f64,
 }
@@ -371,7 +372,7 @@ pub const BEYOND_RAMP_DEG: f64 = 15.0;
 pub const PERIODIC_FADE_DEG: f64 = 1.0;
 
 /// The validation candidate that scores what `stage` applies at a band.
-fn candidate_of(stage: Stage) -> &'static str {
+pub fn candidate_of(stage: Stage) -> &'static str {
     match stage {
         Stage::Balance => candidate::BALANCE,
         Stage::Tumble => candidate::TUMBLE,
@@ -431,11 +432,35 @@ impl Uncertainty {
         let last = rows.iter().rposition(Option::is_some);
         if let Some(j) = last {
             let last_row = rows[j].expect("validated");
-            out.beyond = std::array::from_fn(|k| last_row[k].max(widest[k % 2]));
+            out.beyond = match record.beyond_last_band.as_ref().and_then(Self::beyond_row) {
+                Some(measured) => measured,
+                None => std::array::from_fn(|k| last_row[k].max(widest[k % 2])),
+            };
             let ramp_end = (record.bands[j].inclination_deg + BEYOND_RAMP_DEG).min(180.0);
             out.beyond_knot = 1.0 - ramp_end.to_radians().cos();
         }
         out
+    }
+
+    /// The variances per stage past the last band as its stations held
+    /// out measured them (a stage not scored there takes the one below);
+    /// `None` without EF+PF's.
+    fn beyond_row(b: &crate::core::record::BeyondRecord) -> Option<[f64; 6]> {
+        let sigma = |stage: Stage| {
+            let name = candidate_of(stage);
+            b.scores.iter().find(|s| s.candidate == name)?.sigma_g
+        };
+        let mut row = [0.0; 6];
+        let mut below = sigma(Stage::EfPf)?;
+        for (k, stage) in [Stage::EfPf, Stage::Tumble, Stage::Balance]
+            .into_iter()
+            .enumerate()
+        {
+            below = sigma(stage).unwrap_or(below);
+            row[2 * k] = below[0] * below[0];
+            row[2 * k + 1] = below[1] * below[1];
+        }
+        Some(row)
     }
 
     /// A validated band's variances per stage (EF+PF, tumble, balance; each
@@ -803,6 +828,71 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     for (b, band) in record.bands.iter().enumerate() {
         if let Some(v) = &band.validation {
             band_validation_of(b, band, v)?;
+        }
+    }
+    if let Some(beyond) = &record.beyond_last_band {
+        beyond_of(record, beyond)?;
+    }
+    Ok(())
+}
+
+/// The record past the last band: of format 7, past a band the file has,
+/// stations within the plan's range, scores as a band's.
+fn beyond_of(
+    record: &CalibrationRecord,
+    beyond: &crate::core::record::BeyondRecord,
+) -> Result<(), InvalidRecord> {
+    use crate::core::record::{BEYOND_FORMAT_VERSION, VALIDATION_FOLDS};
+    let key = |k: &str| format!("beyond_last_band.{k}");
+    if record.format_version < BEYOND_FORMAT_VERSION {
+        return Err(invalid(
+            "beyond_last_band",
+            format!(
+                "appears only from format_version {BEYOND_FORMAT_VERSION}, the file says {}",
+                record.format_version
+            ),
+        ));
+    }
+    finite(&key("from_deg"), &[beyond.from_deg])?;
+    finite(&key("inclinations_deg"), &beyond.inclinations_deg)?;
+    let last = record
+        .bands
+        .iter()
+        .map(|b| b.inclination_deg)
+        .fold(f64::NAN, f64::max);
+    if beyond.from_deg != last {
+        return Err(invalid(
+            &key("from_deg"),
+            format!(
+                "{} is not the last band's inclination {last}",
+                beyond.from_deg
+            ),
+        ));
+    }
+    let [from, to] = beyond.inclinations_deg;
+    if !(beyond.from_deg < from && from <= to && to <= 180.0) {
+        return Err(invalid(
+            &key("inclinations_deg"),
+            format!(
+                "[{from}, {to}] must ascend past {} up to 180",
+                beyond.from_deg
+            ),
+        ));
+    }
+    if beyond.folds == 0 || beyond.folds > VALIDATION_FOLDS || beyond.scores.is_empty() {
+        return Err(invalid(
+            &key("folds"),
+            format!(
+                "{} blocks with {} scores: 1 to {VALIDATION_FOLDS} blocks and a score each stage",
+                beyond.folds,
+                beyond.scores.len()
+            ),
+        ));
+    }
+    for (k, s) in beyond.scores.iter().enumerate() {
+        let problem = score_problem(&beyond.scores[..k], s, record.statistics.stations);
+        if let Some(reason) = problem {
+            return Err(invalid(&key(&format!("scores[{k}]")), reason));
         }
     }
     Ok(())

@@ -6,12 +6,12 @@
 
 use crate::core::attitude::Attitude;
 use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_of};
-use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries};
+use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries, candidate_of};
 use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
 use crate::core::lm::Termination;
 use crate::core::periodic;
 use crate::core::record::{
-    self, BandRecord, BandTumbleRecord, CalibrationRecord, CellRecord, GlobalRecord,
+    self, BandRecord, BandTumbleRecord, BeyondRecord, CalibrationRecord, CellRecord, GlobalRecord,
     PeriodicRecord, QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
 use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
@@ -987,10 +987,18 @@ pub struct SeriesFit {
     pub terms: Vec<periodic::SeriesTerm>,
     /// Per station: of a band left out, so not fitted.
     pub left_out: Vec<bool>,
+    /// The series without each tool-face block holding a station past the
+    /// last band (`beyond_last_band`).
+    beyond_folds: FoldSeries,
 }
 
 impl SeriesFit {
-    fn new(record: TumbleRecord, relevance: &series::Relevance, left_out: Vec<bool>) -> Self {
+    fn new(
+        record: TumbleRecord,
+        relevance: &series::Relevance,
+        left_out: Vec<bool>,
+        beyond_folds: FoldSeries,
+    ) -> Self {
         let terms = relevance
             .free(record.harmonics)
             .into_iter()
@@ -1004,6 +1012,7 @@ impl SeriesFit {
             record,
             terms,
             left_out,
+            beyond_folds,
         }
     }
 
@@ -1148,7 +1157,178 @@ pub fn series_stage(
             v.blend = Some(blend);
         }
     }
-    Some(SeriesFit::new(record, &sums.relevance, sums.left_out))
+    let folds = beyond_folds(g, &sums, harmonics, bands);
+    Some(SeriesFit::new(
+        record,
+        &sums.relevance,
+        sums.left_out,
+        folds,
+    ))
+}
+
+/// The series fitted without one tool-face block, for each block given.
+type FoldSeries = Vec<(usize, Vec<Vec<f64>>)>;
+
+/// The stations past inclination `from` (radians; the last band's) by
+/// more than `NEAR_BAND_DEG`, whose references validate: where the live
+/// path extrapolates the series.
+fn stations_beyond(g: &GlobalStage, from: f64) -> Vec<usize> {
+    (0..g.stations.len())
+        .filter(|&i| {
+            g.stations[i].reference.inclination > from + NEAR_BAND_DEG.to_radians()
+                && g.validates(i)
+        })
+        .collect()
+}
+
+/// The series of the chosen count and prior fitted without each
+/// tool-face block that holds a station past the last of `bands` (the
+/// prior estimated again without the block, as `block_score` does): what
+/// `beyond_last_band` scores those stations by.
+fn beyond_folds(
+    g: &GlobalStage,
+    sums: &SeriesSums,
+    harmonics: usize,
+    bands: &[BandFit],
+) -> FoldSeries {
+    let last = bands
+        .iter()
+        .map(|b| b.tumble.inclination)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let blocks: std::collections::BTreeSet<usize> = stations_beyond(g, last)
+        .iter()
+        .map(|&i| fold_of(g.stations[i].reference.toolface))
+        .collect();
+    blocks
+        .into_iter()
+        .filter_map(|block| {
+            let without = sums.without_block(block);
+            let relevance = if sums.relevance.is_least_squares() {
+                series::Relevance::none()
+            } else {
+                without
+                    .relevance(harmonics, Some(&sums.relevance), FOLD_RELEVANCE_STEPS)
+                    .unwrap_or_else(|| sums.relevance.clone())
+            };
+            Some((block, without.solve(harmonics, &relevance)?))
+        })
+        .collect()
+}
+
+/// Fewest stations past the last band whose held-out error the file
+/// keeps; with fewer the live sigmas there stay the conservative bound.
+pub const MIN_BEYOND_STATIONS: usize = 8;
+
+/// What the calibration leaves past its last band (`from_deg`): each of
+/// `cal`'s stations there corrected as the live path does, but with the
+/// series fitted without the station's tool-face block (`folds`: the
+/// live correction less the difference of the two series there, plus
+/// `weight` of their difference at the last band, `weight` being how much
+/// of the series' residual the last band keeps), scored per stage
+/// against the references with their stated variance. `None` with fewer
+/// than `MIN_BEYOND_STATIONS` or without a series, the reason in `notes`.
+fn beyond_last_band(
+    g: &GlobalStage,
+    cal: &Calibration,
+    folds: &FoldSeries,
+    weight: f64,
+    notes: &mut Vec<String>,
+) -> Option<BeyondRecord> {
+    let from_deg = cal
+        .record
+        .bands
+        .iter()
+        .map(|b| b.inclination_deg)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let beyond = stations_beyond(g, from_deg.to_radians());
+    let tumble = cal.record.tumble.as_ref()?;
+    if beyond.is_empty() {
+        return None;
+    }
+    let last = tumble
+        .band_inclinations_deg
+        .iter()
+        .fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+        .to_radians();
+    let stages: Vec<Stage> = [Stage::EfPf, Stage::Tumble, Stage::Balance]
+        .into_iter()
+        .filter(|&s| s <= cal.best_stage())
+        .collect();
+    let mut sums = vec![HeldOutSums::default(); stages.len()];
+    let mut scored = Vec::new();
+    for (block, coefficients) in folds {
+        let delta: Vec<Vec<f64>> = tumble
+            .coefficients
+            .iter()
+            .zip(coefficients)
+            .map(|(all, without)| all.iter().zip(without).map(|(a, w)| a - w).collect())
+            .collect();
+        let at_last = series_at(&delta, last).to_array();
+        for &i in beyond
+            .iter()
+            .filter(|&&i| fold_of(g.stations[i].reference.toolface) == *block)
+        {
+            let first = g.corrected[i];
+            let here = series_correction(&delta, &first).to_array();
+            let shift =
+                Correction::from_array(&std::array::from_fn(|q| here[q] - weight * at_last[q]))
+                    .apply(&first)
+                    - first;
+            for (sum, &stage) in sums.iter_mut().zip(&stages) {
+                let corrected = cal.correct(&g.stations[i].mean_g, stage).gravity_g;
+                let held_out = if stage == Stage::EfPf {
+                    corrected
+                } else {
+                    corrected - shift
+                };
+                *sum += g.held_out(i, &held_out);
+            }
+            scored.push(g.stations[i].reference.inclination.to_degrees());
+        }
+    }
+    if scored.len() < MIN_BEYOND_STATIONS {
+        notes.push(format!(
+            "past the last band ({from_deg:.3}°): {} stations with references that validate, \
+             fewer than the {MIN_BEYOND_STATIONS} whose held-out error the file keeps; the \
+             live sigmas there rise to the largest EF+PF error of any band",
+            scored.len()
+        ));
+        return None;
+    }
+    let least = scored.iter().copied().fold(f64::INFINITY, f64::min);
+    let greatest = scored.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Some(BeyondRecord {
+        from_deg,
+        inclinations_deg: [least, greatest],
+        folds: folds.len(),
+        scores: stages
+            .iter()
+            .zip(&sums)
+            .map(|(&stage, s)| s.record(candidate_of(stage)))
+            .collect(),
+    })
+}
+
+/// How much of the series' residual at its last band the live path adds
+/// past it: the band's blend weight (1 where the band passes through
+/// EF+PF, cancelling the series, or keeps its own fit).
+fn last_band_weight(bands: &[BandFit], series: &TumbleRecord) -> f64 {
+    let Some(last) = series
+        .band_inclinations_deg
+        .iter()
+        .copied()
+        .reduce(f64::max)
+    else {
+        return 1.0;
+    };
+    bands
+        .iter()
+        .min_by(|a, b| {
+            let off = |x: &BandFit| (x.tumble.inclination.to_degrees() - last).abs();
+            off(a).total_cmp(&off(b))
+        })
+        .and_then(|b| b.validation.as_ref()?.blend.as_ref())
+        .map_or(1.0, |blend| if blend.efpf { 1.0 } else { blend.alpha })
 }
 
 /// Bands further apart than this (degrees of inclination) leave the
@@ -2374,10 +2554,14 @@ fn tumble_and_harmonics(
     mut bands: Vec<BandFit>,
     harmonics: Option<&HarmonicsChoice>,
     relevance: bool,
-) -> (Option<TumbleRecord>, Vec<BandFit>) {
+) -> (Option<TumbleRecord>, FoldSeries, Vec<BandFit>) {
     let mut series_notes = Vec::new();
     let first = series_stage(g, &mut bands, relevance, &mut series_notes);
     let mut series = first.as_ref().map(|s| s.record.clone());
+    let mut beyond = first
+        .as_ref()
+        .map(|s| s.beyond_folds.clone())
+        .unwrap_or_default();
     let mut notes = Vec::new();
     if first.is_some() && harmonics.is_none() {
         notes.push(
@@ -2408,11 +2592,16 @@ fn tumble_and_harmonics(
             .zip(&bands)
             .any(|(a, b)| a.suspect && !b.suspect);
         let mut refit_notes = Vec::new();
-        let refit = series_stage(g, &mut again, relevance, &mut refit_notes)
-            .map(|s| s.record)
-            .filter(|_| !newly_suspect);
+        let refit =
+            series_stage(g, &mut again, relevance, &mut refit_notes).filter(|_| !newly_suspect);
         g.references = references;
-        if let Some(mut record) = refit {
+        if let Some(SeriesFit {
+            mut record,
+            beyond_folds,
+            ..
+        }) = refit
+        {
+            beyond = beyond_folds;
             rescore_with_harmonics(g, &mut again, &folds);
             g.periodic_folds = folds;
             series_notes = refit_notes;
@@ -2439,7 +2628,7 @@ fn tumble_and_harmonics(
     }
     g.notes.extend(series_notes);
     g.notes.extend(notes);
-    (series, bands)
+    (series, beyond, bands)
 }
 
 /// The lowest format that holds a fit's content: 6 with the harmonics'
@@ -2730,7 +2919,9 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         axial: options.toolface_axial,
     };
     let harmonics = options.toolface_harmonics.then_some(&choice);
-    let (series, bands) = tumble_and_harmonics(&mut g, bands, harmonics, options.series_relevance);
+    let (series, folds, bands) =
+        tumble_and_harmonics(&mut g, bands, harmonics, options.series_relevance);
+    let last_weight = series.as_ref().map_or(1.0, |s| last_band_weight(&bands, s));
     let live = series.as_ref().map(TumbleSeries::from_record);
     let band_records = bands
         .into_iter()
@@ -2753,19 +2944,40 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         },
         tumble: series,
         bands: band_records,
+        beyond_last_band: None,
         statistics: Statistics {
             rows: rows.len(),
             stations: g.stations.len(),
-            ellipsoid: g.ellipsoid,
-            planes: g.planes,
-            notes: g.notes,
+            ellipsoid: g.ellipsoid.clone(),
+            planes: std::mem::take(&mut g.planes),
+            notes: std::mem::take(&mut g.notes),
         },
         input: None,
         stand_accuracy_deg: Some(options.stand_accuracy.declared_degrees()),
         signature: None,
     }
     .with_id();
-    Ok(Calibration::from_record(record)?)
+    with_beyond_last_band(&g, Calibration::from_record(record)?, &folds, last_weight)
+}
+
+/// `cal` with what it leaves past its last band (`beyond_last_band`), or
+/// the note why nothing was measured there.
+fn with_beyond_last_band(
+    g: &GlobalStage,
+    cal: Calibration,
+    folds: &FoldSeries,
+    last_weight: f64,
+) -> Result<Calibration, FitError> {
+    let mut notes = Vec::new();
+    let beyond = beyond_last_band(g, &cal, folds, last_weight, &mut notes);
+    let mut record = cal.record;
+    record.statistics.notes.extend(notes);
+    if let Some(beyond) = beyond {
+        record.statistics.notes.push(beyond.summary());
+        record.beyond_last_band = Some(beyond);
+        record.format_version = record.format_version.max(record::BEYOND_FORMAT_VERSION);
+    }
+    Ok(Calibration::from_record(record.with_id())?)
 }
 
 #[cfg(test)]

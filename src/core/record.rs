@@ -14,7 +14,8 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 6: the tool-face harmonics' choice of axes
+/// The content's version. 7: the held-out error past the last band
+/// (`beyond_last_band`; written by every fit with stations there). 6: the tool-face harmonics' choice of axes
 /// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
 /// lists; written by every fit that keeps harmonics). 5: `stand_accuracy_deg` with the stand's shared
 /// errors, four values (written only where they are declared, so that
@@ -28,7 +29,8 @@ pub const FORMAT_VERSION: u32 = 4;
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 6] = [
+pub const READABLE_FORMAT_VERSIONS: [u32; 7] = [
+    BEYOND_FORMAT_VERSION,
     TOOL_AXIS_FORMAT_VERSION,
     SHARED_ERRORS_FORMAT_VERSION,
     FORMAT_VERSION,
@@ -42,6 +44,9 @@ pub const SHARED_ERRORS_FORMAT_VERSION: u32 = 5;
 
 /// The first version whose tool-face harmonics say which axes carry them.
 pub const TOOL_AXIS_FORMAT_VERSION: u32 = 6;
+
+/// The first version with `beyond_last_band`.
+pub const BEYOND_FORMAT_VERSION: u32 = 7;
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;
@@ -114,6 +119,54 @@ impl ValidationRecord {
             self.folds,
             scores.join(", "),
             self.calibration_sigma_g * 1e6
+        )
+    }
+}
+
+/// What the calibration leaves past its last band, where the live path
+/// extrapolates the series: the stations of the plan's rotations there,
+/// held out by tool-face blocks in turn (the series fitted without each
+/// block), scored per stage as the live path corrects them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeyondRecord {
+    /// The last band's inclination, degrees: the stations lie past it.
+    pub from_deg: f64,
+    /// The stations' reference inclinations, degrees: least and greatest.
+    pub inclinations_deg: [f64; 2],
+    /// Tool-face blocks that held stations.
+    pub folds: usize,
+    /// Per stage (`efpf`, `tumble`, `balance:all_stations` where the
+    /// calibration has cells), its held-out score and own error.
+    pub scores: Vec<HeldOutScore>,
+}
+
+impl BeyondRecord {
+    /// One line, as `fit`, the `~/refit` reply and the HTML report show it.
+    pub fn summary(&self) -> String {
+        let scores: Vec<String> = self
+            .scores
+            .iter()
+            .map(|s| {
+                let [i, t] = s.sigma_g.unwrap_or([0.0; 2]);
+                format!(
+                    "{} {:.3} (own error {:.2}, {:.2} µg)",
+                    s.candidate,
+                    s.score,
+                    i * 1e6,
+                    t * 1e6
+                )
+            })
+            .collect();
+        format!(
+            "past the last band ({:.3}°): {} stations from {:.3}° to {:.3}° held out by {} \
+             tool-face blocks: {}",
+            self.from_deg,
+            self.scores.first().map_or(0, |s| s.stations),
+            self.inclinations_deg[0],
+            self.inclinations_deg[1],
+            self.folds,
+            scores.join(", ")
         )
     }
 }
@@ -307,6 +360,11 @@ pub struct CalibrationRecord {
     pub global: GlobalRecord,
     pub tumble: Option<TumbleRecord>,
     pub bands: Vec<BandRecord>,
+    /// The held-out error past the last band (format 7); absent where no
+    /// station lies there, and in older files (the live sigmas there are
+    /// then a conservative bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beyond_last_band: Option<BeyondRecord>,
     pub statistics: Statistics,
     /// The sensor's unit; absent for m/s² (every stand calibration).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -422,6 +480,7 @@ impl CalibrationRecord {
             },
             tumble: None,
             bands: vec![],
+            beyond_last_band: None,
             statistics: Statistics {
                 rows: 0,
                 stations: 0,

@@ -107,7 +107,8 @@ pub fn balance_position_error(
     ((sum / n.max(1) as f64).sqrt(), n)
 }
 
-/// A line per band for the reply, with its held-out validation; refused
+/// A line per band for the reply, with its held-out validation, and one
+/// for the stations past the last band where they were held out; refused
 /// where a band's tumble leaves more than the gate allows.
 fn band_lines(cal: &Calibration, gates: &RefitGates) -> Result<Vec<String>, RefitError> {
     let mut lines = Vec::new();
@@ -147,6 +148,9 @@ fn band_lines(cal: &Calibration, gates: &RefitGates) -> Result<Vec<String>, Refi
             line.push_str(&format!(", {}", v.summary()));
         }
         lines.push(line);
+    }
+    if let Some(beyond) = &cal.record.beyond_last_band {
+        lines.push(beyond.summary());
     }
     Ok(lines)
 }

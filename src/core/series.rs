@@ -286,6 +286,11 @@ impl Relevance {
             .collect()
     }
 
+    /// No prior at all: least squares.
+    pub fn is_least_squares(&self) -> bool {
+        self.precision.iter().all(|&p| p == 0.0)
+    }
+
     /// How many harmonic terms of `harmonics` are kept (not pruned), of how many.
     pub fn kept(&self, harmonics: usize) -> (usize, usize) {
         let terms = 1 + 2 * harmonics;

@@ -248,6 +248,15 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "The chosen stage's own error at this band beyond the stated ones, g (1σ).",
     ),
     (
+        "beyond_last_band",
+        "Past the last band the live path extrapolates the series: the stations there (the\nplan's rotations) held out by tool-face blocks of 30°, each scored with the series\nfitted without its block, per stage as the live path corrects it (format 7). The\nlive sigmas there rise to these errors over the 15° past the band; without this\nkey, to the largest EF+PF error of any band.",
+    ),
+    ("from_deg", "The last band's inclination, degrees."),
+    (
+        "inclinations_deg",
+        "The least and the greatest reference inclination of the stations scored, degrees.",
+    ),
+    (
         "stand_accuracy_deg",
         "The stand's positioning accuracy the references were weighted by, 1σ degrees:\ninclination, tool face (format 4); then, where declared, the errors stations\nshare: a tilt offset per commanded inclination and each component of a 1T\nwobble of the tool-face axis, which the live inclination sigmas carry.",
     ),
