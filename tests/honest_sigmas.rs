@@ -144,7 +144,8 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
 /// fitted to a band's references by what those take in and their held-out
 /// residuals do not show: the offset's variance, and the wobble's sin² I
 /// share (`StandAccuracy::shared_variance_taken_in`). EF+PF
-/// (which takes no reference's angle) and every tool-face sigma stay.
+/// (which takes no reference's angle) and every tool-face sigma stay
+/// (but for the debiasing of the radial component).
 #[test]
 fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
     let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
@@ -176,7 +177,9 @@ fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
             (added - expected).abs() < 1e-3 * shared,
             "{stage:?}: {added:e} against {expected:e}"
         );
-        assert_eq!(with.1, without.1, "{stage:?}");
+        // Tool face only through what the inclination's errors add to the
+        // radial component's length, a part in 1e8 at 30°.
+        assert!((with.1 / without.1 - 1.0).abs() < 1e-6, "{stage:?}");
     }
 }
 
@@ -327,5 +330,138 @@ fn the_harmonic_count_is_chosen_on_held_out_stations() {
     assert!(
         each.len() >= 4 && each.iter().all(|s| *s < 1.2),
         "{interpolation}"
+    );
+}
+
+/// Within a few noise sigmas of vertical the measured radial component
+/// is lengthened by the errors across it; taken as it is, the tool-face
+/// sigma came out too small (error over sigma about 1.5 one noise sigma
+/// from vertical). Debiased, it stays honest down to there; at vertical
+/// itself, where tool face has no truth, it is at most the RMS of a
+/// uniform angle.
+#[test]
+fn a_noise_sigma_from_vertical_the_toolface_sigma_is_still_honest() {
+    use tiltcal::core::attitude::Attitude;
+    use tiltcal::core::calibration::UNDEFINED_TOOLFACE_SIGMA;
+    use tiltcal::core::record::CalibrationRecord;
+    use tiltcal::sim::rng::Rng;
+    let noise = 1e-5;
+    let cal = Calibration::from_record(CalibrationRecord::identity("now", noise)).unwrap();
+    let mut rng = Rng::new(7);
+    for radial_in_sigmas in [1.0, 2.0, 3.0, 5.0, 30.0] {
+        let radial = radial_in_sigmas * noise;
+        let truth = nalgebra::Vector3::new(radial, 0.0, -(1.0 - radial * radial).sqrt());
+        let truth_toolface = Attitude::from_gravity(&truth).toolface;
+        let (mut published, mut measured_as_is) = (0.0, 0.0);
+        let samples = 20_000;
+        for _ in 0..samples {
+            let sample = truth + nalgebra::Vector3::from_fn(|_, _| noise * rng.normal());
+            let got = cal.correct(&sample, Stage::Raw);
+            let error = angle_difference(got.attitude.toolface, truth_toolface);
+            let (_, sigma) = got.sigmas(noise);
+            assert!(sigma <= UNDEFINED_TOOLFACE_SIGMA, "{sigma}");
+            let as_is = noise / got.gravity_g.xy().norm();
+            published += (error / sigma).powi(2);
+            measured_as_is += (error / as_is).powi(2);
+        }
+        let published = (published / f64::from(samples)).sqrt();
+        let measured_as_is = (measured_as_is / f64::from(samples)).sqrt();
+        eprintln!("{radial_in_sigmas} σ: {published:.3} (as measured {measured_as_is:.3})");
+        assert!(
+            (0.88..=1.12).contains(&published),
+            "{radial_in_sigmas}: {published}"
+        );
+        if radial_in_sigmas == 1.0 {
+            assert!(measured_as_is > 1.3, "{measured_as_is}");
+        }
+    }
+}
+
+/// A measurement past the last band holds where its stations were: past
+/// the last of them the sigma rises over 15° to the conservative bound
+/// (never below what was measured), and one whose stations start more
+/// than 15° past the last band is not used at all. (The paper plan's
+/// reach from 92° to 180°; here they are said to end at 110°.)
+#[test]
+fn a_measurement_past_the_last_band_holds_only_where_its_stations_were() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 3);
+    let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
+    let as_recorded = |edit: &dyn Fn(&mut tiltcal::core::record::BeyondRecord)| {
+        let mut record = cal.record.clone();
+        if let Some(b) = record.beyond_last_band.as_mut() {
+            edit(b);
+        } else {
+            panic!("the paper plan measures past its last band");
+        }
+        Calibration::from_record(record).unwrap()
+    };
+    let unmeasured = {
+        let mut record = cal.record.clone();
+        record.beyond_last_band = None;
+        Calibration::from_record(record).unwrap()
+    };
+    let near = as_recorded(&|b| b.inclinations_deg = [92.0, 110.0]);
+    let late = as_recorded(&|b| b.inclinations_deg = [110.0, 180.0]);
+    let sigma_at = |c: &Calibration, degrees: f64| {
+        let i = degrees.to_radians();
+        let g = nalgebra::Vector3::new(i.sin() * 0.6, i.sin() * 0.8, -i.cos());
+        let at = tiltcal::core::calibration::Corrected {
+            gravity_g: g,
+            attitude: tiltcal::core::attitude::Attitude::from_gravity(&g),
+            band: 0,
+            quadrant: 0,
+            stage: Stage::Balance,
+            versine: 1.0 - i.cos(),
+        };
+        c.sigmas(&at, c.noise_g())
+    };
+    let close = |a: (f64, f64), b: (f64, f64)| {
+        (a.0 - b.0).abs() <= 1e-9 * b.0 && (a.1 - b.1).abs() <= 1e-9 * b.1
+    };
+    for degrees in [95.0, 105.0, 110.0] {
+        assert!(close(sigma_at(&near, degrees), sigma_at(&cal, degrees)));
+    }
+    for degrees in [126.0, 150.0] {
+        let (measured, bound) = (sigma_at(&cal, degrees), sigma_at(&unmeasured, degrees));
+        let want = (measured.0.max(bound.0), measured.1.max(bound.1));
+        let got = sigma_at(&near, degrees);
+        assert!(close(got, want), "{degrees}: {got:?} against {want:?}");
+        assert!(
+            got.0 > 2.0 * measured.0,
+            "{degrees}: {got:?} against {measured:?}"
+        );
+    }
+    for degrees in [95.0, 120.0, 150.0] {
+        assert!(close(
+            sigma_at(&late, degrees),
+            sigma_at(&unmeasured, degrees)
+        ));
+    }
+}
+
+/// Stations past the last band in one rotation plane (two tool-face
+/// blocks) say nothing of the tool faces between: the file keeps no
+/// measurement, and the fit says why.
+#[test]
+fn stations_past_the_last_band_in_one_plane_are_not_kept_as_a_measurement() {
+    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
+    let rows: Vec<_> = fit_rows(&run.fit)
+        .into_iter()
+        .filter(|r| {
+            let past = r.reference.inclination.to_degrees() > 91.0;
+            let toolface = r.reference.toolface.to_degrees().rem_euclid(180.0);
+            !past || (1.0..=179.0).contains(&toolface)
+        })
+        .collect();
+    let cal = fit(&rows, &FitOptions::default()).unwrap();
+    assert!(cal.record.beyond_last_band.is_none());
+    let notes = cal.record.statistics.notes.join("\n");
+    assert!(
+        notes.contains("2 tool-face blocks, fewer than the 3 needed"),
+        "{notes}"
     );
 }

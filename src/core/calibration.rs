@@ -103,18 +103,27 @@ impl Corrected {
         // |g| sin I is the radial component: no trigonometry on the live path.
         // One square root each, of the variance over |g|² and radial².
         let v = &self.gravity_g;
-        let radial_sq = (v.x * v.x + v.y * v.y).max(1e-24);
-        let g_sq = (v.x * v.x + v.y * v.y + v.z * v.z).max(1e-24);
         let noise = noise_g * noise_g;
-        // At vertical tool face is undefined: its sigma is capped at half a turn.
+        let along = [
+            noise + calibration_variance[0],
+            noise + calibration_variance[1],
+        ];
+        let measured_radial_sq = v.x * v.x + v.y * v.y;
+        // The errors across the radial component lengthen it on average by
+        // their variances: near vertical, where it is no longer than they
+        // are, the sigma of the measured one would be too small.
+        let radial_sq = (measured_radial_sq - along[0] - along[1]).max(1e-24);
+        let g_sq = (measured_radial_sq + v.z * v.z).max(1e-24);
         (
-            ((noise + calibration_variance[0]) / g_sq).sqrt(),
-            ((noise + calibration_variance[1]) / radial_sq)
-                .sqrt()
-                .min(std::f64::consts::PI),
+            (along[0] / g_sq).sqrt(),
+            (along[1] / radial_sq).sqrt().min(UNDEFINED_TOOLFACE_SIGMA),
         )
     }
 }
+
+/// At vertical tool face is undefined, its error uniform over the turn:
+/// the RMS of that, π/√3, caps the tool-face sigma.
+pub const UNDEFINED_TOOLFACE_SIGMA: f64 = std::f64::consts::PI / 1.732_050_807_568_877_2;
 
 /// The tumble correction as series in inclination, plus what the series
 /// leaves at each band, interpolated linearly between bands, so that every
@@ -354,12 +363,19 @@ pub struct Uncertainty {
     knots: Vec<f64>,
     variances: Vec<[f64; 6]>,
     /// Past the last band what its stations held out measured
-    /// (`BeyondRecord`), or where nothing was measured there the largest
-    /// EF+PF variance of any band (what no validated correction leaves),
-    /// never less than the last band's own; reached linearly over the
-    /// `BEYOND_RAMP_DEG` past the last band (at `beyond_knot`).
+    /// (`BeyondRecord`), or where nothing was measured there `unmeasured`;
+    /// reached linearly over the `BEYOND_RAMP_DEG` past the last band or
+    /// at the last station measured, whichever is nearer (`beyond_knot`).
     beyond: [f64; 6],
     beyond_knot: f64,
+    /// Past the last station measured (`measured_until`) the variance
+    /// rises over `BEYOND_RAMP_DEG` (to `unmeasured_knot`) to `unmeasured`:
+    /// the largest EF+PF variance of any band (what no validated
+    /// correction leaves), never less than the last band's own nor than
+    /// what was measured. Without a measurement `beyond` is `unmeasured`.
+    measured_until: f64,
+    unmeasured: [f64; 6],
+    unmeasured_knot: f64,
 }
 
 /// Inclination past the last band over which its error grows to the
@@ -432,12 +448,33 @@ impl Uncertainty {
         let last = rows.iter().rposition(Option::is_some);
         if let Some(j) = last {
             let last_row = rows[j].expect("validated");
-            out.beyond = match record.beyond_last_band.as_ref().and_then(Self::beyond_row) {
-                Some(measured) => measured,
-                None => std::array::from_fn(|k| last_row[k].max(widest[k % 2])),
-            };
-            let ramp_end = (record.bands[j].inclination_deg + BEYOND_RAMP_DEG).min(180.0);
-            out.beyond_knot = 1.0 - ramp_end.to_radians().cos();
+            let from = record.bands[j].inclination_deg;
+            let fallback: [f64; 6] = std::array::from_fn(|k| last_row[k].max(widest[k % 2]));
+            let knot = |deg: f64| 1.0 - deg.min(180.0).to_radians().cos();
+            // A measurement counts only past the last band, validated, and
+            // from within the ramp past it: otherwise it would be carried
+            // over inclinations no station was held out at.
+            let measured = record
+                .beyond_last_band
+                .as_ref()
+                .filter(|b| j + 1 == rows.len() && b.from_deg == from)
+                .filter(|b| b.inclinations_deg[0] <= from + BEYOND_RAMP_DEG)
+                .and_then(|b| Some((Self::beyond_row(b)?, b.inclinations_deg[1])));
+            match measured {
+                Some((row, until_deg)) => {
+                    out.beyond = row;
+                    out.beyond_knot = knot(until_deg.min(from + BEYOND_RAMP_DEG));
+                    out.measured_until = knot(until_deg);
+                    out.unmeasured = std::array::from_fn(|k| fallback[k].max(row[k]));
+                    out.unmeasured_knot = knot(until_deg + BEYOND_RAMP_DEG);
+                }
+                None => {
+                    out.beyond = fallback;
+                    out.beyond_knot = knot(from + BEYOND_RAMP_DEG);
+                    out.measured_until = f64::INFINITY;
+                    out.unmeasured = fallback;
+                }
+            }
         }
         out
     }
@@ -520,6 +557,11 @@ impl Uncertainty {
                     &self.variances[j],
                     (x - lo) / (hi - lo),
                 )
+            }
+            None if x > self.measured_until => {
+                let from = self.measured_until;
+                let t = ((x - from) / (self.unmeasured_knot - from).max(1e-12)).min(1.0);
+                between(&self.beyond, &self.unmeasured, t)
             }
             None => {
                 let last = self.knots[self.knots.len() - 1];
@@ -855,6 +897,12 @@ fn beyond_of(
     }
     finite(&key("from_deg"), &[beyond.from_deg])?;
     finite(&key("inclinations_deg"), &beyond.inclinations_deg)?;
+    if record.bands.is_empty() {
+        return Err(invalid(
+            "beyond_last_band",
+            "needs bands to lie past, and the file has none".to_string(),
+        ));
+    }
     let last = record
         .bands
         .iter()

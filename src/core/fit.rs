@@ -6,7 +6,9 @@
 
 use crate::core::attitude::Attitude;
 use crate::core::balance::{self, BalanceVariant, CellError, Residual, quadrant_of};
-use crate::core::calibration::{Calibration, InvalidRecord, Stage, TumbleSeries, candidate_of};
+use crate::core::calibration::{
+    BEYOND_RAMP_DEG, Calibration, InvalidRecord, Stage, TumbleSeries, candidate_of,
+};
 use crate::core::efpf::{self, EfPfError, EllipsoidReport, Global, PlaneReport};
 use crate::core::lm::Termination;
 use crate::core::periodic;
@@ -993,13 +995,9 @@ pub struct SeriesFit {
 }
 
 impl SeriesFit {
-    fn new(
-        record: TumbleRecord,
-        relevance: &series::Relevance,
-        left_out: Vec<bool>,
-        beyond_folds: FoldSeries,
-    ) -> Self {
-        let terms = relevance
+    fn new(record: TumbleRecord, sums: SeriesSums, beyond_folds: FoldSeries) -> Self {
+        let terms = sums
+            .relevance
             .free(record.harmonics)
             .into_iter()
             .map(|(index, precision)| periodic::SeriesTerm {
@@ -1011,7 +1009,7 @@ impl SeriesFit {
         Self {
             record,
             terms,
-            left_out,
+            left_out: sums.left_out,
             beyond_folds,
         }
     }
@@ -1158,12 +1156,7 @@ pub fn series_stage(
         }
     }
     let folds = beyond_folds(g, &sums, harmonics, bands);
-    Some(SeriesFit::new(
-        record,
-        &sums.relevance,
-        sums.left_out,
-        folds,
-    ))
+    Some(SeriesFit::new(record, sums, folds))
 }
 
 /// The series fitted without one tool-face block, for each block given.
@@ -1219,6 +1212,10 @@ fn beyond_folds(
 /// keeps; with fewer the live sigmas there stay the conservative bound.
 pub const MIN_BEYOND_STATIONS: usize = 8;
 
+/// Fewest tool-face blocks those stations must lie in: one rotation plane
+/// holds two, and a single plane says nothing of the tool faces between.
+pub const MIN_BEYOND_BLOCKS: usize = 3;
+
 /// What the calibration leaves past its last band (`from_deg`): each of
 /// `cal`'s stations there corrected as the live path does, but with the
 /// series fitted without the station's tool-face block (`folds`: the
@@ -1256,6 +1253,7 @@ fn beyond_last_band(
         .collect();
     let mut sums = vec![HeldOutSums::default(); stages.len()];
     let mut scored = Vec::new();
+    let mut blocks = 0;
     for (block, coefficients) in folds {
         let delta: Vec<Vec<f64>> = tumble
             .coefficients
@@ -1264,6 +1262,7 @@ fn beyond_last_band(
             .map(|(all, without)| all.iter().zip(without).map(|(a, w)| a - w).collect())
             .collect();
         let at_last = series_at(&delta, last).to_array();
+        let before = scored.len();
         for &i in beyond
             .iter()
             .filter(|&&i| fold_of(g.stations[i].reference.toolface) == *block)
@@ -1285,28 +1284,51 @@ fn beyond_last_band(
             }
             scored.push(g.stations[i].reference.inclination.to_degrees());
         }
-    }
-    if scored.len() < MIN_BEYOND_STATIONS {
-        notes.push(format!(
-            "past the last band ({from_deg:.3}°): {} stations with references that validate, \
-             fewer than the {MIN_BEYOND_STATIONS} whose held-out error the file keeps; the \
-             live sigmas there rise to the largest EF+PF error of any band",
-            scored.len()
-        ));
-        return None;
+        blocks += usize::from(scored.len() > before);
     }
     let least = scored.iter().copied().fold(f64::INFINITY, f64::min);
     let greatest = scored.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if let Some(short) = beyond_shortfall(scored.len(), blocks, least - from_deg) {
+        notes.push(format!(
+            "past the last band ({from_deg:.3}°): {short}, so the file keeps no held-out \
+             error there; the live sigmas there rise to the largest EF+PF error of any band"
+        ));
+        return None;
+    }
     Some(BeyondRecord {
         from_deg,
         inclinations_deg: [least, greatest],
-        folds: folds.len(),
+        folds: blocks,
         scores: stages
             .iter()
             .zip(&sums)
             .map(|(&stage, s)| s.record(candidate_of(stage)))
             .collect(),
     })
+}
+
+/// Why `stations` past the last band, in `blocks` tool-face blocks, the
+/// first `first_past` degrees past it, are too few to keep as a
+/// measurement; `None` when they are not.
+fn beyond_shortfall(stations: usize, blocks: usize, first_past: f64) -> Option<String> {
+    if stations < MIN_BEYOND_STATIONS {
+        Some(format!(
+            "{} with references that validate, fewer than the {MIN_BEYOND_STATIONS} needed",
+            record::counted(stations, "station")
+        ))
+    } else if blocks < MIN_BEYOND_BLOCKS {
+        Some(format!(
+            "stations in {}, fewer than the {MIN_BEYOND_BLOCKS} needed (more than one \
+             rotation plane)",
+            record::counted(blocks, "tool-face block")
+        ))
+    } else if first_past > BEYOND_RAMP_DEG {
+        Some(format!(
+            "the first station {first_past:.3}° past it, more than {BEYOND_RAMP_DEG}°"
+        ))
+    } else {
+        None
+    }
 }
 
 /// How much of the series' residual at its last band the live path adds

@@ -147,27 +147,35 @@ impl BeyondRecord {
         let scores: Vec<String> = self
             .scores
             .iter()
-            .map(|s| {
-                let [i, t] = s.sigma_g.unwrap_or([0.0; 2]);
-                format!(
+            .map(|s| match s.sigma_g {
+                Some([i, t]) => format!(
                     "{} {:.3} (own error {:.2}, {:.2} µg)",
                     s.candidate,
                     s.score,
                     i * 1e6,
                     t * 1e6
-                )
+                ),
+                None => format!("{} {:.3} (no own error measured)", s.candidate, s.score),
             })
             .collect();
         format!(
-            "past the last band ({:.3}°): {} stations from {:.3}° to {:.3}° held out by {} \
-             tool-face blocks: {}",
+            "past the last band ({:.3}°): {} from {:.3}° to {:.3}° held out by {}: {}",
             self.from_deg,
-            self.scores.first().map_or(0, |s| s.stations),
+            counted(self.scores.first().map_or(0, |s| s.stations), "station"),
             self.inclinations_deg[0],
             self.inclinations_deg[1],
-            self.folds,
+            counted(self.folds, "tool-face block"),
             scores.join(", ")
         )
+    }
+}
+
+/// `n` and the noun, plural but for one.
+pub fn counted(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
     }
 }
 
