@@ -249,12 +249,12 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "beyond_last_band",
-        "Past the last band the live path extrapolates the series: the stations there (the\nplan's rotations) held out by tool-face blocks of 30°, each scored with the series\nfitted without its block, per stage as the live path corrects it (format 7). The\nlive sigmas there rise to these errors over the 15° past the band; without this\nkey, to the largest EF+PF error of any band.",
+        "Past the last band the live path extrapolates the series: the stations there (the\nplan's rotations) held out by tool-face blocks of 30°, each scored with the series\nfitted without its block, per stage as the live path corrects it (format 7). The\nlive sigmas there rise to these errors over the 15° past the band, hold them up\nto the last station scored and rise over the 15° past that to the largest EF+PF\nerror of any band, which they take everywhere past the band without this key.",
     ),
     ("from_deg", "The last band's inclination, degrees."),
     (
         "inclinations_deg",
-        "The least and the greatest reference inclination of the stations scored, degrees.",
+        "The least and the greatest reference inclination of the stations scored, degrees:\nwhere the errors below hold.",
     ),
     (
         "stand_accuracy_deg",

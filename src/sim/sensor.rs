@@ -352,18 +352,24 @@ impl SensorTruth {
         })
     }
 
-    /// Family (c): 2T and 3T terms of the radial load's direction.
+    /// Family (c): 2T and 3T terms of the radial load's direction. Where
+    /// that direction vanishes (vertical, up or down) so must they, or the
+    /// output would jump there and have no inverse: they fade out
+    /// smoothly over the last `PERIODIC_FADE_RAD` to vertical, short of
+    /// every plan's test points.
     fn periodic_terms(&self, g: &Vector3<f64>) -> Vector3<f64> {
         let radial = g.x.hypot(g.y);
         if radial == 0.0 {
             return Vector3::zeros();
         }
+        let x = (radial / g.norm() / PERIODIC_FADE_RAD.sin()).min(1.0);
+        let fade = x * x * (3.0 - 2.0 * x);
         let (c1, s1) = (g.x / radial, g.y / radial);
         let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
         let (c3, s3) = (c2 * c1 - s2 * s1, s2 * c1 + c2 * s1);
         Vector3::from_fn(|i, _| {
             let p = &self.periodic[i];
-            p[0] * c2 + p[1] * s2 + p[2] * c3 + p[3] * s3
+            fade * (p[0] * c2 + p[1] * s2 + p[2] * c3 + p[3] * s3)
         })
     }
 
@@ -441,6 +447,9 @@ impl SensorTruth {
         g
     }
 }
+
+/// Family (c)'s tool-face terms fade out within this of vertical (0.1°).
+pub const PERIODIC_FADE_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
 /// Family (c)'s stand: errors shared by stations, on top of the per-station
 /// positioning error. A tilt-axis offset common to all stations at one
@@ -647,6 +656,27 @@ mod tests {
             let g = Attitude::from_degrees(i, t).gravity();
             let back = sensor.invert(&sensor.output(&g));
             assert!((back - g).norm() < 1e-14, "{i} {t}: {}", (back - g).norm());
+        }
+    }
+
+    /// Family (c)'s tool-face terms vanish at vertical, so the output has
+    /// an inverse there too (before, the floor of a test point at 0° or
+    /// 180° came out NaN): every family, at and within a hair of vertical.
+    #[test]
+    fn every_family_inverts_at_and_near_vertical() {
+        for family in [Family::A, Family::B, Family::C] {
+            let mut rng = Rng::new(5);
+            let sensor = SensorTruth::draw(&ErrorModel::family(family, None), &mut rng);
+            for i in [0.0, 1e-4, 0.0007, 0.05, 0.2, 1.8, 179.95, 179.9993, 180.0] {
+                for t in [0.0, 12.5, 200.0] {
+                    let g = Attitude::from_degrees(i, t).gravity();
+                    let noisy = sensor.output(&g) + Vector3::new(1e-5, -1e-5, 0.0);
+                    let back = sensor.invert(&noisy);
+                    assert!(back.iter().all(|v| v.is_finite()), "{family:?} {i} {t}");
+                    let again = sensor.output(&back);
+                    assert!((again - noisy).norm() < 1e-12, "{family:?} {i} {t}");
+                }
+            }
         }
     }
 
