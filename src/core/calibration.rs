@@ -878,8 +878,8 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     Ok(())
 }
 
-/// The record past the last band: of format 7, past a band the file has,
-/// stations within the plan's range, scores as a band's.
+/// The record past the last band: of format 7, past the file's last band,
+/// its inclinations ascending from there up to 180°, scores as a band's.
 fn beyond_of(
     record: &CalibrationRecord,
     beyond: &crate::core::record::BeyondRecord,

@@ -15,7 +15,8 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 /// The content's version. 7: the held-out error past the last band
-/// (`beyond_last_band`; written by every fit with stations there). 6: the tool-face harmonics' choice of axes
+/// (`beyond_last_band`; written by every fit that measures it there).
+/// 6: the tool-face harmonics' choice of axes
 /// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
 /// lists; written by every fit that keeps harmonics). 5: `stand_accuracy_deg` with the stand's shared
 /// errors, four values (written only where they are declared, so that
@@ -368,9 +369,9 @@ pub struct CalibrationRecord {
     pub global: GlobalRecord,
     pub tumble: Option<TumbleRecord>,
     pub bands: Vec<BandRecord>,
-    /// The held-out error past the last band (format 7); absent where no
-    /// station lies there, and in older files (the live sigmas there are
-    /// then a conservative bound).
+    /// The held-out error past the last band (format 7); absent where too
+    /// few stations lie there (the fit's notes say why), and in older
+    /// files: the live sigmas there are then a conservative bound.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beyond_last_band: Option<BeyondRecord>,
     pub statistics: Statistics,
