@@ -380,7 +380,8 @@ fn a_noise_sigma_from_vertical_the_toolface_sigma_is_still_honest() {
 /// A measurement past the last band holds where its stations were: past
 /// the last of them the sigma rises over 15° to the conservative bound
 /// (never below what was measured), and one whose stations start more
-/// than 15° past the last band is not used at all. (The paper plan's
+/// than 15° past the last band is not used at all; nor is one below the
+/// last band's own error. (The paper plan's
 /// reach from 92° to 180°; here they are said to end at 110°.)
 #[test]
 fn a_measurement_past_the_last_band_holds_only_where_its_stations_were() {
@@ -439,6 +440,25 @@ fn a_measurement_past_the_last_band_holds_only_where_its_stations_were() {
             sigma_at(&unmeasured, degrees)
         ));
     }
+    // Stations that held out nothing beyond the stated errors leave the
+    // last band's own error, not the noise alone.
+    let nothing = as_recorded(&|b| {
+        for s in &mut b.scores {
+            s.sigma_g = Some([0.0, 0.0]);
+        }
+    });
+    let (at_band, past) = (sigma_at(&nothing, 90.0), sigma_at(&nothing, 130.0));
+    assert!(
+        (past.0 - at_band.0).abs() <= 1e-9 * at_band.0,
+        "{past:?} against {at_band:?}"
+    );
+    let radial = 130f64.to_radians().sin();
+    assert!(
+        (past.1 * radial - at_band.1).abs() <= 1e-9 * at_band.1,
+        "{past:?} against {at_band:?}"
+    );
+    // (That band's own error is not 0 along tool face on this seed.)
+    assert!(at_band.1 > nothing.noise_g() * 1.01, "{at_band:?}");
 }
 
 /// Stations past the last band in one rotation plane (two tool-face

@@ -458,10 +458,14 @@ impl Uncertainty {
                 .beyond_last_band
                 .as_ref()
                 .filter(|b| j + 1 == rows.len() && b.from_deg == from)
-                .filter(|b| b.inclinations_deg[0] <= from + BEYOND_RAMP_DEG)
+                .filter(|b| b.inclinations_deg[0] <= from + BEYOND_RAMP_DEG + 1e-9)
                 .and_then(|b| Some((Self::beyond_row(b)?, b.inclinations_deg[1])));
             match measured {
-                Some((row, until_deg)) => {
+                Some((measured, until_deg)) => {
+                    // Never below the last band's own: a few dozen stations
+                    // at four tool faces can hold out less than the live
+                    // path meets between them (hostile pass: 1.4-1.9).
+                    let row: [f64; 6] = std::array::from_fn(|k| measured[k].max(last_row[k]));
                     out.beyond = row;
                     out.beyond_knot = knot(until_deg.min(from + BEYOND_RAMP_DEG));
                     out.measured_until = knot(until_deg);

@@ -1239,7 +1239,7 @@ fn beyond_last_band(
         .fold(f64::NEG_INFINITY, f64::max);
     let beyond = stations_beyond(g, from_deg.to_radians());
     let tumble = cal.record.tumble.as_ref()?;
-    if beyond.is_empty() {
+    if beyond.is_empty() && from_deg + NEAR_BAND_DEG >= 180.0 {
         return None;
     }
     let last = tumble
@@ -1322,7 +1322,7 @@ fn beyond_shortfall(stations: usize, blocks: usize, first_past: f64) -> Option<S
              rotation plane)",
             record::counted(blocks, "tool-face block")
         ))
-    } else if first_past > BEYOND_RAMP_DEG {
+    } else if first_past > BEYOND_RAMP_DEG + 1e-9 {
         Some(format!(
             "the first station {first_past:.3}° past it, more than {BEYOND_RAMP_DEG}°"
         ))
