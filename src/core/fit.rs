@@ -1223,7 +1223,8 @@ pub const MIN_BEYOND_BLOCKS: usize = 3;
 /// `weight` of their difference at the last band, `weight` being how much
 /// of the series' residual the last band keeps), scored per stage
 /// against the references with their stated variance. `None` with fewer
-/// than `MIN_BEYOND_STATIONS` or without a series, the reason in `notes`.
+/// than `MIN_BEYOND_STATIONS` (`beyond_shortfall`) or without a series,
+/// the reason in `notes`.
 fn beyond_last_band(
     g: &GlobalStage,
     cal: &Calibration,
