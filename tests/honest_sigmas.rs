@@ -9,6 +9,15 @@ use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
 use tiltcal::sim::{ErrorModel, Family, Turntable};
 
+fn paper_plan_path() -> String {
+    format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn paper_plan() -> Plan {
+    let path = paper_plan_path();
+    Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
 /// Sums of squared error over sigma per band inclination (key: mdeg), dI
 /// and dT: with the calibration's error (`[0]`) and with the noise alone
 /// (`[1]`), and the samples summed.
@@ -26,8 +35,7 @@ fn add_seed_as<'a>(
     seed: u64,
     as_used: impl FnOnce(Calibration) -> Vec<(Calibration, &'a mut Sums)>,
 ) {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, model, Turntable::REAL, seed);
     let fitted = fit(&fit_rows(&run.fit), options).unwrap();
     for (cal, out) in as_used(fitted) {
@@ -148,8 +156,7 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
 /// (but for the debiasing of the radial component).
 #[test]
 fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
     let options = FitOptions {
         stand_accuracy: Turntable::REAL
@@ -188,8 +195,7 @@ fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
 /// band chose publishes the chosen one's, since that is what it applies.
 #[test]
 fn each_stage_publishes_its_own_error() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
     let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
     let band = cal
@@ -227,8 +233,7 @@ fn each_stage_publishes_its_own_error() {
 /// At vertical the tool-face sigma is half a turn at most.
 #[test]
 fn past_the_last_band_the_sigma_is_what_its_stations_held_out() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
+    let text = std::fs::read_to_string(paper_plan_path()).unwrap();
     let fit_part = &text[..text.find("\ntest:").unwrap()];
     let beyond = format!(
         "{fit_part}\ntest:\n  - name: beyond\n    inclinations_deg: [95, 105, 120, 150]\n    toolfaces_deg: {{from: 5, to: 355, step: 10}}\n"
@@ -302,8 +307,7 @@ fn past_the_last_band_the_sigma_is_what_its_stations_held_out() {
 /// interpolation is scored by leaving each interior band out.
 #[test]
 fn the_harmonic_count_is_chosen_on_held_out_stations() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
     let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
     let tumble = cal.record.tumble.as_ref().unwrap();
@@ -385,8 +389,7 @@ fn a_noise_sigma_from_vertical_the_toolface_sigma_is_still_honest() {
 /// reach from 92° to 180°; here they are said to end at 110°.)
 #[test]
 fn a_measurement_past_the_last_band_holds_only_where_its_stations_were() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 3);
     let cal = fit(&fit_rows(&run.fit), &FitOptions::default()).unwrap();
     let as_recorded = |edit: &dyn Fn(&mut tiltcal::core::record::BeyondRecord)| {
@@ -466,8 +469,7 @@ fn a_measurement_past_the_last_band_holds_only_where_its_stations_were() {
 /// measurement, and the fit says why.
 #[test]
 fn stations_past_the_last_band_in_one_plane_are_not_kept_as_a_measurement() {
-    let path = format!("{}/params/paper_plan.yaml", env!("CARGO_MANIFEST_DIR"));
-    let plan = Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap();
+    let plan = paper_plan();
     let run = simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
     let rows: Vec<_> = fit_rows(&run.fit)
         .into_iter()

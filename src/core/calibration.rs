@@ -901,17 +901,12 @@ fn beyond_of(
     }
     finite(&key("from_deg"), &[beyond.from_deg])?;
     finite(&key("inclinations_deg"), &beyond.inclinations_deg)?;
-    if record.bands.is_empty() {
+    let Some(last) = record.last_band_deg() else {
         return Err(invalid(
             "beyond_last_band",
             "needs bands to lie past, and the file has none".to_string(),
         ));
-    }
-    let last = record
-        .bands
-        .iter()
-        .map(|b| b.inclination_deg)
-        .fold(f64::NAN, f64::max);
+    };
     if beyond.from_deg != last {
         return Err(invalid(
             &key("from_deg"),

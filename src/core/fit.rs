@@ -1232,12 +1232,7 @@ fn beyond_last_band(
     weight: f64,
     notes: &mut Vec<String>,
 ) -> Option<BeyondRecord> {
-    let from_deg = cal
-        .record
-        .bands
-        .iter()
-        .map(|b| b.inclination_deg)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let from_deg = cal.record.last_band_deg()?;
     let beyond = stations_beyond(g, from_deg.to_radians());
     let tumble = cal.record.tumble.as_ref()?;
     if beyond.is_empty() && from_deg + NEAR_BAND_DEG >= 180.0 {

@@ -472,6 +472,14 @@ fn encode_into(value: &serde_yaml::Value, out: &mut Vec<u8>) {
 }
 
 impl CalibrationRecord {
+    /// The last band's inclination, degrees; `None` without bands.
+    pub fn last_band_deg(&self) -> Option<f64> {
+        self.bands
+            .iter()
+            .map(|b| b.inclination_deg)
+            .reduce(f64::max)
+    }
+
     /// A calibration that changes nothing (identity, no bias, no later
     /// stages): the corrector's start before a stand has been calibrated.
     pub fn identity(created: &str, noise_sigma_g: f64) -> Self {
