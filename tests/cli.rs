@@ -611,11 +611,14 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     assert!(said.contains("shared stand errors declared"), "{said}");
     // Format 5 for the shared errors, 4 without them; 6 where the
     // harmonics say which axes carry them, whatever the stand; 7 where
-    // stations past the last band were held out.
+    // stations past the last band were held out; 8 where the shared
+    // errors were fitted.
     let version = |name: &str, otherwise: u32| {
         let record = calfile::load(s(&d.join(name))).unwrap().record;
         let axes = record.tumble.as_ref().and_then(|t| t.periodic.as_ref());
-        let expected = if record.beyond_last_band.is_some() {
+        let expected = if record.shared_errors_fitted.is_some() {
+            8
+        } else if record.beyond_last_band.is_some() {
             7
         } else if axes.is_some_and(|p| p.has_tool_axis_choice()) {
             6
@@ -626,6 +629,11 @@ fn the_stand_accuracy_travels_with_the_rows_and_the_flag_wins() {
     };
     let (written, expected) = version("real/shared.yaml", 5);
     assert_eq!(written, expected, "shared errors are format 5 or later");
+    let fitted = calfile::load(s(&d.join("real/shared.yaml")))
+        .unwrap()
+        .record;
+    assert!(fitted.shared_errors_fitted.is_some(), "declared, so fitted");
+    assert!(said.contains("stand's shared errors fitted at"), "{said}");
     let (written, expected) = version("real/cal.yaml", 4);
     assert_eq!(written, expected, "without them a file stays format 4");
     let csv = std::fs::read_to_string(d.join("real/fit.csv")).unwrap();

@@ -52,3 +52,74 @@ fn with_exact_references_the_exact_form_comes_within_2_percent_of_the_floor() {
         }
     }
 }
+
+/// Why family (c) is judged against its exact form and why the pipeline
+/// stays far from it on the real stand: a 1T wobble of the tool-face axis
+/// (`w cos(T + ψ)` of tilt) reads, to first order in `w`, exactly as a
+/// sensor error that is a function of gravity: a constant cross-axis term
+/// (`x += -(w/2) cos ψ g_z`, `y += (w/2) sin ψ g_z`, `z += w (cos ψ g_x - sin ψ
+/// g_y)`) plus a transverse 2T whose size follows cos I, `(w/2) cos I
+/// [cos(2T + ψ), sin(2T + ψ)]`. Both are in the span of a linear
+/// correction and of harmonics whose size may change with inclination, so
+/// no fit without (c)'s own form (a 2T of constant size) can tell the stand
+/// from the sensor, except at vertical, where a function of gravity has no
+/// 2T and the wobble still tilts the tool.
+#[test]
+fn a_stand_wobble_reads_as_a_sensor_error_whose_2t_follows_cos_i() {
+    use tiltcal::core::attitude::Attitude;
+    use tiltcal::sim::rng::Rng;
+    use tiltcal::sim::{CorrelatedStand, SensorTruth, simulate_with};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+    let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+    let (w, psi) = (CorrelatedStand::MAX_WOBBLE_DEG.to_radians(), 0.7_f64);
+    let mut stand = CorrelatedStand {
+        tumble_offset_half_width_rad: 0.0,
+        wobble_rad: w,
+        wobble_phase: psi,
+        offsets: Default::default(),
+    };
+    let stations = plan.fit_stations();
+    let samples = simulate_with(
+        &SensorTruth::ideal(0.0),
+        Turntable::Ideal,
+        Some(&mut stand),
+        &stations,
+        1,
+        &mut Rng::new(1),
+    );
+    let (cp, sp) = (psi.cos(), psi.sin());
+    let (mut away, mut vertical) = (0.0_f64, Vec::new());
+    for s in &samples {
+        let g = s.reference.gravity();
+        let cos_i = -g.z;
+        let two_t = 2.0 * s.reference.toolface + psi;
+        let sensor_error = nalgebra::Vector3::new(
+            -0.5 * w * cp * g.z + 0.5 * w * cos_i * two_t.cos(),
+            0.5 * w * sp * g.z + 0.5 * w * cos_i * two_t.sin(),
+            w * (cp * g.x - sp * g.y),
+        );
+        let apart = (s.accel_g - (g + sensor_error)).norm();
+        let i = s.reference.inclination.to_degrees();
+        if (0.5..179.5).contains(&i) {
+            away = away.max(apart);
+        } else {
+            vertical.push(
+                (s.accel_g - Attitude::from_degrees(i, 0.0).gravity())
+                    .xy()
+                    .norm(),
+            );
+        }
+    }
+    // 1e-9 g: w² is 3e-10; a station mean's noise on the paper plan is 3.5e-6.
+    assert!(
+        away < 1e-9,
+        "off vertical the two readings part by {away:e} g"
+    );
+    // At vertical the wobble tilts the tool by w |cos(T + ψ)| whatever a
+    // sensor error of gravity makes there (the plan's 0° stations).
+    assert!(!vertical.is_empty());
+    assert!(
+        vertical.iter().any(|v| *v > 0.5 * w),
+        "at vertical: {vertical:?}"
+    );
+}

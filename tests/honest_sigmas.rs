@@ -106,13 +106,13 @@ fn published_sigmas_are_honest_at_every_test_inclination() {
     }
 }
 
-/// A stand whose errors stations share (family (c)'s: a tilt offset per
-/// commanded inclination, a wobble of the tool-face axis) puts them in
-/// every reference, so no held-out score sees them, and the calibration
-/// takes them in. Declared with the stand's accuracy, the inclination
-/// sigmas carry them and are honest at every test inclination; the same
-/// calibration with only the per-station accuracy in its file (the shared
-/// errors do not change the fit) has errors above its sigmas by over 10%.
+/// A stand's shared errors (a tilt offset common to the stations at one
+/// commanded inclination, a wobble of the tool-face axis) are in every
+/// reference, so no held-out score sees them. Declared with the stand's
+/// accuracy, the fit takes them out of the references
+/// (`core::stand_errors`) and the inclination sigmas carry what is left of
+/// them: honest at every test inclination. Not declared, the calibration
+/// takes them in, and its errors are above its sigmas by over 10%.
 #[test]
 fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
     let model = ErrorModel::family(Family::C, None);
@@ -120,19 +120,21 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
         stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
         ..FitOptions::default()
     };
+    let undeclared = FitOptions {
+        stand_accuracy: Turntable::REAL.accuracy(),
+        ..FitOptions::default()
+    };
     assert!(declared.stand_accuracy.has_shared_errors());
     let (mut with, mut without) = (Sums::new(), Sums::new());
     // The shared errors are drawn once per seed: twenty seeds pooled, so
-    // that the RMS is over stands as well as samples (over ten, 0.98-1.10).
+    // that the RMS is over stands as well as samples.
     for seed in 1..=20 {
         add_seed_as(&model, &declared, seed, |cal| {
-            let mut record = cal.record.clone();
-            let stated = record.stand_accuracy_deg.as_mut().unwrap();
-            assert_eq!(stated.len(), 4, "the file keeps the declaration");
-            stated.truncate(2);
-            let undeclared = Calibration::from_record(record).unwrap();
-            vec![(cal, &mut with), (undeclared, &mut without)]
+            let fitted = cal.record.shared_errors_fitted.as_ref();
+            assert!(fitted.is_some(), "declared, so fitted");
+            vec![(cal, &mut with)]
         });
+        add_seed(&model, &undeclared, seed, &mut without);
     }
     let (with, without) = (rms_lines(with), rms_lines(without));
     assert!(with.len() >= 11, "test inclinations: {with:?}");
@@ -150,8 +152,10 @@ fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
 
 /// The declared shared errors widen the inclination sigma of the stages
 /// fitted to a band's references by what those take in and their held-out
-/// residuals do not show: the offset's variance, and the wobble's sin² I
-/// share (`StandAccuracy::shared_variance_taken_in`). EF+PF
+/// residuals do not show: what is left of them after the fit took them out
+/// of the references, the offset's variance and the wobble's sin² I share
+/// (`StandAccuracy::shared_variance_taken_in`), each narrower than
+/// declared. EF+PF
 /// (which takes no reference's angle) and every tool-face sigma stay
 /// (but for the debiasing of the radial component).
 #[test]
@@ -165,11 +169,19 @@ fn shared_stand_errors_widen_the_reference_fitted_stages_alone() {
         ..FitOptions::default()
     };
     let declared = fit(&fit_rows(&run.fit), &options).unwrap();
+    let fitted = declared.record.shared_errors_fitted.clone().unwrap();
+    let (offset, wobble) = (
+        fitted.offset_sigma_at(30.006).unwrap(),
+        fitted.wobble_sigma_deg.to_radians(),
+    );
+    assert!(offset < 0.0003f64.to_radians() && wobble < 0.0004f64.to_radians());
+    assert!(offset > 0.0 && wobble > 0.0);
     let mut record = declared.record.clone();
     record.stand_accuracy_deg.as_mut().unwrap().truncate(2);
+    record.shared_errors_fitted = None;
     let undeclared = Calibration::from_record(record).unwrap();
     let wobble_share = 30.006f64.to_radians().sin().powi(2);
-    let shared = (0.0003f64.to_radians()).powi(2) + (0.0004f64.to_radians()).powi(2) * wobble_share;
+    let shared = offset.powi(2) + wobble.powi(2) * wobble_share;
     let row = test_rows(&run.test)
         .into_iter()
         .find(|r| (r.reference.inclination.to_degrees() - 30.006).abs() < 1e-3)

@@ -401,18 +401,43 @@ fn declared_stand(record: &CalibrationRecord) -> Option<StandAccuracy> {
     StandAccuracy::checked_degrees(record.stand_accuracy_deg.as_deref()?).ok()
 }
 
+/// The shared errors' spread a band at `inclination_deg` is left with:
+/// their 1σ after the fit where the fit took them out of the references
+/// (`shared_errors_fitted`), else as declared.
+fn remaining_shared(
+    record: &CalibrationRecord,
+    declared: StandAccuracy,
+    inclination_deg: f64,
+) -> StandAccuracy {
+    let Some(fitted) = &record.shared_errors_fitted else {
+        return declared;
+    };
+    StandAccuracy {
+        shared_offset: fitted
+            .offset_sigma_at(inclination_deg)
+            .unwrap_or(declared.shared_offset),
+        shared_wobble: if declared.shared_wobble > 0.0 {
+            fitted.wobble_sigma_deg.to_radians()
+        } else {
+            0.0
+        },
+        ..declared
+    }
+}
+
 impl Uncertainty {
     pub fn from_record(record: &CalibrationRecord) -> Self {
         let mut out = Self::default();
         let stand = declared_stand(record).unwrap_or(StandAccuracy::EXACT);
         // Per band what its references' shared errors leave in a stage
-        // fitted to them, and its row, `None` where nothing was validated.
+        // fitted to them (what is left of them after the fit where it
+        // fitted them), and its row, `None` where nothing was validated.
         let shared: Vec<f64> = record
             .bands
             .iter()
             .map(|b| {
                 let sin_sq = b.inclination_deg.to_radians().sin().powi(2);
-                stand.shared_variance_taken_in(sin_sq)
+                remaining_shared(record, stand, b.inclination_deg).shared_variance_taken_in(sin_sq)
             })
             .collect();
         let rows: Vec<Option<[f64; 6]>> = record
@@ -878,6 +903,66 @@ fn validation_of(record: &CalibrationRecord) -> Result<(), InvalidRecord> {
     }
     if let Some(beyond) = &record.beyond_last_band {
         beyond_of(record, beyond)?;
+    }
+    if let Some(fitted) = &record.shared_errors_fitted {
+        shared_fit_of(record, fitted)?;
+    }
+    Ok(())
+}
+
+/// The shared errors as fitted: of format 8, where `stand_accuracy_deg`
+/// declares them, each angle finite and within 1° (the most any stand
+/// accuracy may be), offsets ascending by inclination.
+fn shared_fit_of(
+    record: &CalibrationRecord,
+    fitted: &crate::core::record::SharedErrorsRecord,
+) -> Result<(), InvalidRecord> {
+    use crate::core::record::SHARED_FIT_FORMAT_VERSION;
+    const KEY: &str = "shared_errors_fitted";
+    let key = |k: &str| format!("{KEY}.{k}");
+    if record.format_version < SHARED_FIT_FORMAT_VERSION {
+        return Err(invalid(
+            KEY,
+            format!(
+                "appears only from format_version {SHARED_FIT_FORMAT_VERSION}, the file says {}",
+                record.format_version
+            ),
+        ));
+    }
+    if !declared_stand(record).is_some_and(|s| s.has_shared_errors()) {
+        return Err(invalid(
+            KEY,
+            "needs stand_accuracy_deg to declare the shared errors it fitted (four values)",
+        ));
+    }
+    let within = |k: &str, values: &[f64], lowest: f64| -> Result<(), InvalidRecord> {
+        finite(&key(k), values)?;
+        match values.iter().position(|v| !(lowest..=1.0).contains(v)) {
+            Some(i) => Err(invalid(
+                &key(k),
+                format!("element {i} is {}°, outside [{lowest}, 1]", values[i]),
+            )),
+            None => Ok(()),
+        }
+    };
+    within("wobble_deg", &fitted.wobble_deg, -1.0)?;
+    within("wobble_sigma_deg", &[fitted.wobble_sigma_deg], 0.0)?;
+    let mut last = f64::NEG_INFINITY;
+    for (i, o) in fitted.offsets.iter().enumerate() {
+        let at = |k: &str| format!("offsets[{i}].{k}");
+        finite(&key(&at("inclination_deg")), &[o.inclination_deg])?;
+        if !(last < o.inclination_deg && o.inclination_deg <= 180.0 && o.inclination_deg >= 0.0) {
+            return Err(invalid(
+                &key(&at("inclination_deg")),
+                format!(
+                    "{}° is not past the one before and within [0, 180]",
+                    o.inclination_deg
+                ),
+            ));
+        }
+        last = o.inclination_deg;
+        within(&at("offset_deg"), &[o.offset_deg], -1.0)?;
+        within(&at("sigma_deg"), &[o.sigma_deg], 0.0)?;
     }
     Ok(())
 }

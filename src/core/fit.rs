@@ -18,6 +18,7 @@ use crate::core::record::{
 };
 use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
 use crate::core::series;
+use crate::core::stand_errors::{self, SharedFit, SharedPrior, SharedStation};
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -2921,6 +2922,7 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
             .map_err(|source| FitError::Implausible { row, source })?;
     }
     let mut g = global_stage(rows, options.stand_accuracy)?;
+    let shared = fit_shared_errors(&mut g, options.stand_accuracy);
     let bands = tumble_stage(&g);
     if bands.is_empty() {
         g.notes.push(format!(
@@ -2946,10 +2948,14 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
     let record = CalibrationRecord {
-        format_version: format_for(
-            options.stand_accuracy.has_shared_errors(),
-            series.as_ref().and_then(|t| t.periodic.as_ref()),
-        ),
+        format_version: if shared.is_some() {
+            record::SHARED_FIT_FORMAT_VERSION
+        } else {
+            format_for(
+                options.stand_accuracy.has_shared_errors(),
+                series.as_ref().and_then(|t| t.periodic.as_ref()),
+            )
+        },
         id: String::new(),
         created: options.created.clone(),
         input_hash: rows_hash(rows),
@@ -2963,6 +2969,7 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         tumble: series,
         bands: band_records,
         beyond_last_band: None,
+        shared_errors_fitted: shared.as_ref().map(SharedFit::record),
         statistics: Statistics {
             rows: rows.len(),
             stations: g.stations.len(),
@@ -2976,6 +2983,59 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
     }
     .with_id();
     with_beyond_last_band(&g, Calibration::from_record(record)?, &folds, last_weight)
+}
+
+/// Where the stand declares errors its stations share (a tilt offset per
+/// commanded inclination, a wobble of the tool-face axis): those errors
+/// fitted to the stations (`stand_errors::fit`), and every reference
+/// tilted by them, so that the stages after take the tool where it was.
+fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<SharedFit> {
+    if !stand.has_shared_errors() {
+        return None;
+    }
+    let stations = (0..g.stations.len()).map(|i| SharedStation {
+        reference: &g.stations[i].reference,
+        corrected: &g.corrected[i],
+        whiten: &g.whiten[i],
+    });
+    let prior = SharedPrior {
+        offset: stand.shared_offset,
+        wobble: stand.shared_wobble,
+    };
+    let Some(fit) = stand_errors::fit(stations, prior) else {
+        g.notes.push(
+            "the stand's shared errors are declared but could not be fitted (too few stations \
+             or singular equations): the references are taken as read"
+                .into(),
+        );
+        return None;
+    };
+    for (r, s) in g.references.iter_mut().zip(&g.stations) {
+        *r = fit.corrected_reference(&s.reference);
+    }
+    g.notes.push(shared_fit_note(&fit, prior));
+    Some(fit)
+}
+
+fn shared_fit_note(fit: &SharedFit, prior: SharedPrior) -> String {
+    let deg = f64::to_degrees;
+    let (amplitude, phase) = fit.wobble_amplitude_phase();
+    let largest = fit.offsets.values().map(|o| o.0.abs()).fold(0.0, f64::max);
+    let offset_sigma = fit.offsets.values().map(|o| o.1).fold(0.0, f64::max);
+    format!(
+        "stand's shared errors fitted at {} stations and every reference tilted by them: \
+         wobble {:.6}° at phase {:.1}° (1σ {:.6}° a component, {:.6}° declared); {} \
+         offsets, largest {:.6}° (1σ up to {:.6}°, {:.6}° declared)",
+        fit.stations,
+        deg(amplitude),
+        deg(phase).rem_euclid(360.0),
+        deg(fit.wobble_sigma),
+        deg(prior.wobble),
+        fit.offsets.len(),
+        deg(largest),
+        deg(offset_sigma),
+        deg(prior.offset)
+    )
 }
 
 /// `cal` with what it leaves past its last band (`beyond_last_band`), or

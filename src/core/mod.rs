@@ -18,5 +18,6 @@ pub mod recorder;
 pub mod reference_free;
 pub mod refit;
 pub mod series;
+pub mod stand_errors;
 pub mod stations;
 pub mod tumble;

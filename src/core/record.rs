@@ -14,7 +14,9 @@ use crate::core::tumble::AxisFit;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-/// The content's version. 7: the held-out error past the last band
+/// The content's version. 8: the stand's shared errors as the fit found
+/// them (`shared_errors_fitted`; written where they are declared).
+/// 7: the held-out error past the last band
 /// (`beyond_last_band`; written by every fit that measures it there).
 /// 6: the tool-face harmonics' choice of axes
 /// (`tumble.periodic.tool_axis` and the `cross_validation*_off_axis`
@@ -30,7 +32,8 @@ pub const FORMAT_VERSION: u32 = 4;
 pub const LEGACY_FORMAT_VERSION: u32 = 1;
 
 /// Every version this tiltcal loads, newest first.
-pub const READABLE_FORMAT_VERSIONS: [u32; 7] = [
+pub const READABLE_FORMAT_VERSIONS: [u32; 8] = [
+    SHARED_FIT_FORMAT_VERSION,
     BEYOND_FORMAT_VERSION,
     TOOL_AXIS_FORMAT_VERSION,
     SHARED_ERRORS_FORMAT_VERSION,
@@ -48,6 +51,9 @@ pub const TOOL_AXIS_FORMAT_VERSION: u32 = 6;
 
 /// The first version with `beyond_last_band`.
 pub const BEYOND_FORMAT_VERSION: u32 = 7;
+
+/// The first version with `shared_errors_fitted`.
+pub const SHARED_FIT_FORMAT_VERSION: u32 = 8;
 
 /// The first version with the `input` block.
 pub const INPUT_FORMAT_VERSION: u32 = 3;
@@ -374,6 +380,10 @@ pub struct CalibrationRecord {
     /// files: the live sigmas there are then a conservative bound.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beyond_last_band: Option<BeyondRecord>,
+    /// The stand's shared errors as the fit found them (format 8), where
+    /// `stand_accuracy_deg` declares them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shared_errors_fitted: Option<SharedErrorsRecord>,
     pub statistics: Statistics,
     /// The sensor's unit; absent for m/s² (every stand calibration).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -387,6 +397,45 @@ pub struct CalibrationRecord {
     /// absent from unsigned files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signature: Option<SignatureRecord>,
+}
+
+/// The stand's shared errors as the fit found them (`stand_errors::fit`):
+/// every reference was tilted by them before the stages were fitted, and
+/// the live inclination sigmas carry what is left of them, their 1σ after
+/// the fit, in place of the declared spread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SharedErrorsRecord {
+    pub stations: usize,
+    /// The wobble `w cos(T + ψ)` as `[w cos ψ, w sin ψ]`, degrees.
+    pub wobble_deg: [f64; 2],
+    /// 1σ of one wobble component after the fit, degrees; 0 where no
+    /// wobble was declared.
+    pub wobble_sigma_deg: f64,
+    /// Per commanded inclination, ascending: its common tilt offset and
+    /// that offset's 1σ after the fit; empty where no offset was declared.
+    pub offsets: Vec<OffsetRecord>,
+}
+
+/// One commanded inclination's common tilt offset, degrees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OffsetRecord {
+    pub inclination_deg: f64,
+    pub offset_deg: f64,
+    pub sigma_deg: f64,
+}
+
+impl SharedErrorsRecord {
+    /// 1σ (rad) after the fit of the offset at `inclination_deg`, where
+    /// one was fitted there.
+    pub fn offset_sigma_at(&self, inclination_deg: f64) -> Option<f64> {
+        let key = crate::core::stations::angle_key(inclination_deg.to_radians());
+        self.offsets
+            .iter()
+            .find(|o| crate::core::stations::angle_key(o.inclination_deg.to_radians()) == key)
+            .map(|o| o.sigma_deg.to_radians())
+    }
 }
 
 /// Who signed a calibration and the signature, both hex.
@@ -498,6 +547,7 @@ impl CalibrationRecord {
             tumble: None,
             bands: vec![],
             beyond_last_band: None,
+            shared_errors_fitted: None,
             statistics: Statistics {
                 rows: 0,
                 stations: 0,

@@ -261,6 +261,23 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "The stand's positioning accuracy the references were weighted by, 1σ degrees:\ninclination, tool face (format 4); then, where declared, the errors stations\nshare: a tilt offset per commanded inclination and each component of a 1T\nwobble of the tool-face axis, which the live inclination sigmas carry.",
     ),
     (
+        "shared_errors_fitted",
+        "The stand's shared errors as the fit found them (format 8; only where\nstand_accuracy_deg declares them): every reference was tilted by them before\nthe stages were fitted, and the live inclination sigmas carry their 1σ after\nthe fit in place of the declared spread.",
+    ),
+    (
+        "wobble_deg",
+        "The tool-face axis wobble w cos(T + ψ) as [w cos ψ, w sin ψ], degrees.",
+    ),
+    (
+        "wobble_sigma_deg",
+        "1σ of one wobble component after the fit, degrees.",
+    ),
+    (
+        "offsets",
+        "Per commanded inclination: its common tilt offset and that offset's 1σ after\nthe fit, degrees.",
+    ),
+    ("offset_deg", "The common tilt offset, degrees."),
+    (
         "signature",
         "Optional ed25519 signature of the canonical content (what the id hashes),\nby `tiltcal fit --sign` or tiltcal_tumble's signing_key_file; checked where\ntrusted keys are set. Absent from unsigned files.",
     ),

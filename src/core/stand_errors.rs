@@ -1,0 +1,238 @@
+//! The stand's shared errors, fitted where the stand declares them: a tilt
+//! offset common to every station at one commanded inclination, and a 1T
+//! wobble of the tool-face axis that tilts the tool by `w_c cos T - w_s
+//! sin T` (T the stand's tool face). Each puts every reference it touches
+//! off along the inclination in a pattern the stations share.
+//!
+//! To first order the wobble reads as a sensor error of gravity: a constant
+//! cross-axis term, which any linear correction takes, and a transverse 2T
+//! whose size follows cos I (`tests/exact_reference.rs`); an offset reads
+//! as that inclination's own radial scale and axial bias. What tells them
+//! from the sensor: a sensor's linear correction changes smoothly with
+//! inclination, not from one commanded inclination to the next, and its
+//! tool-face terms do not follow cos I. A rotating part or a case
+//! asymmetry gives them a constant size, and an error that is a smooth
+//! function of gravity gives its 2T and 3T the factors sin² I and sin³ I
+//! (the harmonics' two envelopes, `periodic`). So the shared errors are
+//! fitted jointly with a linear correction whose nine numbers are free
+//! series in I (`series::basis`) and with 2T and 3T terms on every axis of
+//! each of those two shapes; for the wobble, the plan's rotations past
+//! 90°, where cos I turns negative, and its stations at vertical, where a
+//! function of gravity has no 2T at all, are what separate it. Each error
+//! takes its declared spread as its prior. A sensor whose 2T does follow
+//! cos I would be read as wobble.
+
+use crate::core::attitude::Attitude;
+use crate::core::record::{OffsetRecord, SharedErrorsRecord};
+use crate::core::{periodic, series, stations, tumble};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use std::collections::BTreeMap;
+
+/// Harmonics in I of the nine numbers' series (the series' most).
+const HARMONICS: usize = series::MAX_HARMONICS;
+const LINEAR: usize = periodic::CORRECTION_TERMS * (1 + 2 * HARMONICS);
+/// Per axis: cos 2T, sin 2T, cos 3T, sin 3T, each of constant size and
+/// times sinⁿ I.
+const TOOLFACE: usize = 3 * periodic::COMPONENTS * 2;
+/// The wobble's two components follow the sensor's unknowns.
+const WOBBLE: usize = LINEAR + TOOLFACE;
+const SENSOR_AND_WOBBLE: usize = WOBBLE + 2;
+
+/// Within this of vertical a station's tool face is the stand's alone: its
+/// gravity has no transverse direction a sensor's 2T could follow.
+pub const VERTICAL_DEG: f64 = 0.5;
+
+/// One station as the fit takes it.
+pub struct SharedStation<'a> {
+    /// The stand's reading.
+    pub reference: &'a Attitude,
+    /// The station's mean after EF+PF.
+    pub corrected: &'a Vector3<f64>,
+    pub whiten: &'a Matrix3<f64>,
+}
+
+/// The declared spread of the shared errors (rad, 1σ): of one offset and
+/// of each wobble component. A zero leaves that error out of the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SharedPrior {
+    pub offset: f64,
+    pub wobble: f64,
+}
+
+/// The fitted shared errors (rad) and their 1σ after the fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SharedFit {
+    /// `w_c`, `w_s`.
+    pub wobble: [f64; 2],
+    /// 1σ of one wobble component (the mean of the two variances).
+    pub wobble_sigma: f64,
+    /// By commanded inclination (`stations::angle_key`): the offset and its 1σ.
+    pub offsets: BTreeMap<i64, (f64, f64)>,
+    pub stations: usize,
+}
+
+impl SharedFit {
+    /// The tilt (rad, along the inclination) the shared errors give the
+    /// tool at a station the stand reads as `reference`.
+    pub fn tilt_at(&self, reference: &Attitude) -> f64 {
+        let (s, c) = reference.toolface.sin_cos();
+        let offset = self
+            .offsets
+            .get(&stations::angle_key(reference.inclination))
+            .map_or(0.0, |o| o.0);
+        offset + self.wobble[0] * c - self.wobble[1] * s
+    }
+
+    /// `reference`'s gravity tilted by the shared errors: where the tool was.
+    pub fn corrected_reference(&self, reference: &Attitude) -> Vector3<f64> {
+        let (along_i, _) = reference.tangents();
+        reference.gravity() + along_i * self.tilt_at(reference)
+    }
+
+    /// The wobble's amplitude and phase ψ (`w cos(T + ψ)`), rad.
+    pub fn wobble_amplitude_phase(&self) -> (f64, f64) {
+        let [c, s] = self.wobble;
+        (c.hypot(s), s.atan2(c))
+    }
+
+    /// As the calibration file keeps it, in degrees.
+    pub fn record(&self) -> SharedErrorsRecord {
+        let deg = f64::to_degrees;
+        SharedErrorsRecord {
+            stations: self.stations,
+            wobble_deg: self.wobble.map(deg),
+            wobble_sigma_deg: deg(self.wobble_sigma),
+            offsets: self
+                .offsets
+                .iter()
+                .map(|(&key, &(offset, sigma))| OffsetRecord {
+                    inclination_deg: key as f64 * stations::SAME_ANGLE_DEG,
+                    offset_deg: deg(offset),
+                    sigma_deg: deg(sigma),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The sensor's and the wobble's columns of one station: 3 × `SENSOR_AND_WOBBLE`.
+fn design(s: &SharedStation, prior: SharedPrior) -> DMatrix<f64> {
+    let mut a = DMatrix::zeros(3, SENSOR_AND_WOBBLE);
+    let g = s.corrected;
+    let norm = g.norm();
+    let (cos_i, sin_i) = (-g.z / norm, g.x.hypot(g.y) / norm);
+    let mut basis = [0.0; 1 + 2 * HARMONICS];
+    series::basis_into(cos_i, sin_i, HARMONICS, &mut basis);
+    let linear = tumble::correction_design(g);
+    let terms = basis.len();
+    for row in 0..3 {
+        for q in 0..periodic::CORRECTION_TERMS {
+            for (j, b) in basis.iter().enumerate() {
+                a[(row, q * terms + j)] = linear[(row, q)] * b;
+            }
+        }
+    }
+    let stand_inclination = s.reference.inclination.to_degrees();
+    let toolface = periodic::toolface_of(g)
+        .filter(|_| (VERTICAL_DEG..180.0 - VERTICAL_DEG).contains(&stand_inclination));
+    if let Some((cos_t, sin_t)) = toolface {
+        let h = periodic::toolface_harmonics(cos_t, sin_t);
+        let vanishing = periodic::Envelope::Vanishing.factors(sin_i);
+        for axis in 0..3 {
+            for (c, hc) in h.iter().enumerate() {
+                let column = LINEAR + (axis * periodic::COMPONENTS + c) * 2;
+                a[(axis, column)] = *hc;
+                a[(axis, column + 1)] = hc * vanishing[c];
+            }
+        }
+    }
+    // reference - corrected = correction - tilt ∂G/∂I: the tilt's columns.
+    if prior.wobble > 0.0 {
+        let (along_i, _) = s.reference.tangents();
+        let (st, ct) = s.reference.toolface.sin_cos();
+        for row in 0..3 {
+            a[(row, WOBBLE)] = -ct * along_i[row];
+            a[(row, WOBBLE + 1)] = st * along_i[row];
+        }
+    }
+    a
+}
+
+/// The shared errors of `stations`, each whitened by its covariance, with
+/// the declared spread as their prior; `None` where nothing is declared,
+/// the equations are singular or there are too few stations.
+pub fn fit<'a>(
+    stations: impl IntoIterator<Item = SharedStation<'a>>,
+    prior: SharedPrior,
+) -> Option<SharedFit> {
+    let valid = |s: f64| s.is_finite() && s >= 0.0;
+    if !(valid(prior.offset) && valid(prior.wobble)) || prior.offset + prior.wobble <= 0.0 {
+        return None;
+    }
+    let stations: Vec<SharedStation> = stations.into_iter().collect();
+    let mut keys: BTreeMap<i64, usize> = BTreeMap::new();
+    if prior.offset > 0.0 {
+        for s in &stations {
+            let next = keys.len();
+            keys.entry(stations::angle_key(s.reference.inclination))
+                .or_insert(next);
+        }
+    }
+    let unknowns = SENSOR_AND_WOBBLE + keys.len();
+    if 3 * stations.len() <= unknowns {
+        return None;
+    }
+    let mut normal = DMatrix::zeros(unknowns, unknowns);
+    let mut right = DVector::zeros(unknowns);
+    for s in &stations {
+        let mut a = DMatrix::zeros(3, unknowns);
+        a.columns_mut(0, SENSOR_AND_WOBBLE)
+            .copy_from(&design(s, prior));
+        if let Some(&k) = keys.get(&stations::angle_key(s.reference.inclination)) {
+            let (along_i, _) = s.reference.tangents();
+            a.set_column(SENSOR_AND_WOBBLE + k, &-along_i);
+        }
+        let a = s.whiten * a;
+        let target = s.whiten * (s.reference.gravity() - s.corrected);
+        normal += a.transpose() * &a;
+        right += a.transpose() * target;
+    }
+    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
+    for k in WOBBLE..SENSOR_AND_WOBBLE {
+        normal[(k, k)] += precision(prior.wobble);
+    }
+    for k in SENSOR_AND_WOBBLE..unknowns {
+        normal[(k, k)] += precision(prior.offset);
+    }
+    // Terms no station determines (a series term where no station is)
+    // get a vanishing ridge rather than a failed factorisation.
+    let ridge = normal.diagonal().max() * 1e-14;
+    for k in 0..WOBBLE {
+        normal[(k, k)] += ridge;
+    }
+    let inverse = normal.cholesky()?.inverse();
+    let x = &inverse * right;
+    if x.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let sigma = |k: usize| inverse[(k, k)].max(0.0).sqrt();
+    let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
+        let variance = (inverse[(WOBBLE, WOBBLE)] + inverse[(WOBBLE + 1, WOBBLE + 1)]) / 2.0;
+        ([x[WOBBLE], x[WOBBLE + 1]], variance.max(0.0).sqrt())
+    } else {
+        ([0.0; 2], 0.0)
+    };
+    let offsets = keys
+        .iter()
+        .map(|(&key, &k)| {
+            let u = SENSOR_AND_WOBBLE + k;
+            (key, (x[u], sigma(u)))
+        })
+        .collect();
+    Some(SharedFit {
+        wobble,
+        wobble_sigma,
+        offsets,
+        stations: stations.len(),
+    })
+}

@@ -1,0 +1,228 @@
+//! The stand's shared errors, fitted where declared (`core::stand_errors`):
+//! recovered from stations whose sensor has tool-face terms of the shapes a
+//! sensor has, not invented where the stand has none, and, on family (c)'s
+//! stand, what brings the calibration near vertical back to the floor.
+
+use nalgebra::{Matrix3, Vector3};
+use tiltcal::core::attitude::Attitude;
+use tiltcal::core::calibration::Stage;
+use tiltcal::core::fit::{FitOptions, fit};
+use tiltcal::core::stand_errors::{self, SharedPrior, SharedStation};
+use tiltcal::core::stations::{self, StandAccuracy};
+use tiltcal::eval::evaluate::{Evaluation, Method};
+use tiltcal::io::plan::Plan;
+use tiltcal::sim::rng::Rng;
+use tiltcal::sim::{CorrelatedStand, ErrorModel, Family, Turntable, experiment};
+
+fn paper_plan() -> Plan {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+    Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// A sensor's tool-face terms of both shapes the fit allows: a 2T and a
+/// 3T of constant size (a rotating part) and a 2T times sin² I (cross-
+/// coupling), different on each axis, 5-10 µg; and a linear error.
+fn sensor_error(g: &Vector3<f64>) -> Vector3<f64> {
+    let radial = g.x.hypot(g.y);
+    let periodic = if radial < 1e-3 {
+        Vector3::zeros()
+    } else {
+        let (c, s) = (g.x / radial, g.y / radial);
+        let (c2, s2) = (c * c - s * s, 2.0 * s * c);
+        let (c3, s3) = (c2 * c - s2 * s, s2 * c + c2 * s);
+        let sin_sq = radial * radial;
+        Vector3::new(
+            8e-6 * c2 - 5e-6 * s3 + 10e-6 * sin_sq * s2,
+            -6e-6 * s2 + 4e-6 * c3 - 7e-6 * sin_sq * c2,
+            5e-6 * c2 + 3e-6 * sin_sq * s2,
+        )
+    };
+    let linear = Matrix3::new(
+        2e-4, 1e-4, -3e-4, //
+        -2e-4, -1e-4, 2e-4, //
+        1e-4, 3e-4, 1e-4,
+    );
+    periodic + linear * g + Vector3::new(2e-3, -1e-3, 3e-3)
+}
+
+struct Synthetic {
+    references: Vec<Attitude>,
+    corrected: Vec<Vector3<f64>>,
+    whiten: Vec<Matrix3<f64>>,
+}
+
+/// The paper plan's fit stations read by `sensor_error`'s sensor on a stand
+/// with the given shared errors and the real stand's positioning error,
+/// each station a mean of 8 samples of 10 µg noise.
+fn synthetic(wobble: [f64; 2], offset_half_width: f64, seed: u64) -> (Synthetic, StandAccuracy) {
+    let mut rng = Rng::new(seed);
+    let stand = Turntable::REAL.accuracy();
+    let noise = 1e-5 / 8f64.sqrt();
+    let mut offsets = std::collections::BTreeMap::new();
+    let mut out = Synthetic {
+        references: Vec::new(),
+        corrected: Vec::new(),
+        whiten: Vec::new(),
+    };
+    for reference in paper_plan().fit_stations() {
+        let key = stations::angle_key(reference.inclination);
+        let offset = *offsets
+            .entry(key)
+            .or_insert_with(|| rng.symmetric(offset_half_width));
+        let (s, c) = reference.toolface.sin_cos();
+        let tilt = offset + wobble[0] * c - wobble[1] * s + stand.inclination * rng.normal();
+        let true_gravity = Attitude {
+            inclination: reference.inclination + tilt,
+            toolface: reference.toolface + stand.toolface * rng.normal(),
+        }
+        .gravity();
+        let read = true_gravity
+            + Vector3::from_fn(|_, _| noise * rng.normal())
+            + sensor_error(&true_gravity);
+        // What the correction must undo is the sensor's error: EF+PF's
+        // output stands in as the reading itself.
+        out.corrected.push(read);
+        out.whiten
+            .push(stations::whitening(&(stand.covariance(&reference, 8, 1e-5))).unwrap());
+        out.references.push(reference);
+    }
+    (out, stand)
+}
+
+fn fitted(s: &Synthetic, prior: SharedPrior) -> stand_errors::SharedFit {
+    let stations = (0..s.references.len()).map(|i| SharedStation {
+        reference: &s.references[i],
+        corrected: &s.corrected[i],
+        whiten: &s.whiten[i],
+    });
+    stand_errors::fit(stations, prior).expect("fitted")
+}
+
+fn prior() -> SharedPrior {
+    let (offset, wobble) = CorrelatedStand::spread();
+    SharedPrior { offset, wobble }
+}
+
+#[test]
+fn a_wobble_and_offsets_are_recovered_beside_a_sensors_own_tool_face_terms() {
+    let w = CorrelatedStand::MAX_WOBBLE_DEG.to_radians();
+    let truth = [0.8 * w, -0.5 * w];
+    for seed in 1..=3 {
+        let (s, _) = synthetic(
+            truth,
+            CorrelatedStand::TUMBLE_OFFSET_HALF_WIDTH_DEG.to_radians(),
+            seed,
+        );
+        let f = fitted(&s, prior());
+        for (k, (fitted, truth)) in f.wobble.iter().zip(truth).enumerate() {
+            let off = (fitted - truth) / f.wobble_sigma;
+            assert!(
+                off.abs() < 3.0,
+                "seed {seed}: component {k} off by {off:.2}σ: {f:?}"
+            );
+        }
+        // Far better than the declared spread: the plan holds the wobble.
+        assert!(f.wobble_sigma < 0.5 * prior().wobble, "{}", f.wobble_sigma);
+    }
+}
+
+#[test]
+fn a_sensors_tool_face_terms_are_not_read_as_a_wobble_where_the_stand_has_none() {
+    for seed in 4..=6 {
+        let (s, _) = synthetic([0.0; 2], 0.0, seed);
+        let f = fitted(&s, prior());
+        for k in 0..2 {
+            let off = f.wobble[k] / f.wobble_sigma;
+            assert!(
+                off.abs() < 3.0,
+                "seed {seed}: component {k} at {off:.2}σ: {f:?}"
+            );
+        }
+        for (key, (offset, sigma)) in &f.offsets {
+            assert!(
+                (offset / sigma).abs() < 4.0,
+                "seed {seed}, offset {key}: {offset:e} ± {sigma:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn nothing_declared_nothing_fitted() {
+    let (s, _) = synthetic([1e-5, 0.0], 0.0, 7);
+    let stations = (0..s.references.len()).map(|i| SharedStation {
+        reference: &s.references[i],
+        corrected: &s.corrected[i],
+        whiten: &s.whiten[i],
+    });
+    let none = SharedPrior {
+        offset: 0.0,
+        wobble: 0.0,
+    };
+    assert!(stand_errors::fit(stations, none).is_none());
+    let nan = SharedPrior {
+        offset: f64::NAN,
+        wobble: 1e-5,
+    };
+    let stations = (0..s.references.len()).map(|i| SharedStation {
+        reference: &s.references[i],
+        corrected: &s.corrected[i],
+        whiten: &s.whiten[i],
+    });
+    assert!(stand_errors::fit(stations, nan).is_none());
+}
+
+/// dI over the floor, full pipeline, at each test inclination.
+fn full_over_floor(
+    cal: &tiltcal::core::calibration::Calibration,
+    run: &experiment::SimulatedRun,
+) -> Vec<(f64, f64)> {
+    let mut ev = Evaluation::default();
+    for row in experiment::test_rows(&run.test) {
+        let incl = row.reference.inclination.to_degrees();
+        let c = cal.correct(&row.accel_g, Stage::Balance);
+        ev.add(incl, Method::Stage(Stage::Balance), c.attitude, row.truth);
+        ev.add(incl, Method::Floor, row.floor.unwrap(), row.truth);
+    }
+    ev.inclinations_deg()
+        .into_iter()
+        .map(|i| {
+            let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
+            let floor = ev.get(i, Method::Floor).unwrap();
+            (i, full.inclination.rms() / floor.inclination.rms())
+        })
+        .collect()
+}
+
+/// Family (c)'s stand on seed 4 (wobble 0.0009°): declared, its shared
+/// errors are fitted and the inclination near vertical comes within 1.1 of
+/// the floor; taken as read (declared or not, the fit before this), the
+/// same data miss that by far at every test inclination up to 10°.
+#[test]
+fn family_c_near_vertical_reaches_the_floor_once_the_stands_shared_errors_are_fitted() {
+    let plan = paper_plan();
+    let run = experiment::simulate_run(
+        &plan,
+        &ErrorModel::family(Family::C, None),
+        Turntable::REAL,
+        4,
+    );
+    let rows = experiment::fit_rows(&run.fit);
+    let declared = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    };
+    let read_as_is = FitOptions {
+        stand_accuracy: Turntable::REAL.accuracy(),
+        ..FitOptions::default()
+    };
+    let with = full_over_floor(&fit(&rows, &declared).unwrap(), &run);
+    let without = full_over_floor(&fit(&rows, &read_as_is).unwrap(), &run);
+    for ((i, w), (_, wo)) in with.iter().zip(&without) {
+        eprintln!("{i:7.3}°: dI over the floor {w:.3} fitted, {wo:.3} as read");
+        if *i <= 10.5 {
+            assert!(*w <= 1.1, "{i}°: {w:.3} with the shared errors fitted");
+            assert!(*wo > 1.3, "{i}°: {wo:.3} as read");
+        }
+    }
+}
