@@ -10,6 +10,7 @@ use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{every_term_calibration, fit_rows, with_every_term_set};
+use tiltcal::sim::{Family, Turntable};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -71,16 +72,27 @@ fn main() {
         );
     }
 
-    let mut refit = Vec::new();
-    for _ in 0..21 {
-        let start = Instant::now();
-        black_box(fit(black_box(&rows), &FitOptions::default()).unwrap());
-        refit.push(start.elapsed().as_secs_f64() * 1e3);
+    // Where a stand declares errors its stations share, the fit takes
+    // them out of the references first (`core::stand_errors`).
+    let shared = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    };
+    for (options, what) in [
+        (FitOptions::default(), ""),
+        (shared, ", the stand's shared errors declared and fitted"),
+    ] {
+        let mut refit = Vec::new();
+        for _ in 0..21 {
+            let start = Instant::now();
+            black_box(fit(black_box(&rows), &options).unwrap());
+            refit.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+        let (lo, mid, hi) = median(refit);
+        println!(
+            "full refit of {} rows ({} stations){what}: median {mid:.2} ms (min {lo:.2}, max {hi:.2}; 21 runs)",
+            rows.len(),
+            cal.record.statistics.stations
+        );
     }
-    let (lo, mid, hi) = median(refit);
-    println!(
-        "full refit of {} rows ({} stations): median {mid:.2} ms (min {lo:.2}, max {hi:.2}; 21 runs)",
-        rows.len(),
-        cal.record.statistics.stations
-    );
 }

@@ -226,3 +226,106 @@ fn family_c_near_vertical_reaches_the_floor_once_the_stands_shared_errors_are_fi
         }
     }
 }
+
+/// A file's fitted shared errors load only as the fit writes them: of
+/// format 8, where the stand declares them, none fitted that was not
+/// declared, and none left wider than declared. Each refusal names its key.
+#[test]
+fn a_file_holds_fitted_shared_errors_only_as_declared() {
+    use tiltcal::core::calibration::Calibration;
+    let plan = paper_plan();
+    let run = experiment::simulate_run(
+        &plan,
+        &ErrorModel::family(Family::C, None),
+        Turntable::REAL,
+        1,
+    );
+    let options = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    };
+    let cal = fit(&experiment::fit_rows(&run.fit), &options).unwrap();
+    let good = cal.record.clone();
+    let fitted = good
+        .shared_errors_fitted
+        .clone()
+        .expect("declared, so fitted");
+    assert_eq!(good.format_version, 8);
+    assert!(!fitted.offsets.is_empty() && fitted.wobble_sigma_deg > 0.0);
+    assert!(Calibration::from_record(good.clone()).is_ok());
+    let refused = |edit: &dyn Fn(&mut tiltcal::core::record::CalibrationRecord), key: &str| {
+        let mut r = good.clone();
+        edit(&mut r);
+        let err = Calibration::from_record(r)
+            .err()
+            .unwrap_or_else(|| panic!("{key}: accepted"));
+        assert!(
+            err.key.starts_with(key),
+            "{key}: refused as {} ({})",
+            err.key,
+            err.reason
+        );
+    };
+    refused(&|r| r.format_version = 7, "shared_errors_fitted");
+    refused(
+        &|r| r.stand_accuracy_deg.as_mut().unwrap().truncate(2),
+        "shared_errors_fitted",
+    );
+    refused(
+        &|r| r.stand_accuracy_deg.as_mut().unwrap()[2] = 0.0,
+        "shared_errors_fitted.offsets",
+    );
+    refused(
+        &|r| r.stand_accuracy_deg.as_mut().unwrap()[3] = 0.0,
+        "shared_errors_fitted.wobble_deg",
+    );
+    refused(
+        &|r| r.shared_errors_fitted.as_mut().unwrap().wobble_sigma_deg = 1.0,
+        "shared_errors_fitted.wobble_sigma_deg",
+    );
+    refused(
+        &|r| r.shared_errors_fitted.as_mut().unwrap().offsets[1].sigma_deg = 0.1,
+        "shared_errors_fitted.offsets[1].sigma_deg",
+    );
+    refused(
+        &|r| r.shared_errors_fitted.as_mut().unwrap().offsets[0].offset_deg = f64::NAN,
+        "shared_errors_fitted",
+    );
+    refused(
+        &|r| {
+            let o = &mut r.shared_errors_fitted.as_mut().unwrap().offsets;
+            o.swap(0, 1);
+        },
+        "shared_errors_fitted.offsets[1].inclination_deg",
+    );
+}
+
+/// A loose declaration costs little where the stand has no shared errors:
+/// of the offsets only what no smooth change of the sensor makes is fitted
+/// (hostile pass: 0.1° declared took a sensor's smooth error into the
+/// references, 128 times the floor; 0.5° and more failed the fit's own
+/// file check). What it costs is the estimate's own error: a wobble
+/// declared where there is none is fitted to within its 1σ after the fit
+/// (about 0.00015° on the paper plan), up to 9% here at 45°.
+#[test]
+fn a_loose_declaration_of_shared_errors_does_not_take_in_the_sensors_error() {
+    let plan = paper_plan();
+    let run = experiment::simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 1);
+    let rows = experiment::fit_rows(&run.fit);
+    let with = |shared: [f64; 2]| {
+        let options = FitOptions {
+            stand_accuracy: Turntable::REAL.accuracy().with_shared_degrees(shared),
+            ..FitOptions::default()
+        };
+        full_over_floor(&fit(&rows, &options).unwrap(), &run)
+    };
+    let read_as_is = full_over_floor(&fit(&rows, &FitOptions::default()).unwrap(), &run);
+    for shared in [[0.1, 0.0], [1.0, 1.0]] {
+        for ((i, w), (_, plain)) in with(shared).iter().zip(&read_as_is) {
+            assert!(
+                *w <= 1.15 * plain,
+                "declared {shared:?}, {i}°: {w:.3} against {plain:.3} undeclared"
+            );
+        }
+    }
+}

@@ -91,18 +91,20 @@ enum Command {
         /// ("I,T", each 0 to 1): every station is weighted by its sensor noise plus
         /// this carried into gravity. Two more values ("I,T,O,W") declare errors
         /// that stations share: a tilt offset common to each commanded inclination
-        /// and each component of a 1T wobble of the tool-face axis. No fit can tell
-        /// those from the sensor's own errors; the live inclination sigmas carry
-        /// them. Replaces whole what the CSV declares in a `# stand_accuracy_deg:
+        /// and each component of a 1T wobble of the tool-face axis. Declared, the
+        /// fit estimates them with these as their spread (the wobble, and of the
+        /// offsets what no smooth change of the sensor with inclination makes),
+        /// tilts every reference by them, and the live inclination sigmas carry
+        /// what is left of them. Replaces whole what the CSV declares in a `# stand_accuracy_deg:
         /// I, T[, O, W]` line (tiltcal simulate writes it: 0 for an ideal
         /// turntable, else the plan's or the simulated stand's); default
         /// 0.001,0.001.
         #[arg(long, value_name = "I,T[,O,W]", value_parser = parse_stand_accuracy, conflicts_with = "reference_free")]
         stand_accuracy_deg: Option<crate::core::stations::StandAccuracy>,
         /// Leave out the tool-face harmonics across inclination (2T and 3T of
-        /// the tool face): for a stand whose tool-face axis wobbles, because
-        /// near vertical the wobble and a sensor's 2T look alike and the
-        /// harmonics would take the stand's error into the calibration.
+        /// the tool face): near vertical a wobble of the stand's tool-face axis
+        /// and a sensor's 2T look alike, and the harmonics take an undeclared
+        /// wobble into the calibration (declared, the fit takes it out first).
         #[arg(long, conflicts_with = "reference_free")]
         no_toolface_harmonics: bool,
         /// The recording's unit, written into the calibration (reference-free;

@@ -413,9 +413,13 @@ fn remaining_shared(
         return declared;
     };
     StandAccuracy {
-        shared_offset: fitted
-            .offset_sigma_at(inclination_deg)
-            .unwrap_or(declared.shared_offset),
+        shared_offset: if declared.shared_offset > 0.0 {
+            fitted
+                .offset_sigma_at(inclination_deg)
+                .unwrap_or(declared.shared_offset)
+        } else {
+            0.0
+        },
         shared_wobble: if declared.shared_wobble > 0.0 {
             fitted.wobble_sigma_deg.to_radians()
         } else {
@@ -929,26 +933,64 @@ fn shared_fit_of(
             ),
         ));
     }
-    if !declared_stand(record).is_some_and(|s| s.has_shared_errors()) {
+    let Some(declared) = declared_stand(record).filter(|s| s.has_shared_errors()) else {
         return Err(invalid(
             KEY,
             "needs stand_accuracy_deg to declare the shared errors it fitted (four values)",
         ));
-    }
-    let within = |k: &str, values: &[f64], lowest: f64| -> Result<(), InvalidRecord> {
-        finite(&key(k), values)?;
-        match values.iter().position(|v| !(lowest..=1.0).contains(v)) {
-            Some(i) => Err(invalid(
-                &key(k),
-                format!("element {i} is {}°, outside [{lowest}, 1]", values[i]),
-            )),
-            None => Ok(()),
-        }
     };
-    within("wobble_deg", &fitted.wobble_deg, -1.0)?;
-    within("wobble_sigma_deg", &[fitted.wobble_sigma_deg], 0.0)?;
+    // What the fit leaves of an error is never more than was declared, and
+    // an error not declared is not fitted.
+    let most = |declared_rad: f64| declared_rad.to_degrees() * (1.0 + 1e-9);
+    if declared.shared_wobble == 0.0 && fitted.wobble_deg != [0.0; 2] {
+        return Err(invalid(
+            &key("wobble_deg"),
+            "is not [0, 0], and no wobble is declared",
+        ));
+    }
+    if fitted.wobble_sigma_deg > most(declared.shared_wobble) {
+        return Err(invalid(
+            &key("wobble_sigma_deg"),
+            format!(
+                "{}° is more than the declared {}°",
+                fitted.wobble_sigma_deg,
+                declared.shared_wobble.to_degrees()
+            ),
+        ));
+    }
+    if declared.shared_offset == 0.0 && !fitted.offsets.is_empty() {
+        return Err(invalid(
+            &key("offsets"),
+            "is not empty, and no offset is declared",
+        ));
+    }
+    shared_angles(&key("wobble_deg"), &fitted.wobble_deg, -1.0)?;
+    shared_angles(&key("wobble_sigma_deg"), &[fitted.wobble_sigma_deg], 0.0)?;
+    offsets_of(&fitted.offsets, declared)
+}
+
+/// Angles of the fitted shared errors, degrees: finite, in [lowest, 1].
+fn shared_angles(key: &str, values: &[f64], lowest: f64) -> Result<(), InvalidRecord> {
+    finite(key, values)?;
+    match values.iter().position(|v| !(lowest..=1.0).contains(v)) {
+        Some(i) => Err(invalid(
+            key,
+            format!("element {i} is {}°, outside [{lowest}, 1]", values[i]),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The fitted offsets: ascending within [0, 180]°, each offset and 1σ
+/// within 1°, no 1σ wider than declared.
+fn offsets_of(
+    offsets: &[crate::core::record::OffsetRecord],
+    declared: StandAccuracy,
+) -> Result<(), InvalidRecord> {
+    let key = |k: &str| format!("shared_errors_fitted.{k}");
+    let most = |declared_rad: f64| declared_rad.to_degrees() * (1.0 + 1e-9);
     let mut last = f64::NEG_INFINITY;
-    for (i, o) in fitted.offsets.iter().enumerate() {
+    for (i, o) in offsets.iter().enumerate() {
         let at = |k: &str| format!("offsets[{i}].{k}");
         finite(&key(&at("inclination_deg")), &[o.inclination_deg])?;
         if !(last < o.inclination_deg && o.inclination_deg <= 180.0 && o.inclination_deg >= 0.0) {
@@ -961,8 +1003,18 @@ fn shared_fit_of(
             ));
         }
         last = o.inclination_deg;
-        within(&at("offset_deg"), &[o.offset_deg], -1.0)?;
-        within(&at("sigma_deg"), &[o.sigma_deg], 0.0)?;
+        shared_angles(&key(&at("offset_deg")), &[o.offset_deg], -1.0)?;
+        shared_angles(&key(&at("sigma_deg")), &[o.sigma_deg], 0.0)?;
+        if o.sigma_deg > most(declared.shared_offset) {
+            return Err(invalid(
+                &key(&at("sigma_deg")),
+                format!(
+                    "{}° is more than the declared {}°",
+                    o.sigma_deg,
+                    declared.shared_offset.to_degrees()
+                ),
+            ));
+        }
     }
     Ok(())
 }

@@ -3010,6 +3010,19 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
         );
         return None;
     };
+    // Beyond what a stand accuracy may be (1°), the fit chased something
+    // else: the references are better as read.
+    let record = fit.record();
+    let limit = StandAccuracy::MAX_DEG;
+    let values = record.offsets.iter().map(|o| o.offset_deg);
+    if !values.chain(record.wobble_deg).all(|v| v.abs() <= limit) {
+        g.notes.push(format!(
+            "the stand's shared errors were fitted beyond {limit}° ({}): not used, the \
+             references are taken as read",
+            record.summary()
+        ));
+        return None;
+    }
     for (r, s) in g.references.iter_mut().zip(&g.stations) {
         *r = fit.corrected_reference(&s.reference);
     }
@@ -3018,23 +3031,12 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
 }
 
 fn shared_fit_note(fit: &SharedFit, prior: SharedPrior) -> String {
-    let deg = f64::to_degrees;
-    let (amplitude, phase) = fit.wobble_amplitude_phase();
-    let largest = fit.offsets.values().map(|o| o.0.abs()).fold(0.0, f64::max);
-    let offset_sigma = fit.offsets.values().map(|o| o.1).fold(0.0, f64::max);
     format!(
-        "stand's shared errors fitted at {} stations and every reference tilted by them: \
-         wobble {:.6}° at phase {:.1}° (1σ {:.6}° a component, {:.6}° declared); {} \
-         offsets, largest {:.6}° (1σ up to {:.6}°, {:.6}° declared)",
-        fit.stations,
-        deg(amplitude),
-        deg(phase).rem_euclid(360.0),
-        deg(fit.wobble_sigma),
-        deg(prior.wobble),
-        fit.offsets.len(),
-        deg(largest),
-        deg(offset_sigma),
-        deg(prior.offset)
+        "{}; declared 1σ {:.6}° an offset, {:.6}° a wobble component; every reference \
+         tilted by them",
+        fit.record().summary(),
+        prior.offset.to_degrees(),
+        prior.wobble.to_degrees()
     )
 }
 

@@ -427,6 +427,28 @@ pub struct OffsetRecord {
 }
 
 impl SharedErrorsRecord {
+    /// One line for reports and the refit reply.
+    pub fn summary(&self) -> String {
+        let [c, s] = self.wobble_deg;
+        let largest = self
+            .offsets
+            .iter()
+            .map(|o| o.offset_deg.abs())
+            .fold(0.0, f64::max);
+        let sigma = self.offsets.iter().map(|o| o.sigma_deg).fold(0.0, f64::max);
+        format!(
+            "stand's shared errors fitted at {} stations: wobble {:.6}° at phase {:.1}° (1σ \
+             {:.6}° a component after the fit); {} offsets, largest {:.6}° (1σ up to {:.6}°)",
+            self.stations,
+            c.hypot(s),
+            s.atan2(c).to_degrees().rem_euclid(360.0),
+            self.wobble_sigma_deg,
+            self.offsets.len(),
+            largest,
+            sigma
+        )
+    }
+
     /// 1σ (rad) after the fit of the offset at `inclination_deg`, where
     /// one was fitted there.
     pub fn offset_sigma_at(&self, inclination_deg: f64) -> Option<f64> {

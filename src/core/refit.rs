@@ -152,6 +152,9 @@ fn band_lines(cal: &Calibration, gates: &RefitGates) -> Result<Vec<String>, Refi
     if let Some(beyond) = &cal.record.beyond_last_band {
         lines.push(beyond.summary());
     }
+    if let Some(shared) = &cal.record.shared_errors_fitted {
+        lines.push(shared.summary());
+    }
     Ok(lines)
 }
 

@@ -18,9 +18,13 @@
 //! series in I (`series::basis`) and with 2T and 3T terms on every axis of
 //! each of those two shapes; for the wobble, the plan's rotations past
 //! 90°, where cos I turns negative, and its stations at vertical, where a
-//! function of gravity has no 2T at all, are what separate it. Each error
-//! takes its declared spread as its prior. A sensor whose 2T does follow
-//! cos I would be read as wobble.
+//! function of gravity has no 2T at all, are what separate it. Of the
+//! offsets only the part no smooth function of inclination makes is
+//! fitted (`rough_offsets`): a smooth set of offsets is a sensor's radial
+//! scale and axial bias changing with inclination, which the series takes,
+//! so that part keeps its declared spread. Each error takes its declared
+//! spread as its prior. A sensor whose 2T does follow cos I would be read
+//! as wobble.
 
 use crate::core::attitude::Attitude;
 use crate::core::record::{OffsetRecord, SharedErrorsRecord};
@@ -115,9 +119,14 @@ impl SharedFit {
     }
 }
 
-/// The sensor's and the wobble's columns of one station: 3 × `SENSOR_AND_WOBBLE`.
-fn design(s: &SharedStation, prior: SharedPrior) -> DMatrix<f64> {
-    let mut a = DMatrix::zeros(3, SENSOR_AND_WOBBLE);
+/// One row of a station's design: its nonzero columns and values.
+type SparseRow = Vec<(usize, f64)>;
+
+/// The sensor's and the wobble's columns of one station, row by row (each
+/// row holds about 30 of the unknowns, so the normal equations are summed
+/// from these rather than from a dense product).
+fn design(s: &SharedStation, prior: SharedPrior) -> [SparseRow; 3] {
+    let mut rows: [SparseRow; 3] = Default::default();
     let g = s.corrected;
     let norm = g.norm();
     let (cos_i, sin_i) = (-g.z / norm, g.x.hypot(g.y) / norm);
@@ -125,10 +134,16 @@ fn design(s: &SharedStation, prior: SharedPrior) -> DMatrix<f64> {
     series::basis_into(cos_i, sin_i, HARMONICS, &mut basis);
     let linear = tumble::correction_design(g);
     let terms = basis.len();
-    for row in 0..3 {
+    for (row, out) in rows.iter_mut().enumerate() {
         for q in 0..periodic::CORRECTION_TERMS {
-            for (j, b) in basis.iter().enumerate() {
-                a[(row, q * terms + j)] = linear[(row, q)] * b;
+            let d = linear[(row, q)];
+            if d != 0.0 {
+                out.extend(
+                    basis
+                        .iter()
+                        .enumerate()
+                        .map(|(j, b)| (q * terms + j, d * b)),
+                );
             }
         }
     }
@@ -138,11 +153,11 @@ fn design(s: &SharedStation, prior: SharedPrior) -> DMatrix<f64> {
     if let Some((cos_t, sin_t)) = toolface {
         let h = periodic::toolface_harmonics(cos_t, sin_t);
         let vanishing = periodic::Envelope::Vanishing.factors(sin_i);
-        for axis in 0..3 {
+        for (axis, out) in rows.iter_mut().enumerate() {
             for (c, hc) in h.iter().enumerate() {
                 let column = LINEAR + (axis * periodic::COMPONENTS + c) * 2;
-                a[(axis, column)] = *hc;
-                a[(axis, column + 1)] = hc * vanishing[c];
+                out.push((column, *hc));
+                out.push((column + 1, hc * vanishing[c]));
             }
         }
     }
@@ -150,12 +165,12 @@ fn design(s: &SharedStation, prior: SharedPrior) -> DMatrix<f64> {
     if prior.wobble > 0.0 {
         let (along_i, _) = s.reference.tangents();
         let (st, ct) = s.reference.toolface.sin_cos();
-        for row in 0..3 {
-            a[(row, WOBBLE)] = -ct * along_i[row];
-            a[(row, WOBBLE + 1)] = st * along_i[row];
+        for (row, out) in rows.iter_mut().enumerate() {
+            out.push((WOBBLE, -ct * along_i[row]));
+            out.push((WOBBLE + 1, st * along_i[row]));
         }
     }
-    a
+    rows
 }
 
 /// The shared errors of `stations`, each whitened by its covariance, with
@@ -178,25 +193,12 @@ pub fn fit<'a>(
                 .or_insert(next);
         }
     }
-    let unknowns = SENSOR_AND_WOBBLE + keys.len();
+    let rough = rough_offsets(&keys);
+    let unknowns = SENSOR_AND_WOBBLE + rough.ncols();
     if 3 * stations.len() <= unknowns {
         return None;
     }
-    let mut normal = DMatrix::zeros(unknowns, unknowns);
-    let mut right = DVector::zeros(unknowns);
-    for s in &stations {
-        let mut a = DMatrix::zeros(3, unknowns);
-        a.columns_mut(0, SENSOR_AND_WOBBLE)
-            .copy_from(&design(s, prior));
-        if let Some(&k) = keys.get(&stations::angle_key(s.reference.inclination)) {
-            let (along_i, _) = s.reference.tangents();
-            a.set_column(SENSOR_AND_WOBBLE + k, &-along_i);
-        }
-        let a = s.whiten * a;
-        let target = s.whiten * (s.reference.gravity() - s.corrected);
-        normal += a.transpose() * &a;
-        right += a.transpose() * target;
-    }
+    let (mut normal, right) = normal_equations(&stations, &keys, &rough, prior);
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
     for k in WOBBLE..SENSOR_AND_WOBBLE {
         normal[(k, k)] += precision(prior.wobble);
@@ -215,18 +217,25 @@ pub fn fit<'a>(
     if x.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let sigma = |k: usize| inverse[(k, k)].max(0.0).sqrt();
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
         let variance = (inverse[(WOBBLE, WOBBLE)] + inverse[(WOBBLE + 1, WOBBLE + 1)]) / 2.0;
         ([x[WOBBLE], x[WOBBLE + 1]], variance.max(0.0).sqrt())
     } else {
         ([0.0; 2], 0.0)
     };
+    // The offsets `Z u` and their variance: the fit's for the rough part,
+    // the prior's for the smooth part it leaves (`I - Z Zᵀ`).
+    let r = rough.ncols();
+    let u = x.rows(SENSOR_AND_WOBBLE, r);
+    let covariance = inverse.view((SENSOR_AND_WOBBLE, SENSOR_AND_WOBBLE), (r, r));
+    let values = &rough * u;
+    let fitted = &rough * covariance * rough.transpose();
+    let kept = &rough * rough.transpose();
     let offsets = keys
         .iter()
         .map(|(&key, &k)| {
-            let u = SENSOR_AND_WOBBLE + k;
-            (key, (x[u], sigma(u)))
+            let left = (1.0 - kept[(k, k)]).max(0.0) * prior.offset.powi(2);
+            (key, (values[k], (fitted[(k, k)] + left).max(0.0).sqrt()))
         })
         .collect();
     Some(SharedFit {
@@ -235,4 +244,77 @@ pub fn fit<'a>(
         offsets,
         stations: stations.len(),
     })
+}
+
+/// The normal equations of every station, whitened: `Aᵀ Wᵀ W A` and `Aᵀ
+/// Wᵀ W t`, summed row pair by row pair of each station's sparse design.
+fn normal_equations(
+    stations: &[SharedStation],
+    keys: &BTreeMap<i64, usize>,
+    rough: &DMatrix<f64>,
+    prior: SharedPrior,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let unknowns = SENSOR_AND_WOBBLE + rough.ncols();
+    let mut normal: DMatrix<f64> = DMatrix::zeros(unknowns, unknowns);
+    let mut right: DVector<f64> = DVector::zeros(unknowns);
+    for s in stations {
+        let mut rows = design(s, prior);
+        if let Some(&k) = keys.get(&stations::angle_key(s.reference.inclination)) {
+            let (along_i, _) = s.reference.tangents();
+            for (row, out) in rows.iter_mut().enumerate() {
+                for (m, z) in rough.row(k).iter().enumerate() {
+                    out.push((SENSOR_AND_WOBBLE + m, -along_i[row] * z));
+                }
+            }
+        }
+        let gram = s.whiten.transpose() * s.whiten;
+        let weighted = gram * (s.reference.gravity() - s.corrected);
+        for (r, row) in rows.iter().enumerate() {
+            for &(c, v) in row {
+                right[c] += v * weighted[r];
+            }
+            for (r2, other) in rows.iter().enumerate() {
+                let g = gram[(r, r2)];
+                for &(c, v) in row {
+                    let gv = g * v;
+                    for &(c2, v2) in other {
+                        normal[(c, c2)] += gv * v2;
+                    }
+                }
+            }
+        }
+    }
+    (normal, right)
+}
+
+/// An orthonormal basis (columns) of the offsets that no smooth function
+/// of inclination makes: the complement, over the commanded inclinations,
+/// of the series' basis in I. A smooth set of offsets is what a sensor's
+/// radial scale and axial bias changing with inclination make too, so the
+/// fit leaves it to the series (and its variance to the prior); with a
+/// loose declared spread it otherwise took a sensor's smooth error into the
+/// references (hostile pass: declared 0.1°, 128 times the floor).
+fn rough_offsets(keys: &BTreeMap<i64, usize>) -> DMatrix<f64> {
+    const TERMS: usize = 1 + 2 * HARMONICS;
+    let n = keys.len();
+    if n <= TERMS {
+        return DMatrix::zeros(n, 0);
+    }
+    let mut smooth = DMatrix::zeros(n, TERMS);
+    for (&key, &k) in keys {
+        let inclination = (key as f64 * stations::SAME_ANGLE_DEG).to_radians();
+        let mut basis = [0.0; TERMS];
+        series::basis_into(inclination.cos(), inclination.sin(), HARMONICS, &mut basis);
+        for (j, b) in basis.iter().enumerate() {
+            smooth[(k, j)] = *b;
+        }
+    }
+    // The projector onto the complement, and its eigenvectors of value 1.
+    let Some(inverse) = (smooth.transpose() * &smooth).try_inverse() else {
+        return DMatrix::zeros(n, 0);
+    };
+    let projector = DMatrix::identity(n, n) - &smooth * inverse * smooth.transpose();
+    let eigen = projector.symmetric_eigen();
+    let columns: Vec<usize> = (0..n).filter(|&c| eigen.eigenvalues[c] > 0.5).collect();
+    DMatrix::from_fn(n, columns.len(), |r, c| eigen.eigenvectors[(r, columns[c])])
 }

@@ -47,7 +47,7 @@ const HEADER: &str = "# tiltcal calibration (format {version}). Written by `tilt
 const KEY_DOCS: &[(&str, &str)] = &[
     (
         "format_version",
-        "Schema version of this file; this tiltcal reads 6, 5, 4, 3, 2 and 1 (6: the harmonics'\naxes; 5: the stand's shared errors; 4: the stand's accuracy and held-out validation).",
+        "Schema version of this file; this tiltcal reads 8 down to 1 (8: the stand's shared errors\nas fitted; 7: the held-out error past the last band; 6: the harmonics' axes; 5: the\nstand's shared errors; 4: the stand's accuracy and held-out validation).",
     ),
     (
         "input",
