@@ -93,12 +93,6 @@ impl SharedFit {
         reference.gravity() + along_i * self.tilt_at(reference)
     }
 
-    /// The wobble's amplitude and phase ψ (`w cos(T + ψ)`), rad.
-    pub fn wobble_amplitude_phase(&self) -> (f64, f64) {
-        let [c, s] = self.wobble;
-        (c.hypot(s), s.atan2(c))
-    }
-
     /// As the calibration file keeps it, in degrees.
     pub fn record(&self) -> SharedErrorsRecord {
         let deg = f64::to_degrees;
