@@ -53,17 +53,18 @@ fn with_exact_references_the_exact_form_comes_within_2_percent_of_the_floor() {
     }
 }
 
-/// Why family (c) is judged against its exact form and why the pipeline
-/// stays far from it on the real stand: a 1T wobble of the tool-face axis
+/// Why a stand's wobble must be declared to be taken out (`core::stand_errors`),
+/// and what alone tells it from the sensor: a 1T wobble of the tool-face axis
 /// (`w cos(T + ψ)` of tilt) reads, to first order in `w`, exactly as a
 /// sensor error that is a function of gravity: a constant cross-axis term
 /// (`x += -(w/2) cos ψ g_z`, `y += (w/2) sin ψ g_z`, `z += w (cos ψ g_x - sin ψ
 /// g_y)`) plus a transverse 2T whose size follows cos I, `(w/2) cos I
 /// [cos(2T + ψ), sin(2T + ψ)]`. Both are in the span of a linear
-/// correction and of harmonics whose size may change with inclination, so
-/// no fit without (c)'s own form (a 2T of constant size) can tell the stand
-/// from the sensor, except at vertical, where a function of gravity has no
-/// 2T and the wobble still tilts the tool.
+/// correction and of harmonics whose size may change with inclination as
+/// cos I does, so only a sensor's shape (tool-face terms of constant size
+/// or vanishing at vertical) tells the stand from the sensor, and at
+/// vertical, where a function of gravity has no 2T and the wobble still
+/// tilts the tool.
 #[test]
 fn a_stand_wobble_reads_as_a_sensor_error_whose_2t_follows_cos_i() {
     use tiltcal::core::attitude::Attitude;
