@@ -329,3 +329,36 @@ fn a_loose_declaration_of_shared_errors_does_not_take_in_the_sensors_error() {
         }
     }
 }
+
+/// A sensor whose drift with inclination the fit's series cannot follow
+/// (a fifth harmonic in I, 30 µg) would put it into the shared errors:
+/// the stations then do not fit the model, and the fit says so and takes
+/// the references as read.
+#[test]
+fn shared_errors_are_not_used_where_the_stations_do_not_fit_their_model() {
+    let plan = paper_plan();
+    let run = experiment::simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
+    let declared = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    };
+    let rows = experiment::fit_rows(&run.fit);
+    let fitted = fit(&rows, &declared).unwrap();
+    assert!(
+        fitted.record.shared_errors_fitted.is_some(),
+        "a fitting sensor"
+    );
+    let drifting: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            let mut r = *r;
+            let i = r.reference.inclination;
+            r.accel_g += Vector3::new(30e-6 * (5.0 * i).cos(), -30e-6 * (5.0 * i).sin(), 0.0);
+            r
+        })
+        .collect();
+    let cal = fit(&drifting, &declared).unwrap();
+    assert!(cal.record.shared_errors_fitted.is_none());
+    let notes = cal.record.statistics.notes.join("\n");
+    assert!(notes.contains("shared errors not used"), "{notes}");
+}

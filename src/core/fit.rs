@@ -3010,6 +3010,16 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
         );
         return None;
     };
+    if !fit.fits() {
+        g.notes.push(format!(
+            "the stand's shared errors not used: the stations do not fit the model they are \
+             fitted with (whitened RMS {:.3} at {} degrees of freedom); a sensor error of a \
+             shape it does not know, or references worse than declared, would go into them; \
+             the references are taken as read",
+            fit.whitened_rms, fit.residual_dof
+        ));
+        return None;
+    }
     // Beyond what a stand accuracy may be (1°), the fit chased something
     // else: the references are better as read.
     let record = fit.record();

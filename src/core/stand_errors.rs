@@ -73,9 +73,24 @@ pub struct SharedFit {
     /// By commanded inclination (`stations::angle_key`): the offset and its 1σ.
     pub offsets: BTreeMap<i64, (f64, f64)>,
     pub stations: usize,
+    /// RMS of the stations' whitened residuals: about 1 where the model
+    /// (the sensor's shapes and the shared errors) fits the stations.
+    pub whitened_rms: f64,
+    /// The residuals' degrees of freedom.
+    pub residual_dof: usize,
 }
 
 impl SharedFit {
+    /// Whether the stations fit the model: the whitened RMS within four
+    /// standard errors of 1 (`1/√(2 dof)` each). A sensor error of a shape
+    /// the model does not know, or references worse than declared, would
+    /// otherwise go into the shared errors (probe: a series one harmonic
+    /// short put family (b)'s drift there, 2.4 times the floor, at a
+    /// whitened RMS of 1.11 where fitting models give 0.97-1.01).
+    pub fn fits(&self) -> bool {
+        self.whitened_rms <= 1.0 + 4.0 / (2.0 * self.residual_dof as f64).sqrt()
+    }
+
     /// The tilt (rad, along the inclination) the shared errors give the
     /// tool at a station the stand reads as `reference`.
     pub fn tilt_at(&self, reference: &Attitude) -> f64 {
@@ -192,7 +207,8 @@ pub fn fit<'a>(
     if 3 * stations.len() <= unknowns {
         return None;
     }
-    let (mut normal, right) = normal_equations(&stations, &keys, &rough, prior);
+    let (mut normal, right, target_squared) = normal_equations(&stations, &keys, &rough, prior);
+    let data_normal = normal.clone();
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
     for k in WOBBLE..SENSOR_AND_WOBBLE {
         normal[(k, k)] += precision(prior.wobble);
@@ -207,10 +223,14 @@ pub fn fit<'a>(
         normal[(k, k)] += ridge;
     }
     let inverse = normal.cholesky()?.inverse();
-    let x = &inverse * right;
+    let x = &inverse * &right;
     if x.iter().any(|v| !v.is_finite()) {
         return None;
     }
+    // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
+    let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
+    let residual_dof = 3 * stations.len() - unknowns;
+    let whitened_rms = (squares.max(0.0) / residual_dof as f64).sqrt();
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
         let variance = (inverse[(WOBBLE, WOBBLE)] + inverse[(WOBBLE + 1, WOBBLE + 1)]) / 2.0;
         ([x[WOBBLE], x[WOBBLE + 1]], variance.max(0.0).sqrt())
@@ -237,6 +257,8 @@ pub fn fit<'a>(
         wobble_sigma,
         offsets,
         stations: stations.len(),
+        whitened_rms,
+        residual_dof,
     })
 }
 
@@ -247,8 +269,9 @@ fn normal_equations(
     keys: &BTreeMap<i64, usize>,
     rough: &DMatrix<f64>,
     prior: SharedPrior,
-) -> (DMatrix<f64>, DVector<f64>) {
+) -> (DMatrix<f64>, DVector<f64>, f64) {
     let unknowns = SENSOR_AND_WOBBLE + rough.ncols();
+    let mut target_squared = 0.0;
     let mut normal: DMatrix<f64> = DMatrix::zeros(unknowns, unknowns);
     let mut right: DVector<f64> = DVector::zeros(unknowns);
     for s in stations {
@@ -262,7 +285,9 @@ fn normal_equations(
             }
         }
         let gram = s.whiten.transpose() * s.whiten;
-        let weighted = gram * (s.reference.gravity() - s.corrected);
+        let target = s.reference.gravity() - s.corrected;
+        let weighted = gram * target;
+        target_squared += target.dot(&weighted);
         for (r, row) in rows.iter().enumerate() {
             for &(c, v) in row {
                 right[c] += v * weighted[r];
@@ -278,7 +303,7 @@ fn normal_equations(
             }
         }
     }
-    (normal, right)
+    (normal, right, target_squared)
 }
 
 /// An orthonormal basis (columns) of the offsets that no smooth function
