@@ -43,13 +43,15 @@ tiltcal_tumble:
     # degrees [inclination, tool face], each 0 to 1; two more values
     # [.., offset, wobble] declare errors stations share (a tilt offset per
     # commanded inclination, each component of a tool-face axis wobble),
-    # which the live inclination sigmas then carry. Default []: not set
+    # which a refit then fits and takes out of the references, the live
+    # inclination sigmas carrying what is left of them. Default []: not set
     # (0.001; `tiltcal sequence` sets it from a plan's stand_accuracy_deg).
     stand_accuracy_deg: []
     # Whether a refit fits the tool-face harmonics across inclination (2T,
-    # 3T). false for a stand whose tool-face axis wobbles: near vertical the
-    # wobble looks like a sensor's 2T, and the harmonics would take the
-    # stand's error into the calibration. Default true.
+    # 3T). false for a stand whose tool-face axis wobbles and
+    # stand_accuracy_deg does not declare it: near vertical the wobble looks
+    # like a sensor's 2T, and the harmonics would take the stand's error
+    # into the calibration. Default true.
     toolface_harmonics: true
     # Serial number of the tool, written into the calibration. Default "".
     tool_serial: ""

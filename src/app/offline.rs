@@ -224,7 +224,8 @@ pub fn fit(
     if accuracy.has_shared_errors() {
         eprintln!(
             "tiltcal: shared stand errors declared, 1σ offset per inclination {}°, wobble {}°: \
-             the live inclination sigmas carry them",
+             fitted and taken out of the references (the notes say what was found), and the \
+             live inclination sigmas carry what is left of them",
             csvio::short(accuracy.shared_offset.to_degrees()),
             csvio::short(accuracy.shared_wobble.to_degrees())
         );

@@ -79,10 +79,12 @@ pub fn check_fit_values(
 ///
 /// The shared errors are in the references of every station they touch,
 /// so held-out stations carry them as the fitted ones do and no held-out
-/// score sees them; and a fit of the sensor alone cannot tell them from
-/// the sensor's own errors (a tumble's offset is a scale of the band, a
-/// wobble a bias and a 2T pattern). The calibration takes them in, and the
-/// live sigmas carry them (`Uncertainty`).
+/// score sees them; and a fit of the sensor alone, free in inclination,
+/// cannot tell them from the sensor's own errors (a tumble's offset is a
+/// scale of the band, a wobble a bias and a 2T pattern). Declared, the fit
+/// takes them out of the references by the sensor's shape
+/// (`core::stand_errors`), and the live sigmas carry what is left of them
+/// (`Uncertainty`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StandAccuracy {
     pub inclination: f64,

@@ -194,12 +194,12 @@ fn refit_params() -> Vec<Param<TumbleSettings>> {
             .range(-1.0, 10.0),
             Param::new(
                 "stand_accuracy_deg",
-                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Two more values [.., offset, wobble] declare errors stations share (a tilt offset per commanded inclination, each component of a tool-face axis wobble), which the live inclination sigmas then carry. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
+                "The stand's positioning accuracy, 1σ degrees [inclination, tool face], each 0 to 1: a refit weights every station by its noise plus this. Two more values [.., offset, wobble] declare errors stations share (a tilt offset per commanded inclination, each component of a tool-face axis wobble), which a refit then fits and takes out of the references, the live inclination sigmas carrying what is left of them. Empty: not set (tiltcal sequence sets it from a plan's stand_accuracy_deg; else 0.001).",
                 |s: &mut S| &mut s.stand_accuracy_deg,
             ),
             Param::new(
                 "toolface_harmonics",
-                "Whether a refit fits the tool-face harmonics across inclination (2T, 3T); false for a stand whose tool-face axis wobbles, which near vertical looks like a sensor's 2T (as tiltcal fit --no-toolface-harmonics).",
+                "Whether a refit fits the tool-face harmonics across inclination (2T, 3T); false for a stand whose tool-face axis wobbles and stand_accuracy_deg does not declare it, since near vertical the wobble looks like a sensor's 2T (as tiltcal fit --no-toolface-harmonics).",
                 |s: &mut S| &mut s.toolface_harmonics,
             ),
             Param::new(
