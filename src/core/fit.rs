@@ -3042,9 +3042,10 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
 
 fn shared_fit_note(fit: &SharedFit, prior: SharedPrior) -> String {
     format!(
-        "{}; declared 1σ {:.6}° an offset, {:.6}° a wobble component; every reference \
-         tilted by them",
+        "{}; the stations fit its model at a whitened RMS of {:.3}; declared 1σ {:.6}° an \
+         offset, {:.6}° a wobble component; every reference tilted by them",
         fit.record().summary(),
+        fit.whitened_rms,
         prior.offset.to_degrees(),
         prior.wobble.to_degrees()
     )
