@@ -19,6 +19,21 @@ fn paper_plan() -> Plan {
     Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// Fit options with family (c)'s shared stand errors declared, as
+/// `benchmark` declares them.
+fn declared_options() -> FitOptions {
+    FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        ..FitOptions::default()
+    }
+}
+
+/// Family (c) on the real stand, paper plan, one seed.
+fn family_c_run(seed: u64) -> experiment::SimulatedRun {
+    let model = ErrorModel::family(Family::C, None);
+    experiment::simulate_run(&paper_plan(), &model, Turntable::REAL, seed)
+}
+
 /// A sensor's tool-face terms of both shapes the fit allows: a 2T and a
 /// 3T of constant size (a rotating part) and a 2T times sin² I (cross-
 /// coupling), different on each axis, 5-10 µg; and a linear error.
@@ -200,18 +215,9 @@ fn full_over_floor(
 /// same data miss that by far at every test inclination up to 10°.
 #[test]
 fn family_c_near_vertical_reaches_the_floor_once_the_stands_shared_errors_are_fitted() {
-    let plan = paper_plan();
-    let run = experiment::simulate_run(
-        &plan,
-        &ErrorModel::family(Family::C, None),
-        Turntable::REAL,
-        4,
-    );
+    let run = family_c_run(4);
     let rows = experiment::fit_rows(&run.fit);
-    let declared = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
-        ..FitOptions::default()
-    };
+    let declared = declared_options();
     let read_as_is = FitOptions {
         stand_accuracy: Turntable::REAL.accuracy(),
         ..FitOptions::default()
@@ -233,17 +239,8 @@ fn family_c_near_vertical_reaches_the_floor_once_the_stands_shared_errors_are_fi
 #[test]
 fn a_file_holds_fitted_shared_errors_only_as_declared() {
     use tiltcal::core::calibration::Calibration;
-    let plan = paper_plan();
-    let run = experiment::simulate_run(
-        &plan,
-        &ErrorModel::family(Family::C, None),
-        Turntable::REAL,
-        1,
-    );
-    let options = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
-        ..FitOptions::default()
-    };
+    let run = family_c_run(1);
+    let options = declared_options();
     let cal = fit(&experiment::fit_rows(&run.fit), &options).unwrap();
     let good = cal.record.clone();
     let fitted = good
@@ -338,10 +335,7 @@ fn a_loose_declaration_of_shared_errors_does_not_take_in_the_sensors_error() {
 fn shared_errors_are_not_used_where_the_stations_do_not_fit_their_model() {
     let plan = paper_plan();
     let run = experiment::simulate_run(&plan, &ErrorModel::default(), Turntable::REAL, 2);
-    let declared = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
-        ..FitOptions::default()
-    };
+    let declared = declared_options();
     let rows = experiment::fit_rows(&run.fit);
     let fitted = fit(&rows, &declared).unwrap();
     assert!(

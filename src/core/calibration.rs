@@ -941,23 +941,17 @@ fn shared_fit_of(
     };
     // What the fit leaves of an error is never more than was declared, and
     // an error not declared is not fitted.
-    let most = |declared_rad: f64| declared_rad.to_degrees() * (1.0 + 1e-9);
     if declared.shared_wobble == 0.0 && fitted.wobble_deg != [0.0; 2] {
         return Err(invalid(
             &key("wobble_deg"),
             "is not [0, 0], and no wobble is declared",
         ));
     }
-    if fitted.wobble_sigma_deg > most(declared.shared_wobble) {
-        return Err(invalid(
-            &key("wobble_sigma_deg"),
-            format!(
-                "{}° is more than the declared {}°",
-                fitted.wobble_sigma_deg,
-                declared.shared_wobble.to_degrees()
-            ),
-        ));
-    }
+    not_wider(
+        &key("wobble_sigma_deg"),
+        fitted.wobble_sigma_deg,
+        declared.shared_wobble,
+    )?;
     if declared.shared_offset == 0.0 && !fitted.offsets.is_empty() {
         return Err(invalid(
             &key("offsets"),
@@ -967,6 +961,18 @@ fn shared_fit_of(
     shared_angles(&key("wobble_deg"), &fitted.wobble_deg, -1.0)?;
     shared_angles(&key("wobble_sigma_deg"), &[fitted.wobble_sigma_deg], 0.0)?;
     offsets_of(&fitted.offsets, declared)
+}
+
+/// A 1σ after the fit (degrees) no wider than the one declared (rad).
+fn not_wider(key: &str, fitted_deg: f64, declared_rad: f64) -> Result<(), InvalidRecord> {
+    let declared_deg = declared_rad.to_degrees();
+    if fitted_deg > declared_deg * (1.0 + 1e-9) {
+        return Err(invalid(
+            key,
+            format!("{fitted_deg}° is more than the declared {declared_deg}°"),
+        ));
+    }
+    Ok(())
 }
 
 /// Angles of the fitted shared errors, degrees: finite, in [lowest, 1].
@@ -988,7 +994,6 @@ fn offsets_of(
     declared: StandAccuracy,
 ) -> Result<(), InvalidRecord> {
     let key = |k: &str| format!("shared_errors_fitted.{k}");
-    let most = |declared_rad: f64| declared_rad.to_degrees() * (1.0 + 1e-9);
     let mut last = f64::NEG_INFINITY;
     for (i, o) in offsets.iter().enumerate() {
         let at = |k: &str| format!("offsets[{i}].{k}");
@@ -1005,16 +1010,7 @@ fn offsets_of(
         last = o.inclination_deg;
         shared_angles(&key(&at("offset_deg")), &[o.offset_deg], -1.0)?;
         shared_angles(&key(&at("sigma_deg")), &[o.sigma_deg], 0.0)?;
-        if o.sigma_deg > most(declared.shared_offset) {
-            return Err(invalid(
-                &key(&at("sigma_deg")),
-                format!(
-                    "{}° is more than the declared {}°",
-                    o.sigma_deg,
-                    declared.shared_offset.to_degrees()
-                ),
-            ));
-        }
+        not_wider(&key(&at("sigma_deg")), o.sigma_deg, declared.shared_offset)?;
     }
     Ok(())
 }

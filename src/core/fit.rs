@@ -16,9 +16,9 @@ use crate::core::record::{
     self, BandRecord, BandTumbleRecord, BeyondRecord, CalibrationRecord, CellRecord, GlobalRecord,
     PeriodicRecord, QuadrantRecord, StageRms, Statistics, TumbleRecord,
 };
-use crate::core::record::{HeldOutScore, ValidationRecord, candidate};
+use crate::core::record::{HeldOutScore, SharedErrorsRecord, ValidationRecord, candidate};
 use crate::core::series;
-use crate::core::stand_errors::{self, SharedFit, SharedPrior, SharedStation};
+use crate::core::stand_errors::{self, SharedPrior, SharedStation};
 use crate::core::stations::{self, FitRow, StandAccuracy, Station, Tumble};
 use crate::core::tumble::{self, Correction, TumbleFit};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -2650,10 +2650,13 @@ fn tumble_and_harmonics(
     (series, beyond, bands)
 }
 
-/// The lowest format that holds a fit's content: 6 with the harmonics'
-/// choice of axes, 5 with the stand's shared errors, else 4.
-fn format_for(shared_errors: bool, periodic: Option<&PeriodicRecord>) -> u32 {
-    if periodic.is_some_and(PeriodicRecord::has_tool_axis_choice) {
+/// The lowest format that holds a fit's content: 8 with the stand's
+/// shared errors fitted, 6 with the harmonics' choice of axes, 5 with the
+/// stand's shared errors declared, else 4.
+fn format_for(shared_fitted: bool, shared_errors: bool, periodic: Option<&PeriodicRecord>) -> u32 {
+    if shared_fitted {
+        record::SHARED_FIT_FORMAT_VERSION
+    } else if periodic.is_some_and(PeriodicRecord::has_tool_axis_choice) {
         record::TOOL_AXIS_FORMAT_VERSION
     } else if shared_errors {
         record::SHARED_ERRORS_FORMAT_VERSION
@@ -2948,14 +2951,11 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         .map(|b| balance_stage(&g, b, live.as_ref()))
         .collect();
     let record = CalibrationRecord {
-        format_version: if shared.is_some() {
-            record::SHARED_FIT_FORMAT_VERSION
-        } else {
-            format_for(
-                options.stand_accuracy.has_shared_errors(),
-                series.as_ref().and_then(|t| t.periodic.as_ref()),
-            )
-        },
+        format_version: format_for(
+            shared.is_some(),
+            options.stand_accuracy.has_shared_errors(),
+            series.as_ref().and_then(|t| t.periodic.as_ref()),
+        ),
         id: String::new(),
         created: options.created.clone(),
         input_hash: rows_hash(rows),
@@ -2969,7 +2969,7 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
         tumble: series,
         bands: band_records,
         beyond_last_band: None,
-        shared_errors_fitted: shared.as_ref().map(SharedFit::record),
+        shared_errors_fitted: shared,
         statistics: Statistics {
             rows: rows.len(),
             stations: g.stations.len(),
@@ -2988,8 +2988,9 @@ fn fit_every_row(rows: &[FitRow], options: &FitOptions) -> Result<Calibration, F
 /// Where the stand declares errors its stations share (a tilt offset per
 /// commanded inclination, a wobble of the tool-face axis): those errors
 /// fitted to the stations (`stand_errors::fit`), and every reference
-/// tilted by them, so that the stages after take the tool where it was.
-fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<SharedFit> {
+/// tilted by them, so that the stages after take the tool where it was;
+/// what was found, as the file keeps it.
+fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<SharedErrorsRecord> {
     if !stand.has_shared_errors() {
         return None;
     }
@@ -3036,19 +3037,15 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
     for (r, s) in g.references.iter_mut().zip(&g.stations) {
         *r = fit.corrected_reference(&s.reference);
     }
-    g.notes.push(shared_fit_note(&fit, prior));
-    Some(fit)
-}
-
-fn shared_fit_note(fit: &SharedFit, prior: SharedPrior) -> String {
-    format!(
+    g.notes.push(format!(
         "{}; the stations fit its model at a whitened RMS of {:.3}; declared 1σ {:.6}° an \
          offset, {:.6}° a wobble component; every reference tilted by them",
-        fit.record().summary(),
+        record.summary(),
         fit.whitened_rms,
         prior.offset.to_degrees(),
         prior.wobble.to_degrees()
-    )
+    ));
+    Some(record)
 }
 
 /// `cal` with what it leaves past its last band (`beyond_last_band`), or
@@ -3162,14 +3159,15 @@ mod tests {
             cross_validation_off_axis: vec![],
             cross_validation_vanishing_off_axis: vec![],
         };
-        assert_eq!(format_for(false, None), 4);
-        assert_eq!(format_for(true, None), 5);
-        assert_eq!(format_for(true, Some(&periodic)), 5);
+        assert_eq!(format_for(false, false, None), 4);
+        assert_eq!(format_for(false, true, None), 5);
+        assert_eq!(format_for(false, true, Some(&periodic)), 5);
         periodic.cross_validation_off_axis = vec![(Some(0), None, 0.8)];
-        assert_eq!(format_for(false, Some(&periodic)), 6);
+        assert_eq!(format_for(false, false, Some(&periodic)), 6);
         periodic.cross_validation_off_axis.clear();
         periodic.tool_axis = false;
-        assert_eq!(format_for(true, Some(&periodic)), 6);
+        assert_eq!(format_for(false, true, Some(&periodic)), 6);
+        assert_eq!(format_for(true, true, Some(&periodic)), 8);
     }
 
     /// The global stage and the bands of `plan_rows`, stand 0.001°.

@@ -322,9 +322,7 @@ fn rough_offsets(keys: &BTreeMap<i64, usize>) -> DMatrix<f64> {
     let mut smooth = DMatrix::zeros(n, TERMS);
     for (&key, &k) in keys {
         let inclination = (key as f64 * stations::SAME_ANGLE_DEG).to_radians();
-        let mut basis = [0.0; TERMS];
-        series::basis_into(inclination.cos(), inclination.sin(), HARMONICS, &mut basis);
-        for (j, b) in basis.iter().enumerate() {
+        for (j, b) in series::basis(inclination, HARMONICS).iter().enumerate() {
             smooth[(k, j)] = *b;
         }
     }
