@@ -64,6 +64,8 @@ struct Synthetic {
     references: Vec<Attitude>,
     corrected: Vec<Vector3<f64>>,
     whiten: Vec<Matrix3<f64>>,
+    /// The drawn offsets, by commanded inclination.
+    offsets: std::collections::BTreeMap<i64, f64>,
 }
 
 /// The paper plan's fit stations read by `sensor_error`'s sensor on a stand
@@ -73,15 +75,16 @@ fn synthetic(wobble: [f64; 2], offset_half_width: f64, seed: u64) -> (Synthetic,
     let mut rng = Rng::new(seed);
     let stand = Turntable::REAL.accuracy();
     let noise = 1e-5 / 8f64.sqrt();
-    let mut offsets = std::collections::BTreeMap::new();
     let mut out = Synthetic {
         references: Vec::new(),
         corrected: Vec::new(),
         whiten: Vec::new(),
+        offsets: Default::default(),
     };
     for reference in paper_plan().fit_stations() {
         let key = stations::angle_key(reference.inclination);
-        let offset = *offsets
+        let offset = *out
+            .offsets
             .entry(key)
             .or_insert_with(|| rng.symmetric(offset_half_width));
         let (s, c) = reference.toolface.sin_cos();
@@ -104,13 +107,38 @@ fn synthetic(wobble: [f64; 2], offset_half_width: f64, seed: u64) -> (Synthetic,
     (out, stand)
 }
 
-fn fitted(s: &Synthetic, prior: SharedPrior) -> stand_errors::SharedFit {
-    let stations = (0..s.references.len()).map(|i| SharedStation {
+fn shared_stations(s: &Synthetic) -> impl Iterator<Item = SharedStation<'_>> {
+    (0..s.references.len()).map(|i| SharedStation {
         reference: &s.references[i],
         corrected: &s.corrected[i],
         whiten: &s.whiten[i],
-    });
-    stand_errors::fit(stations, prior).expect("fitted")
+    })
+}
+
+fn fitted(s: &Synthetic, prior: SharedPrior) -> stand_errors::SharedFit {
+    stand_errors::fit(shared_stations(s), prior).expect("fitted")
+}
+
+/// RMS of the fitted offsets less the drawn ones, rad, over the tumbles
+/// (the commanded inclinations of 20 stations or more; a rotation's few
+/// stations hold their offset hardly better than the declared spread).
+fn tumble_offset_error(s: &Synthetic, f: &stand_errors::SharedFit) -> f64 {
+    let mut stations = std::collections::BTreeMap::<i64, usize>::new();
+    for r in &s.references {
+        *stations
+            .entry(stations::angle_key(r.inclination))
+            .or_default() += 1;
+    }
+    let tumbles: Vec<i64> = stations
+        .into_iter()
+        .filter(|&(_, n)| n >= 20)
+        .map(|(key, _)| key)
+        .collect();
+    let squares: f64 = tumbles
+        .iter()
+        .map(|key| (f.offsets[key].0 - s.offsets[key]).powi(2))
+        .sum();
+    (squares / tumbles.len() as f64).sqrt()
 }
 
 fn prior() -> SharedPrior {
@@ -162,14 +190,53 @@ fn a_sensors_tool_face_terms_are_not_read_as_a_wobble_where_the_stand_has_none()
     }
 }
 
+/// The sensor's series in I take as many harmonics as the stations need
+/// (least BIC, without the offsets): a sensor that does not drift with
+/// inclination needs fewer than the most, and the fewer the series has,
+/// the more of a smooth run of offsets is told from the sensor, so they
+/// come out nearer the drawn ones than with the most. A sensor whose
+/// error drifts in the third harmonic of I (40 µg) keeps the most, also
+/// under a loose declaration of the offsets (0.1°), which would otherwise
+/// take that drift.
+#[test]
+fn the_sensors_series_takes_the_harmonics_its_stations_need() {
+    let half_width = CorrelatedStand::TUMBLE_OFFSET_HALF_WIDTH_DEG.to_radians();
+    let (mut chosen, mut most) = (0.0, 0.0);
+    for seed in 11..=18 {
+        let (s, _) = synthetic([0.0; 2], half_width, seed);
+        let f = fitted(&s, prior());
+        assert!(f.harmonics < 3, "seed {seed}: {} harmonics", f.harmonics);
+        let at_most = stand_errors::fit_with_harmonics(shared_stations(&s), prior(), 3).unwrap();
+        chosen += tumble_offset_error(&s, &f);
+        most += tumble_offset_error(&s, &at_most);
+    }
+    eprintln!(
+        "tumbles' offsets off by {chosen:e} with the harmonics chosen, {most:e} with the most"
+    );
+    assert!(
+        chosen < 0.8 * most,
+        "tumbles' offsets off by {chosen:e} with the harmonics chosen, {most:e} with the most"
+    );
+    let loose = SharedPrior {
+        offset: 0.1f64.to_radians(),
+        ..prior()
+    };
+    for seed in 15..=16 {
+        let (mut s, _) = synthetic([0.0; 2], half_width, seed);
+        for (g, r) in s.corrected.iter_mut().zip(&s.references) {
+            let i = r.inclination;
+            *g += Vector3::new(40e-6 * (3.0 * i).cos(), 0.0, 40e-6 * (3.0 * i).sin());
+        }
+        for p in [prior(), loose] {
+            assert_eq!(fitted(&s, p).harmonics, 3, "seed {seed}, {p:?}");
+        }
+    }
+}
+
 #[test]
 fn nothing_declared_nothing_fitted() {
     let (s, _) = synthetic([1e-5, 0.0], 0.0, 7);
-    let stations = (0..s.references.len()).map(|i| SharedStation {
-        reference: &s.references[i],
-        corrected: &s.corrected[i],
-        whiten: &s.whiten[i],
-    });
+    let stations = shared_stations(&s);
     let none = SharedPrior {
         offset: 0.0,
         wobble: 0.0,
@@ -179,12 +246,7 @@ fn nothing_declared_nothing_fitted() {
         offset: f64::NAN,
         wobble: 1e-5,
     };
-    let stations = (0..s.references.len()).map(|i| SharedStation {
-        reference: &s.references[i],
-        corrected: &s.corrected[i],
-        whiten: &s.whiten[i],
-    });
-    assert!(stand_errors::fit(stations, nan).is_none());
+    assert!(stand_errors::fit(shared_stations(&s), nan).is_none());
 }
 
 /// dI over the floor, full pipeline, at each test inclination.

@@ -3037,11 +3037,20 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
     for (r, s) in g.references.iter_mut().zip(&g.stations) {
         *r = fit.corrected_reference(&s.reference);
     }
+    let scores: Vec<String> = fit
+        .harmonic_scores
+        .iter()
+        .enumerate()
+        .map(|(h, score)| format!("{} {score:.1}", h + 1))
+        .collect();
     g.notes.push(format!(
-        "{}; the stations fit its model at a whitened RMS of {:.3}; declared 1σ {:.6}° an \
-         offset, {:.6}° a wobble component; every reference tilted by them",
+        "{}; the stations fit its model at a whitened RMS of {:.3}, the sensor's series of {} \
+         harmonics in I (least BIC without the offsets, by harmonics: {}); declared 1σ {:.6}° \
+         an offset, {:.6}° a wobble component; every reference tilted by them",
         record.summary(),
         fit.whitened_rms,
+        fit.harmonics,
+        scores.join(", "),
         prior.offset.to_degrees(),
         prior.wobble.to_degrees()
     ));

@@ -19,12 +19,14 @@
 //! each of those two shapes; for the wobble, the plan's rotations past
 //! 90°, where cos I turns negative, and its stations at vertical, where a
 //! function of gravity has no 2T at all, are what separate it. Of the
-//! offsets only the part no smooth function of inclination makes is
-//! fitted (`rough_offsets`): a smooth set of offsets is a sensor's radial
-//! scale and axial bias changing with inclination, which the series takes,
-//! so that part keeps its declared spread. Each error takes its declared
-//! spread as its prior. A sensor whose 2T does follow cos I would be read
-//! as wobble.
+//! offsets only the part no series of that many harmonics makes is fitted
+//! (`rough_offsets`): a smooth set of offsets is a sensor's radial scale
+//! and axial bias changing with inclination, which the series takes, so
+//! that part keeps its declared spread. The series have as many harmonics
+//! as the stations need (`smoothest_harmonics`, least BIC): the fewer, the
+//! more of the offsets is told from the sensor. Each error takes its
+//! declared spread as its prior. A sensor whose 2T does follow cos I would
+//! be read as wobble.
 
 use crate::core::attitude::Attitude;
 use crate::core::record::{OffsetRecord, SharedErrorsRecord};
@@ -32,15 +34,38 @@ use crate::core::{periodic, series, stations, tumble};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
-/// Harmonics in I of the nine numbers' series (the series' most).
-const HARMONICS: usize = series::MAX_HARMONICS;
-const LINEAR: usize = periodic::CORRECTION_TERMS * (1 + 2 * HARMONICS);
 /// Per axis: cos 2T, sin 2T, cos 3T, sin 3T, each of constant size and
 /// times sinⁿ I.
 const TOOLFACE: usize = 3 * periodic::COMPONENTS * 2;
-/// The wobble's two components follow the sensor's unknowns.
-const WOBBLE: usize = LINEAR + TOOLFACE;
-const SENSOR_AND_WOBBLE: usize = WOBBLE + 2;
+
+/// Where each group of unknowns starts, for series of `harmonics` in I:
+/// the nine numbers' series, the tool-face terms, the wobble's two
+/// components, then the rough offsets.
+#[derive(Debug, Clone, Copy)]
+struct Columns {
+    harmonics: usize,
+    /// Terms of one series.
+    terms: usize,
+    /// The first tool-face column (the series' columns come before).
+    toolface: usize,
+    wobble: usize,
+    offsets: usize,
+}
+
+impl Columns {
+    fn new(harmonics: usize) -> Self {
+        let terms = 1 + 2 * harmonics;
+        let toolface = periodic::CORRECTION_TERMS * terms;
+        let wobble = toolface + TOOLFACE;
+        Self {
+            harmonics,
+            terms,
+            toolface,
+            wobble,
+            offsets: wobble + 2,
+        }
+    }
+}
 
 /// Within this of vertical a station's tool face is the stand's alone: its
 /// gravity has no transverse direction a sensor's 2T could follow.
@@ -78,6 +103,10 @@ pub struct SharedFit {
     pub whitened_rms: f64,
     /// The residuals' degrees of freedom.
     pub residual_dof: usize,
+    /// Harmonics in I of the sensor's series the offsets were told from.
+    pub harmonics: usize,
+    /// The BIC of each count of harmonics, 1 to the most, that chose it.
+    pub harmonic_scores: Vec<f64>,
 }
 
 impl SharedFit {
@@ -134,15 +163,15 @@ type SparseRow = Vec<(usize, f64)>;
 /// The sensor's and the wobble's columns of one station, row by row (each
 /// row holds about 30 of the unknowns, so the normal equations are summed
 /// from these rather than from a dense product).
-fn design(s: &SharedStation, prior: SharedPrior) -> [SparseRow; 3] {
+fn design(s: &SharedStation, prior: SharedPrior, columns: Columns) -> [SparseRow; 3] {
     let mut rows: [SparseRow; 3] = Default::default();
     let g = s.corrected;
     let norm = g.norm();
     let (cos_i, sin_i) = (-g.z / norm, g.x.hypot(g.y) / norm);
-    let mut basis = [0.0; 1 + 2 * HARMONICS];
-    series::basis_into(cos_i, sin_i, HARMONICS, &mut basis);
+    let mut basis = [0.0; series::MAX_TERMS];
+    let basis = &mut basis[..columns.terms];
+    series::basis_into(cos_i, sin_i, columns.harmonics, basis);
     let linear = tumble::correction_design(g);
-    let terms = basis.len();
     for (row, out) in rows.iter_mut().enumerate() {
         for q in 0..periodic::CORRECTION_TERMS {
             let d = linear[(row, q)];
@@ -151,7 +180,7 @@ fn design(s: &SharedStation, prior: SharedPrior) -> [SparseRow; 3] {
                     basis
                         .iter()
                         .enumerate()
-                        .map(|(j, b)| (q * terms + j, d * b)),
+                        .map(|(j, b)| (q * columns.terms + j, d * b)),
                 );
             }
         }
@@ -164,7 +193,7 @@ fn design(s: &SharedStation, prior: SharedPrior) -> [SparseRow; 3] {
         let vanishing = periodic::Envelope::Vanishing.factors(sin_i);
         for (axis, out) in rows.iter_mut().enumerate() {
             for (c, hc) in h.iter().enumerate() {
-                let column = LINEAR + (axis * periodic::COMPONENTS + c) * 2;
+                let column = columns.toolface + (axis * periodic::COMPONENTS + c) * 2;
                 out.push((column, *hc));
                 out.push((column + 1, hc * vanishing[c]));
             }
@@ -175,20 +204,49 @@ fn design(s: &SharedStation, prior: SharedPrior) -> [SparseRow; 3] {
         let (along_i, _) = s.reference.tangents();
         let (st, ct) = s.reference.toolface.sin_cos();
         for (row, out) in rows.iter_mut().enumerate() {
-            out.push((WOBBLE, -ct * along_i[row]));
-            out.push((WOBBLE + 1, st * along_i[row]));
+            out.push((columns.wobble, -ct * along_i[row]));
+            out.push((columns.wobble + 1, st * along_i[row]));
         }
     }
     rows
 }
 
 /// The shared errors of `stations`, each whitened by its covariance, with
-/// the declared spread as their prior; `None` where nothing is declared,
-/// the equations are singular or there are too few stations.
+/// the declared spread as their prior, beside a sensor's series of the
+/// harmonics in I the stations need (`smoothest_harmonics`); `None` where
+/// nothing is declared, the equations are singular or there are too few
+/// stations.
 pub fn fit<'a>(
     stations: impl IntoIterator<Item = SharedStation<'a>>,
     prior: SharedPrior,
 ) -> Option<SharedFit> {
+    let (stations, keys) = prepared(stations, prior)?;
+    let (harmonics, scores) = smoothest_harmonics(&stations, prior)?;
+    let mut fit = solve(&stations, &keys, prior, Columns::new(harmonics))?;
+    fit.harmonic_scores = scores;
+    Some(fit)
+}
+
+/// `fit` with the sensor's series of `harmonics` in I (1 to the series'
+/// most) rather than the count of least BIC.
+pub fn fit_with_harmonics<'a>(
+    stations: impl IntoIterator<Item = SharedStation<'a>>,
+    prior: SharedPrior,
+    harmonics: usize,
+) -> Option<SharedFit> {
+    if !(1..=series::MAX_HARMONICS).contains(&harmonics) {
+        return None;
+    }
+    let (stations, keys) = prepared(stations, prior)?;
+    solve(&stations, &keys, prior, Columns::new(harmonics))
+}
+
+/// The stations, and the index of each commanded inclination's offset
+/// (none where no offset is declared); `None` where the prior is not one.
+fn prepared<'a>(
+    stations: impl IntoIterator<Item = SharedStation<'a>>,
+    prior: SharedPrior,
+) -> Option<(Vec<SharedStation<'a>>, BTreeMap<i64, usize>)> {
     let valid = |s: f64| s.is_finite() && s >= 0.0;
     if !(valid(prior.offset) && valid(prior.wobble)) || prior.offset + prior.wobble <= 0.0 {
         return None;
@@ -202,24 +260,89 @@ pub fn fit<'a>(
                 .or_insert(next);
         }
     }
-    let rough = rough_offsets(&keys);
-    let unknowns = SENSOR_AND_WOBBLE + rough.ncols();
+    Some((stations, keys))
+}
+
+/// How many harmonics in I the sensor's series need: the count of least
+/// BIC (`Σ whitened residual² + unknowns · ln rows`) among 1 to the
+/// series' most, fitted without the offsets. A smooth run of offsets is
+/// what the series' higher harmonics can take as well, so the fewer the
+/// harmonics the sensor needs, the more of the offsets the fit can tell
+/// from it; without the offsets in the choice, a loosely declared offset
+/// spread cannot make a sensor's own drift look smoother than it is. With
+/// the choice, for each count: its BIC.
+fn smoothest_harmonics(
+    stations: &[SharedStation],
+    prior: SharedPrior,
+) -> Option<(usize, Vec<f64>)> {
+    let no_offsets = SharedPrior {
+        offset: 0.0,
+        ..prior
+    };
+    let most = Columns::new(series::MAX_HARMONICS);
+    let (normal, right, target_squared) = normal_equations(
+        stations,
+        &BTreeMap::new(),
+        &DMatrix::zeros(0, 0),
+        no_offsets,
+        most,
+    );
+    let ln_rows = (3.0 * stations.len() as f64).ln();
+    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
+    let mut scores = Vec::new();
+    for harmonics in 1..=series::MAX_HARMONICS {
+        // Fewer harmonics take a prefix of each series (`series::basis`).
+        let kept: Vec<usize> = (0..most.offsets)
+            .filter(|&c| c >= most.toolface || c % most.terms < 1 + 2 * harmonics)
+            .collect();
+        let n = kept.len();
+        if 3 * stations.len() <= n {
+            return None;
+        }
+        let data_normal = normal.select_rows(&kept).select_columns(&kept);
+        let right = right.select_rows(&kept);
+        let mut regularised = data_normal.clone();
+        for (i, &c) in kept.iter().enumerate() {
+            regularised[(i, i)] += if c >= most.wobble {
+                precision(prior.wobble)
+            } else {
+                data_normal.diagonal().max() * 1e-14
+            };
+        }
+        let x = regularised.cholesky()?.solve(&right);
+        let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
+        scores.push(squares.max(0.0) + n as f64 * ln_rows);
+    }
+    let best = (0..scores.len()).min_by(|&a, &b| scores[a].total_cmp(&scores[b]))?;
+    Some((best + 1, scores))
+}
+
+/// `fit` with series of `columns.harmonics` in I.
+fn solve(
+    stations: &[SharedStation],
+    keys: &BTreeMap<i64, usize>,
+    prior: SharedPrior,
+    columns: Columns,
+) -> Option<SharedFit> {
+    let rough = rough_offsets(keys, columns.harmonics);
+    let unknowns = columns.offsets + rough.ncols();
     if 3 * stations.len() <= unknowns {
         return None;
     }
-    let (mut normal, right, target_squared) = normal_equations(&stations, &keys, &rough, prior);
+    let (mut normal, right, target_squared) =
+        normal_equations(stations, keys, &rough, prior, columns);
     let data_normal = normal.clone();
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
-    for k in WOBBLE..SENSOR_AND_WOBBLE {
+    for k in columns.wobble..columns.offsets {
         normal[(k, k)] += precision(prior.wobble);
     }
-    for k in SENSOR_AND_WOBBLE..unknowns {
+    for k in columns.offsets..unknowns {
         normal[(k, k)] += precision(prior.offset);
     }
     // Terms no station determines (a series term where no station is)
     // get a vanishing ridge rather than a failed factorisation.
     let ridge = normal.diagonal().max() * 1e-14;
-    for k in 0..WOBBLE {
+    for k in 0..columns.wobble {
         normal[(k, k)] += ridge;
     }
     let inverse = normal.cholesky()?.inverse();
@@ -231,17 +354,18 @@ pub fn fit<'a>(
     let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
     let residual_dof = 3 * stations.len() - unknowns;
     let whitened_rms = (squares.max(0.0) / residual_dof as f64).sqrt();
+    let w = columns.wobble;
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
-        let variance = (inverse[(WOBBLE, WOBBLE)] + inverse[(WOBBLE + 1, WOBBLE + 1)]) / 2.0;
-        ([x[WOBBLE], x[WOBBLE + 1]], variance.max(0.0).sqrt())
+        let variance = (inverse[(w, w)] + inverse[(w + 1, w + 1)]) / 2.0;
+        ([x[w], x[w + 1]], variance.max(0.0).sqrt())
     } else {
         ([0.0; 2], 0.0)
     };
     // The offsets `Z u` and their variance: the fit's for the rough part,
     // the prior's for the smooth part it leaves (`I - Z Zᵀ`).
     let r = rough.ncols();
-    let u = x.rows(SENSOR_AND_WOBBLE, r);
-    let covariance = inverse.view((SENSOR_AND_WOBBLE, SENSOR_AND_WOBBLE), (r, r));
+    let u = x.rows(columns.offsets, r);
+    let covariance = inverse.view((columns.offsets, columns.offsets), (r, r));
     let values = &rough * u;
     let fitted = &rough * covariance * rough.transpose();
     let kept = &rough * rough.transpose();
@@ -259,6 +383,8 @@ pub fn fit<'a>(
         stations: stations.len(),
         whitened_rms,
         residual_dof,
+        harmonics: columns.harmonics,
+        harmonic_scores: Vec::new(),
     })
 }
 
@@ -269,18 +395,19 @@ fn normal_equations(
     keys: &BTreeMap<i64, usize>,
     rough: &DMatrix<f64>,
     prior: SharedPrior,
+    columns: Columns,
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
-    let unknowns = SENSOR_AND_WOBBLE + rough.ncols();
+    let unknowns = columns.offsets + rough.ncols();
     let mut target_squared = 0.0;
     let mut normal: DMatrix<f64> = DMatrix::zeros(unknowns, unknowns);
     let mut right: DVector<f64> = DVector::zeros(unknowns);
     for s in stations {
-        let mut rows = design(s, prior);
+        let mut rows = design(s, prior, columns);
         if let Some(&k) = keys.get(&stations::angle_key(s.reference.inclination)) {
             let (along_i, _) = s.reference.tangents();
             for (row, out) in rows.iter_mut().enumerate() {
                 for (m, z) in rough.row(k).iter().enumerate() {
-                    out.push((SENSOR_AND_WOBBLE + m, -along_i[row] * z));
+                    out.push((columns.offsets + m, -along_i[row] * z));
                 }
             }
         }
@@ -313,16 +440,16 @@ fn normal_equations(
 /// fit leaves it to the series (and its variance to the prior); with a
 /// loose declared spread it otherwise took a sensor's smooth error into the
 /// references (hostile pass: declared 0.1°, 128 times the floor).
-fn rough_offsets(keys: &BTreeMap<i64, usize>) -> DMatrix<f64> {
-    const TERMS: usize = 1 + 2 * HARMONICS;
+fn rough_offsets(keys: &BTreeMap<i64, usize>, harmonics: usize) -> DMatrix<f64> {
+    let terms = 1 + 2 * harmonics;
     let n = keys.len();
-    if n <= TERMS {
+    if n <= terms {
         return DMatrix::zeros(n, 0);
     }
-    let mut smooth = DMatrix::zeros(n, TERMS);
+    let mut smooth = DMatrix::zeros(n, terms);
     for (&key, &k) in keys {
         let inclination = (key as f64 * stations::SAME_ANGLE_DEG).to_radians();
-        for (j, b) in series::basis(inclination, HARMONICS).iter().enumerate() {
+        for (j, b) in series::basis(inclination, harmonics).iter().enumerate() {
             smooth[(k, j)] = *b;
         }
     }
