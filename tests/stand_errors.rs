@@ -191,13 +191,14 @@ fn a_sensors_tool_face_terms_are_not_read_as_a_wobble_where_the_stand_has_none()
 }
 
 /// The sensor's series in I take as many harmonics as the stations need
-/// (least BIC, without the offsets): a sensor that does not drift with
-/// inclination needs fewer than the most, and the fewer the series has,
-/// the more of a smooth run of offsets is told from the sensor, so they
-/// come out nearer the drawn ones than with the most. A sensor whose
-/// error drifts in the third harmonic of I (40 µg) keeps the most, also
-/// under a loose declaration of the offsets (0.1°), which would otherwise
-/// take that drift.
+/// (the fewest the most do not beat by more than chance, without the
+/// offsets): a sensor that does not drift with inclination needs fewer
+/// than the most, and the fewer the series has, the more of a smooth run
+/// of offsets is told from the sensor, so they come out nearer the drawn
+/// ones than with the most. A sensor whose error drifts in the third
+/// harmonic of I (15 µg, which BIC took for chance: hostile pass, where at
+/// 40 µg the offsets then took the drift, 1.3-1.4 times the floor) keeps
+/// the most, also under a loose declaration of the offsets (0.1°).
 #[test]
 fn the_sensors_series_takes_the_harmonics_its_stations_need() {
     let half_width = CorrelatedStand::TUMBLE_OFFSET_HALF_WIDTH_DEG.to_radians();
@@ -225,7 +226,7 @@ fn the_sensors_series_takes_the_harmonics_its_stations_need() {
         let (mut s, _) = synthetic([0.0; 2], half_width, seed);
         for (g, r) in s.corrected.iter_mut().zip(&s.references) {
             let i = r.inclination;
-            *g += Vector3::new(40e-6 * (3.0 * i).cos(), 0.0, 40e-6 * (3.0 * i).sin());
+            *g += Vector3::new(15e-6 * (3.0 * i).cos(), 0.0, 15e-6 * (3.0 * i).sin());
         }
         for p in [prior(), loose] {
             assert_eq!(fitted(&s, p).harmonics, 3, "seed {seed}, {p:?}");
@@ -417,4 +418,35 @@ fn shared_errors_are_not_used_where_the_stations_do_not_fit_their_model() {
     assert!(cal.record.shared_errors_fitted.is_none());
     let notes = cal.record.statistics.notes.join("\n");
     assert!(notes.contains("shared errors not used"), "{notes}");
+}
+
+/// The line that reports the shared errors says what was not fitted
+/// rather than printing it as found (hostile pass: a wobble of 0° "at
+/// phase 0.0°" where none was declared; offsets "largest 0.000000°" where
+/// a plan of five commanded inclinations let none be told from the sensor).
+#[test]
+fn the_shared_errors_line_says_what_was_not_fitted() {
+    use tiltcal::core::record::{OffsetRecord, SharedErrorsRecord};
+    let offset = |offset_deg: f64| OffsetRecord {
+        inclination_deg: 10.0,
+        offset_deg,
+        sigma_deg: 0.000289,
+    };
+    let record = |wobble_sigma_deg: f64, offsets: Vec<OffsetRecord>| SharedErrorsRecord {
+        stations: 100,
+        wobble_deg: [0.0, 0.0],
+        wobble_sigma_deg,
+        offsets,
+    };
+    let no_wobble = record(0.0, vec![offset(0.0002)]).summary();
+    assert!(no_wobble.contains("no wobble fitted"), "{no_wobble}");
+    assert!(no_wobble.contains("largest 0.000200°"), "{no_wobble}");
+    let none_told = record(0.0001, vec![offset(0.0), offset(0.0)]).summary();
+    assert!(none_told.contains("at phase"), "{none_told}");
+    assert!(
+        none_told.contains("2 offsets, none told from the sensor"),
+        "{none_told}"
+    );
+    let no_offsets = record(0.0001, vec![]).summary();
+    assert!(no_offsets.contains("no offsets fitted"), "{no_offsets}");
 }

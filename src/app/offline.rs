@@ -226,8 +226,9 @@ pub fn fit(
             "tiltcal: shared stand errors declared, 1σ offset per inclination {}°, wobble {}°: \
              fitted and taken out of the references (the notes say what was found), and the \
              live inclination sigmas carry what is left of them",
-            csvio::short(accuracy.shared_offset.to_degrees()),
-            csvio::short(accuracy.shared_wobble.to_degrees())
+            // As declared, not the radians' round trip.
+            csvio::short(accuracy.declared_degrees()[2]),
+            csvio::short(accuracy.declared_degrees()[3])
         );
     }
     let options = FitOptions {

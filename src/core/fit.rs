@@ -3041,11 +3041,18 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
         .harmonic_scores
         .iter()
         .enumerate()
-        .map(|(h, score)| format!("{} {score:.1}", h + 1))
+        .map(|(h, score)| match score.excess.is_finite() {
+            true if score.bound > 0.0 => {
+                format!("{} {:.1} (bound {:.1})", h + 1, score.excess, score.bound)
+            }
+            true => format!("{} the most the stations carry", h + 1),
+            false => format!("{} beyond what the stations carry", h + 1),
+        })
         .collect();
     g.notes.push(format!(
         "{}; the stations fit its model at a whitened RMS of {:.3}, the sensor's series of {} \
-         harmonics in I (least BIC without the offsets, by harmonics: {}); declared 1σ {:.6}° \
+         harmonics in I (the fewest the most do not beat by more than chance, fitted without \
+         the offsets; residual squares over the most's, by harmonics: {}); declared 1σ {:.6}° \
          an offset, {:.6}° a wobble component; every reference tilted by them",
         record.summary(),
         fit.whitened_rms,

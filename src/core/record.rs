@@ -427,25 +427,38 @@ pub struct OffsetRecord {
 }
 
 impl SharedErrorsRecord {
-    /// One line for reports and the refit reply.
+    /// One line for reports and the refit reply. A wobble of 1σ 0 was not
+    /// declared; offsets all 0 and as wide as declared were none told
+    /// from the sensor (too few commanded inclinations).
     pub fn summary(&self) -> String {
         let [c, s] = self.wobble_deg;
+        let wobble = if self.wobble_sigma_deg > 0.0 {
+            format!(
+                "wobble {:.6}° at phase {:.1}° (1σ {:.6}° a component after the fit)",
+                c.hypot(s),
+                s.atan2(c).to_degrees().rem_euclid(360.0),
+                self.wobble_sigma_deg
+            )
+        } else {
+            "no wobble fitted (declared 1σ 0)".to_string()
+        };
         let largest = self
             .offsets
             .iter()
             .map(|o| o.offset_deg.abs())
             .fold(0.0, f64::max);
         let sigma = self.offsets.iter().map(|o| o.sigma_deg).fold(0.0, f64::max);
+        let offsets = match (self.offsets.len(), largest > 0.0) {
+            (0, _) => "no offsets fitted (none declared)".to_string(),
+            (n, false) => format!(
+                "{n} offsets, none told from the sensor's change with inclination (1σ up to \
+                 {sigma:.6}°, as declared)"
+            ),
+            (n, true) => format!("{n} offsets, largest {largest:.6}° (1σ up to {sigma:.6}°)"),
+        };
         format!(
-            "stand's shared errors fitted at {} stations: wobble {:.6}° at phase {:.1}° (1σ \
-             {:.6}° a component after the fit); {} offsets, largest {:.6}° (1σ up to {:.6}°)",
-            self.stations,
-            c.hypot(s),
-            s.atan2(c).to_degrees().rem_euclid(360.0),
-            self.wobble_sigma_deg,
-            self.offsets.len(),
-            largest,
-            sigma
+            "stand's shared errors fitted at {} stations: {wobble}; {offsets}",
+            self.stations
         )
     }
 

@@ -23,7 +23,7 @@
 //! (`rough_offsets`): a smooth set of offsets is a sensor's radial scale
 //! and axial bias changing with inclination, which the series takes, so
 //! that part keeps its declared spread. The series have as many harmonics
-//! as the stations need (`smoothest_harmonics`, least BIC): the fewer, the
+//! as the stations need (`smoothest_harmonics`, a χ² test): the fewer, the
 //! more of the offsets is told from the sensor. Each error takes its
 //! declared spread as its prior. A sensor whose 2T does follow cos I would
 //! be read as wobble.
@@ -105,8 +105,9 @@ pub struct SharedFit {
     pub residual_dof: usize,
     /// Harmonics in I of the sensor's series the offsets were told from.
     pub harmonics: usize,
-    /// The BIC of each count of harmonics, 1 to the most, that chose it.
-    pub harmonic_scores: Vec<f64>,
+    /// Each count of harmonics, 1 to the most, against the most
+    /// (`smoothest_harmonics`).
+    pub harmonic_scores: Vec<HarmonicScore>,
 }
 
 impl SharedFit {
@@ -221,14 +222,15 @@ pub fn fit<'a>(
     prior: SharedPrior,
 ) -> Option<SharedFit> {
     let (stations, keys) = prepared(stations, prior)?;
-    let (harmonics, scores) = smoothest_harmonics(&stations, prior)?;
-    let mut fit = solve(&stations, &keys, prior, Columns::new(harmonics))?;
+    let sums = Sums::new(&stations, &keys, prior);
+    let (harmonics, scores) = smoothest_harmonics(&sums, prior)?;
+    let mut fit = solve(&sums, &keys, prior, harmonics)?;
     fit.harmonic_scores = scores;
     Some(fit)
 }
 
 /// `fit` with the sensor's series of `harmonics` in I (1 to the series'
-/// most) rather than the count of least BIC.
+/// most) rather than the count the stations need.
 pub fn fit_with_harmonics<'a>(
     stations: impl IntoIterator<Item = SharedStation<'a>>,
     prior: SharedPrior,
@@ -238,7 +240,7 @@ pub fn fit_with_harmonics<'a>(
         return None;
     }
     let (stations, keys) = prepared(stations, prior)?;
-    solve(&stations, &keys, prior, Columns::new(harmonics))
+    solve(&Sums::new(&stations, &keys, prior), &keys, prior, harmonics)
 }
 
 /// The stations, and the index of each commanded inclination's offset
@@ -263,75 +265,184 @@ fn prepared<'a>(
     Some((stations, keys))
 }
 
-/// How many harmonics in I the sensor's series need: the count of least
-/// BIC (`Σ whitened residual² + unknowns · ln rows`) among 1 to the
-/// series' most, fitted without the offsets. A smooth run of offsets is
-/// what the series' higher harmonics can take as well, so the fewer the
-/// harmonics the sensor needs, the more of the offsets the fit can tell
-/// from it; without the offsets in the choice, a loosely declared offset
-/// spread cannot make a sensor's own drift look smoother than it is. With
-/// the choice, for each count: its BIC.
-fn smoothest_harmonics(
-    stations: &[SharedStation],
-    prior: SharedPrior,
-) -> Option<(usize, Vec<f64>)> {
-    let no_offsets = SharedPrior {
-        offset: 0.0,
-        ..prior
-    };
-    let most = Columns::new(series::MAX_HARMONICS);
-    let (normal, right, target_squared) = normal_equations(
-        stations,
-        &BTreeMap::new(),
-        &DMatrix::zeros(0, 0),
-        no_offsets,
-        most,
-    );
-    let ln_rows = (3.0 * stations.len() as f64).ln();
+/// How many harmonics in I the sensor's series need: the fewest, from 1
+/// to the series' most, whose fit (the sensor and the wobble, without the
+/// offsets) the most do not beat by more than chance: its whitened
+/// residual squares less the most's within the 99.9% point of χ² with
+/// the unknowns the most add (`chi_square_999`; 42.3 for a harmonic's 18).
+/// A smooth run of offsets is what the series' higher harmonics take as
+/// well, so the fewer the sensor needs, the more of the offsets the fit
+/// can tell from it. Too few is the dear side: a drift the series cannot
+/// follow then goes into the offsets and the references (hostile pass:
+/// a 40 µg third harmonic of I that BIC took for chance, 1.33-1.42 times
+/// the floor at 20-45°), hence a test rather than BIC. Without the
+/// offsets in the choice, a loosely declared offset spread cannot make a
+/// sensor's own drift look smoother than it is. With the choice, for each
+/// count: its squares less the most's (infinite where the stations cannot
+/// carry the count); `None` where they carry none.
+fn smoothest_harmonics(sums: &Sums, prior: SharedPrior) -> Option<(usize, Vec<HarmonicScore>)> {
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
-    let mut scores = Vec::new();
-    for harmonics in 1..=series::MAX_HARMONICS {
-        // Fewer harmonics take a prefix of each series (`series::basis`).
-        let kept: Vec<usize> = (0..most.offsets)
-            .filter(|&c| c >= most.toolface || c % most.terms < 1 + 2 * harmonics)
-            .collect();
-        let n = kept.len();
-        if 3 * stations.len() <= n {
-            return None;
-        }
-        let data_normal = normal.select_rows(&kept).select_columns(&kept);
-        let right = right.select_rows(&kept);
-        let mut regularised = data_normal.clone();
-        for (i, &c) in kept.iter().enumerate() {
-            regularised[(i, i)] += if c >= most.wobble {
-                precision(prior.wobble)
-            } else {
-                data_normal.diagonal().max() * 1e-14
-            };
-        }
-        let x = regularised.cholesky()?.solve(&right);
-        let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
-        scores.push(squares.max(0.0) + n as f64 * ln_rows);
-    }
-    let best = (0..scores.len()).min_by(|&a, &b| scores[a].total_cmp(&scores[b]))?;
-    Some((best + 1, scores))
+    let most = Columns::new(series::MAX_HARMONICS);
+    let (normal, right) = (&sums.normal, &sums.right);
+    let ridge = sums.ridge();
+    let fitted: Vec<Option<(f64, usize)>> = (1..=series::MAX_HARMONICS)
+        .map(|harmonics| {
+            let kept = sensor_columns(harmonics);
+            if sums.rows <= kept.len() {
+                return None;
+            }
+            let data_normal = normal.select_rows(&kept).select_columns(&kept);
+            let right = right.select_rows(&kept);
+            let mut regularised = data_normal.clone();
+            for (i, &c) in kept.iter().enumerate() {
+                regularised[(i, i)] += if c >= most.wobble {
+                    precision(prior.wobble)
+                } else {
+                    ridge
+                };
+            }
+            let x = regularised.cholesky()?.solve(&right);
+            let squares = sums.target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
+            squares
+                .is_finite()
+                .then_some((squares.max(0.0), kept.len()))
+        })
+        .collect();
+    // Against the most that the stations carry.
+    let (top, (top_squares, top_unknowns)) = fitted
+        .iter()
+        .enumerate()
+        .rev()
+        .find_map(|(h, f)| f.map(|f| (h, f)))?;
+    let scores: Vec<HarmonicScore> = fitted
+        .iter()
+        .map(|f| match f {
+            Some((squares, unknowns)) => {
+                let added = top_unknowns - unknowns;
+                HarmonicScore {
+                    excess: squares - top_squares,
+                    bound: if added == 0 {
+                        0.0
+                    } else {
+                        chi_square_999(added)
+                    },
+                }
+            }
+            None => HarmonicScore {
+                excess: f64::INFINITY,
+                bound: 0.0,
+            },
+        })
+        .collect();
+    let chosen = (0..=top).find(|&h| scores[h].excess <= scores[h].bound)?;
+    Some((chosen + 1, scores))
 }
 
-/// `fit` with series of `columns.harmonics` in I.
+/// One harmonic count's fit against the most the stations carry: its
+/// whitened residual squares less the most's, and the 99.9% point of χ²
+/// with the unknowns the most add (0 for the most itself).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HarmonicScore {
+    pub excess: f64,
+    pub bound: f64,
+}
+
+/// The 99.9% point of χ² with `dof` degrees of freedom (Wilson-Hilferty:
+/// within 1% from 10 degrees of freedom).
+fn chi_square_999(dof: usize) -> f64 {
+    let k = dof as f64;
+    let z = 3.090_232;
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
+/// The sums of every station's whitened normal equations, taken once for
+/// the series' most harmonics and one offset column per commanded
+/// inclination: a fit of fewer harmonics takes their sub-block (each
+/// series' basis is a prefix), and the rough offsets `Z` of each count
+/// are `Zᵀ N Z` of the offsets' block.
+struct Sums {
+    normal: DMatrix<f64>,
+    right: DVector<f64>,
+    target_squared: f64,
+    /// Rows of the design: three per station.
+    rows: usize,
+    stations: usize,
+}
+
+impl Sums {
+    fn new(stations: &[SharedStation], keys: &BTreeMap<i64, usize>, prior: SharedPrior) -> Self {
+        let each_key = DMatrix::identity(keys.len(), keys.len());
+        let most = Columns::new(series::MAX_HARMONICS);
+        let (normal, right, target_squared) =
+            normal_equations(stations, keys, &each_key, prior, most);
+        Self {
+            normal,
+            right,
+            target_squared,
+            rows: 3 * stations.len(),
+            stations: stations.len(),
+        }
+    }
+
+    /// A vanishing ridge for terms no station determines (a series term
+    /// where no station is), rather than a failed factorisation; from the
+    /// data alone, so that a tight prior does not make it large.
+    fn ridge(&self) -> f64 {
+        self.normal.diagonal().max() * 1e-14
+    }
+}
+
+/// The columns, in the sums' order, of the sensor's series of `harmonics`
+/// and of the tool-face terms and the wobble: in the order of
+/// `Columns::new(harmonics)`.
+fn sensor_columns(harmonics: usize) -> Vec<usize> {
+    let most = Columns::new(series::MAX_HARMONICS);
+    (0..most.offsets)
+        .filter(|&c| c >= most.toolface || c % most.terms < 1 + 2 * harmonics)
+        .collect()
+}
+
+/// `fit` with series of `harmonics` in I, from the sums.
 fn solve(
-    stations: &[SharedStation],
+    sums: &Sums,
     keys: &BTreeMap<i64, usize>,
     prior: SharedPrior,
-    columns: Columns,
+    harmonics: usize,
 ) -> Option<SharedFit> {
-    let rough = rough_offsets(keys, columns.harmonics);
+    let columns = Columns::new(harmonics);
+    let rough = rough_offsets(keys, harmonics);
     let unknowns = columns.offsets + rough.ncols();
-    if 3 * stations.len() <= unknowns {
+    if sums.rows <= unknowns {
         return None;
     }
-    let (mut normal, right, target_squared) =
-        normal_equations(stations, keys, &rough, prior, columns);
+    let sensor = sensor_columns(harmonics);
+    let most = Columns::new(series::MAX_HARMONICS);
+    let each_key: Vec<usize> = (most.offsets..most.offsets + keys.len()).collect();
+    let (n, r) = (sensor.len(), rough.ncols());
+    let mut normal = DMatrix::zeros(unknowns, unknowns);
+    let cross = sums.normal.select_rows(&sensor).select_columns(&each_key) * &rough;
+    normal
+        .view_mut((0, 0), (n, n))
+        .copy_from(&sums.normal.select_rows(&sensor).select_columns(&sensor));
+    normal.view_mut((0, n), (n, r)).copy_from(&cross);
+    normal
+        .view_mut((n, 0), (r, n))
+        .copy_from(&cross.transpose());
+    let offsets_block = sums.normal.select_rows(&each_key).select_columns(&each_key);
+    normal
+        .view_mut((n, n), (r, r))
+        .copy_from(&(rough.transpose() * offsets_block * &rough));
+    let mut right = DVector::zeros(unknowns);
+    right
+        .rows_mut(0, n)
+        .copy_from(&sums.right.select_rows(&sensor));
+    right
+        .rows_mut(n, r)
+        .copy_from(&(rough.transpose() * sums.right.select_rows(&each_key)));
+    let target_squared = sums.target_squared;
     let data_normal = normal.clone();
+    let ridge = sums.ridge();
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
     for k in columns.wobble..columns.offsets {
         normal[(k, k)] += precision(prior.wobble);
@@ -339,9 +450,6 @@ fn solve(
     for k in columns.offsets..unknowns {
         normal[(k, k)] += precision(prior.offset);
     }
-    // Terms no station determines (a series term where no station is)
-    // get a vanishing ridge rather than a failed factorisation.
-    let ridge = normal.diagonal().max() * 1e-14;
     for k in 0..columns.wobble {
         normal[(k, k)] += ridge;
     }
@@ -352,7 +460,7 @@ fn solve(
     }
     // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
     let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
-    let residual_dof = 3 * stations.len() - unknowns;
+    let residual_dof = sums.rows - unknowns;
     let whitened_rms = (squares.max(0.0) / residual_dof as f64).sqrt();
     let w = columns.wobble;
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
@@ -380,7 +488,7 @@ fn solve(
         wobble,
         wobble_sigma,
         offsets,
-        stations: stations.len(),
+        stations: sums.stations,
         whitened_rms,
         residual_dof,
         harmonics: columns.harmonics,
