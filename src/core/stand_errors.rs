@@ -269,7 +269,8 @@ fn prepared<'a>(
 /// to the series' most, whose fit (the sensor and the wobble, without the
 /// offsets) the most do not beat by more than chance: its whitened
 /// residual squares less the most's within the 99.9% point of χ² with
-/// the unknowns the most add (`chi_square_999`; 42.3 for a harmonic's 18).
+/// the unknowns the most add (`chi_square_999`: 42.4 for a harmonic's 18,
+/// the exact 42.3).
 /// A smooth run of offsets is what the series' higher harmonics take as
 /// well, so the fewer the sensor needs, the more of the offsets the fit
 /// can tell from it. Too few is the dear side: a drift the series cannot
@@ -569,4 +570,21 @@ fn rough_offsets(keys: &BTreeMap<i64, usize>, harmonics: usize) -> DMatrix<f64> 
     let eigen = projector.symmetric_eigen();
     let columns: Vec<usize> = (0..n).filter(|&c| eigen.eigenvalues[c] > 0.5).collect();
     DMatrix::from_fn(n, columns.len(), |r, c| eigen.eigenvectors[(r, columns[c])])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The approximation against tabled 99.9% points of χ².
+    #[test]
+    fn chi_square_999_is_within_a_percent_of_the_table() {
+        for (dof, table) in [(10, 29.588), (18, 42.312), (36, 67.985), (100, 149.449)] {
+            let approx = chi_square_999(dof);
+            assert!(
+                (approx / table - 1.0).abs() < 0.01,
+                "{dof}: {approx} against {table}"
+            );
+        }
+    }
 }
