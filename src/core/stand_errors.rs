@@ -386,6 +386,37 @@ impl Sums {
         }
     }
 
+    /// The normal equations of the sensor's series of `harmonics` with the
+    /// tool-face terms and the wobble, then the rough offsets `Z`: the
+    /// sensor's sub-block, and `Zᵀ N Z` of the offsets' block.
+    fn reduced(&self, harmonics: usize, rough: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>) {
+        let sensor = sensor_columns(harmonics);
+        let most = Columns::new(series::MAX_HARMONICS);
+        let each_key: Vec<usize> = (most.offsets..most.offsets + rough.nrows()).collect();
+        let (n, r) = (sensor.len(), rough.ncols());
+        let mut normal = DMatrix::zeros(n + r, n + r);
+        let cross = self.normal.select_rows(&sensor).select_columns(&each_key) * rough;
+        normal
+            .view_mut((0, 0), (n, n))
+            .copy_from(&self.normal.select_rows(&sensor).select_columns(&sensor));
+        normal.view_mut((0, n), (n, r)).copy_from(&cross);
+        normal
+            .view_mut((n, 0), (r, n))
+            .copy_from(&cross.transpose());
+        let offsets_block = self.normal.select_rows(&each_key).select_columns(&each_key);
+        normal
+            .view_mut((n, n), (r, r))
+            .copy_from(&(rough.transpose() * offsets_block * rough));
+        let mut right = DVector::zeros(n + r);
+        right
+            .rows_mut(0, n)
+            .copy_from(&self.right.select_rows(&sensor));
+        right
+            .rows_mut(n, r)
+            .copy_from(&(rough.transpose() * self.right.select_rows(&each_key)));
+        (normal, right)
+    }
+
     /// A vanishing ridge for terms no station determines (a series term
     /// where no station is), rather than a failed factorisation; from the
     /// data alone, so that a tight prior does not make it large.
@@ -417,30 +448,7 @@ fn solve(
     if sums.rows <= unknowns {
         return None;
     }
-    let sensor = sensor_columns(harmonics);
-    let most = Columns::new(series::MAX_HARMONICS);
-    let each_key: Vec<usize> = (most.offsets..most.offsets + keys.len()).collect();
-    let (n, r) = (sensor.len(), rough.ncols());
-    let mut normal = DMatrix::zeros(unknowns, unknowns);
-    let cross = sums.normal.select_rows(&sensor).select_columns(&each_key) * &rough;
-    normal
-        .view_mut((0, 0), (n, n))
-        .copy_from(&sums.normal.select_rows(&sensor).select_columns(&sensor));
-    normal.view_mut((0, n), (n, r)).copy_from(&cross);
-    normal
-        .view_mut((n, 0), (r, n))
-        .copy_from(&cross.transpose());
-    let offsets_block = sums.normal.select_rows(&each_key).select_columns(&each_key);
-    normal
-        .view_mut((n, n), (r, r))
-        .copy_from(&(rough.transpose() * offsets_block * &rough));
-    let mut right = DVector::zeros(unknowns);
-    right
-        .rows_mut(0, n)
-        .copy_from(&sums.right.select_rows(&sensor));
-    right
-        .rows_mut(n, r)
-        .copy_from(&(rough.transpose() * sums.right.select_rows(&each_key)));
+    let (mut normal, right) = sums.reduced(harmonics, &rough);
     let target_squared = sums.target_squared;
     let data_normal = normal.clone();
     let ridge = sums.ridge();
