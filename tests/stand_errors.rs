@@ -231,6 +231,19 @@ fn the_sensors_series_takes_the_harmonics_its_stations_need() {
         for p in [prior(), loose] {
             assert_eq!(fitted(&s, p).harmonics, 3, "seed {seed}, {p:?}");
         }
+        // A stand declared twice as bad as it is: the stations scatter a
+        // quarter of their declared variance, and the test, in units of
+        // that scatter, still sees the drift (hostile pass: unscaled, its
+        // excess fell from 127 to 49 at 0.003° declared of 0.001°).
+        for w in &mut s.whiten {
+            *w *= 0.5;
+        }
+        let f = fitted(&s, prior());
+        assert!(f.whitened_rms < 0.6, "{}", f.whitened_rms);
+        assert_eq!(
+            f.harmonics, 3,
+            "seed {seed}, the stand declared twice as bad"
+        );
     }
 }
 
@@ -449,4 +462,30 @@ fn the_shared_errors_line_says_what_was_not_fitted() {
     );
     let no_offsets = record(0.0001, vec![]).summary();
     assert!(no_offsets.contains("no offsets fitted"), "{no_offsets}");
+}
+
+/// The fit's note on the shared errors says what was declared as declared:
+/// with the wobble alone declared, no offset was left out of the choice
+/// of harmonics, and the offsets' spread reads 0°, not 0.000000°.
+#[test]
+fn the_fits_note_on_a_wobble_alone_says_so() {
+    let run = family_c_run(1);
+    let options = FitOptions {
+        stand_accuracy: Turntable::REAL
+            .accuracy()
+            .with_shared_degrees([0.0, 0.000408248]),
+        ..FitOptions::default()
+    };
+    let cal = fit(&experiment::fit_rows(&run.fit), &options).unwrap();
+    let notes = cal.record.statistics.notes.join("\n");
+    let note = notes
+        .lines()
+        .find(|l| l.contains("stand's shared errors fitted"))
+        .unwrap_or_else(|| panic!("no shared-errors note: {notes}"));
+    assert!(note.contains("no offsets fitted"), "{note}");
+    assert!(!note.contains("without the offsets"), "{note}");
+    assert!(
+        note.contains("declared 1σ 0° an offset, 0.000408248°"),
+        "{note}"
+    );
 }

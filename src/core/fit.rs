@@ -3037,6 +3037,16 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
     for (r, s) in g.references.iter_mut().zip(&g.stations) {
         *r = fit.corrected_reference(&s.reference);
     }
+    g.notes.push(shared_errors_note(&fit, &record, stand));
+    Some(record)
+}
+
+/// What the shared errors' fit found and how, for the notes.
+fn shared_errors_note(
+    fit: &stand_errors::SharedFit,
+    record: &SharedErrorsRecord,
+    stand: StandAccuracy,
+) -> String {
     let scores: Vec<String> = fit
         .harmonic_scores
         .iter()
@@ -3049,19 +3059,25 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
             false => format!("{} beyond what the stations carry", h + 1),
         })
         .collect();
-    g.notes.push(format!(
+    let plural = if fit.harmonics == 1 { "" } else { "s" };
+    let choice = if record.offsets.is_empty() {
+        "the fewest the most do not beat by more than chance"
+    } else {
+        "the fewest the most do not beat by more than chance, fitted without the offsets"
+    };
+    // As declared, not the radians' round trip.
+    let declared = stand.declared_degrees();
+    format!(
         "{}; the stations fit its model at a whitened RMS of {:.3}, the sensor's series of {} \
-         harmonics in I (the fewest the most do not beat by more than chance, fitted without \
-         the offsets; residual squares over the most's, by harmonics: {}); declared 1σ {:.6}° \
-         an offset, {:.6}° a wobble component; every reference tilted by them",
+         harmonic{plural} in I ({choice}; residual squares over the most's, by harmonics: {}); \
+         declared 1σ {}° an offset, {}° a wobble component; every reference tilted by them",
         record.summary(),
         fit.whitened_rms,
         fit.harmonics,
         scores.join(", "),
-        prior.offset.to_degrees(),
-        prior.wobble.to_degrees()
-    ));
-    Some(record)
+        declared[2],
+        declared[3]
+    )
 }
 
 /// `cal` with what it leaves past its last band (`beyond_last_band`), or

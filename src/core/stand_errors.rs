@@ -280,7 +280,10 @@ fn prepared<'a>(
 /// offsets in the choice, a loosely declared offset spread cannot make a
 /// sensor's own drift look smoother than it is. With the choice, for each
 /// count: its squares less the most's (infinite where the stations cannot
-/// carry the count); `None` where they carry none.
+/// carry the count; over the most's whitened residual variance where that
+/// is below 1: hostile pass, the stand declared at 0.003° where it was
+/// 0.001° took a drift's excess from 127 to 49); `None` where they carry
+/// none.
 fn smoothest_harmonics(sums: &Sums, prior: SharedPrior) -> Option<(usize, Vec<HarmonicScore>)> {
     let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
     let most = Columns::new(series::MAX_HARMONICS);
@@ -315,13 +318,18 @@ fn smoothest_harmonics(sums: &Sums, prior: SharedPrior) -> Option<(usize, Vec<Ha
         .enumerate()
         .rev()
         .find_map(|(h, f)| f.map(|f| (h, f)))?;
+    // Where the stations scatter less than their declared covariance (a
+    // stand declared worse than it is), the excess is taken in units of
+    // the scatter found, as an F test would; never the other way, which
+    // would make the dear side likelier.
+    let scatter = (top_squares / (sums.rows - top_unknowns) as f64).clamp(1e-6, 1.0);
     let scores: Vec<HarmonicScore> = fitted
         .iter()
         .map(|f| match f {
             Some((squares, unknowns)) => {
                 let added = top_unknowns - unknowns;
                 HarmonicScore {
-                    excess: squares - top_squares,
+                    excess: (squares - top_squares) / scatter,
                     bound: if added == 0 {
                         0.0
                     } else {
