@@ -8,7 +8,7 @@ mod common;
 use common::{Proc, ROOT, dds_env, start_node, tmp};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tiltcal::io::journal;
 
 const TILTCAL: &str = env!("CARGO_BIN_EXE_tiltcal");
@@ -163,6 +163,18 @@ fn journal_stations(dir: &Path) -> Vec<tiltcal::core::recorder::RecordedStation>
     .stations
 }
 
+/// Stations in the journal's last session as it is being written (0
+/// while it cannot be read whole).
+fn recorded_so_far(dir: &Path) -> usize {
+    let Some(&n) = journal::sessions(dir).last() else {
+        return 0;
+    };
+    std::fs::read_to_string(journal::session_path(dir, n))
+        .ok()
+        .and_then(|text| journal::parse("journal", &text).ok())
+        .map_or(0, |j| j.stations.len())
+}
+
 fn stack(domain: u16, dir: &Path) -> (Proc, Proc) {
     let sim = start_node(
         SIM,
@@ -264,7 +276,12 @@ fn an_interrupted_sequence_resumes_and_a_silent_stand_stops_it() {
         let mut cmd = sequence(137, &args);
         let mut child = Proc::spawn(cmd.stderr(Stdio::piped()), "tiltcal sequence")
             .unwrap_or_else(|e| panic!("tiltcal sequence starts: {e:?}"));
-        std::thread::sleep(Duration::from_secs(2));
+        // The stand goes silent once the sequence has recorded a few
+        // stations more (a fixed wait recorded too few on a loaded machine).
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while recorded_so_far(&journal_arg) < 78 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(100));
+        }
         drop(sim);
         let code = child.wait_or_stop(Duration::from_secs(30));
         let mut err = String::new();
