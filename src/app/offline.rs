@@ -222,13 +222,14 @@ pub fn fit(
         csvio::short(t)
     );
     if accuracy.has_shared_errors() {
+        // As declared, not the radians' round trip.
+        let declared = accuracy.declared_degrees();
         eprintln!(
             "tiltcal: shared stand errors declared, 1σ offset per inclination {}°, wobble {}°: \
              fitted and taken out of the references (the notes say what was found), and the \
              live inclination sigmas carry what is left of them",
-            // As declared, not the radians' round trip.
-            csvio::short(accuracy.declared_degrees()[2]),
-            csvio::short(accuracy.declared_degrees()[3])
+            csvio::short(declared[2]),
+            csvio::short(declared[3])
         );
     }
     let options = FitOptions {

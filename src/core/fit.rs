@@ -3060,16 +3060,17 @@ fn shared_errors_note(
         })
         .collect();
     let plural = if fit.harmonics == 1 { "" } else { "s" };
-    let choice = if record.offsets.is_empty() {
-        "the fewest the most do not beat by more than chance"
+    let without_offsets = if record.offsets.is_empty() {
+        ""
     } else {
-        "the fewest the most do not beat by more than chance, fitted without the offsets"
+        ", fitted without the offsets"
     };
     // As declared, not the radians' round trip.
     let declared = stand.declared_degrees();
     format!(
         "{}; the stations fit its model at a whitened RMS of {:.3}, the sensor's series of {} \
-         harmonic{plural} in I ({choice}; residual squares over the most's, by harmonics: {}); \
+         harmonic{plural} in I (the fewest the most do not beat by more than chance\
+         {without_offsets}; residual squares over the most's, by harmonics: {}); \
          declared 1σ {}° an offset, {}° a wobble component; every reference tilted by them",
         record.summary(),
         fit.whitened_rms,

@@ -31,7 +31,7 @@
 use crate::core::attitude::Attitude;
 use crate::core::record::{OffsetRecord, SharedErrorsRecord};
 use crate::core::{periodic, series, stations, tumble};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
 /// Per axis: cos 2T, sin 2T, cos 3T, sin 3T, each of constant size and
@@ -285,31 +285,10 @@ fn prepared<'a>(
 /// 0.001° took a drift's excess from 127 to 49); `None` where they carry
 /// none.
 fn smoothest_harmonics(sums: &Sums, prior: SharedPrior) -> Option<(usize, Vec<HarmonicScore>)> {
-    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
-    let most = Columns::new(series::MAX_HARMONICS);
-    let (normal, right) = (&sums.normal, &sums.right);
-    let ridge = sums.ridge();
+    let no_offsets = DMatrix::zeros(sums.keys, 0);
     let fitted: Vec<Option<(f64, usize)>> = (1..=series::MAX_HARMONICS)
         .map(|harmonics| {
-            let kept = sensor_columns(harmonics);
-            if sums.rows <= kept.len() {
-                return None;
-            }
-            let data_normal = normal.select_rows(&kept).select_columns(&kept);
-            let right = right.select_rows(&kept);
-            let mut regularised = data_normal.clone();
-            for (i, &c) in kept.iter().enumerate() {
-                regularised[(i, i)] += if c >= most.wobble {
-                    precision(prior.wobble)
-                } else {
-                    ridge
-                };
-            }
-            let x = regularised.cholesky()?.solve(&right);
-            let squares = sums.target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
-            squares
-                .is_finite()
-                .then_some((squares.max(0.0), kept.len()))
+            least_squares(sums, harmonics, &no_offsets, prior).map(|l| (l.squares, l.unknowns))
         })
         .collect();
     // Against the most that the stations carry.
@@ -377,6 +356,8 @@ struct Sums {
     /// Rows of the design: three per station.
     rows: usize,
     stations: usize,
+    /// Commanded inclinations with an offset column.
+    keys: usize,
 }
 
 impl Sums {
@@ -391,6 +372,7 @@ impl Sums {
             target_squared,
             rows: 3 * stations.len(),
             stations: stations.len(),
+            keys: keys.len(),
         }
     }
 
@@ -400,7 +382,7 @@ impl Sums {
     fn reduced(&self, harmonics: usize, rough: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>) {
         let sensor = sensor_columns(harmonics);
         let most = Columns::new(series::MAX_HARMONICS);
-        let each_key: Vec<usize> = (most.offsets..most.offsets + rough.nrows()).collect();
+        let each_key: Vec<usize> = (most.offsets..most.offsets + self.keys).collect();
         let (n, r) = (sensor.len(), rough.ncols());
         let mut normal = DMatrix::zeros(n + r, n + r);
         let cross = self.normal.select_rows(&sensor).select_columns(&each_key) * rough;
@@ -443,6 +425,53 @@ fn sensor_columns(harmonics: usize) -> Vec<usize> {
         .collect()
 }
 
+/// One count's least squares from the sums: the sensor's series of
+/// `harmonics`, the tool-face terms, the wobble and the rough offsets
+/// `rough`, each shared error with its declared spread as its prior.
+struct LeastSquares {
+    factor: Cholesky<f64, Dyn>,
+    x: DVector<f64>,
+    /// Σ of the whitened residuals squared.
+    squares: f64,
+    unknowns: usize,
+}
+
+fn least_squares(
+    sums: &Sums,
+    harmonics: usize,
+    rough: &DMatrix<f64>,
+    prior: SharedPrior,
+) -> Option<LeastSquares> {
+    let columns = Columns::new(harmonics);
+    let unknowns = columns.offsets + rough.ncols();
+    if sums.rows <= unknowns {
+        return None;
+    }
+    let (data_normal, right) = sums.reduced(harmonics, rough);
+    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
+    let ridge = sums.ridge();
+    let mut normal = data_normal.clone();
+    for k in 0..unknowns {
+        normal[(k, k)] += if k < columns.wobble {
+            ridge
+        } else if k < columns.offsets {
+            precision(prior.wobble)
+        } else {
+            precision(prior.offset)
+        };
+    }
+    let factor = normal.cholesky()?;
+    let x = factor.solve(&right);
+    // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
+    let squares = sums.target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
+    (squares.is_finite() && x.iter().all(|v| v.is_finite())).then_some(LeastSquares {
+        factor,
+        x,
+        squares: squares.max(0.0),
+        unknowns,
+    })
+}
+
 /// `fit` with series of `harmonics` in I, from the sums.
 fn solve(
     sums: &Sums,
@@ -452,33 +481,15 @@ fn solve(
 ) -> Option<SharedFit> {
     let columns = Columns::new(harmonics);
     let rough = rough_offsets(keys, harmonics);
-    let unknowns = columns.offsets + rough.ncols();
-    if sums.rows <= unknowns {
-        return None;
-    }
-    let (mut normal, right) = sums.reduced(harmonics, &rough);
-    let target_squared = sums.target_squared;
-    let data_normal = normal.clone();
-    let ridge = sums.ridge();
-    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
-    for k in columns.wobble..columns.offsets {
-        normal[(k, k)] += precision(prior.wobble);
-    }
-    for k in columns.offsets..unknowns {
-        normal[(k, k)] += precision(prior.offset);
-    }
-    for k in 0..columns.wobble {
-        normal[(k, k)] += ridge;
-    }
-    let inverse = normal.cholesky()?.inverse();
-    let x = &inverse * &right;
-    if x.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
-    let squares = target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
+    let LeastSquares {
+        factor,
+        x,
+        squares,
+        unknowns,
+    } = least_squares(sums, harmonics, &rough, prior)?;
+    let inverse = factor.inverse();
     let residual_dof = sums.rows - unknowns;
-    let whitened_rms = (squares.max(0.0) / residual_dof as f64).sqrt();
+    let whitened_rms = (squares / residual_dof as f64).sqrt();
     let w = columns.wobble;
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
         let variance = (inverse[(w, w)] + inverse[(w + 1, w + 1)]) / 2.0;
