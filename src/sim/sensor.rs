@@ -453,14 +453,17 @@ pub const PERIODIC_FADE_RAD: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
 /// Family (c)'s stand: errors shared by stations, on top of the per-station
 /// positioning error. A tilt-axis offset common to all stations at one
-/// commanded inclination (a tumble), and a 1T wobble of the tool-face axis
-/// that tilts the tool by `wobble cos(T + ψ)`.
+/// stand inclination (a tumble), and a 1T wobble of the tool-face axis
+/// that tilts the tool by `wobble cos(T + ψ)`. Both follow the position the
+/// stand moved to, as it reads it: a plan that asks for 10° and one that
+/// asks for 10.008° move it to the same whole count, and the stand's error
+/// there cannot depend on how the plan spelled the angle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CorrelatedStand {
     pub tumble_offset_half_width_rad: f64,
     pub wobble_rad: f64,
     pub wobble_phase: f64,
-    /// Drawn offsets, by commanded inclination (`stations::angle_key`).
+    /// Drawn offsets, by the inclination read (`stations::angle_key`).
     pub offsets: std::collections::BTreeMap<i64, f64>,
 }
 
@@ -489,15 +492,16 @@ impl CorrelatedStand {
         }
     }
 
-    /// The inclination error the shared terms add at this station.
-    fn inclination_error(&mut self, commanded: Attitude, rng: &mut Rng) -> f64 {
-        let key = crate::core::stations::angle_key(commanded.inclination);
+    /// The inclination error the shared terms add at the stand position
+    /// `read`.
+    fn inclination_error(&mut self, read: Attitude, rng: &mut Rng) -> f64 {
+        let key = crate::core::stations::angle_key(read.inclination);
         let half = self.tumble_offset_half_width_rad;
         let offset = *self
             .offsets
             .entry(key)
             .or_insert_with(|| rng.symmetric(half));
-        offset + self.wobble_rad * (commanded.toolface + self.wobble_phase).cos()
+        offset + self.wobble_rad * (read.toolface + self.wobble_phase).cos()
     }
 }
 
@@ -619,7 +623,7 @@ pub fn simulate_with(
         let (reference, mut truth) = turntable.position(commanded, rng);
         if let Some(stand) = correlated.as_deref_mut() {
             let tilted = Attitude {
-                inclination: truth.inclination + stand.inclination_error(commanded, rng),
+                inclination: truth.inclination + stand.inclination_error(reference, rng),
                 toolface: truth.toolface,
             };
             truth = Attitude::from_gravity(&tilted.gravity());
