@@ -694,4 +694,34 @@ mod tests {
         let off = (truth.inclination - reading.inclination).abs().to_degrees();
         assert!(off > 0.0 && off < 0.006);
     }
+
+    /// Two plans that ask for one whole count in two spellings (10° and
+    /// 10.008°) move the stand to one position, and family (c)'s stand errs
+    /// there by one offset, as the fit (which keys by the reading) models it.
+    #[test]
+    fn the_shared_offset_follows_the_position_not_the_plans_spelling() {
+        let turntable = Turntable::Real {
+            encoder_deg: 0.018,
+            positioning_sigma_deg: 0.0,
+        };
+        let sensor = SensorTruth::ideal(0.0);
+        let mut rng = Rng::new(5);
+        let mut stand = CorrelatedStand::draw(&mut rng);
+        let stations = [
+            Attitude::from_degrees(10.0, 90.0),
+            Attitude::from_degrees(10.008, 90.0),
+            Attitude::from_degrees(30.0, 90.0),
+        ];
+        let samples = simulate_with(&sensor, turntable, Some(&mut stand), &stations, 1, &mut rng);
+        let error = |k: usize| samples[k].truth.inclination - samples[k].reference.inclination;
+        assert_eq!(samples[0].reference, samples[1].reference);
+        assert!(error(0).abs() > 0.0);
+        assert!(
+            (error(0) - error(1)).abs() < 1e-15,
+            "{} {}",
+            error(0),
+            error(1)
+        );
+        assert_eq!(stand.offsets.len(), 2, "{:?}", stand.offsets);
+    }
 }
