@@ -610,8 +610,8 @@ pub fn simulate_bags(
     Ok(())
 }
 
-/// Family (c)'s drawn stand errors, for truth.yaml: the wobble and each
-/// commanded inclination's offset, degrees.
+/// Family (c)'s drawn stand errors, for truth.yaml: the wobble and the
+/// offset at each inclination the stand read, degrees.
 fn stand_truth_yaml(stand: &crate::sim::CorrelatedStand) -> String {
     let mut out = format!(
         "stand_shared_errors:\n  wobble_deg: {:e}\n  wobble_phase_deg: {}\n  offsets_deg:\n",

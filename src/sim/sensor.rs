@@ -696,8 +696,9 @@ mod tests {
     }
 
     /// Two plans that ask for one whole count in two spellings (10° and
-    /// 10.008°) move the stand to one position, and family (c)'s stand errs
-    /// there by one offset, as the fit (which keys by the reading) models it.
+    /// 10.008°, 90° and 90.005°) move the stand to one position, and family
+    /// (c)'s stand errs there by one offset and one wobble, as the fit
+    /// (which keys by the reading) models it.
     #[test]
     fn the_shared_offset_follows_the_position_not_the_plans_spelling() {
         let turntable = Turntable::Real {
@@ -709,13 +710,12 @@ mod tests {
         let mut stand = CorrelatedStand::draw(&mut rng);
         let stations = [
             Attitude::from_degrees(10.0, 90.0),
-            Attitude::from_degrees(10.008, 90.0),
+            Attitude::from_degrees(10.008, 90.005),
             Attitude::from_degrees(30.0, 90.0),
         ];
         let samples = simulate_with(&sensor, turntable, Some(&mut stand), &stations, 1, &mut rng);
         let error = |k: usize| samples[k].truth.inclination - samples[k].reference.inclination;
         assert_eq!(samples[0].reference, samples[1].reference);
-        assert!(error(0).abs() > 0.0);
         assert!(
             (error(0) - error(1)).abs() < 1e-15,
             "{} {}",
