@@ -166,13 +166,7 @@ fn journal_stations(dir: &Path) -> Vec<tiltcal::core::recorder::RecordedStation>
 /// Stations in the journal's last session as it is being written (0
 /// while it cannot be read whole).
 fn recorded_so_far(dir: &Path) -> usize {
-    let Some(&n) = journal::sessions(dir).last() else {
-        return 0;
-    };
-    std::fs::read_to_string(journal::session_path(dir, n))
-        .ok()
-        .and_then(|text| journal::parse("journal", &text).ok())
-        .map_or(0, |j| j.stations.len())
+    journal::read_newest(dir).map_or(0, |j| j.stations.len())
 }
 
 fn stack(domain: u16, dir: &Path) -> (Proc, Proc) {
