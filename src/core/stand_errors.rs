@@ -20,9 +20,9 @@
 //! 90°, where cos I turns negative, and its stations at vertical, where a
 //! function of gravity has no 2T at all, are what separate it. Of the
 //! offsets only the part no series of that many harmonics makes is fitted
-//! (`rough_offsets`): a smooth set of offsets is a sensor's radial scale
-//! and axial bias changing with inclination, which the series takes, so
-//! that part keeps its declared spread. The series have as many harmonics
+//! (`rough_offsets`): sin I times a smooth function of I is what a
+//! sensor's radial scale and axial bias changing with inclination make,
+//! which the series takes, so that part keeps its declared spread. The series have as many harmonics
 //! as the stations need (`smoothest_harmonics`, a χ² test): the fewer, the
 //! more of the offsets is told from the sensor. Each error takes its
 //! declared spread as its prior. A sensor whose 2T does follow cos I would
@@ -569,13 +569,17 @@ fn normal_equations(
     (normal, right, target_squared)
 }
 
-/// An orthonormal basis (columns) of the offsets that no smooth function
-/// of inclination makes: the complement, over the commanded inclinations,
-/// of the series' basis in I. A smooth set of offsets is what a sensor's
-/// radial scale and axial bias changing with inclination make too, so the
-/// fit leaves it to the series (and its variance to the prior); with a
-/// loose declared spread it otherwise took a sensor's smooth error into the
-/// references (hostile pass: declared 0.1°, 128 times the floor).
+/// An orthonormal basis (columns) of the offsets that no smooth change of
+/// the sensor makes: the complement, over the commanded inclinations, of
+/// sin I times the series' basis in I. An offset δ moves gravity by δ
+/// along ∂G/∂I, radially δ cos I and axially -δ sin I; a sensor's radial
+/// scale `s(I)` makes the radial part only where `s = δ cot I` is smooth,
+/// so the offsets a smooth sensor makes are sin I times a smooth function,
+/// and vanish at vertical (a run of offsets one way near vertical is the
+/// stand's). Those the fit leaves to the series (and their variance to the
+/// prior); with a loose declared spread it otherwise took a sensor's
+/// smooth error into the references (hostile pass: declared 0.1°, 128
+/// times the floor).
 fn rough_offsets(keys: &BTreeMap<i64, usize>, harmonics: usize) -> DMatrix<f64> {
     let terms = 1 + 2 * harmonics;
     let n = keys.len();
@@ -586,7 +590,7 @@ fn rough_offsets(keys: &BTreeMap<i64, usize>, harmonics: usize) -> DMatrix<f64> 
     for (&key, &k) in keys {
         let inclination = (key as f64 * stations::SAME_ANGLE_DEG).to_radians();
         for (j, b) in series::basis(inclination, harmonics).iter().enumerate() {
-            smooth[(k, j)] = *b;
+            smooth[(k, j)] = inclination.sin() * b;
         }
     }
     // The projector onto the complement, and its eigenvectors of value 1.
@@ -602,6 +606,42 @@ fn rough_offsets(keys: &BTreeMap<i64, usize>, harmonics: usize) -> DMatrix<f64> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The share of `pattern` (one offset per key) outside the smooth set.
+    fn rough_share(keys: &BTreeMap<i64, usize>, pattern: impl Fn(f64) -> f64) -> f64 {
+        let z = rough_offsets(keys, 3);
+        let v = DVector::from_fn(keys.len(), |k, _| {
+            let (&key, _) = keys.iter().find(|(_, i)| **i == k).unwrap();
+            pattern((key as f64 * stations::SAME_ANGLE_DEG).to_radians())
+        });
+        (z.transpose() * &v).norm_squared() / v.norm_squared()
+    }
+
+    /// A sensor makes an offset's radial part only as a radial scale
+    /// `δ cot I`, so a smooth sensor makes offsets that vanish at vertical:
+    /// those stay the series', while a run of offsets one way near vertical
+    /// (a stand's) is fitted (probe: family (c) seed 38, offsets of
+    /// -0.00025° to -0.00045° from 0° to 10°, which a smooth set without
+    /// the sin I took for the sensor's).
+    #[test]
+    fn offsets_a_smooth_sensor_cannot_make_near_vertical_are_rough() {
+        let mut degrees = vec![0.0, 1.8, 3.006, 4.806];
+        degrees.extend((1..=18).map(|k| 10.0 * k as f64));
+        let keys: BTreeMap<i64, usize> = degrees
+            .iter()
+            .enumerate()
+            .map(|(k, d)| (stations::angle_key(f64::to_radians(*d)), k))
+            .collect();
+        let sensor = rough_share(&keys, |i| i.sin() * (1.0 + 0.5 * (2.0 * i).cos()));
+        assert!(
+            sensor < 1e-20,
+            "a smooth sensor's offsets: {sensor:e} rough"
+        );
+        let run = rough_share(&keys, |i| if i < 0.2 { -1.0 } else { 0.0 });
+        assert!(run > 0.3, "a run near vertical: {run:.3} rough");
+        let constant = rough_share(&keys, |_| 1.0);
+        assert!(constant > 0.1, "a constant offset: {constant:.3} rough");
+    }
 
     /// The approximation against tabled 99.9% points of χ².
     #[test]
