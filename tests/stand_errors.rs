@@ -4,6 +4,7 @@
 //! stand, what brings the calibration near vertical back to the floor.
 
 use nalgebra::{Matrix3, Vector3};
+use tiltcal::app::offline::score_exact;
 use tiltcal::core::attitude::Attitude;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
@@ -12,7 +13,7 @@ use tiltcal::core::stations::{self, StandAccuracy};
 use tiltcal::eval::evaluate::{Evaluation, Method};
 use tiltcal::io::plan::Plan;
 use tiltcal::sim::rng::Rng;
-use tiltcal::sim::{CorrelatedStand, ErrorModel, Family, Turntable, experiment};
+use tiltcal::sim::{CorrelatedStand, ErrorModel, Family, Turntable, exact, experiment};
 
 fn paper_plan() -> Plan {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
@@ -488,4 +489,39 @@ fn the_fits_note_on_a_wobble_alone_says_so() {
         note.contains("declared 1σ 0° an offset, 0.000408248°"),
         "{note}"
     );
+}
+
+/// Where the stand's tilt offsets are fitted, what is left of a band's
+/// offset is common to all of its stations and so to each of its held-out
+/// blocks, which would score the band's own fit taking it as if it were
+/// the sensor's: the bands take the series across inclination, which
+/// cannot take it. Family (c) seed 25: with the band's own fit the
+/// inclination at 59.994° was 1.19 times the exact form; with the series
+/// 1.05.
+#[test]
+fn with_the_stands_offsets_fitted_the_bands_take_the_series() {
+    let run = family_c_run(25);
+    let rows = experiment::fit_rows(&run.fit);
+    let options = declared_options();
+    let cal = fit(&rows, &options).unwrap();
+    let notes = &cal.record.statistics.notes;
+    assert!(
+        notes.iter().any(|n| n.starts_with("bands take the series")),
+        "{notes:#?}"
+    );
+    let reference = exact::fit(Family::C, &rows, options.stand_accuracy).unwrap();
+    let test = experiment::test_rows(&run.test);
+    let mut ev = Evaluation::default();
+    score_exact(&reference, &test, &mut ev);
+    for row in &test {
+        let incl = row.reference.inclination.to_degrees();
+        let c = cal.correct(&row.accel_g, Stage::Balance);
+        ev.add(incl, Method::Stage(Stage::Balance), c.attitude, row.truth);
+    }
+    for i in ev.inclinations_deg() {
+        let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
+        let exact = ev.get(i, Method::Exact).unwrap();
+        let ratio = full.inclination.rms() / exact.inclination.rms();
+        assert!(ratio <= 1.1, "{i}°: dI {ratio:.3} times the exact form");
+    }
 }

@@ -157,6 +157,10 @@ pub struct GlobalStage {
     /// (empty while none are kept): what a held-out score of a later stage
     /// takes instead of `periodic`.
     pub periodic_folds: Vec<periodic::Solution>,
+    /// The stand's tilt offsets were fitted and taken out of the references
+    /// (`fit_shared_errors`): what is left of each is common to the
+    /// stations of its inclination, and so to every held-out block of a band.
+    pub references_share_offsets: bool,
     pub notes: Vec<String>,
 }
 
@@ -240,6 +244,7 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
     Ok(GlobalStage {
         periodic: vec![Vector3::zeros(); stations.len()],
         periodic_folds: Vec::new(),
+        references_share_offsets: false,
         stations,
         global,
         ellipsoid,
@@ -2098,6 +2103,15 @@ fn own_weight(
             .copied()
             .filter(move |&i| fold_of(g.stations[i].reference.toolface) == k)
     };
+    // What is left of a band's tilt offset after the shared errors' fit
+    // is in every one of its held-out blocks alike: they would score the
+    // band's own fit taking it as if it were the sensor's, and the series,
+    // fitted across inclinations, cannot take it (probe: family (c) seed
+    // 25, 59.994°, 1.19 times the exact form with the band's own fit, 1.03
+    // with the series). The band keeps the series.
+    if g.references_share_offsets {
+        return Ok(blend_of(g, band, tv, pairs, 0.0));
+    }
     let (mut num, mut den, mut series_sq, mut terms) = (0.0, 0.0, 0.0, 0usize);
     for &(k, from_series, own) in &pairs {
         for i in test(k) {
@@ -3038,6 +3052,15 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
         *r = fit.corrected_reference(&s.reference);
     }
     g.notes.push(shared_errors_note(&fit, &record, stand));
+    if prior.offset > 0.0 {
+        g.references_share_offsets = true;
+        g.notes.push(
+            "bands take the series across inclination, not their own fits: what is left of a \
+             band's tilt offset is common to all its stations, which its held-out blocks cannot \
+             tell from the sensor's error"
+                .into(),
+        );
+    }
     Some(record)
 }
 
