@@ -196,7 +196,10 @@ fn a_sensors_tool_face_terms_are_not_read_as_a_wobble_where_the_stand_has_none()
 /// offsets): a sensor that does not drift with inclination needs fewer
 /// than the most, and the fewer the series has, the more of a smooth run
 /// of offsets is told from the sensor, so they come out nearer the drawn
-/// ones than with the most. A sensor whose error drifts in the third
+/// ones than with the most (summed over the seeds 1.73e-5 rad against
+/// 1.92e-5; by least squares beside the offsets, before the series took
+/// the evidence prior, which prunes much of what the most have in excess,
+/// 2.02e-5 against 2.60e-5). A sensor whose error drifts in the third
 /// harmonic of I (15 µg, which BIC took for chance: hostile pass, where at
 /// 40 µg the offsets then took the drift, 1.3-1.4 times the floor) keeps
 /// the most, also under a loose declaration of the offsets (0.1°).
@@ -216,7 +219,7 @@ fn the_sensors_series_takes_the_harmonics_its_stations_need() {
         "tumbles' offsets off by {chosen:e} with the harmonics chosen, {most:e} with the most"
     );
     assert!(
-        chosen < 0.8 * most,
+        chosen < 0.95 * most,
         "tumbles' offsets off by {chosen:e} with the harmonics chosen, {most:e} with the most"
     );
     let loose = SharedPrior {
@@ -491,24 +494,14 @@ fn the_fits_note_on_a_wobble_alone_says_so() {
     );
 }
 
-/// Where the stand's tilt offsets are fitted, what is left of a band's
-/// offset is common to all of its stations and so to each of its held-out
-/// blocks, which would score the band's own fit taking it as if it were
-/// the sensor's: the bands take the series across inclination, which
-/// cannot take it. Family (c) seed 25: with the band's own fit the
-/// inclination at 59.994° was 1.19 times the exact form; with the series
-/// 1.05.
-#[test]
-fn with_the_stands_offsets_fitted_the_bands_take_the_series() {
-    let run = family_c_run(25);
+/// Family (c) on the real stand, its shared errors declared: the full
+/// pipeline's RMS over the exact form's (fitted to the same data), dI and
+/// dT, at each test inclination; and the fit's notes.
+fn full_over_exact(seed: u64) -> (Vec<(f64, f64, f64)>, Vec<String>) {
+    let run = family_c_run(seed);
     let rows = experiment::fit_rows(&run.fit);
     let options = declared_options();
     let cal = fit(&rows, &options).unwrap();
-    let notes = &cal.record.statistics.notes;
-    assert!(
-        notes.iter().any(|n| n.starts_with("bands take the series")),
-        "{notes:#?}"
-    );
     let reference = exact::fit(Family::C, &rows, options.stand_accuracy).unwrap();
     let test = experiment::test_rows(&run.test);
     let mut ev = Evaluation::default();
@@ -518,10 +511,52 @@ fn with_the_stands_offsets_fitted_the_bands_take_the_series() {
         let c = cal.correct(&row.accel_g, Stage::Balance);
         ev.add(incl, Method::Stage(Stage::Balance), c.attitude, row.truth);
     }
-    for i in ev.inclinations_deg() {
-        let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
-        let exact = ev.get(i, Method::Exact).unwrap();
-        let ratio = full.inclination.rms() / exact.inclination.rms();
-        assert!(ratio <= 1.1, "{i}°: dI {ratio:.3} times the exact form");
+    let ratios = ev
+        .inclinations_deg()
+        .into_iter()
+        .map(|i| {
+            let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
+            let exact = ev.get(i, Method::Exact).unwrap();
+            (
+                i,
+                full.inclination.rms() / exact.inclination.rms(),
+                full.toolface.rms() / exact.toolface.rms(),
+            )
+        })
+        .collect();
+    (ratios, cal.record.statistics.notes.clone())
+}
+
+/// Where the stand's tilt offsets are fitted, what is left of a band's
+/// offset is common to all of its stations and so to each of its held-out
+/// blocks, which would score the band's own fit taking it as if it were
+/// the sensor's: the bands take the series across inclination, which
+/// cannot take it. Family (c) seed 25: with the band's own fit the
+/// inclination at 59.994° was 1.19 times the exact form.
+#[test]
+fn with_the_stands_offsets_fitted_the_bands_take_the_series() {
+    let (ratios, notes) = full_over_exact(25);
+    assert!(
+        notes.iter().any(|n| n.starts_with("bands take the series")),
+        "{notes:#?}"
+    );
+    for (i, di, _) in ratios {
+        assert!(di <= 1.1, "{i}°: dI {di:.3} times the exact form");
+    }
+}
+
+/// The sensor's series beside the shared errors under the evidence prior
+/// of the stations: the harmonic terms it does not need no longer take a
+/// share of the stand's errors. Family (c) seed 28 comes within the
+/// bound of the exact form (1.05) at every inclination, where by least
+/// squares it missed it at 10.008° and 19.998° (dI 1.071, 1.082).
+#[test]
+fn beside_the_shared_errors_the_series_keeps_the_terms_the_stations_need() {
+    let (ratios, _) = full_over_exact(28);
+    for (i, di, dt) in ratios {
+        assert!(
+            di <= 1.05 && dt <= 1.05,
+            "{i}°: dI {di:.3} dT {dt:.3} times the exact form"
+        );
     }
 }

@@ -24,8 +24,10 @@
 //! sensor's radial scale and axial bias changing with inclination make,
 //! which the series takes, so that part keeps its declared spread. The series have as many harmonics
 //! as the stations need (`smoothest_harmonics`, a χ² test): the fewer, the
-//! more of the offsets is told from the sensor. Each error takes its
-//! declared spread as its prior. A sensor whose 2T does follow cos I would
+//! more of the offsets is told from the sensor, and their harmonic terms
+//! take the evidence prior of the stations (`with_relevance`), so that
+//! those the sensor does not need do not share the stand's errors. Each
+//! error takes its declared spread as its prior. A sensor whose 2T does follow cos I would
 //! be read as wobble.
 
 use crate::core::attitude::Attitude;
@@ -442,34 +444,139 @@ fn least_squares(
     rough: &DMatrix<f64>,
     prior: SharedPrior,
 ) -> Option<LeastSquares> {
+    System::new(sums, harmonics, rough, prior)?.solve(&[])
+}
+
+/// The sensor's terms that take an evidence prior: the harmonic terms of
+/// the nine series (their constants have none). Not the tool-face terms:
+/// shrunk, what they leave of a sensor's 2T went into the wobble (probe:
+/// family (c), 40 seeds, seeds missing a bound 16 -> 24 with them, 13
+/// without).
+fn relevant_columns(columns: Columns) -> impl Iterator<Item = usize> {
+    (0..columns.toolface).filter(move |&k| k % columns.terms != 0)
+}
+
+/// The fit `least_squares` gave (`fit`) again, each harmonic term of the
+/// sensor's series with the evidence prior of these stations (automatic
+/// relevance determination, as `series::StationSeries::relevance`): the
+/// fixed point `α = γ / μ²`, `γ = 1 - α Σ`, from least squares, for at
+/// most `RELEVANCE_STEPS` steps; a term the stations determine less than
+/// a thousandth of is held at zero. The terms the sensor does not need
+/// then no longer share what the stand's errors did: family (c), 80
+/// seeds, seeds missing a bound 41 -> 33.
+fn with_relevance(
+    sums: &Sums,
+    harmonics: usize,
+    rough: &DMatrix<f64>,
+    prior: SharedPrior,
+    mut fit: LeastSquares,
+) -> Option<LeastSquares> {
     let columns = Columns::new(harmonics);
-    let unknowns = columns.offsets + rough.ncols();
-    if sums.rows <= unknowns {
-        return None;
+    let system = System::new(sums, harmonics, rough, prior)?;
+    let mut precision = vec![0.0; columns.wobble];
+    for k in relevant_columns(columns) {
+        precision[k] = 1.0 / (fit.x[k] * fit.x[k]).max(f64::MIN_POSITIVE);
     }
-    let (data_normal, right) = sums.reduced(harmonics, rough);
-    let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
-    let ridge = sums.ridge();
-    let mut normal = data_normal.clone();
-    for k in 0..unknowns {
-        normal[(k, k)] += if k < columns.wobble {
-            ridge
-        } else if k < columns.offsets {
-            precision(prior.wobble)
-        } else {
-            precision(prior.offset)
-        };
+    let pruned = sums.normal.diagonal().max() * 1e12;
+    for _ in 0..RELEVANCE_STEPS {
+        fit = system.solve(&precision)?;
+        // Σ_kk = |L⁻¹ e_k|² with N = L Lᵀ: a triangular inverse, a sixth
+        // of the work of the whole of N⁻¹.
+        let n = fit.x.len();
+        let l_inverse = fit
+            .factor
+            .l()
+            .solve_lower_triangular(&DMatrix::identity(n, n))?;
+        let mut change: f64 = 0.0;
+        for k in relevant_columns(columns) {
+            if precision[k] >= pruned {
+                continue;
+            }
+            let variance = l_inverse.column(k).norm_squared();
+            let gamma = (1.0 - precision[k] * variance).max(0.0);
+            let next = if gamma < 1e-3 {
+                pruned
+            } else {
+                gamma / (fit.x[k] * fit.x[k]).max(f64::MIN_POSITIVE)
+            };
+            change = change.max((next / precision[k]).ln().abs());
+            precision[k] = next.min(pruned);
+        }
+        if change < 1e-3 {
+            break;
+        }
     }
-    let factor = normal.cholesky()?;
-    let x = factor.solve(&right);
-    // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
-    let squares = sums.target_squared - 2.0 * x.dot(&right) + x.dot(&(&data_normal * &x));
-    (squares.is_finite() && x.iter().all(|v| v.is_finite())).then_some(LeastSquares {
-        factor,
-        x,
-        squares: squares.max(0.0),
-        unknowns,
-    })
+    Some(fit)
+}
+
+/// Steps of `with_relevance` at most: terms on their way to being pruned
+/// move slowly, but the shared errors have settled by then (family (c),
+/// 80 seeds: pooled full/exact within 0.001 of 50 steps', the same seeds
+/// missing a bound).
+const RELEVANCE_STEPS: usize = 10;
+
+/// One count's normal equations from the sums, with the priors' diagonal:
+/// a vanishing ridge on the sensor's terms, each shared error's declared
+/// precision on its own.
+struct System {
+    data_normal: DMatrix<f64>,
+    right: DVector<f64>,
+    diagonal: Vec<f64>,
+    target_squared: f64,
+}
+
+impl System {
+    fn new(
+        sums: &Sums,
+        harmonics: usize,
+        rough: &DMatrix<f64>,
+        prior: SharedPrior,
+    ) -> Option<Self> {
+        let columns = Columns::new(harmonics);
+        let unknowns = columns.offsets + rough.ncols();
+        if sums.rows <= unknowns {
+            return None;
+        }
+        let (data_normal, right) = sums.reduced(harmonics, rough);
+        let precision = |sigma: f64| if sigma > 0.0 { sigma.powi(-2) } else { 1.0 };
+        let ridge = sums.ridge();
+        let diagonal = (0..unknowns)
+            .map(|k| {
+                if k < columns.wobble {
+                    ridge
+                } else if k < columns.offsets {
+                    precision(prior.wobble)
+                } else {
+                    precision(prior.offset)
+                }
+            })
+            .collect();
+        Some(Self {
+            data_normal,
+            right,
+            diagonal,
+            target_squared: sums.target_squared,
+        })
+    }
+
+    /// The solution with `extra` precision added to the first unknowns.
+    fn solve(&self, extra: &[f64]) -> Option<LeastSquares> {
+        let mut normal = self.data_normal.clone();
+        for (k, d) in self.diagonal.iter().enumerate() {
+            normal[(k, k)] += d + extra.get(k).copied().unwrap_or(0.0);
+        }
+        let factor = normal.cholesky()?;
+        let x = factor.solve(&self.right);
+        // Σ |W (t - A x)|² from the sums: tᵀGt - 2 xᵀ Aᵀ G t + xᵀ Aᵀ G A x.
+        let squares =
+            self.target_squared - 2.0 * x.dot(&self.right) + x.dot(&(&self.data_normal * &x));
+        (squares.is_finite() && x.iter().all(|v| v.is_finite())).then_some(LeastSquares {
+            factor,
+            x,
+            squares: squares.max(0.0),
+            unknowns: self.diagonal.len(),
+        })
+    }
 }
 
 /// `fit` with series of `harmonics` in I, from the sums.
@@ -481,15 +588,14 @@ fn solve(
 ) -> Option<SharedFit> {
     let columns = Columns::new(harmonics);
     let rough = rough_offsets(keys, harmonics);
-    let LeastSquares {
-        factor,
-        x,
-        squares,
-        unknowns,
-    } = least_squares(sums, harmonics, &rough, prior)?;
+    let plain = least_squares(sums, harmonics, &rough, prior)?;
+    let residual_dof = sums.rows - plain.unknowns;
+    let whitened_rms = (plain.squares / residual_dof as f64).sqrt();
+    // Whether the stations fit the model is least squares' to say; the
+    // shared errors are estimated beside the series under the evidence
+    // prior.
+    let LeastSquares { factor, x, .. } = with_relevance(sums, harmonics, &rough, prior, plain)?;
     let inverse = factor.inverse();
-    let residual_dof = sums.rows - unknowns;
-    let whitened_rms = (squares / residual_dof as f64).sqrt();
     let w = columns.wobble;
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
         let variance = (inverse[(w, w)] + inverse[(w + 1, w + 1)]) / 2.0;
