@@ -473,11 +473,13 @@ fn with_relevance(
 ) -> Option<LeastSquares> {
     let columns = Columns::new(harmonics);
     let system = System::new(sums, harmonics, rough, prior)?;
+    // A pruned term's precision: 1e12 times the data's largest, which
+    // holds it at zero without the factorisation meeting 1/0.
+    let pruned = sums.normal.diagonal().max() * 1e12;
     let mut precision = vec![0.0; columns.wobble];
     for k in relevant_columns(columns) {
-        precision[k] = 1.0 / (fit.x[k] * fit.x[k]).max(f64::MIN_POSITIVE);
+        precision[k] = (1.0 / (fit.x[k] * fit.x[k]).max(f64::MIN_POSITIVE)).min(pruned);
     }
-    let pruned = sums.normal.diagonal().max() * 1e12;
     for _ in 0..RELEVANCE_STEPS {
         fit = system.solve(&precision)?;
         // Σ_kk = |L⁻¹ e_k|² with N = L Lᵀ: a triangular inverse, a sixth
