@@ -560,3 +560,27 @@ fn beside_the_shared_errors_the_series_keeps_the_terms_the_stations_need() {
         );
     }
 }
+
+/// A declaration far wider than what the stations show is fitted as
+/// declared, and the notes say so (hostile pass: 1° declared, offsets found
+/// within 0.0009°, a published inclination sigma of 0.136°); the
+/// simulator's own spread, declared, says nothing of the kind.
+#[test]
+fn a_declaration_far_wider_than_the_stations_show_is_noted() {
+    let run = family_c_run(1);
+    let rows = experiment::fit_rows(&run.fit);
+    let wide = FitOptions {
+        stand_accuracy: Turntable::REAL.accuracy().with_shared_degrees([1.0, 1.0]),
+        ..FitOptions::default()
+    };
+    let noted = |options: &FitOptions| {
+        let cal = fit(&rows, options).unwrap();
+        cal.record
+            .statistics
+            .notes
+            .iter()
+            .any(|n| n.contains("declared over 100 times wider than the stations show"))
+    };
+    assert!(noted(&wide), "1° declared, not noted");
+    assert!(!noted(&declared_options()), "the simulator's spread noted");
+}

@@ -3052,6 +3052,7 @@ fn fit_shared_errors(g: &mut GlobalStage, stand: StandAccuracy) -> Option<Shared
         *r = fit.corrected_reference(&s.reference);
     }
     g.notes.push(shared_errors_note(&fit, &record, stand));
+    g.notes.extend(overdeclared_note(&record, stand));
     if prior.offset > 0.0 {
         g.references_share_offsets = true;
         g.notes.push(
@@ -3102,6 +3103,44 @@ fn shared_errors_note(
         declared[2],
         declared[3]
     )
+}
+
+/// How many times what the stations show a declared spread of the shared
+/// errors may be before the notes say so.
+const OVERDECLARED: f64 = 100.0;
+
+/// Where the declared spread of the shared errors is far wider than what
+/// the stations show, a note that says so: the fit stands, but where the
+/// stations cannot tell them from the sensor the live inclination sigmas
+/// carry them at the declared spread (hostile pass: 1° declared, offsets
+/// found within 0.0009°, a published inclination sigma of 0.136° where
+/// the error was 0.0006°). Nothing where either spread is found within
+/// `OVERDECLARED` times, or is 0 (not declared).
+fn overdeclared_note(record: &SharedErrorsRecord, stand: StandAccuracy) -> Option<String> {
+    let declared = stand.declared_degrees();
+    let (offset, wobble) = (declared[2], declared[3]);
+    let n = record.offsets.len().max(1) as f64;
+    let offsets_rms = (record
+        .offsets
+        .iter()
+        .map(|o| o.offset_deg.powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let wobble_rms = (record.wobble_deg.iter().map(|w| w * w).sum::<f64>() / 2.0).sqrt();
+    // Below a microdegree the stations show nothing either way.
+    let shown = |found: f64| OVERDECLARED * found.max(1e-6);
+    let offsets_wide = offset > 0.0 && !record.offsets.is_empty() && offset > shown(offsets_rms);
+    let wobble_wide = wobble > 0.0 && wobble > shown(wobble_rms);
+    (offsets_wide || wobble_wide).then(|| {
+        format!(
+            "the stand's shared errors are declared over {OVERDECLARED} times wider than the \
+             stations show them ({offset}° an offset against an RMS of {offsets_rms:.6}° fitted, \
+             {wobble}° a wobble component against {wobble_rms:.6}°): where the stations cannot \
+             tell them from the sensor the live inclination sigmas carry them at the declared \
+             spread; declare what the stand's specification states"
+        )
+    })
 }
 
 /// `cal` with what it leaves past its last band (`beyond_last_band`), or
