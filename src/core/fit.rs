@@ -2107,7 +2107,7 @@ fn own_weight(
     // is in every one of its held-out blocks alike: they would score the
     // band's own fit taking it as if it were the sensor's, and the series,
     // fitted across inclinations, cannot take it (probe: family (c) seed
-    // 25, 59.994°, 1.19 times the exact form with the band's own fit, 1.03
+    // 25, 59.994°, 1.19 times the exact form with the band's own fit, 1.05
     // with the series). The band keeps the series.
     if g.references_share_offsets {
         return Ok(blend_of(g, band, tv, pairs, 0.0));

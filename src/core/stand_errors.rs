@@ -22,13 +22,14 @@
 //! offsets only the part no series of that many harmonics makes is fitted
 //! (`rough_offsets`): sin I times a smooth function of I is what a
 //! sensor's radial scale and axial bias changing with inclination make,
-//! which the series takes, so that part keeps its declared spread. The series have as many harmonics
-//! as the stations need (`smoothest_harmonics`, a χ² test): the fewer, the
-//! more of the offsets is told from the sensor, and their harmonic terms
-//! take the evidence prior of the stations (`with_relevance`), so that
-//! those the sensor does not need do not share the stand's errors. Each
-//! error takes its declared spread as its prior. A sensor whose 2T does follow cos I would
-//! be read as wobble.
+//! which the series takes, so that part keeps its declared spread. The
+//! series have as many harmonics as the stations need
+//! (`smoothest_harmonics`, a χ² test): the fewer, the more of the offsets
+//! is told from the sensor; and their harmonic terms take the evidence
+//! prior of the stations (`with_relevance`), so that those the sensor does
+//! not need do not share the stand's errors. Each error takes its declared
+//! spread as its prior. A sensor whose 2T does follow cos I would be read
+//! as wobble.
 
 use crate::core::attitude::Attitude;
 use crate::core::record::{OffsetRecord, SharedErrorsRecord};
