@@ -457,23 +457,21 @@ fn relevant_columns(columns: Columns) -> impl Iterator<Item = usize> {
     (0..columns.toolface).filter(move |&k| k % columns.terms != 0)
 }
 
-/// The fit `least_squares` gave (`fit`) again, each harmonic term of the
-/// sensor's series with the evidence prior of these stations (automatic
-/// relevance determination, as `series::StationSeries::relevance`): the
-/// fixed point `α = γ / μ²`, `γ = 1 - α Σ`, from least squares, for at
+/// `system`'s least-squares solution (`fit`) again, each harmonic term of
+/// the sensor's series (`columns`) with the evidence prior of these
+/// stations (automatic relevance determination, as
+/// `series::StationSeries::relevance`): the fixed point `α = γ / μ²`,
+/// `γ = 1 - α Σ`, from least squares, for at
 /// most `RELEVANCE_STEPS` steps; a term the stations determine less than
 /// a thousandth of is held at zero. The terms the sensor does not need
 /// then no longer share what the stand's errors did: family (c), 80
 /// seeds, seeds missing a bound 41 -> 33.
 fn with_relevance(
     sums: &Sums,
-    harmonics: usize,
-    rough: &DMatrix<f64>,
-    prior: SharedPrior,
+    system: &System,
+    columns: Columns,
     mut fit: LeastSquares,
 ) -> Option<LeastSquares> {
-    let columns = Columns::new(harmonics);
-    let system = System::new(sums, harmonics, rough, prior)?;
     // A pruned term's precision: 1e12 times the data's largest, which
     // holds it at zero without the factorisation meeting 1/0.
     let pruned = sums.normal.diagonal().max() * 1e12;
@@ -591,13 +589,14 @@ fn solve(
 ) -> Option<SharedFit> {
     let columns = Columns::new(harmonics);
     let rough = rough_offsets(keys, harmonics);
-    let plain = least_squares(sums, harmonics, &rough, prior)?;
+    let system = System::new(sums, harmonics, &rough, prior)?;
+    let plain = system.solve(&[])?;
     let residual_dof = sums.rows - plain.unknowns;
     let whitened_rms = (plain.squares / residual_dof as f64).sqrt();
     // Whether the stations fit the model is least squares' to say; the
     // shared errors are estimated beside the series under the evidence
     // prior.
-    let LeastSquares { factor, x, .. } = with_relevance(sums, harmonics, &rough, prior, plain)?;
+    let LeastSquares { factor, x, .. } = with_relevance(sums, &system, columns, plain)?;
     let inverse = factor.inverse();
     let w = columns.wobble;
     let (wobble, wobble_sigma) = if prior.wobble > 0.0 {
