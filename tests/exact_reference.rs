@@ -1,7 +1,12 @@
 //! The achievable reference itself: fitted in the simulator's exact form to
-//! the same fit data, with exact references it must reach the noise floor.
+//! the same fit data, with exact references it must reach the noise floor;
+//! and the full pipeline against it on the real stand, on seeds whose
+//! misses led to a change of the fit.
+
+mod common;
 
 use tiltcal::app::offline::score_exact;
+use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::core::stations::StandAccuracy;
 use tiltcal::eval::evaluate::{Evaluation, Method};
 use tiltcal::io::plan::Plan;
@@ -123,4 +128,72 @@ fn a_stand_wobble_reads_as_a_sensor_error_whose_2t_follows_cos_i() {
         vertical.iter().any(|v| *v > 0.5 * w),
         "at vertical: {vertical:?}"
     );
+}
+
+/// Family `family` on the real stand: the full pipeline's RMS over the
+/// exact form's (fitted to the same data with the same references) at each
+/// test inclination, dI and dT, and the fit's notes; `series_relevance`
+/// off fits the series across inclination by least squares alone.
+fn real_full_over_exact(
+    family: Family,
+    seed: u64,
+    series_relevance: bool,
+) -> (Vec<(f64, f64, f64)>, Vec<String>) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/paper_plan.yaml");
+    let plan = Plan::from_yaml(path, &std::fs::read_to_string(path).unwrap()).unwrap();
+    let model = ErrorModel::family(family, None);
+    let run = experiment::simulate_run(&plan, &model, Turntable::REAL, seed);
+    let rows = experiment::fit_rows(&run.fit);
+    let options = FitOptions {
+        stand_accuracy: Turntable::REAL.declared_accuracy(family),
+        series_relevance,
+        ..FitOptions::default()
+    };
+    let cal = fit(&rows, &options).unwrap();
+    let reference = exact::fit(family, &rows, options.stand_accuracy).unwrap();
+    let test = experiment::test_rows(&run.test);
+    let ratios = common::full_over_exact(&cal, &reference, &test);
+    (ratios, cal.record.statistics.notes.clone())
+}
+
+fn worst(ratios: &[(f64, f64, f64)]) -> (f64, f64) {
+    ratios
+        .iter()
+        .map(|&(i, di, dt)| (i, di.max(dt)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap()
+}
+
+/// Least squares chose 2 harmonics in I for family (b) seed 58, whose
+/// sensor needs 3: between the tumbles at 30° and 60° the series could not
+/// follow it. The most harmonics with the evidence prior, tried against
+/// that count by the same held-out criterion, take over and bring every
+/// test inclination within the bound of the exact form (1.05), which the
+/// series by least squares alone misses.
+#[test]
+fn the_most_harmonics_with_the_evidence_prior_take_over_a_count_short_of_the_sensor() {
+    let (ratios, notes) = real_full_over_exact(Family::B, 58, true);
+    assert!(
+        notes.iter().any(
+            |n| n.starts_with("tumble series: 3 harmonics with the evidence prior")
+                && n.contains("taken over 2")
+        ),
+        "{notes:#?}"
+    );
+    let (at, ratio) = worst(&ratios);
+    assert!(ratio <= 1.05, "{at}°: {ratio:.3} times the exact form");
+    let (at, ratio) = worst(&real_full_over_exact(Family::B, 58, false).0);
+    assert!(ratio > 1.05, "least squares alone: {at}° {ratio:.3}");
+}
+
+/// A band's own fit takes no weight its held-out blocks find within 4
+/// standard errors (`fit::OWN_FIT_Z2`): family (a) seed 24 found a weight
+/// of 0.80 at 10.008°, 3.4 standard errors out, and with any weight past 1
+/// standard error taken it was 1.149 times the exact form at 19.998°; the
+/// series alone keeps every test inclination within the bound.
+#[test]
+fn a_bands_own_fit_takes_no_weight_within_four_standard_errors() {
+    let (ratios, _) = real_full_over_exact(Family::A, 24, true);
+    let (at, ratio) = worst(&ratios);
+    assert!(ratio <= 1.05, "{at}°: {ratio:.3} times the exact form");
 }

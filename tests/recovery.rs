@@ -282,7 +282,7 @@ fn added_toolface_error(
 /// 3.2 µrad of dI at 59.994° on these seeds of (a), real stand, 1.8-2.7
 /// times what the fit adds where it leaves the tool axis out when held-out
 /// blocks say so (over seeds 0-39 the choice adds at most what forcing z
-/// adds on 37, median 0.77 of it). Family (c)'s
+/// adds on 36, median 0.81 of it). Family (c)'s
 /// rotating part has them on z too, and keeps them.
 #[test]
 fn tool_face_harmonics_stay_off_the_tool_axis_where_held_out_blocks_say_so() {
@@ -305,7 +305,7 @@ fn tool_face_harmonics_stay_off_the_tool_axis_where_held_out_blocks_say_so() {
             added_inclination_error(&cal, &test, 59.994) * 1e6,
             added_inclination_error(&on_z, &test, 59.994) * 1e6,
         );
-        // Measured: 0.59, 1.19 and 1.73 µrad chosen, 0.37-0.54 of forced.
+        // Measured: 0.59, 1.21 and 1.71 µrad chosen, 0.37-0.55 of forced.
         assert!(chosen < 2.3, "seed {seed}: {chosen:.2} µrad chosen");
         assert!(
             chosen < 0.7 * forced,
@@ -388,13 +388,13 @@ fn worst_over_exact(
 /// the stations' evidence (`StationSeries::relevance`): on these seeds, real
 /// stand, within 1.05 times the exact-form reference at every test
 /// inclination; the same series by least squares alone misses that bound
-/// (measured: (b) 16 1.107 → 1.019, (b) 23 1.101 → 1.035, (a) 28 1.074 →
-/// 1.013; 19 of 80 seeds of (a) and (b) show it so).
+/// (measured: (b) 16 1.107 → 1.019, (b) 23 1.102 → 1.035, (a) 19 1.074 →
+/// 1.017; 19 of 80 seeds of (a) and (b), 0-39 each, show it so).
 #[test]
 fn the_series_evidence_prior_brings_the_pipeline_within_the_exact_bound() {
     use tiltcal::sim::Family;
     within_exact_where_the_alternative_misses(
-        &[(Family::B, 16), (Family::B, 23), (Family::A, 28)],
+        &[(Family::B, 16), (Family::B, 23), (Family::A, 19)],
         |n| n.contains("the stations' evidence keeps"),
         &FitOptions {
             series_relevance: false,
@@ -439,15 +439,17 @@ fn within_exact_where_the_alternative_misses(
 /// inclination (`periodic::PeriodicSums`), at every station the series
 /// takes, rotations included. With each band's nine numbers free instead,
 /// the bands traded their bias and tool-axis tilt for the harmonics' 1T in
-/// |g|, band by band, and left a 1T in dI: on these seeds, real stand, the
-/// worst over the exact form was 1.075, 1.077 and 1.085 (at 59.994°), and
-/// is 1.040, 1.013 and 1.047; without harmonics it is 1.063, 1.089 and
-/// 1.151 (measured).
+/// |g|, band by band, and left a 1T in dI: on (a) seeds 0 and 28 and (b)
+/// 18, real stand, the worst over the exact form was 1.075, 1.077 and
+/// 1.085 (at 59.994°), and 1.040, 1.013 and 1.047 fitted jointly. On these
+/// seeds it is 1.017, 1.010 and 1.015, and without harmonics 1.161, 1.137
+/// and 1.176 (measured, the series' count as `fit::most_harmonics` takes
+/// it; 55 of 80 seeds of (a) and (b), 0-39 each, show it so).
 #[test]
 fn harmonics_fitted_with_the_series_come_within_the_exact_bound() {
     use tiltcal::sim::Family;
     within_exact_where_the_alternative_misses(
-        &[(Family::A, 0), (Family::A, 28), (Family::B, 18)],
+        &[(Family::A, 8), (Family::A, 24), (Family::B, 9)],
         |n| n.starts_with("tool-face harmonics fitted jointly with the series"),
         &without_harmonics(FitOptions::default()),
         "without harmonics",

@@ -3,8 +3,9 @@
 //! sensor has, not invented where the stand has none, and, on family (c)'s
 //! stand, what brings the calibration near vertical back to the floor.
 
+mod common;
+
 use nalgebra::{Matrix3, Vector3};
-use tiltcal::app::offline::score_exact;
 use tiltcal::core::attitude::Attitude;
 use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
@@ -504,26 +505,7 @@ fn full_over_exact(seed: u64) -> (Vec<(f64, f64, f64)>, Vec<String>) {
     let cal = fit(&rows, &options).unwrap();
     let reference = exact::fit(Family::C, &rows, options.stand_accuracy).unwrap();
     let test = experiment::test_rows(&run.test);
-    let mut ev = Evaluation::default();
-    score_exact(&reference, &test, &mut ev);
-    for row in &test {
-        let incl = row.reference.inclination.to_degrees();
-        let c = cal.correct(&row.accel_g, Stage::Balance);
-        ev.add(incl, Method::Stage(Stage::Balance), c.attitude, row.truth);
-    }
-    let ratios = ev
-        .inclinations_deg()
-        .into_iter()
-        .map(|i| {
-            let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
-            let exact = ev.get(i, Method::Exact).unwrap();
-            (
-                i,
-                full.inclination.rms() / exact.inclination.rms(),
-                full.toolface.rms() / exact.toolface.rms(),
-            )
-        })
-        .collect();
+    let ratios = common::full_over_exact(&cal, &reference, &test);
     (ratios, cal.record.statistics.notes.clone())
 }
 

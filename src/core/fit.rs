@@ -835,7 +835,21 @@ fn block_score(
     prior: Option<&series::Relevance>,
 ) -> Option<f64> {
     let mut total = HeldOutSums::default();
-    for block in 0..FOLDS {
+    for block in block_sums(g, sums, harmonics, prior)? {
+        total += block;
+    }
+    (total.stations > 0).then(|| total.score / total.stations as f64)
+}
+
+/// `block_score`'s sums, block by block.
+fn block_sums(
+    g: &GlobalStage,
+    sums: &SeriesSums,
+    harmonics: usize,
+    prior: Option<&series::Relevance>,
+) -> Option<[HeldOutSums; FOLDS]> {
+    let mut out = [HeldOutSums::default(); FOLDS];
+    for (block, total) in out.iter_mut().enumerate() {
         let without = sums.without_block(block);
         let relevance = match prior {
             Some(p) => without
@@ -847,11 +861,11 @@ fn block_score(
         for i in 0..g.stations.len() {
             if fold_of(g.stations[i].reference.toolface) == block && !sums.left_out[i] {
                 let first = g.corrected[i];
-                total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
+                *total += g.held_out(i, &series_correction(&coefficients, &first).apply(&first));
             }
         }
     }
-    (total.stations > 0).then(|| total.score / total.stations as f64)
+    Some(out)
 }
 
 /// The series `coefficients` with what they leave at each band of
@@ -895,6 +909,7 @@ fn leave_one_band_out(
     inputs: &[SeriesInput],
     series_sums: &SeriesSums,
     harmonics: usize,
+    prior: &series::Relevance,
 ) -> Vec<BandLeftOut> {
     let mut order: Vec<usize> = (0..inputs.len()).collect();
     order.sort_by(|&a, &b| inputs[a].inclination.total_cmp(&inputs[b].inclination));
@@ -902,10 +917,7 @@ fn leave_one_band_out(
     let mut scores = Vec::new();
     for &out in interior {
         let band = inputs[out].band;
-        let Some(coefficients) = series_sums
-            .without_band(band)
-            .solve(harmonics, &series_sums.relevance)
-        else {
+        let Some(coefficients) = series_sums.without_band(band).solve(harmonics, prior) else {
             continue;
         };
         let kept: Vec<&SeriesInput> = order
@@ -953,6 +965,127 @@ fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
 /// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
 /// 19.998° 1.70 times the floor against 1.02). The note says which, with
 /// both scores.
+/// The criterion a harmonic count is chosen by: the mean of its held-out
+/// blocks' score and, where interior bands were left out, of theirs.
+fn count_score(blocks: f64, bands_out: &[BandLeftOut]) -> f64 {
+    let n: usize = bands_out.iter().map(|b| b.2).sum();
+    if n == 0 {
+        return blocks;
+    }
+    let mean = bands_out.iter().map(|b| b.1 * b.2 as f64).sum::<f64>() / n as f64;
+    (blocks + mean) / 2.0
+}
+
+/// The bands and what the series is fitted to at each.
+#[derive(Clone, Copy)]
+struct SeriesInputs<'a> {
+    bands: &'a [BandFit],
+    inputs: &'a [SeriesInput],
+}
+
+/// The most harmonics with the evidence prior, where they score better
+/// than the count least squares chose (with that count's prior where it
+/// validated, `sums.relevance`) by the criterion that chose it
+/// (`count_score`, each series with its prior), by more than
+/// `MOST_HARMONICS_Z` standard errors: with their prior, and the bands
+/// left out. A count short of what the sensor needs can score best
+/// by least squares, since the most harmonics take more of the stations'
+/// noise there, while the prior keeps of them only the terms the
+/// stations need (probe: family (b) seed 58 chose 2 harmonics, 1.106 of
+/// the exact form at 45°; with 3 and the prior 1.02). The prior is
+/// estimated again without each block, as `evidence_prior` scores it;
+/// the bands left out take the one of every station.
+fn most_harmonics(
+    g: &GlobalStage,
+    inputs: SeriesInputs,
+    sums: &SeriesSums,
+    chosen: usize,
+    notes: &mut Vec<String>,
+) -> Option<(series::Relevance, Vec<BandLeftOut>)> {
+    let most = series::MAX_HARMONICS;
+    if chosen >= most {
+        return None;
+    }
+    let score = |harmonics: usize, prior: &series::Relevance| {
+        let least_squares = prior.is_least_squares();
+        Some(CountScore {
+            blocks: block_sums(g, sums, harmonics, (!least_squares).then_some(prior))?,
+            bands: leave_one_band_out(g, inputs.bands, inputs.inputs, sums, harmonics, prior),
+        })
+    };
+    let chosen_score = score(chosen, &sums.relevance)?;
+    let prior = sums.total.relevance(most, None, RELEVANCE_STEPS)?;
+    let most_score = score(most, &prior)?;
+    let (kept, all) = prior.kept(most);
+    let (with, without) = (most_score.mean(), chosen_score.mean());
+    let standard_error = chosen_score.standard_error_against(&most_score);
+    let taken = without - with > MOST_HARMONICS_Z * standard_error;
+    notes.push(format!(
+        "tumble series: {most} harmonics with the evidence prior ({kept} of {all} harmonic \
+         terms kept) {} {chosen} ({with:.3} against {without:.3}, standard error \
+         {standard_error:.4}, held-out blocks and bands left out)",
+        if taken { "taken over" } else { "do not beat" }
+    ));
+    taken.then_some((prior, most_score.bands))
+}
+
+/// How many standard errors of the difference the most harmonics must
+/// score better by to take over: the simpler series stays where the two
+/// are within one (over 80 seeds of (a) and (b), real stand, seeds missing
+/// a bound 2 and 7 taken on any difference, 3 and 8 with one standard
+/// error, 3 and 13 with two; at 5 µg of noise (40 seeds) 19, 17 and 15 of
+/// (a), 27 of (b) each).
+const MOST_HARMONICS_Z: f64 = 1.0;
+
+/// A series' held-out sums by tool-face block, and its bands left out.
+struct CountScore {
+    blocks: [HeldOutSums; FOLDS],
+    bands: Vec<BandLeftOut>,
+}
+
+impl CountScore {
+    fn stations(&self) -> f64 {
+        self.blocks.iter().map(|b| b.stations).sum::<usize>().max(1) as f64
+    }
+
+    fn mean(&self) -> f64 {
+        let blocks = self.blocks.iter().map(|b| b.score).sum::<f64>() / self.stations();
+        count_score(blocks, &self.bands)
+    }
+
+    /// The standard error of `self.mean() - other.mean()`, from the blocks'
+    /// and the bands' scatter of the difference.
+    fn standard_error_against(&self, other: &CountScore) -> f64 {
+        let n = self.stations();
+        let blocks: Vec<f64> = (self.blocks.iter().zip(&other.blocks))
+            .map(|(a, b)| (a.score - b.score) / n)
+            .collect();
+        let blocks = sum_standard_error(&blocks);
+        if self.bands.is_empty() && other.bands.is_empty() {
+            return blocks;
+        }
+        if self.bands.len() != other.bands.len() {
+            return f64::INFINITY;
+        }
+        let stations: usize = self.bands.iter().map(|b| b.2).sum();
+        let bands: Vec<f64> = (self.bands.iter().zip(&other.bands))
+            .map(|(a, b)| (a.1 - b.1) * a.2 as f64 / stations as f64)
+            .collect();
+        0.5 * blocks.hypot(sum_standard_error(&bands))
+    }
+}
+
+/// The standard error of the sum of `d`, from its scatter; infinite with
+/// fewer than two.
+fn sum_standard_error(d: &[f64]) -> f64 {
+    let n = d.len() as f64;
+    if n < 2.0 {
+        return f64::INFINITY;
+    }
+    let mean = d.iter().sum::<f64>() / n;
+    (n / (n - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
+}
+
 fn evidence_prior(
     g: &GlobalStage,
     sums: &SeriesSums,
@@ -1058,6 +1191,73 @@ struct FitStation {
     toolface: Option<(f64, f64)>,
 }
 
+/// The series' harmonic count and its prior (into `sums.relevance`), with
+/// the notes that say how they were chosen; and each count's score by
+/// least squares (`TumbleRecord::cross_validation`).
+fn choose_series(
+    g: &GlobalStage,
+    bands: &[BandFit],
+    inputs: &[SeriesInput],
+    sums: &mut SeriesSums,
+    relevance: bool,
+    notes: &mut Vec<String>,
+) -> Option<(usize, Vec<(usize, f64)>)> {
+    // Two held-out scores for each count: blocks of every station (what
+    // the series predicts where stations are) and each interior band left
+    // out (what it predicts between them, which blocks never test). The
+    // count is the one with the best mean of the two.
+    let by_blocks = block_cross_validation(g, sums);
+    let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = by_blocks
+        .iter()
+        .filter_map(|&(h, blocks)| {
+            let bands_out = leave_one_band_out(g, bands, inputs, sums, h, &sums.relevance);
+            let score = count_score(blocks, &bands_out);
+            (bands_out.is_empty() || score.is_finite()).then_some((h, score, bands_out))
+        })
+        .collect();
+    let Some((mut harmonics, _, mut interpolation)) = candidates
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .cloned()
+    else {
+        notes
+            .push("tumble series left out: no harmonic count is determined by the stations".into());
+        return None;
+    };
+    let scores: Vec<(usize, f64)> = candidates.iter().map(|c| (c.0, c.1)).collect();
+    // The count is chosen by least squares, each held-out series fitted
+    // without the prior: a prior set by every station's evidence would
+    // have seen the held-out ones, and favour more harmonics. Then the
+    // chosen count's terms take the prior where it validates, and the most
+    // harmonics with it are tried against them.
+    let mut interpolation_by = "by least squares";
+    if relevance && harmonics > 0 {
+        let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
+        sums.relevance = evidence_prior(g, sums, harmonics, least_squares, notes);
+        if !g.references_share_offsets {
+            let inputs = SeriesInputs { bands, inputs };
+            if let Some((prior, bands_out)) = most_harmonics(g, inputs, sums, harmonics, notes) {
+                harmonics = series::MAX_HARMONICS;
+                sums.relevance = prior;
+                interpolation = bands_out;
+                interpolation_by = "with the evidence prior";
+            }
+        }
+    }
+    if !interpolation.is_empty() {
+        let each: Vec<String> = interpolation
+            .iter()
+            .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
+            .collect();
+        notes.push(format!(
+            "band interpolation (the series {interpolation_by} that chose the count), each \
+             band left out and predicted from the others: {}",
+            each.join(", ")
+        ));
+    }
+    Some((harmonics, scores))
+}
+
 /// Stage 3, across inclination (Fig. 5): the nine numbers as sine and
 /// cosine series of I, fitted by generalised least squares to every
 /// station with a reference (the tumbles and the plan's rotations, each
@@ -1068,7 +1268,8 @@ struct FitStation {
 /// tool-face blocks of every station and interior bands left out; the
 /// chosen count's score per band left out goes into the notes. With
 /// `relevance`, the chosen count's harmonic terms then take the evidence
-/// prior where it validates (`evidence_prior`).
+/// prior where it validates (`evidence_prior`), and the most harmonics
+/// with the prior take over where they score better (`most_harmonics`).
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],
@@ -1083,54 +1284,7 @@ pub fn series_stage(
         return None;
     }
     let mut sums = SeriesSums::new(g, bands);
-    // Two held-out scores for each count: blocks of every station (what
-    // the series predicts where stations are) and each interior band left
-    // out (what it predicts between them, which blocks never test). The
-    // count is the one with the best mean of the two.
-    let by_blocks = block_cross_validation(g, &sums);
-    let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = by_blocks
-        .iter()
-        .filter_map(|&(h, blocks)| {
-            let bands_out = leave_one_band_out(g, bands, &inputs, &sums, h);
-            let n: usize = bands_out.iter().map(|b| b.2).sum();
-            let score = if bands_out.is_empty() {
-                blocks
-            } else {
-                let mean = bands_out.iter().map(|b| b.1 * b.2 as f64).sum::<f64>() / n as f64;
-                (blocks + mean) / 2.0
-            };
-            (bands_out.is_empty() || score.is_finite()).then_some((h, score, bands_out))
-        })
-        .collect();
-    let Some((harmonics, _, interpolation)) = candidates
-        .iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .cloned()
-    else {
-        notes
-            .push("tumble series left out: no harmonic count is determined by the stations".into());
-        return None;
-    };
-    let scores: Vec<(usize, f64)> = candidates.iter().map(|c| (c.0, c.1)).collect();
-    // The count is chosen by least squares, each held-out series fitted
-    // without the prior: a prior set by every station's evidence would
-    // have seen the held-out ones, and favour more harmonics. Then the
-    // chosen count's terms take the prior where it validates.
-    if relevance && harmonics > 0 {
-        let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
-        sums.relevance = evidence_prior(g, &sums, harmonics, least_squares, notes);
-    }
-    if !interpolation.is_empty() {
-        let each: Vec<String> = interpolation
-            .iter()
-            .map(|(deg, score, _)| format!("{deg:.3}° {score:.3}"))
-            .collect();
-        notes.push(format!(
-            "band interpolation (the series by least squares that chose the count), each band \
-             left out and predicted from the others: {}",
-            each.join(", ")
-        ));
-    }
+    let (harmonics, scores) = choose_series(g, bands, &inputs, &mut sums, relevance, notes)?;
     let Some(coefficients) = sums.total.solve(harmonics, &sums.relevance) else {
         notes.push("tumble series left out: singular fit across inclination".into());
         return None;
@@ -2059,6 +2213,17 @@ fn periodic_inputs(
 /// With α, each block's blend (the series taken at the band's inclination)
 /// and the blend's held-out sums; where the band keeps its own fit, why
 /// (`None` where there is nothing to say: no blocks, or nothing to blend).
+/// How far out of its standard error (squared) the held-out blocks must
+/// find a weight on a band's own fit before the blend takes any: 4
+/// standard errors. Below it the blocks see the own fit's nine numbers as
+/// much as the sensor: fitted without a block, they put what they leave
+/// of the band's tool-face pattern into it, and the blocks can favour the
+/// own fit where the series is better (probe: family (a) seed 24 at
+/// 10.008°, z² 11.5 for a weight of 0.80, 1.099 of the exact form on the
+/// test points where the series alone gives 1.001). A series that misses
+/// a band stands out by far more.
+const OWN_FIT_Z2: f64 = 16.0;
+
 fn own_weight(
     g: &GlobalStage,
     band: &BandFit,
@@ -2133,12 +2298,12 @@ fn own_weight(
     // α is itself estimated from the held-out stations: z² is how far it
     // stands out of its own standard error, with the residual's scatter
     // measured rather than assumed. It is shrunk by the positive part of
-    // 1 - 1/z², so that a weight the blocks cannot tell from 0 adds the
-    // band's stand errors back no more than its evidence says.
+    // 1 - OWN_FIT_Z2/z², so that a weight the blocks cannot tell from 0
+    // adds the band's stand errors back no more than its evidence says.
     let fitted = num / den;
     let scatter = ((series_sq - num * num / den) / (terms - 1) as f64).max(f64::MIN_POSITIVE);
     let z2 = fitted * fitted * den / scatter;
-    let shrink = (1.0 - 1.0 / z2).max(0.0);
+    let shrink = (1.0 - OWN_FIT_Z2 / z2).max(0.0);
     let alpha = (fitted * shrink).clamp(0.0, 1.0);
     Ok(blend_of(g, band, tv, pairs, alpha))
 }

@@ -109,7 +109,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "harmonics",
-        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations and bands it was not fitted to (see cross_validation).",
+        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations and bands it was not fitted to by least squares (see\ncross_validation), or the most where they predict better with the evidence prior\n(the notes say which).",
     ),
     (
         "coefficients",

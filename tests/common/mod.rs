@@ -249,3 +249,33 @@ pub fn reliable_input() -> Vec<&'static str> {
         "output_depth:=5000",
     ]
 }
+
+/// The full pipeline's RMS over the exact-form reference's (`score_exact`)
+/// at each test inclination of `test`: (inclination, dI, dT).
+pub fn full_over_exact(
+    cal: &tiltcal::core::calibration::Calibration,
+    reference: &tiltcal::sim::exact::ExactFit,
+    test: &[tiltcal::core::stations::TestRow],
+) -> Vec<(f64, f64, f64)> {
+    use tiltcal::core::calibration::Stage;
+    use tiltcal::eval::evaluate::{Evaluation, Method};
+    let mut ev = Evaluation::default();
+    tiltcal::app::offline::score_exact(reference, test, &mut ev);
+    for row in test {
+        let incl = row.reference.inclination.to_degrees();
+        let c = cal.correct(&row.accel_g, Stage::Balance);
+        ev.add(incl, Method::Stage(Stage::Balance), c.attitude, row.truth);
+    }
+    ev.inclinations_deg()
+        .into_iter()
+        .map(|i| {
+            let full = ev.get(i, Method::Stage(Stage::Balance)).unwrap();
+            let exact = ev.get(i, Method::Exact).unwrap();
+            (
+                i,
+                full.inclination.rms() / exact.inclination.rms(),
+                full.toolface.rms() / exact.toolface.rms(),
+            )
+        })
+        .collect()
+}
