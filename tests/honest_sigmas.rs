@@ -327,7 +327,20 @@ fn the_harmonic_count_is_chosen_on_held_out_stations() {
     eprintln!("harmonics {}, scores {scores:?}", tumble.harmonics);
     assert!(scores.len() >= 3, "{scores:?}");
     let best = scores.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-    assert_eq!(best.0, tumble.harmonics);
+    // Least squares' best, unless the most harmonics with the evidence
+    // prior took over (the notes say so).
+    let taken_over = cal
+        .record
+        .statistics
+        .notes
+        .iter()
+        .any(|n| n.contains("harmonics with the evidence prior") && n.contains("taken over"));
+    let expected = if taken_over { 3 } else { best.0 };
+    assert_eq!(
+        tumble.harmonics, expected,
+        "{:?}",
+        cal.record.statistics.notes
+    );
     assert!(best.1 < 1.2, "{scores:?}");
     assert!(scores[0].1 > 3.0 * best.1, "{scores:?}");
     let notes = &cal.record.statistics.notes;

@@ -917,7 +917,18 @@ fn leave_one_band_out(
     let mut scores = Vec::new();
     for &out in interior {
         let band = inputs[out].band;
-        let Some(coefficients) = series_sums.without_band(band).solve(harmonics, prior) else {
+        let without = series_sums.without_band(band);
+        // A prior is estimated again without the band, as `block_score`
+        // does without each block, so that it is scored on stations it did
+        // not see (the terms pruned on every station stay pruned).
+        let prior = if prior.is_least_squares() {
+            prior.clone()
+        } else {
+            without
+                .relevance(harmonics, Some(prior), FOLD_RELEVANCE_STEPS)
+                .unwrap_or_else(|| prior.clone())
+        };
+        let Some(coefficients) = without.solve(harmonics, &prior) else {
             continue;
         };
         let kept: Vec<&SeriesInput> = order
@@ -957,14 +968,6 @@ fn series_inputs(bands: &[BandFit]) -> Vec<SeriesInput> {
         .collect()
 }
 
-/// The evidence prior of the chosen count's terms
-/// (`StationSeries::relevance`), kept only where its held-out blocks
-/// (the prior estimated again without each) score no worse than least
-/// squares' (`least_squares`, the count's block score): it weighs the stations by their stated covariance, and where
-/// the stand is declared worse than it is the evidence would shrink terms
-/// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
-/// 19.998° 1.70 times the floor against 1.02). The note says which, with
-/// both scores.
 /// The criterion a harmonic count is chosen by: the mean of its held-out
 /// blocks' score and, where interior bands were left out, of theirs.
 fn count_score(blocks: f64, bands_out: &[BandLeftOut]) -> f64 {
@@ -992,9 +995,11 @@ struct SeriesInputs<'a> {
 /// by least squares, since the most harmonics take more of the stations'
 /// noise there, while the prior keeps of them only the terms the
 /// stations need (probe: family (b) seed 58 chose 2 harmonics, 1.106 of
-/// the exact form at 45°; with 3 and the prior 1.02). The prior is
-/// estimated again without each block, as `evidence_prior` scores it;
-/// the bands left out take the one of every station.
+/// the exact form at 45°; with 3 and the prior 1.02). Each prior is
+/// estimated again without each block and each band left out, from the
+/// one of every station (whose pruned terms stay pruned: a small leak
+/// towards the candidate with a prior). Where the two cannot be compared,
+/// the note says why.
 fn most_harmonics(
     g: &GlobalStage,
     inputs: SeriesInputs,
@@ -1013,18 +1018,39 @@ fn most_harmonics(
             bands: leave_one_band_out(g, inputs.bands, inputs.inputs, sums, harmonics, prior),
         })
     };
-    let chosen_score = score(chosen, &sums.relevance)?;
-    let prior = sums.total.relevance(most, None, RELEVANCE_STEPS)?;
-    let most_score = score(most, &prior)?;
+    let not_tried = |notes: &mut Vec<String>, why: &str| {
+        notes.push(format!(
+            "tumble series: {most} harmonics with the evidence prior not tried against \
+             {chosen}: {why}"
+        ));
+        None
+    };
+    let Some(prior) = sums.total.relevance(most, None, RELEVANCE_STEPS) else {
+        return not_tried(notes, "the stations do not determine them");
+    };
+    let (Some(chosen_score), Some(most_score)) =
+        (score(chosen, &sums.relevance), score(most, &prior))
+    else {
+        return not_tried(notes, "a held-out block leaves one of the two undetermined");
+    };
     let (kept, all) = prior.kept(most);
     let (with, without) = (most_score.mean(), chosen_score.mean());
     let standard_error = chosen_score.standard_error_against(&most_score);
     let taken = without - with > MOST_HARMONICS_Z * standard_error;
+    let how = if sums.relevance.is_least_squares() {
+        "by least squares"
+    } else {
+        "with its prior"
+    };
     notes.push(format!(
         "tumble series: {most} harmonics with the evidence prior ({kept} of {all} harmonic \
-         terms kept) {} {chosen} ({with:.3} against {without:.3}, standard error \
-         {standard_error:.4}, held-out blocks and bands left out)",
-        if taken { "taken over" } else { "do not beat" }
+         terms kept) {} {chosen} {how} ({with:.3} against {without:.3}, standard error of \
+         the difference {standard_error:.4}, held-out blocks and bands left out)",
+        if taken {
+            "taken over"
+        } else {
+            "not better by a standard error than"
+        }
     ));
     taken.then_some((prior, most_score.bands))
 }
@@ -1034,7 +1060,8 @@ fn most_harmonics(
 /// are within one (over 80 seeds of (a) and (b), real stand, seeds missing
 /// a bound 2 and 7 taken on any difference, 3 and 8 with one standard
 /// error, 3 and 13 with two; at 5 µg of noise (40 seeds) 19, 17 and 15 of
-/// (a), 27 of (b) each).
+/// (a), 27 of (b) each; with the bands' prior estimated again without
+/// each, one standard error: 3 and 9, at 5 µg 17 and 27).
 const MOST_HARMONICS_Z: f64 = 1.0;
 
 /// A series' held-out sums by tool-face block, and its bands left out.
@@ -1053,25 +1080,38 @@ impl CountScore {
         count_score(blocks, &self.bands)
     }
 
-    /// The standard error of `self.mean() - other.mean()`, from the blocks'
-    /// and the bands' scatter of the difference.
+    /// The standard error of `self.mean() - other.mean()`, from the
+    /// scatter of the difference over the blocks that hold stations and
+    /// over the bands both left out (paired by inclination). Where fewer
+    /// than two bands give a scatter, their half takes the blocks' standard
+    /// error. The two halves score the same stations and are taken as
+    /// independent: the error is rather too small than too large.
     fn standard_error_against(&self, other: &CountScore) -> f64 {
         let n = self.stations();
         let blocks: Vec<f64> = (self.blocks.iter().zip(&other.blocks))
+            .filter(|(a, b)| a.stations > 0 && b.stations > 0)
             .map(|(a, b)| (a.score - b.score) / n)
             .collect();
         let blocks = sum_standard_error(&blocks);
         if self.bands.is_empty() && other.bands.is_empty() {
             return blocks;
         }
-        if self.bands.len() != other.bands.len() {
-            return f64::INFINITY;
-        }
-        let stations: usize = self.bands.iter().map(|b| b.2).sum();
-        let bands: Vec<f64> = (self.bands.iter().zip(&other.bands))
-            .map(|(a, b)| (a.1 - b.1) * a.2 as f64 / stations as f64)
+        let paired: Vec<(&BandLeftOut, &BandLeftOut)> = self
+            .bands
+            .iter()
+            .filter_map(|a| Some((a, other.bands.iter().find(|b| b.0 == a.0)?)))
             .collect();
-        0.5 * blocks.hypot(sum_standard_error(&bands))
+        let stations: usize = paired.iter().map(|(a, _)| a.2).sum();
+        let bands: Vec<f64> = paired
+            .iter()
+            .map(|(a, b)| (a.1 - b.1) * a.2 as f64 / stations.max(1) as f64)
+            .collect();
+        let bands = if bands.len() < 2 {
+            blocks
+        } else {
+            sum_standard_error(&bands)
+        };
+        0.5 * blocks.hypot(bands)
     }
 }
 
@@ -1086,6 +1126,14 @@ fn sum_standard_error(d: &[f64]) -> f64 {
     (n / (n - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
 }
 
+/// The evidence prior of the chosen count's terms
+/// (`StationSeries::relevance`), kept only where its held-out blocks
+/// (the prior estimated again without each) score no worse than least
+/// squares' (`least_squares`, the count's block score): it weighs the stations by their stated covariance, and where
+/// the stand is declared worse than it is the evidence would shrink terms
+/// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
+/// 19.998° 1.70 times the floor against 1.02). The note says which, with
+/// both scores.
 fn evidence_prior(
     g: &GlobalStage,
     sums: &SeriesSums,
@@ -1231,9 +1279,11 @@ fn choose_series(
     // chosen count's terms take the prior where it validates, and the most
     // harmonics with it are tried against them.
     let mut interpolation_by = "by least squares";
-    if relevance && harmonics > 0 {
-        let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
-        sums.relevance = evidence_prior(g, sums, harmonics, least_squares, notes);
+    if relevance {
+        if harmonics > 0 {
+            let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
+            sums.relevance = evidence_prior(g, sums, harmonics, least_squares, notes);
+        }
         if !g.references_share_offsets {
             let inputs = SeriesInputs { bands, inputs };
             if let Some((prior, bands_out)) = most_harmonics(g, inputs, sums, harmonics, notes) {
@@ -1269,7 +1319,8 @@ fn choose_series(
 /// chosen count's score per band left out goes into the notes. With
 /// `relevance`, the chosen count's harmonic terms then take the evidence
 /// prior where it validates (`evidence_prior`), and the most harmonics
-/// with the prior take over where they score better (`most_harmonics`).
+/// with the prior take over where they score better by a standard error
+/// (`most_harmonics`).
 pub fn series_stage(
     g: &GlobalStage,
     bands: &mut [BandFit],
@@ -2206,13 +2257,6 @@ fn periodic_inputs(
     (blocks, held)
 }
 
-/// How much of its own fit a band keeps over the series, from its held-out
-/// blocks: for each block, the series fitted without the block's stations
-/// and the band's correction fitted without them, blended `s + α (own -
-/// s)`; α minimises the blend's held-out score over all blocks, in [0, 1].
-/// With α, each block's blend (the series taken at the band's inclination)
-/// and the blend's held-out sums; where the band keeps its own fit, why
-/// (`None` where there is nothing to say: no blocks, or nothing to blend).
 /// How far out of its standard error (squared) the held-out blocks must
 /// find a weight on a band's own fit before the blend takes any: 4
 /// standard errors. Below it the blocks see the own fit's nine numbers as
@@ -2224,6 +2268,14 @@ fn periodic_inputs(
 /// a band stands out by far more.
 const OWN_FIT_Z2: f64 = 16.0;
 
+/// How much of its own fit a band keeps over the series, from its held-out
+/// blocks: for each block, the series fitted without the block's stations
+/// and the band's correction fitted without them, blended `s + α (own -
+/// s)`; α minimises the blend's held-out score over all blocks, shrunk by
+/// `1 - OWN_FIT_Z2/z²`, in [0, 1]. With α, each block's blend (the series
+/// taken at the band's inclination) and the blend's held-out sums; where
+/// the band keeps its own fit, why
+/// (`None` where there is nothing to say: no blocks, or nothing to blend).
 fn own_weight(
     g: &GlobalStage,
     band: &BandFit,
@@ -3343,6 +3395,47 @@ mod tests {
         let se = paired_standard_error(&a, &b, &[0, 1, 3, 4]);
         assert!((se - (4.0 / 3.0 * 5.0_f64).sqrt()).abs() < 1e-12, "{se}");
         assert!(paired_standard_error(&a, &b, &[2]).is_infinite());
+    }
+
+    /// Two counts' scores are compared unit by unit: bands by their
+    /// inclination, not their place in the list (a band whose series was
+    /// singular for one count is missing from its list), blocks only where
+    /// both hold stations; fewer than two bands take the blocks' scatter.
+    #[test]
+    fn two_counts_are_compared_band_by_band_and_block_by_block() {
+        let block = |score: f64, stations: usize| HeldOutSums {
+            score,
+            stations,
+            ..HeldOutSums::default()
+        };
+        let mut a = CountScore {
+            blocks: [block(10.0, 10); FOLDS],
+            bands: vec![(3.006, 1.0, 72), (10.008, 1.2, 72), (30.006, 0.9, 72)],
+        };
+        let b = CountScore {
+            blocks: [block(9.0, 10); FOLDS],
+            bands: vec![(10.008, 1.1, 72), (3.006, 0.9, 72), (30.006, 0.8, 72)],
+        };
+        // Every difference the same: no scatter.
+        assert!(a.standard_error_against(&b) < 1e-12);
+        a.blocks[0] = block(0.0, 0);
+        assert!(
+            a.standard_error_against(&b) < 1e-12,
+            "an empty block is no unit"
+        );
+        a.blocks[1] = block(12.0, 10);
+        let without_bands = |s: &CountScore| CountScore {
+            blocks: s.blocks,
+            bands: Vec::new(),
+        };
+        let blocks_only = without_bands(&a).standard_error_against(&without_bands(&b));
+        assert!(blocks_only > 0.0);
+        a.bands.truncate(1);
+        let one_band = a.standard_error_against(&b);
+        assert!(
+            (one_band - blocks_only / 2f64.sqrt()).abs() < 1e-15,
+            "{one_band} against {blocks_only}"
+        );
     }
 
     /// A harmonics candidate with a coefficient no file may hold gives way

@@ -216,11 +216,11 @@ pub struct TumbleRecord {
     pub harmonics: usize,
     /// Nine series (L row-major, then m), each `[a0, a1, b1, a2, b2, ...]`.
     pub coefficients: Vec<Vec<f64>>,
-    /// Each harmonic count tried with its held-out score (residual² over
-    /// the stated variance), the mean of two: the series fitted to every
-    /// station with a reference without one tool-face block, in turn,
-    /// scored on the block; and the series without each interior band,
-    /// scored on that band
+    /// Each harmonic count tried by least squares with its held-out score
+    /// (residual² over the stated variance), the mean of two: the series
+    /// fitted to every station with a reference without one tool-face
+    /// block, in turn, scored on the block; and the series without each
+    /// interior band, scored on that band
     /// (files written before the series held out every station hold a
     /// leave-one-band-out score, and before format 4's validation a
     /// parameter-space error).

@@ -109,7 +109,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "harmonics",
-        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations and bands it was not fitted to by least squares (see\ncross_validation), or the most where they predict better with the evidence prior\n(the notes say which).",
+        "Sine/cosine harmonics of I in each series (0..3), the count whose series best\npredicts stations and bands it was not fitted to by least squares (see\ncross_validation), or the most where with the evidence prior they predict better\nby a standard error (the notes say which).",
     ),
     (
         "coefficients",
@@ -117,7 +117,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "cross_validation",
-        "[harmonics, held-out score] for each count tried: the mean of two scores (residual²\nover the stated variance; about 1 where it predicts to the stated errors): the series\nfitted to every station with a reference without one 30° tool-face block, in turn,\nscored on the block; and without each interior band, scored on that band.",
+        "[harmonics, held-out score] for each count tried by least squares: the mean of two\nscores (residual² over the stated variance; about 1 where it predicts to the stated\nerrors): the series fitted to every station with a reference without one 30°\ntool-face block, in turn, scored on the block; and without each interior band,\nscored on that band.",
     ),
     (
         "band_inclinations_deg",
