@@ -2005,13 +2005,8 @@ impl<'a> PriorInputs<'a> {
 /// The standard error of the sum over `units` of `a - b`, from the units'
 /// scatter; infinite with fewer than two.
 fn paired_standard_error(a: &[f64], b: &[f64], units: &[usize]) -> f64 {
-    let n = units.len() as f64;
-    if n < 2.0 {
-        return f64::INFINITY;
-    }
     let d: Vec<f64> = units.iter().map(|&u| a[u] - b[u]).collect();
-    let mean = d.iter().sum::<f64>() / n;
-    (n / (n - 1.0) * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>()).sqrt()
+    sum_standard_error(&d)
 }
 
 /// The order in which candidates are tried: the second-order prior first
