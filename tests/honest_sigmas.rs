@@ -106,6 +106,53 @@ fn published_sigmas_are_honest_at_every_test_inclination() {
     }
 }
 
+/// The paper plan sends the stand back to 16 positions it read before
+/// (its rotations at 10°, 30°, 60° and 90° read what the tumbles and the
+/// rotation about z read, at tool faces 0°, 90°, 180° and 270°), each
+/// positioned anew. The noise the sigmas are made of is the sensor's per
+/// sample, taken within each visit: pooled over every row of a reading it
+/// would hold the difference of two positionings, 8-15% over the
+/// sensor's 5 µg (and the live sigmas with it: error over sigma 0.86-0.90
+/// up to 7° at 5 µg, 40 seeds, `tiltcal benchmark --noise-ug 5`).
+#[test]
+fn a_position_visited_again_does_not_inflate_the_noise() {
+    let model = ErrorModel::family(Family::A, Some(5.0));
+    let plan = paper_plan();
+    for seed in 1..=3 {
+        let run = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let rows = fit_rows(&run.fit);
+        let cal = fit(&rows, &FitOptions::default()).unwrap();
+        let noise = cal.noise_g() / 5e-6;
+        // Every row of a reading as one sample set, visits or not.
+        let mut by_reading: BTreeMap<(i64, i64), Vec<[f64; 3]>> = BTreeMap::new();
+        for r in &rows {
+            let key = |a: f64| (a.to_degrees() * 1e6).round() as i64;
+            by_reading
+                .entry((key(r.reference.inclination), key(r.reference.toolface)))
+                .or_default()
+                .push(r.accel_g.into());
+        }
+        let revisited = by_reading.values().filter(|v| v.len() > 8).count();
+        let (mut squares, mut dof) = (0.0, 0);
+        for samples in by_reading.values() {
+            let n = samples.len() as f64;
+            for k in 0..3 {
+                let mean = samples.iter().map(|s| s[k]).sum::<f64>() / n;
+                squares += samples.iter().map(|s| (s[k] - mean).powi(2)).sum::<f64>();
+            }
+            dof += 3 * (samples.len() - 1);
+        }
+        let over_every_row = (squares / dof as f64).sqrt() / 5e-6;
+        eprintln!(
+            "seed {seed}: {revisited} readings visited twice; noise {noise:.3} of the sensor's, \
+             {over_every_row:.3} pooled over every row of a reading"
+        );
+        assert_eq!(revisited, 16);
+        assert!((0.97..1.03).contains(&noise), "seed {seed}: noise {noise}");
+        assert!(over_every_row > 1.05, "seed {seed}: {over_every_row}");
+    }
+}
+
 /// A stand's shared errors (a tilt offset common to the stations at one
 /// commanded inclination, a wobble of the tool-face axis) are in every
 /// reference, so no held-out score sees them. Declared with the stand's

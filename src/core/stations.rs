@@ -1,7 +1,8 @@
 //! From unlabeled rows to stations, rotation sets and tumble inclinations.
 //!
 //! A stand's export carries no labels, so everything is found from the
-//! reference angles: rows with the same reference attitude are one station;
+//! reference angles: rows with the same reference attitude are one station
+//! (a reading that comes back after another, a second visit of it);
 //! stations whose reference gravity has the same component along a tool axis
 //! lie on one circle about that axis (a rotation set, for PF); stations of one
 //! inclination that go round in tool face are a tumble (a band).
@@ -204,11 +205,24 @@ impl StandAccuracy {
     /// and `∂G/∂T = sin I [-sin T, cos T, 0]`. Near vertical the tool-face
     /// term vanishes and the inclination term lies in the radial direction.
     pub fn covariance(&self, reference: &Attitude, samples: usize, noise_g: f64) -> Matrix3<f64> {
+        self.covariance_of_visits(reference, samples, noise_g, 1.0)
+    }
+
+    /// `covariance` of a mean over visits that keeps `positioning_share`
+    /// of one positioning's error variance (`Station::positioning_share`).
+    pub fn covariance_of_visits(
+        &self,
+        reference: &Attitude,
+        samples: usize,
+        noise_g: f64,
+        positioning_share: f64,
+    ) -> Matrix3<f64> {
         let (d_i, along_t) = reference.tangents();
         let d_t = along_t * reference.inclination.sin();
         Matrix3::identity() * (noise_g * noise_g / samples.max(1) as f64)
-            + d_i * d_i.transpose() * self.inclination.powi(2)
-            + d_t * d_t.transpose() * self.toolface.powi(2)
+            + (d_i * d_i.transpose() * self.inclination.powi(2)
+                + d_t * d_t.transpose() * self.toolface.powi(2))
+                * positioning_share
     }
 }
 
@@ -239,9 +253,26 @@ pub struct TestRow {
 pub struct Station {
     pub reference: Attitude,
     pub mean_g: Vector3<f64>,
-    /// Sample standard deviation per axis (0 for a single sample).
+    /// Sample standard deviation per axis within each visit, pooled (0 for
+    /// a single sample).
     pub spread_g: Vector3<f64>,
+    /// Degrees of freedom of `spread_g` (0 where it is 0).
+    pub spread_dof: usize,
     pub count: usize,
+    /// How much of one positioning's error the mean keeps: `Σ n_v² / n²`
+    /// over its visits (1 for one visit, ½ for two alike). A stand sent
+    /// back to a position it read before is positioned anew: its samples
+    /// are the same reading's but not the same error's.
+    pub positioning_share: f64,
+}
+
+impl Station {
+    /// Covariance (g²) of the station mean about its reference gravity
+    /// (`StandAccuracy::covariance`), its visits' positioning errors
+    /// averaged.
+    pub fn covariance(&self, stand: &StandAccuracy, noise_g: f64) -> Matrix3<f64> {
+        stand.covariance_of_visits(&self.reference, self.count, noise_g, self.positioning_share)
+    }
 }
 
 /// An angle as a whole number of `SAME_ANGLE_DEG`: equal keys are the same
@@ -250,55 +281,96 @@ pub fn angle_key(angle_rad: f64) -> i64 {
     (angle_rad.to_degrees() / SAME_ANGLE_DEG).round() as i64
 }
 
-/// Groups rows by reference attitude, in order of first appearance.
+/// Groups rows by reference attitude, in order of first appearance. Rows
+/// of one reading in a run (one after another) are one visit of the stand;
+/// a reading that comes back after another is a second visit of the same
+/// station, positioned anew, and its spread is taken within each visit
+/// (the difference of two positionings is not the sensor's noise). A visit
+/// of one row says nothing of that: such rows count together as one visit
+/// and, where no visit of the station has two rows (shuffled rows), the
+/// spread is taken over all of them.
 pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
     let mut index: BTreeMap<(i64, i64), usize> = BTreeMap::new();
-    let mut members: Vec<Vec<Vector3<f64>>> = Vec::new();
+    // Per station: its visits' samples, in order.
+    let mut visits: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
     let mut references = Vec::new();
+    let mut previous = None;
     for row in rows {
         let k = (
             angle_key(row.reference.inclination),
             angle_key(row.reference.toolface),
         );
         let n = *index.entry(k).or_insert_with(|| {
-            members.push(Vec::new());
+            visits.push(Vec::new());
             references.push(row.reference);
-            members.len() - 1
+            visits.len() - 1
         });
-        members[n].push(row.accel_g);
+        if previous != Some(k) || visits[n].is_empty() {
+            visits[n].push(Vec::new());
+        }
+        visits[n]
+            .last_mut()
+            .expect("a visit was pushed")
+            .push(row.accel_g);
+        previous = Some(k);
     }
-    members
+    visits
         .into_iter()
         .zip(references)
-        .map(|(samples, reference)| {
-            let count = samples.len();
-            let mean_g = samples.iter().sum::<Vector3<f64>>() / count as f64;
-            let spread_g = if count > 1 {
-                samples
-                    .iter()
-                    .map(|s| (s - mean_g).component_mul(&(s - mean_g)))
-                    .sum::<Vector3<f64>>()
-                    .map(|v| (v / (count - 1) as f64).sqrt())
-            } else {
-                Vector3::zeros()
-            };
-            Station {
-                reference,
-                mean_g,
-                spread_g,
-                count,
-            }
-        })
+        .map(|(visits, reference)| station_of(reference, visits))
         .collect()
+}
+
+/// A station from its visits' samples (`group_stations`).
+fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
+    let (runs, singles): (Vec<_>, Vec<_>) = visits.into_iter().partition(|v| v.len() > 1);
+    let singles: Vec<Vector3<f64>> = singles.into_iter().flatten().collect();
+    // The spread within each visit of two rows or more; only where there
+    // is none, over every row (whose order says nothing of visits).
+    let spread_from = if runs.is_empty() {
+        std::slice::from_ref(&singles)
+    } else {
+        &runs[..]
+    };
+    let mut squares = Vector3::zeros();
+    let mut spread_dof = 0;
+    for run in spread_from.iter().filter(|r| r.len() > 1) {
+        let mean = run.iter().sum::<Vector3<f64>>() / run.len() as f64;
+        squares += run
+            .iter()
+            .map(|s| (s - mean).component_mul(&(s - mean)))
+            .sum::<Vector3<f64>>();
+        spread_dof += run.len() - 1;
+    }
+    let spread_g = if spread_dof > 0 {
+        squares.map(|v| (v / spread_dof as f64).sqrt())
+    } else {
+        Vector3::zeros()
+    };
+    let count = runs.iter().map(Vec::len).sum::<usize>() + singles.len();
+    let mean_g = (runs.iter().flatten().sum::<Vector3<f64>>()
+        + singles.iter().sum::<Vector3<f64>>())
+        / count as f64;
+    // The visits of one row count together as one visit.
+    let squared_counts = runs.iter().map(|r| r.len().pow(2)).sum::<usize>() + singles.len().pow(2);
+    let positioning_share = squared_counts as f64 / (count * count) as f64;
+    Station {
+        reference,
+        mean_g,
+        spread_g,
+        spread_dof,
+        count,
+        positioning_share,
+    }
 }
 
 /// Pooled within-station noise per sample (g), from every station with
 /// more than one sample; `None` when no station has two.
 pub fn pooled_noise(stations: &[Station]) -> Option<f64> {
     let (mut sum, mut dof) = (0.0, 0usize);
-    for s in stations.iter().filter(|s| s.count > 1) {
-        sum += s.spread_g.norm_squared() * (s.count - 1) as f64;
-        dof += 3 * (s.count - 1);
+    for s in stations {
+        sum += s.spread_g.norm_squared() * s.spread_dof as f64;
+        dof += 3 * s.spread_dof;
     }
     (dof > 0).then(|| (sum / dof as f64).sqrt())
 }
@@ -428,6 +500,50 @@ mod tests {
             accel_g: Attitude::from_degrees(i, t).gravity(),
             reference: Attitude::from_degrees(i, t),
         }
+    }
+
+    #[test]
+    fn a_position_visited_twice_keeps_its_noise_and_halves_its_positioning_error() {
+        // One reading, visited twice with the stand 17 µg apart (a
+        // positioning error), another station between: the spread is the
+        // sensor's (±1e-6 within each visit), not the 17 µg between them.
+        let at = |dz: f64, noise: f64| FitRow {
+            accel_g: Attitude::from_degrees(10.0, 0.0).gravity()
+                + Vector3::new(0.0, 0.0, dz + noise),
+            reference: Attitude::from_degrees(10.0, 0.0),
+        };
+        let mut rows: Vec<FitRow> = [1e-6, -1e-6, 1e-6, -1e-6].map(|n| at(0.0, n)).to_vec();
+        rows.push(row(20.0, 0.0));
+        rows.extend([1e-6, -1e-6, 1e-6, -1e-6].map(|n| at(17e-6, n)));
+        let stations = group_stations(&rows);
+        assert_eq!(stations.len(), 2);
+        let twice = &stations[0];
+        assert_eq!((twice.count, twice.spread_dof), (8, 6));
+        let noise = (4.0f64 / 3.0).sqrt() * 1e-6;
+        assert!(
+            (twice.spread_g.z - noise).abs() < 1e-12,
+            "{}",
+            twice.spread_g.z
+        );
+        assert!((twice.positioning_share - 0.5).abs() < 1e-15);
+        assert!((pooled_noise(&stations).unwrap() - noise / 3f64.sqrt()).abs() < 1e-12);
+        // Its positioning error is averaged over the two visits.
+        let stand = StandAccuracy::from_degrees([0.001, 0.001]);
+        let (e_i, _) = twice.reference.tangents();
+        let along = |c: Matrix3<f64>| (e_i.transpose() * c * e_i)[0];
+        let one = along(stand.covariance(&twice.reference, 8, noise)) - noise * noise / 8.0;
+        let visits = along(twice.covariance(&stand, noise)) - noise * noise / 8.0;
+        assert!((visits / one - 0.5).abs() < 1e-9, "{visits} against {one}");
+        // Shuffled rows say nothing of visits: one visit, the spread over all.
+        let shuffled = [
+            at(0.0, 1e-6),
+            row(20.0, 0.0),
+            at(17e-6, -1e-6),
+            row(20.0, 0.0),
+        ];
+        let s = &group_stations(&shuffled)[0];
+        assert_eq!((s.count, s.spread_dof, s.positioning_share), (2, 1, 1.0));
+        assert!((s.spread_g.z - 15e-6 / 2f64.sqrt()).abs() < 1e-12);
     }
 
     #[test]

@@ -85,7 +85,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "noise_sigma_g",
-        "Per-sample noise 1σ (g), pooled from the spread within stations;\nused for the sigmas of the live attitude. > 0.",
+        "Per-sample noise 1σ (g), pooled from the spread within each visit of a station;\nused for the sigmas of the live attitude. > 0.",
     ),
     (
         "balance_variant",
