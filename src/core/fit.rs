@@ -230,7 +230,7 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
     let (whiten, tangential_variances) = stations
         .iter()
         .map(|s| {
-            let c = s.covariance(&stand, noise);
+            let c = stand.covariance(&s.reference, s.count, noise);
             let (e_i, e_t) = s.reference.tangents();
             (
                 stations::whitening(&c).unwrap_or_else(|| Matrix3::identity() / noise),
@@ -2950,7 +2950,7 @@ pub fn station_scores(
     stations
         .iter()
         .map(|s| {
-            let c = s.covariance(&stand, noise);
+            let c = stand.covariance(&s.reference, s.count, noise);
             let (e_i, e_t) = s.reference.tangents();
             let (vi, vt) = (
                 (e_i.transpose() * c * e_i)[0],

@@ -205,24 +205,11 @@ impl StandAccuracy {
     /// and `∂G/∂T = sin I [-sin T, cos T, 0]`. Near vertical the tool-face
     /// term vanishes and the inclination term lies in the radial direction.
     pub fn covariance(&self, reference: &Attitude, samples: usize, noise_g: f64) -> Matrix3<f64> {
-        self.covariance_of_visits(reference, samples, noise_g, 1.0)
-    }
-
-    /// `covariance` of a mean over visits that keeps `positioning_share`
-    /// of one positioning's error variance (`Station::positioning_share`).
-    pub fn covariance_of_visits(
-        &self,
-        reference: &Attitude,
-        samples: usize,
-        noise_g: f64,
-        positioning_share: f64,
-    ) -> Matrix3<f64> {
         let (d_i, along_t) = reference.tangents();
         let d_t = along_t * reference.inclination.sin();
         Matrix3::identity() * (noise_g * noise_g / samples.max(1) as f64)
-            + (d_i * d_i.transpose() * self.inclination.powi(2)
-                + d_t * d_t.transpose() * self.toolface.powi(2))
-                * positioning_share
+            + d_i * d_i.transpose() * self.inclination.powi(2)
+            + d_t * d_t.transpose() * self.toolface.powi(2)
     }
 }
 
@@ -259,20 +246,6 @@ pub struct Station {
     /// Degrees of freedom of `spread_g` (0 where it is 0).
     pub spread_dof: usize,
     pub count: usize,
-    /// How much of one positioning's error the mean keeps: `Σ n_v² / n²`
-    /// over its visits (1 for one visit, ½ for two alike). A stand sent
-    /// back to a position it read before is positioned anew: its samples
-    /// are the same reading's but not the same error's.
-    pub positioning_share: f64,
-}
-
-impl Station {
-    /// Covariance (g²) of the station mean about its reference gravity
-    /// (`StandAccuracy::covariance`), its visits' positioning errors
-    /// averaged.
-    pub fn covariance(&self, stand: &StandAccuracy, noise_g: f64) -> Matrix3<f64> {
-        stand.covariance_of_visits(&self.reference, self.count, noise_g, self.positioning_share)
-    }
 }
 
 /// An angle as a whole number of `SAME_ANGLE_DEG`: equal keys are the same
@@ -281,31 +254,40 @@ pub fn angle_key(angle_rad: f64) -> i64 {
     (angle_rad.to_degrees() / SAME_ANGLE_DEG).round() as i64
 }
 
-/// Groups rows by reference attitude, in order of first appearance. Rows
-/// of one reading in a run (one after another) are one visit of the stand;
-/// a reading that comes back after another is a second visit of the same
-/// station, positioned anew, and its spread is taken within each visit
-/// (the difference of two positionings is not the sensor's noise). A visit
-/// of one row says nothing of that: such rows count together as one visit
-/// and, where no visit of the station has two rows (shuffled rows), the
-/// spread is taken over all of them.
+/// Groups rows by reference attitude, in order of first appearance. In a
+/// file in station order (most rows follow a row of their own reading),
+/// rows of one reading one after another are one visit of the stand, and
+/// a reading that comes back after another is the same station visited
+/// again, positioned anew: its spread is taken within each visit of two
+/// rows or more, since the difference of two positionings is not the
+/// sensor's noise (the mean and its covariance are the station's, as
+/// before: a stand's error at a reading may repeat). Where fewer than
+/// half the rows follow their own reading (shuffled rows) neighbours say
+/// nothing of visits and the spread is taken over all of a reading's rows.
 pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
+    let keys: Vec<(i64, i64)> = rows
+        .iter()
+        .map(|row| {
+            (
+                angle_key(row.reference.inclination),
+                angle_key(row.reference.toolface),
+            )
+        })
+        .collect();
+    let following = keys.windows(2).filter(|w| w[0] == w[1]).count();
+    let in_station_order = 2 * following >= rows.len();
     let mut index: BTreeMap<(i64, i64), usize> = BTreeMap::new();
     // Per station: its visits' samples, in order.
     let mut visits: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
     let mut references = Vec::new();
     let mut previous = None;
-    for row in rows {
-        let k = (
-            angle_key(row.reference.inclination),
-            angle_key(row.reference.toolface),
-        );
+    for (row, &k) in rows.iter().zip(&keys) {
         let n = *index.entry(k).or_insert_with(|| {
             visits.push(Vec::new());
             references.push(row.reference);
             visits.len() - 1
         });
-        if previous != Some(k) || visits[n].is_empty() {
+        if visits[n].is_empty() || (in_station_order && previous != Some(k)) {
             visits[n].push(Vec::new());
         }
         visits[n]
@@ -323,14 +305,15 @@ pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
 
 /// A station from its visits' samples (`group_stations`).
 fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
+    let count: usize = visits.iter().map(Vec::len).sum();
+    let mean_g = visits.iter().flatten().sum::<Vector3<f64>>() / count as f64;
+    // Within each visit of two rows or more; a visit of one row has no
+    // spread of its own (where all are, the spread is over all of them).
     let (runs, singles): (Vec<_>, Vec<_>) = visits.into_iter().partition(|v| v.len() > 1);
-    let singles: Vec<Vector3<f64>> = singles.into_iter().flatten().collect();
-    // The spread within each visit of two rows or more; only where there
-    // is none, over every row (whose order says nothing of visits).
     let spread_from = if runs.is_empty() {
-        std::slice::from_ref(&singles)
+        vec![singles.into_iter().flatten().collect()]
     } else {
-        &runs[..]
+        runs
     };
     let mut squares = Vector3::zeros();
     let mut spread_dof = 0;
@@ -347,20 +330,12 @@ fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
     } else {
         Vector3::zeros()
     };
-    let count = runs.iter().map(Vec::len).sum::<usize>() + singles.len();
-    let mean_g = (runs.iter().flatten().sum::<Vector3<f64>>()
-        + singles.iter().sum::<Vector3<f64>>())
-        / count as f64;
-    // The visits of one row count together as one visit.
-    let squared_counts = runs.iter().map(|r| r.len().pow(2)).sum::<usize>() + singles.len().pow(2);
-    let positioning_share = squared_counts as f64 / (count * count) as f64;
     Station {
         reference,
         mean_g,
         spread_g,
         spread_dof,
         count,
-        positioning_share,
     }
 }
 
@@ -503,7 +478,7 @@ mod tests {
     }
 
     #[test]
-    fn a_position_visited_twice_keeps_its_noise_and_halves_its_positioning_error() {
+    fn a_position_visited_again_keeps_the_sensors_noise() {
         // One reading, visited twice with the stand 17 µg apart (a
         // positioning error), another station between: the spread is the
         // sensor's (±1e-6 within each visit), not the 17 µg between them.
@@ -512,8 +487,12 @@ mod tests {
                 + Vector3::new(0.0, 0.0, dz + noise),
             reference: Attitude::from_degrees(10.0, 0.0),
         };
+        let noisy = |i: f64, n: f64| FitRow {
+            accel_g: row(i, 0.0).accel_g + Vector3::new(n, 0.0, 0.0),
+            ..row(i, 0.0)
+        };
         let mut rows: Vec<FitRow> = [1e-6, -1e-6, 1e-6, -1e-6].map(|n| at(0.0, n)).to_vec();
-        rows.push(row(20.0, 0.0));
+        rows.extend([1e-6, -1e-6, 1e-6, -1e-6].map(|n| noisy(20.0, n)));
         rows.extend([1e-6, -1e-6, 1e-6, -1e-6].map(|n| at(17e-6, n)));
         let stations = group_stations(&rows);
         assert_eq!(stations.len(), 2);
@@ -525,25 +504,34 @@ mod tests {
             "{}",
             twice.spread_g.z
         );
-        assert!((twice.positioning_share - 0.5).abs() < 1e-15);
+        let gravity = Attitude::from_degrees(10.0, 0.0).gravity();
+        assert!((twice.mean_g.z - (gravity.z + 8.5e-6)).abs() < 1e-12);
+        // Pooled with the other station's x: the noise of one sample, 1e-6 · √(4/3).
         assert!((pooled_noise(&stations).unwrap() - noise / 3f64.sqrt()).abs() < 1e-12);
-        // Its positioning error is averaged over the two visits.
-        let stand = StandAccuracy::from_degrees([0.001, 0.001]);
-        let (e_i, _) = twice.reference.tangents();
-        let along = |c: Matrix3<f64>| (e_i.transpose() * c * e_i)[0];
-        let one = along(stand.covariance(&twice.reference, 8, noise)) - noise * noise / 8.0;
-        let visits = along(twice.covariance(&stand, noise)) - noise * noise / 8.0;
-        assert!((visits / one - 0.5).abs() < 1e-9, "{visits} against {one}");
-        // Shuffled rows say nothing of visits: one visit, the spread over all.
-        let shuffled = [
-            at(0.0, 1e-6),
-            row(20.0, 0.0),
-            at(17e-6, -1e-6),
-            row(20.0, 0.0),
-        ];
+        // Out of station order (shuffled: no row follows its own reading)
+        // neighbours say nothing of visits: the spread is over every row.
+        let mut shuffled = Vec::new();
+        for k in 0..4 {
+            shuffled.extend([rows[k], rows[4 + k], rows[8 + k]]);
+        }
         let s = &group_stations(&shuffled)[0];
-        assert_eq!((s.count, s.spread_dof, s.positioning_share), (2, 1, 1.0));
-        assert!((s.spread_g.z - 15e-6 / 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!((s.count, s.spread_dof), (8, 7));
+        assert!(s.spread_g.z > 5.0 * noise, "{}", s.spread_g.z);
+        // An encoder that dithers between two readings within one
+        // positioning makes short visits: each still one positioning's.
+        let dither: Vec<FitRow> = (0..16)
+            .map(|k| {
+                let mut r = at(0.0, if k % 2 == 0 { 1e-6 } else { -1e-6 });
+                if (k / 2) % 2 == 1 {
+                    r.reference.toolface += 1e-4f64.to_radians();
+                }
+                r
+            })
+            .collect();
+        for s in group_stations(&dither) {
+            assert_eq!((s.count, s.spread_dof), (8, 4));
+            assert!((s.spread_g.z - 2f64.sqrt() * 1e-6).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -101,7 +101,7 @@ pub fn fit(family: Family, rows: &[FitRow], stand: StandAccuracy) -> Option<Exac
     let noise = stations::pooled_noise(&stations)?;
     let whiten = stations
         .iter()
-        .map(|s| stations::whitening(&s.covariance(&stand, noise)))
+        .map(|s| stations::whitening(&stand.covariance(&s.reference, s.count, noise)))
         .collect::<Option<Vec<_>>>()?;
     let mut keys: BTreeMap<i64, usize> = BTreeMap::new();
     let offset_index: Vec<Option<usize>> = stations
