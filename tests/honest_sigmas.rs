@@ -148,6 +148,13 @@ fn a_position_visited_again_does_not_inflate_the_noise() {
              {over_every_row:.3} pooled over every row of a reading"
         );
         assert_eq!(revisited, 16);
+        let notes = &cal.record.statistics.notes;
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.starts_with("16 stations read again after the stand had moved away")),
+            "{notes:?}"
+        );
         assert!((0.97..1.03).contains(&noise), "seed {seed}: noise {noise}");
         assert!(over_every_row > 1.05, "seed {seed}: {over_every_row}");
     }

@@ -219,6 +219,9 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
             ));
         }
     }
+    if let Some(note) = visits_note(rows, &stations) {
+        notes.push(note);
+    }
     for (deg, faces) in stations::short_tumbles(&stations) {
         notes.push(format!(
             "inclination {deg:.3}°: {faces} tool faces, a tumble needs {}: no band there",
@@ -345,6 +348,30 @@ impl HeldOutSums {
             sigma_g: Some(self.calibration_variance().map(f64::sqrt)),
         }
     }
+}
+
+/// What the stations' visits did to the noise, where it matters: readings
+/// the stand came back to (their spread taken within each visit), or rows
+/// out of station order, where a reading's rows are one sample set.
+fn visits_note(rows: &[FitRow], stations: &[stations::Station]) -> Option<String> {
+    if !stations::in_station_order(rows) {
+        return (rows.len() > 2 * stations.len()).then(|| {
+            "rows out of station order (fewer than half follow a row of their own reading): \
+             each reading's rows are one sample set, so a position the stand came back to \
+             adds the difference of its positionings to the noise"
+                .into()
+        });
+    }
+    let again: Vec<&stations::Station> = stations.iter().filter(|s| s.visits > 1).collect();
+    let first = again.first()?;
+    Some(format!(
+        "{} stations read again after the stand had moved away (the first {:.3}°/{:.3}°, {} \
+         visits): each positioned anew, their noise is taken within each visit",
+        again.len(),
+        first.reference.inclination.to_degrees(),
+        first.reference.toolface.to_degrees(),
+        first.visits
+    ))
 }
 
 /// The band's stations other than fold `k`, and fold `k`'s.

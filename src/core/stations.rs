@@ -246,6 +246,8 @@ pub struct Station {
     /// Degrees of freedom of `spread_g` (0 where it is 0).
     pub spread_dof: usize,
     pub count: usize,
+    /// How many times the stand came to this reading (`group_stations`).
+    pub visits: usize,
 }
 
 /// An angle as a whole number of `SAME_ANGLE_DEG`: equal keys are the same
@@ -265,17 +267,8 @@ pub fn angle_key(angle_rad: f64) -> i64 {
 /// half the rows follow their own reading (shuffled rows) neighbours say
 /// nothing of visits and the spread is taken over all of a reading's rows.
 pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
-    let keys: Vec<(i64, i64)> = rows
-        .iter()
-        .map(|row| {
-            (
-                angle_key(row.reference.inclination),
-                angle_key(row.reference.toolface),
-            )
-        })
-        .collect();
-    let following = keys.windows(2).filter(|w| w[0] == w[1]).count();
-    let in_station_order = 2 * following >= rows.len();
+    let keys = row_keys(rows);
+    let in_station_order = in_station_order(rows);
     let mut index: BTreeMap<(i64, i64), usize> = BTreeMap::new();
     // Per station: its visits' samples, in order.
     let mut visits: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
@@ -303,8 +296,28 @@ pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
         .collect()
 }
 
+fn row_keys(rows: &[FitRow]) -> Vec<(i64, i64)> {
+    rows.iter()
+        .map(|row| {
+            (
+                angle_key(row.reference.inclination),
+                angle_key(row.reference.toolface),
+            )
+        })
+        .collect()
+}
+
+/// Whether at least half the rows follow a row of their own reading, so
+/// that a reading coming back after another is a visit (`group_stations`).
+pub fn in_station_order(rows: &[FitRow]) -> bool {
+    let keys = row_keys(rows);
+    let following = keys.windows(2).filter(|w| w[0] == w[1]).count();
+    2 * following >= rows.len()
+}
+
 /// A station from its visits' samples (`group_stations`).
 fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
+    let visit_count = visits.len();
     let count: usize = visits.iter().map(Vec::len).sum();
     let mean_g = visits.iter().flatten().sum::<Vector3<f64>>() / count as f64;
     // Within each visit of two rows or more; a visit of one row has no
@@ -336,6 +349,7 @@ fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
         spread_g,
         spread_dof,
         count,
+        visits: visit_count,
     }
 }
 
@@ -497,7 +511,8 @@ mod tests {
         let stations = group_stations(&rows);
         assert_eq!(stations.len(), 2);
         let twice = &stations[0];
-        assert_eq!((twice.count, twice.spread_dof), (8, 6));
+        assert_eq!((twice.count, twice.spread_dof, twice.visits), (8, 6, 2));
+        assert!(in_station_order(&rows));
         let noise = (4.0f64 / 3.0).sqrt() * 1e-6;
         assert!(
             (twice.spread_g.z - noise).abs() < 1e-12,
@@ -514,8 +529,9 @@ mod tests {
         for k in 0..4 {
             shuffled.extend([rows[k], rows[4 + k], rows[8 + k]]);
         }
+        assert!(!in_station_order(&shuffled));
         let s = &group_stations(&shuffled)[0];
-        assert_eq!((s.count, s.spread_dof), (8, 7));
+        assert_eq!((s.count, s.spread_dof, s.visits), (8, 7, 1));
         assert!(s.spread_g.z > 5.0 * noise, "{}", s.spread_g.z);
         // An encoder that dithers between two readings within one
         // positioning makes short visits: each still one positioning's.
