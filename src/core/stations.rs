@@ -268,7 +268,7 @@ pub fn angle_key(angle_rad: f64) -> i64 {
 /// nothing of visits and the spread is taken over all of a reading's rows.
 pub fn group_stations(rows: &[FitRow]) -> Vec<Station> {
     let keys = row_keys(rows);
-    let in_station_order = in_station_order(rows);
+    let in_station_order = follow_their_own_reading(&keys);
     let mut index: BTreeMap<(i64, i64), usize> = BTreeMap::new();
     // Per station: its visits' samples, in order.
     let mut visits: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
@@ -310,9 +310,12 @@ fn row_keys(rows: &[FitRow]) -> Vec<(i64, i64)> {
 /// Whether at least half the rows follow a row of their own reading, so
 /// that a reading coming back after another is a visit (`group_stations`).
 pub fn in_station_order(rows: &[FitRow]) -> bool {
-    let keys = row_keys(rows);
+    follow_their_own_reading(&row_keys(rows))
+}
+
+fn follow_their_own_reading(keys: &[(i64, i64)]) -> bool {
     let following = keys.windows(2).filter(|w| w[0] == w[1]).count();
-    2 * following >= rows.len()
+    2 * following >= keys.len()
 }
 
 /// A station from its visits' samples (`group_stations`).
@@ -353,8 +356,8 @@ fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
     }
 }
 
-/// Pooled within-station noise per sample (g), from every station with
-/// more than one sample; `None` when no station has two.
+/// Pooled within-station noise per sample (g), from every station's
+/// spread within its visits; `None` when no station has a spread.
 pub fn pooled_noise(stations: &[Station]) -> Option<f64> {
     let (mut sum, mut dof) = (0.0, 0usize);
     for s in stations {
