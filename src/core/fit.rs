@@ -837,11 +837,17 @@ fn series_correction(coefficients: &[Vec<f64>], first: &Vector3<f64>) -> Correct
 /// station in turn (tumbles and rotations alike): the series fitted without
 /// the block, scored on it against the references with their stated
 /// variance. What the series alone predicts where it was not fitted, at
-/// every inclination the plan has; `None` for a count some block leaves
-/// undetermined.
-fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64)> {
+/// every inclination the plan has, with the blocks' sums; a count some
+/// block leaves undetermined is left out.
+fn block_cross_validation(
+    g: &GlobalStage,
+    sums: &SeriesSums,
+) -> Vec<(usize, f64, [HeldOutSums; FOLDS])> {
     (0..=series::MAX_HARMONICS)
-        .filter_map(|h| Some((h, block_score(g, sums, h, None)?)))
+        .filter_map(|h| {
+            let blocks = block_sums(g, sums, h, None)?;
+            Some((h, blocks_mean(&blocks)?, blocks))
+        })
         .collect()
 }
 
@@ -850,25 +856,21 @@ fn block_cross_validation(g: &GlobalStage, sums: &SeriesSums) -> Vec<(usize, f64
 const RELEVANCE_STEPS: usize = 50;
 const FOLD_RELEVANCE_STEPS: usize = 5;
 
-/// The mean held-out score of series of `harmonics` over the tool-face
-/// blocks of every station: least squares, or with `prior` the evidence
-/// prior estimated again without each block (from `prior`), so that the
-/// prior is scored on stations it did not see. `None` where a block leaves
-/// the count undetermined.
-fn block_score(
-    g: &GlobalStage,
-    sums: &SeriesSums,
-    harmonics: usize,
-    prior: Option<&series::Relevance>,
-) -> Option<f64> {
+/// The mean held-out score of `block_sums`; `None` where they hold no
+/// station.
+fn blocks_mean(blocks: &[HeldOutSums; FOLDS]) -> Option<f64> {
     let mut total = HeldOutSums::default();
-    for block in block_sums(g, sums, harmonics, prior)? {
-        total += block;
+    for block in blocks {
+        total += *block;
     }
     (total.stations > 0).then(|| total.score / total.stations as f64)
 }
 
-/// `block_score`'s sums, block by block.
+/// The held-out sums of series of `harmonics` by tool-face block, every
+/// station's block held out in turn: least squares, or with `prior` the
+/// evidence prior estimated again without each block (from `prior`), so
+/// that the prior is scored on stations it did not see. `None` where a
+/// block leaves the count undetermined.
 fn block_sums(
     g: &GlobalStage,
     sums: &SeriesSums,
@@ -945,7 +947,7 @@ fn leave_one_band_out(
     for &out in interior {
         let band = inputs[out].band;
         let without = series_sums.without_band(band);
-        // A prior is estimated again without the band, as `block_score`
+        // A prior is estimated again without the band, as `block_sums`
         // does without each block, so that it is scored on stations it did
         // not see (the terms pruned on every station stay pruned).
         let prior = if prior.is_least_squares() {
@@ -1025,13 +1027,16 @@ struct SeriesInputs<'a> {
 /// the exact form at 45°; with 3 and the prior 1.02). Each prior is
 /// estimated again without each block and each band left out, from the
 /// one of every station (whose pruned terms stay pruned: a small leak
-/// towards the candidate with a prior). Where the two cannot be compared,
-/// the note says why.
+/// towards the candidate with a prior). The chosen count's blocks and
+/// bands are taken as `choose_series` scored them where it did (`scored`),
+/// the rest scored here. Where the two cannot be compared, the note says
+/// why.
 fn most_harmonics(
     g: &GlobalStage,
     inputs: SeriesInputs,
     sums: &SeriesSums,
     chosen: usize,
+    scored: (Option<[HeldOutSums; FOLDS]>, Option<Vec<BandLeftOut>>),
     notes: &mut Vec<String>,
 ) -> Option<(series::Relevance, Vec<BandLeftOut>)> {
     let most = series::MAX_HARMONICS;
@@ -1055,9 +1060,23 @@ fn most_harmonics(
     let Some(prior) = sums.total.relevance(most, None, RELEVANCE_STEPS) else {
         return not_tried(notes, "the stations do not determine them");
     };
-    let (Some(chosen_score), Some(most_score)) =
-        (score(chosen, &sums.relevance), score(most, &prior))
-    else {
+    let chosen_score = match scored {
+        (Some(blocks), bands) => Some(CountScore {
+            blocks,
+            bands: bands.unwrap_or_else(|| {
+                leave_one_band_out(
+                    g,
+                    inputs.bands,
+                    inputs.inputs,
+                    sums,
+                    chosen,
+                    &sums.relevance,
+                )
+            }),
+        }),
+        (None, _) => score(chosen, &sums.relevance),
+    };
+    let (Some(chosen_score), Some(most_score)) = (chosen_score, score(most, &prior)) else {
         return not_tried(notes, "a held-out block leaves one of the two undetermined");
     };
     let (kept, all) = prior.kept(most);
@@ -1160,27 +1179,28 @@ fn sum_standard_error(d: &[f64]) -> f64 {
 /// the stand is declared worse than it is the evidence would shrink terms
 /// the stations hold (hostile pass: (b) seed 6 declared 0.01°, dI at
 /// 19.998° 1.70 times the floor against 1.02). The note says which, with
-/// both scores.
+/// both scores; where the prior is kept, its held-out blocks' sums too.
 fn evidence_prior(
     g: &GlobalStage,
     sums: &SeriesSums,
     harmonics: usize,
     least_squares: Option<f64>,
     notes: &mut Vec<String>,
-) -> series::Relevance {
+) -> (series::Relevance, Option<[HeldOutSums; FOLDS]>) {
     let Some(prior) = sums.total.relevance(harmonics, None, RELEVANCE_STEPS) else {
         notes.push("tumble series by least squares: no evidence prior (singular)".into());
-        return series::Relevance::none();
+        return (series::Relevance::none(), None);
     };
     let (kept, all) = prior.kept(harmonics);
-    match (block_score(g, sums, harmonics, Some(&prior)), least_squares) {
+    let blocks = block_sums(g, sums, harmonics, Some(&prior));
+    match (blocks.as_ref().and_then(blocks_mean), least_squares) {
         (Some(with), Some(without)) if with <= without => {
             notes.push(format!(
                 "tumble series: the stations' evidence keeps {kept} of its {all} harmonic \
                  terms (the others held at zero), held out by tool-face blocks {with:.3} \
                  against {without:.3} by least squares"
             ));
-            prior
+            (prior, blocks)
         }
         (with, without) => {
             let score = |s: Option<f64>| s.map_or("-".into(), |s| format!("{s:.3}"));
@@ -1190,7 +1210,7 @@ fn evidence_prior(
                 score(with),
                 score(without)
             ));
-            series::Relevance::none()
+            (series::Relevance::none(), None)
         }
     }
 }
@@ -1284,7 +1304,7 @@ fn choose_series(
     let by_blocks = block_cross_validation(g, sums);
     let candidates: Vec<(usize, f64, Vec<BandLeftOut>)> = by_blocks
         .iter()
-        .filter_map(|&(h, blocks)| {
+        .filter_map(|&(h, blocks, _)| {
             let bands_out = leave_one_band_out(g, bands, inputs, sums, h, &sums.relevance);
             let score = count_score(blocks, &bands_out);
             (bands_out.is_empty() || score.is_finite()).then_some((h, score, bands_out))
@@ -1307,13 +1327,25 @@ fn choose_series(
     // harmonics with it are tried against them.
     let mut interpolation_by = "by least squares";
     if relevance {
+        // The chosen count's held-out scores as computed here, for the
+        // most harmonics to be compared with: least squares' blocks and
+        // bands, or the prior's blocks where it is kept (its bands are
+        // scored only if the comparison is made).
+        let by_least_squares = by_blocks.iter().find(|b| b.0 == harmonics);
+        let mut chosen_score = (by_least_squares.map(|b| b.2), Some(interpolation.clone()));
         if harmonics > 0 {
-            let least_squares = by_blocks.iter().find(|b| b.0 == harmonics).map(|b| b.1);
-            sums.relevance = evidence_prior(g, sums, harmonics, least_squares, notes);
+            let least_squares = by_least_squares.map(|b| b.1);
+            let (prior, blocks) = evidence_prior(g, sums, harmonics, least_squares, notes);
+            if !prior.is_least_squares() {
+                chosen_score = (blocks, None);
+            }
+            sums.relevance = prior;
         }
         if !g.references_share_offsets {
             let inputs = SeriesInputs { bands, inputs };
-            if let Some((prior, bands_out)) = most_harmonics(g, inputs, sums, harmonics, notes) {
+            if let Some((prior, bands_out)) =
+                most_harmonics(g, inputs, sums, harmonics, chosen_score, notes)
+            {
                 harmonics = series::MAX_HARMONICS;
                 sums.relevance = prior;
                 interpolation = bands_out;
@@ -1414,7 +1446,7 @@ fn stations_beyond(g: &GlobalStage, from: f64) -> Vec<usize> {
 
 /// The series of the chosen count and prior fitted without each
 /// tool-face block that holds a station past the last of `bands` (the
-/// prior estimated again without the block, as `block_score` does): what
+/// prior estimated again without the block, as `block_sums` does): what
 /// `beyond_last_band` scores those stations by.
 fn beyond_folds(
     g: &GlobalStage,
