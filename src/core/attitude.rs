@@ -53,10 +53,13 @@ impl Attitude {
     /// caller flags tool face unreliable below its near-vertical threshold.
     pub fn from_gravity(g: &Vector3<f64>) -> Self {
         // sqrt of the sum rather than hypot: |g| is near 1, and hypot is slower.
-        let inclination = (g.x * g.x + g.y * g.y).sqrt().atan2(-g.z);
+        // The root is taken while the tool face's atan2 runs, which does
+        // not wait for it.
+        let radial = (g.x * g.x + g.y * g.y).sqrt();
+        let toolface = wrap_toolface(g.y.atan2(g.x));
         Self {
-            inclination,
-            toolface: wrap_toolface(g.y.atan2(g.x)),
+            inclination: radial.atan2(-g.z),
+            toolface,
         }
     }
 }
