@@ -10,7 +10,7 @@ use tiltcal::core::calibration::Stage;
 use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::io::plan::Plan;
 use tiltcal::sim::experiment::{every_term_calibration, fit_rows, with_every_term_set};
-use tiltcal::sim::{Family, Turntable};
+use tiltcal::sim::{ErrorModel, Family, Turntable};
 
 fn median(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -75,7 +75,7 @@ fn main() {
     // Where a stand declares errors its stations share, the fit takes
     // them out of the references first (`core::stand_errors`).
     let shared = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        stand_accuracy: Turntable::REAL.declared_accuracy(&ErrorModel::family(Family::C, None)),
         ..FitOptions::default()
     };
     for (options, what) in [

@@ -715,3 +715,64 @@ fn fit_without_toolface_harmonics_leaves_them_out() {
         without.record.statistics.notes
     );
 }
+
+/// Family (c)'s sensor on an independent stand: the same seed's sensor, the
+/// stand's shared errors gone from the truth and from what the rows declare,
+/// and the benchmark judging it by the floor and the exact form (its
+/// reference without the shared errors); refused for the other families,
+/// whose stands share none.
+#[test]
+fn family_c_on_an_independent_stand_keeps_its_sensor_and_drops_the_shared_errors() {
+    let d = tmp("independent_stand");
+    let plan = format!("{ROOT}/params/short_plan.yaml");
+    let simulate = |name: &str, extra: &[&str]| {
+        let out = d.join(name);
+        let mut args = vec!["simulate", "--family", "c", "--seed", "4", "--plan", &plan];
+        args.extend_from_slice(&["--output-dir", s(&out)]);
+        args.extend_from_slice(extra);
+        let o = tiltcal(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+        let declared = read("fit.csv").lines().next().unwrap().to_string();
+        (declared, read("truth.yaml"))
+    };
+    let (shared_declared, shared_truth) = simulate("shared", &[]);
+    let (own_declared, own_truth) = simulate("own", &["--independent-stand"]);
+    assert_eq!(shared_declared.split(',').count(), 4, "{shared_declared}");
+    assert_eq!(own_declared, "# stand_accuracy_deg: 0.001, 0.001");
+    assert!(shared_truth.contains("wobble_deg") && !own_truth.contains("wobble_deg"));
+    // The truth is the same sensor's; only the stand's part is gone.
+    assert!(shared_truth.starts_with(&own_truth), "{own_truth}");
+
+    let benchmark = |extra: &[&str]| {
+        let args = [
+            "benchmark",
+            "--seeds",
+            "1",
+            "--plan",
+            &plan,
+            "--family",
+            "c",
+        ];
+        let o = tiltcal(&[&args[..], extra].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert!(benchmark(&[]).contains("bounds: floor -, exact 1.05"));
+    let out = benchmark(&["--independent-stand"]);
+    assert!(
+        out.contains("real turntable (its errors independent)")
+            && out.contains("bounds: floor 1.15, exact 1.05"),
+        "{out}"
+    );
+
+    let never_dir = d.join("never");
+    let never = ["--output-dir", s(&never_dir)];
+    for (command, place) in [("simulate", &never[..]), ("benchmark", &[])] {
+        let flags = ["--family", "a", "--independent-stand"];
+        let o = tiltcal(&[&[command][..], &flags, place].concat());
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("--independent-stand is for --family c"));
+        assert!(!never_dir.exists());
+    }
+}

@@ -145,7 +145,7 @@ fn real_full_over_exact(
     let run = experiment::simulate_run(&plan, &model, Turntable::REAL, seed);
     let rows = experiment::fit_rows(&run.fit);
     let options = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(family),
+        stand_accuracy: Turntable::REAL.declared_accuracy(&model),
         series_relevance,
         ..FitOptions::default()
     };

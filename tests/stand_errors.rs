@@ -25,7 +25,7 @@ fn paper_plan() -> Plan {
 /// `benchmark` declares them.
 fn declared_options() -> FitOptions {
     FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(Family::C),
+        stand_accuracy: Turntable::REAL.declared_accuracy(&ErrorModel::family(Family::C, None)),
         ..FitOptions::default()
     }
 }

@@ -8,16 +8,17 @@ use crate::core::fit::{self, FitOptions};
 use crate::eval::bounds::{self, Bounds, CheckLine, FULL};
 use crate::eval::evaluate::{Evaluation, Method};
 use crate::io::plan::Plan;
-use crate::sim::{ErrorModel, Family, Turntable, experiment};
+use crate::sim::exact::Form;
+use crate::sim::{ErrorModel, Turntable, experiment};
 
 /// What one benchmark runs.
 #[derive(Debug, Clone)]
 pub struct BenchmarkSettings {
     pub seeds: u64,
     pub turntable: Turntable,
-    pub family: Family,
-    /// Per-sample noise, µg (1σ); the family's default where `None`.
-    pub noise_ug: Option<f64>,
+    /// The family's error model, with its noise (`ErrorModel::family`)
+    /// and, for family (c), its stand shared or independent.
+    pub model: ErrorModel,
 }
 
 /// Fits and evaluates `seeds` simulated runs of `plan`; prints the pooled
@@ -25,15 +26,15 @@ pub struct BenchmarkSettings {
 /// every bound.
 pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> {
     let ideal = settings.turntable == Turntable::Ideal;
-    let stand = settings.turntable.declared_accuracy(settings.family);
-    let bounds = Bounds::stated(ideal, settings.family.correlated_stand(stand));
-    let model = ErrorModel::family(settings.family, settings.noise_ug);
+    let model = &settings.model;
+    let stand = settings.turntable.declared_accuracy(model);
+    let bounds = Bounds::stated(ideal, model.correlated_stand(stand));
     let mut total = Evaluation::default();
     let mut per_seed = Vec::new();
     let start = std::time::Instant::now();
     let seeds = settings.seeds;
     for seed in 0..seeds {
-        let run = experiment::simulate_run(plan, &model, settings.turntable, seed);
+        let run = experiment::simulate_run(plan, model, settings.turntable, seed);
         let rows = experiment::fit_rows(&run.fit);
         let options = FitOptions {
             stand_accuracy: stand,
@@ -48,7 +49,7 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
         let clean = experiment::noise_free_test_rows(&run);
         let mut ev = evaluation(&cal, &test, Some(&rows));
         let mut ev_clean = evaluation(&cal, &clean, None);
-        if let Some(reference) = reference_fit(&cal, &rows, settings.family) {
+        if let Some(reference) = reference_fit(&cal, &rows, Form::of(model)) {
             score_exact(&reference, &test, &mut ev);
             score_exact(&reference, &clean, &mut ev_clean);
         }
@@ -66,10 +67,15 @@ pub fn run(plan: &Plan, settings: &BenchmarkSettings) -> Result<bool, AppError> 
     print!("{}", crate::eval::report::text(&total));
     let failing = seeds_missing(&per_seed, CheckLine::missed);
     println!(
-        "checks, worst seed at each inclination ({seeds} seeds, family {}, {} turntable, \
+        "checks, worst seed at each inclination ({seeds} seeds, family {}, {} turntable{}, \
          noise {} µg, full pipeline = {}; bounds: floor {}, exact {}, stage step {}):",
-        settings.family.name(),
+        model.family.name(),
         if ideal { "ideal" } else { "real" },
+        if model.independent_stand && !ideal {
+            " (its errors independent)"
+        } else {
+            ""
+        },
         model.noise_mg * 1e3,
         FULL.name(),
         bounds.floor.map_or("-".into(), |b| b.to_string()),

@@ -269,6 +269,12 @@ struct FamilyArgs {
     /// Sensor noise per sample, µg 1σ (5 to 20); default 10.
     #[arg(long, value_parser = parse_noise_ug)]
     noise_ug: Option<f64>,
+    /// Family c only: its stand errs at each station on its own, as a's and
+    /// b's do, without the tilt offsets and the wobble its stations otherwise
+    /// share (the same seed's sensor and noise): a sensor with 2T and 3T terms
+    /// on an ordinary stand, judged by the floor and the exact form both.
+    #[arg(long)]
+    independent_stand: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -289,9 +295,27 @@ impl FamilyArg {
 }
 
 impl FamilyArgs {
-    fn family(&self) -> crate::sim::Family {
-        self.family.family()
+    /// The family's error model as the options give it.
+    fn model(&self) -> Result<crate::sim::ErrorModel, AppError> {
+        independent_stand_for_c(self.independent_stand, Some(self.family))?;
+        Ok(crate::sim::ErrorModel {
+            independent_stand: self.independent_stand,
+            ..crate::sim::ErrorModel::family(self.family.family(), self.noise_ug)
+        })
     }
+}
+
+/// `--independent-stand` is family (c)'s alone: the others' stands have no
+/// shared errors to leave out.
+fn independent_stand_for_c(independent: bool, family: Option<FamilyArg>) -> Result<(), AppError> {
+    if independent && family != Some(FamilyArg::C) {
+        return Err(AppError::Argument(
+            "--independent-stand is for --family c: the stands of families a and b err at \
+             each station on their own already"
+                .into(),
+        ));
+    }
+    Ok(())
 }
 
 fn parse_stand_accuracy(s: &str) -> Result<crate::core::stations::StandAccuracy, String> {
@@ -405,11 +429,19 @@ struct Scored {
     /// accuracy the calibration states.
     #[arg(long, value_enum, requires = "fit")]
     family: Option<FamilyArg>,
+    /// With --family c: the exact form without the stand's shared errors,
+    /// for data simulated with `--independent-stand`.
+    #[arg(long, requires = "family")]
+    independent_stand: bool,
 }
 
 impl Scored {
-    fn family(&self) -> Option<crate::sim::Family> {
-        self.family.map(FamilyArg::family)
+    fn form(&self) -> Result<Option<crate::sim::exact::Form>, AppError> {
+        independent_stand_for_c(self.independent_stand, self.family)?;
+        Ok(self.family.map(|f| crate::sim::exact::Form {
+            family: f.family(),
+            independent_stand: self.independent_stand,
+        }))
     }
 }
 
@@ -530,7 +562,7 @@ fn run_simulate(simulate: Command) -> Result<(), AppError> {
     if bag {
         offline::bags_absent(&output_dir, (stream_seconds, stream_rate_hz))?;
     }
-    let model = crate::sim::ErrorModel::family(family.family(), family.noise_ug);
+    let model = family.model()?;
     offline::simulate(
         &r.plan,
         r.seed,
@@ -617,13 +649,13 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
         }
         simulate @ Command::Simulate { .. } => run_simulate(simulate),
         Command::Evaluate(s) => {
-            offline::evaluate(&s.calibration, &s.input, s.fit.as_deref(), s.family())
+            offline::evaluate(&s.calibration, &s.input, s.fit.as_deref(), s.form()?)
         }
         Command::Report { scored: s, output } => offline::report(
             &s.calibration,
             &s.input,
             s.fit.as_deref(),
-            s.family(),
+            s.form()?,
             &output,
         ),
         Command::Demo {
@@ -651,8 +683,7 @@ pub fn run(cli: Cli) -> Result<(), AppError> {
             let settings = super::benchmark::BenchmarkSettings {
                 seeds,
                 turntable: turntable.turntable(),
-                family: family.family(),
-                noise_ug: family.noise_ug,
+                model: family.model()?,
             };
             let ok = super::benchmark::run(&plan, &settings)?;
             if check && !ok {

@@ -11,7 +11,8 @@ use crate::eval::baseline::LinearBaseline;
 use crate::eval::evaluate::{self, Evaluation};
 use crate::io::plan::Plan;
 use crate::io::{calfile, csvio, journal};
-use crate::sim::{ErrorModel, Family, Turntable, experiment};
+use crate::sim::exact::Form;
+use crate::sim::{ErrorModel, Turntable, experiment};
 use std::io::Write;
 use std::path::Path;
 
@@ -460,13 +461,13 @@ pub fn score_exact(fit: &crate::sim::exact::ExactFit, rows: &[TestRow], ev: &mut
     }
 }
 
-/// `evaluation` with the exact-form reference of `family` fitted to the fit
+/// `evaluation` with the exact-form reference `form` fitted to the fit
 /// rows, weighted by the stand accuracy the calibration states.
 pub fn evaluation_with_reference(
     cal: &Calibration,
     test: &[TestRow],
     fit_rows: Option<&[FitRow]>,
-    family: Option<Family>,
+    form: Option<Form>,
 ) -> Evaluation {
     if let Some(rows) = fit_rows
         && fit::rows_hash(rows) != cal.record.input_hash
@@ -478,23 +479,25 @@ pub fn evaluation_with_reference(
         );
     }
     let mut ev = evaluation(cal, test, fit_rows);
-    if let (Some(rows), Some(family)) = (fit_rows, family)
-        && let Some(reference) = reference_fit(cal, rows, family)
+    if let (Some(rows), Some(form)) = (fit_rows, form)
+        && let Some(reference) = reference_fit(cal, rows, form)
     {
         score_exact(&reference, test, &mut ev);
     }
     ev
 }
 
-/// `family`'s exact form fitted to the fit rows, weighted by the stand
+/// The exact form `form` fitted to the fit rows, weighted by the stand
 /// accuracy the calibration states; `None`, said on stderr, where there
 /// are too few stations for its numbers.
 pub fn reference_fit(
     cal: &Calibration,
     fit_rows: &[FitRow],
-    family: Family,
+    form: Form,
 ) -> Option<crate::sim::exact::ExactFit> {
-    let reference = crate::sim::exact::fit(family, fit_rows, cal.stand_accuracy());
+    let stand = cal.stand_accuracy();
+    let reference =
+        crate::sim::exact::fit_with(form.family, fit_rows, stand, form.shared_errors(stand));
     if reference.is_none() {
         eprintln!("tiltcal: the exact-form reference could not be fitted (too few stations)");
     }
@@ -506,12 +509,12 @@ pub fn evaluate(
     calibration: &Path,
     input: &Path,
     fit: Option<&Path>,
-    family: Option<Family>,
+    form: Option<Form>,
 ) -> Result<(), AppError> {
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
     let fit_rows = fit.map(read_fit).transpose()?.map(|f| f.rows);
-    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
+    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), form);
     print!("{}", crate::eval::report::text(&ev));
     Ok(())
 }
@@ -521,7 +524,7 @@ pub fn report(
     calibration: &Path,
     input: &Path,
     fit: Option<&Path>,
-    family: Option<Family>,
+    form: Option<Form>,
     output: &Path,
 ) -> Result<(), AppError> {
     let inputs: Vec<&Path> = [Some(calibration), Some(input), fit]
@@ -532,7 +535,7 @@ pub fn report(
     let cal = load_calibration(calibration)?;
     let test = read_test(input)?;
     let fit_rows = fit.map(read_fit).transpose()?.map(|f| f.rows);
-    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), family);
+    let ev = evaluation_with_reference(&cal, &test, fit_rows.as_deref(), form);
     let html = crate::eval::report::html(&cal, &ev, &test, &display(input));
     write_atomic(output, |w| w.write_all(html.as_bytes()))?;
     eprintln!("tiltcal: report written to {}", display(output));
@@ -645,7 +648,7 @@ pub fn simulate(
         Turntable::Ideal => StandAccuracy::EXACT,
         Turntable::Real { .. } => plan_data
             .stand_accuracy()
-            .unwrap_or_else(|| turntable.declared_accuracy(model.family)),
+            .unwrap_or_else(|| turntable.declared_accuracy(model)),
     };
     write_atomic(&dir.join("fit.csv"), |w| {
         writeln!(w, "{}", csvio::stand_accuracy_comment(&declared))?;

@@ -13,7 +13,7 @@
 
 use crate::core::attitude::Attitude;
 use crate::core::stations::{self, FitRow, StandAccuracy};
-use crate::sim::{CorrelatedStand, Family, SensorTruth};
+use crate::sim::{CorrelatedStand, ErrorModel, Family, SensorTruth};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
@@ -91,12 +91,47 @@ impl Problem<'_> {
     }
 }
 
+/// Which exact form a reference fits: a simulator family's, with the
+/// shared errors of its stand unless that stand is independent (family
+/// (c)'s sensor on an ordinary stand, `ErrorModel::independent_stand`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Form {
+    pub family: Family,
+    pub independent_stand: bool,
+}
+
+impl Form {
+    /// The form of `model`'s runs.
+    pub fn of(model: &ErrorModel) -> Self {
+        Self {
+            family: model.family,
+            independent_stand: model.independent_stand,
+        }
+    }
+
+    /// Whether the form has the stand's shared errors, on a stand of
+    /// `accuracy`.
+    pub fn shared_errors(&self, accuracy: StandAccuracy) -> bool {
+        self.family.correlated_stand(accuracy) && !self.independent_stand
+    }
+}
+
 /// Fits `family`'s exact form to `rows`; where the family's stand has
 /// correlated errors, also each inclination's common tilt offset and the
 /// tool-face axis wobble. `None` when there are too few stations for the
 /// numbers.
 pub fn fit(family: Family, rows: &[FitRow], stand: StandAccuracy) -> Option<ExactFit> {
-    let shared_stand_errors = family.correlated_stand(stand);
+    fit_with(family, rows, stand, family.correlated_stand(stand))
+}
+
+/// As `fit`, with the stand's shared errors in the form or not, whatever
+/// the family (family (c)'s sensor on an independent stand has none).
+pub fn fit_with(
+    family: Family,
+    rows: &[FitRow],
+    stand: StandAccuracy,
+    shared_stand_errors: bool,
+) -> Option<ExactFit> {
     let stations = stations::group_stations(rows);
     let noise = stations::pooled_noise(&stations)?;
     let whiten = stations

@@ -40,8 +40,9 @@ pub fn simulate_run_with(
     // Family (c)'s stand has shared errors; an ideal stand has none.
     let shared = model.family.correlated_stand(turntable.accuracy());
     let mut stand = shared.then(|| CorrelatedStand::draw(&mut rng));
-    // Drawn all the same, so that the samples' noise stays the seed's.
-    if !shared_stand_errors {
+    // Drawn all the same, so that the sensor and the samples' noise stay
+    // the seed's: an independent stand is the same run without them.
+    if !shared_stand_errors || model.independent_stand {
         stand = None;
     }
     let fit = sim::simulate_with(

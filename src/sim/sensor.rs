@@ -111,6 +111,11 @@ pub struct ErrorModel {
     /// Family (c): 2T and 3T amplitudes, µg.
     #[serde(default)]
     pub periodic_ug: f64,
+    /// Family (c): its stand errs at each station on its own, as (a)'s and
+    /// (b)'s do, without the tilt offsets and the wobble its stations
+    /// otherwise share: a sensor with 2T and 3T terms on an ordinary stand.
+    #[serde(default)]
+    pub independent_stand: bool,
 }
 
 impl Default for ErrorModel {
@@ -129,6 +134,7 @@ impl Default for ErrorModel {
             third_order_ug_per_g3: 0.0,
             cross_axis_mrad: 0.0,
             periodic_ug: 0.0,
+            independent_stand: false,
         }
     }
 }
@@ -155,6 +161,15 @@ impl ErrorModel {
                 ..base
             },
         }
+    }
+}
+
+impl ErrorModel {
+    /// Whether this model's runs on a stand of `accuracy` have errors that
+    /// stations share (family (c) on a real stand, unless its stand is
+    /// independent).
+    pub fn correlated_stand(&self, accuracy: StandAccuracy) -> bool {
+        self.family.correlated_stand(accuracy) && !self.independent_stand
     }
 }
 
@@ -530,12 +545,12 @@ impl Turntable {
         }
     }
 
-    /// What a specification of this stand states for `family`'s runs: its
-    /// accuracy, and where the family's stand has shared errors
+    /// What a specification of this stand states for `model`'s runs: its
+    /// accuracy, and where the model's stand has shared errors
     /// (`CorrelatedStand`), their spread.
-    pub fn declared_accuracy(&self, family: Family) -> StandAccuracy {
+    pub fn declared_accuracy(&self, model: &ErrorModel) -> StandAccuracy {
         let accuracy = self.accuracy();
-        if family.correlated_stand(accuracy) {
+        if model.correlated_stand(accuracy) {
             let (offset, wobble) = CorrelatedStand::spread();
             accuracy.with_shared_degrees([offset.to_degrees(), wobble.to_degrees()])
         } else {
