@@ -733,16 +733,91 @@ fn family_c_on_an_independent_stand_keeps_its_sensor_and_drops_the_shared_errors
         let o = tiltcal(&args);
         assert!(o.status.success(), "{}", stderr(&o));
         let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
-        let declared = read("fit.csv").lines().next().unwrap().to_string();
-        (declared, read("truth.yaml"))
+        (read("fit.csv"), read("test.csv"), read("truth.yaml"))
     };
-    let (shared_declared, shared_truth) = simulate("shared", &[]);
-    let (own_declared, own_truth) = simulate("own", &["--independent-stand"]);
-    assert_eq!(shared_declared.split(',').count(), 4, "{shared_declared}");
-    assert_eq!(own_declared, "# stand_accuracy_deg: 0.001, 0.001");
+    let (shared_fit, shared_test, shared_truth) = simulate("shared", &[]);
+    let (own_fit, own_test, own_truth) = simulate("own", &["--independent-stand"]);
+    let declared = |fit: &str| fit.lines().next().unwrap().to_string();
+    assert_eq!(declared(&shared_fit).split(',').count(), 4, "{shared_fit}");
+    assert_eq!(declared(&own_fit), "# stand_accuracy_deg: 0.001, 0.001");
     assert!(shared_truth.contains("wobble_deg") && !own_truth.contains("wobble_deg"));
-    // The truth is the same sensor's; only the stand's part is gone.
-    assert!(shared_truth.starts_with(&own_truth), "{own_truth}");
+    assert!(own_truth.contains("--independent-stand"), "{own_truth}");
+    // The same sensor, references and noise: only the stand's tilt differs.
+    let sensor = |truth: &str| {
+        truth[truth.find("\nsensor:").unwrap()..]
+            .lines()
+            .take_while(|l| !l.starts_with("stand"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(sensor(&shared_truth), sensor(&own_truth));
+    let columns = |text: &str, from: usize| -> Vec<Vec<f64>> {
+        text.lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| {
+                l.split(',')
+                    .skip(from)
+                    .map(|v| v.parse().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    assert_eq!(
+        columns(&shared_fit, 3),
+        columns(&own_fit, 3),
+        "fit references"
+    );
+    let (a, b) = (columns(&shared_test, 0), columns(&own_test, 0));
+    assert_eq!(a.len(), b.len());
+    let mut tilted = 0;
+    for (x, y) in a.iter().zip(&b) {
+        // floor - truth is the sample's noise in inclination (degrees).
+        let noise = |r: &[f64]| r[7] - r[5];
+        assert!((noise(x) - noise(y)).abs() < 1e-6, "{x:?} {y:?}");
+        tilted += usize::from(x[5] != y[5]);
+    }
+    assert!(
+        tilted * 2 > a.len(),
+        "the shared errors tilt the tool: {tilted}"
+    );
+
+    // evaluate fits the exact form the flag asks for, and says which; a
+    // calibration that declares no shared errors makes it ask for the flag.
+    let own = d.join("own");
+    let (cal, fit_csv, test_csv) = (
+        own.join("cal.yaml"),
+        own.join("fit.csv"),
+        own.join("test.csv"),
+    );
+    let o = tiltcal(&["fit", "--input", s(&fit_csv), "--output", s(&cal)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let evaluate = |extra: &[&str]| {
+        let args = [
+            "evaluate",
+            "--calibration",
+            s(&cal),
+            "--input",
+            s(&test_csv),
+            "--fit",
+            s(&fit_csv),
+            "--family",
+            "c",
+        ];
+        let o = tiltcal(&[&args[..], extra].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let said = evaluate(&[]);
+    assert!(
+        said.contains("with the stand's shared errors") && said.contains("give that flag here too"),
+        "{said}"
+    );
+    let said = evaluate(&["--independent-stand"]);
+    assert!(
+        !said.contains("shared errors") && !said.contains("warning"),
+        "{said}"
+    );
 
     let benchmark = |extra: &[&str]| {
         let args = [

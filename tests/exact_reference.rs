@@ -83,6 +83,7 @@ fn a_stand_wobble_reads_as_a_sensor_error_whose_2t_follows_cos_i() {
         wobble_rad: w,
         wobble_phase: psi,
         offsets: Default::default(),
+        applied: true,
     };
     let stations = plan.fit_stations();
     let samples = simulate_with(

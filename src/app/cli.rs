@@ -252,8 +252,9 @@ enum Command {
         family: FamilyArgs,
         /// Exit with status 1 when a seed misses a stated bound: full pipeline
         /// within 1.1x the floor (ideal stand) or 1.15x (real), within 1.05x the
-        /// exact-form reference (real; family c is judged by this alone), no stage
-        /// more than 2% worse than the one before, nor than the linear fit.
+        /// exact-form reference (real; family c on its own stand is judged by this
+        /// alone, on an independent one by both), no stage more than 2% worse than
+        /// the one before, nor than the linear fit.
         #[arg(long)]
         check: bool,
     },
@@ -272,7 +273,7 @@ struct FamilyArgs {
     /// Family c only: its stand errs at each station on its own, as a's and
     /// b's do, without the tilt offsets and the wobble its stations otherwise
     /// share (the same seed's sensor and noise): a sensor with 2T and 3T terms
-    /// on an ordinary stand, judged by the floor and the exact form both.
+    /// on an ordinary stand. Nothing changes on an ideal stand.
     #[arg(long)]
     independent_stand: bool,
 }

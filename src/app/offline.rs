@@ -479,12 +479,41 @@ pub fn evaluation_with_reference(
         );
     }
     let mut ev = evaluation(cal, test, fit_rows);
-    if let (Some(rows), Some(form)) = (fit_rows, form)
-        && let Some(reference) = reference_fit(cal, rows, form)
-    {
-        score_exact(&reference, test, &mut ev);
+    if let (Some(rows), Some(form)) = (fit_rows, form) {
+        say_which_form(cal, form);
+        if let Some(reference) = reference_fit(cal, rows, form) {
+            score_exact(&reference, test, &mut ev);
+        }
     }
     ev
+}
+
+/// Says which exact form `evaluate` and `report` fit, and warns where the
+/// calibration's declaration of the stand suggests the other: a file
+/// cannot tell which stand its rows came from.
+fn say_which_form(cal: &Calibration, form: Form) {
+    let stand = cal.stand_accuracy();
+    let shared = form.shared_errors(stand);
+    eprintln!(
+        "tiltcal: the exact-form reference: family {}'s form{}",
+        form.family.name(),
+        if shared {
+            ", with the stand's shared errors (a tilt offset per inclination and the wobble)"
+        } else {
+            ""
+        }
+    );
+    if shared && !stand.has_shared_errors() {
+        eprintln!(
+            "tiltcal: warning: the calibration declares no errors the stand's stations share; \
+             if its rows were simulated with --independent-stand, give that flag here too"
+        );
+    } else if form.independent_stand && stand.has_shared_errors() {
+        eprintln!(
+            "tiltcal: warning: --independent-stand, but the calibration declares errors the \
+             stand's stations share: the exact form is fitted without them"
+        );
+    }
 }
 
 /// The exact form `form` fitted to the fit rows, weighted by the stand
@@ -650,6 +679,12 @@ pub fn simulate(
             .stand_accuracy()
             .unwrap_or_else(|| turntable.declared_accuracy(model)),
     };
+    if declared.has_shared_errors() && run.stand.is_none() {
+        eprintln!(
+            "tiltcal: warning: the plan declares errors the stand's stations share, which \
+             this stand does not have: fit.csv declares them all the same, as the plan states"
+        );
+    }
     write_atomic(&dir.join("fit.csv"), |w| {
         writeln!(w, "{}", csvio::stand_accuracy_comment(&declared))?;
         csvio::write_rows(
@@ -680,6 +715,10 @@ pub fn simulate(
         "# Ground truth of the simulated sensor: for scoring only, never for fitting.\nseed: {seed}\nturntable: {}\nsensor:\n{}",
         match turntable {
             Turntable::Ideal => "ideal",
+            Turntable::Real { .. } if model.independent_stand => {
+                "real (0.018 deg counts, 0.001 deg positioning), its errors each station's \
+                 own: family c's shared errors left out (--independent-stand)"
+            }
             Turntable::Real { .. } => "real (0.018 deg counts, 0.001 deg positioning)",
         },
         sensor

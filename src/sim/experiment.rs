@@ -10,7 +10,7 @@ use crate::sim::{self, CorrelatedStand, ErrorModel, SensorTruth, SimSample, Turn
 #[derive(Debug, Clone)]
 pub struct SimulatedRun {
     pub sensor: SensorTruth,
-    /// Family (c)'s shared stand errors, where drawn.
+    /// Family (c)'s shared stand errors, where they tilted the tool.
     pub stand: Option<CorrelatedStand>,
     pub fit: Vec<SimSample>,
     pub test: Vec<SimSample>,
@@ -40,10 +40,11 @@ pub fn simulate_run_with(
     // Family (c)'s stand has shared errors; an ideal stand has none.
     let shared = model.family.correlated_stand(turntable.accuracy());
     let mut stand = shared.then(|| CorrelatedStand::draw(&mut rng));
-    // Drawn all the same, so that the sensor and the samples' noise stay
-    // the seed's: an independent stand is the same run without them.
-    if !shared_stand_errors || model.independent_stand {
-        stand = None;
+    // Drawn all the same, and met at every station, so that the sensor and
+    // the samples' noise stay the seed's: an independent stand is the same
+    // run without them.
+    if let Some(s) = stand.as_mut() {
+        s.applied = shared_stand_errors && !model.independent_stand;
     }
     let fit = sim::simulate_with(
         &sensor,
@@ -63,7 +64,8 @@ pub fn simulate_run_with(
     );
     SimulatedRun {
         sensor,
-        stand,
+        // The stand's shared errors, where they tilted the tool.
+        stand: stand.filter(|s| s.applied),
         fit,
         test,
     }

@@ -480,6 +480,10 @@ pub struct CorrelatedStand {
     pub wobble_phase: f64,
     /// Drawn offsets, by the inclination read (`stations::angle_key`).
     pub offsets: std::collections::BTreeMap<i64, f64>,
+    /// Whether the errors tilt the tool. Without, the stand still makes its
+    /// draws, as it meets each inclination, so that a run without its
+    /// shared errors keeps the seed's sensor and noise.
+    pub applied: bool,
 }
 
 impl CorrelatedStand {
@@ -504,6 +508,7 @@ impl CorrelatedStand {
             wobble_rad: rng.uniform01() * Self::MAX_WOBBLE_DEG.to_radians(),
             wobble_phase: rng.uniform01() * std::f64::consts::TAU,
             offsets: Default::default(),
+            applied: true,
         }
     }
 
@@ -637,11 +642,14 @@ pub fn simulate_with(
     for (station, &commanded) in stations.iter().enumerate() {
         let (reference, mut truth) = turntable.position(commanded, rng);
         if let Some(stand) = correlated.as_deref_mut() {
-            let tilted = Attitude {
-                inclination: truth.inclination + stand.inclination_error(reference, rng),
-                toolface: truth.toolface,
-            };
-            truth = Attitude::from_gravity(&tilted.gravity());
+            let error = stand.inclination_error(reference, rng);
+            if stand.applied {
+                let tilted = Attitude {
+                    inclination: truth.inclination + error,
+                    toolface: truth.toolface,
+                };
+                truth = Attitude::from_gravity(&tilted.gravity());
+            }
         }
         for _ in 0..samples_per_station {
             let accel_g = sensor.sample(&truth.gravity(), rng);
