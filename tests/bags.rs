@@ -365,3 +365,37 @@ fn careless_bag_use_is_refused_and_killed_runs_leave_nothing() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(std::fs::read(d.join("fit.csv")).unwrap(), before);
 }
+
+/// A bag's stand references carry no accuracy: `simulate --bag` says what
+/// to give `fit` for the bag, and with it the bag's calibration declares
+/// what the CSV's does.
+#[test]
+fn simulate_says_what_stand_accuracy_a_bag_needs() {
+    let d = common::tmp("bag_stand");
+    let plan = format!("{ROOT}/params/short_plan.yaml");
+    let args = ["simulate", "--family", "c", "--seed", "2", "--plan", &plan];
+    let o = tiltcal(&[&args[..], &["--output-dir", s(&d), "--bag"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = stderr(&o);
+    let flag = said
+        .split("--stand-accuracy-deg ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no flag in: {said}"));
+    assert_eq!(flag.split(',').count(), 4, "{said}");
+    fit(s(&d.join("fit.csv")), &d.join("cal.yaml"));
+    let from_bag = d.join("bag.yaml");
+    let bag = d.join("fit_bag");
+    let o = tiltcal(&[
+        "fit",
+        "--input",
+        s(&bag),
+        "--output",
+        s(&from_bag),
+        "--stand-accuracy-deg",
+        flag,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let declared = |p: &Path| calfile::load(s(p)).unwrap().record.stand_accuracy_deg;
+    assert_eq!(declared(&from_bag), declared(&d.join("cal.yaml")));
+}

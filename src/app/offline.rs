@@ -596,6 +596,17 @@ pub fn bags_absent(dir: &Path, (seconds, rate_hz): (f64, f64)) -> Result<(), App
     Ok(())
 }
 
+/// What the stand says of itself, which travels with its rows: the plan's
+/// statement, else the simulated stand's own (0 on an ideal one).
+fn declared_stand(plan: &Plan, turntable: Turntable, model: &ErrorModel) -> StandAccuracy {
+    match turntable {
+        Turntable::Ideal => StandAccuracy::EXACT,
+        Turntable::Real { .. } => plan
+            .stand_accuracy()
+            .unwrap_or_else(|| turntable.declared_accuracy(model)),
+    }
+}
+
 /// `tiltcal simulate --bag`: DIR/fit_bag and DIR/test_bag, the rows of
 /// fit.csv and test.csv as bags (the same seed gives the same samples).
 pub fn simulate_bags(
@@ -624,6 +635,20 @@ pub fn simulate_bags(
         display(&dir.join("fit_bag")),
         display(&dir.join("test_bag"))
     );
+    // A bag's stand references carry no accuracy; fit.csv's first line does.
+    let declared = declared_stand(&plan_data, turntable, model);
+    if declared != StandAccuracy::from_degrees(StandAccuracy::DEFAULT_DEG) {
+        eprintln!(
+            "tiltcal: note: fit_bag carries no stand accuracy, and `fit` takes the default for \
+             it; fit it with --stand-accuracy-deg {} as fit.csv declares",
+            declared
+                .declared_degrees()
+                .iter()
+                .map(|d| format!("{d}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
     if stream_seconds > 0.0 {
         let mut rng = crate::sim::rng::Rng::new(seed ^ 0x5eed);
         let n = super::bags::write_stream_bag(
@@ -671,14 +696,7 @@ pub fn simulate(
         source,
     })?;
     let run = experiment::simulate_run(&plan_data, model, turntable, seed);
-    // What the stand says of itself travels with its rows: the plan's
-    // statement, else the simulated stand's own (0 on an ideal one).
-    let declared = match turntable {
-        Turntable::Ideal => StandAccuracy::EXACT,
-        Turntable::Real { .. } => plan_data
-            .stand_accuracy()
-            .unwrap_or_else(|| turntable.declared_accuracy(model)),
-    };
+    let declared = declared_stand(&plan_data, turntable, model);
     if declared.has_shared_errors() && run.stand.is_none() {
         eprintln!(
             "tiltcal: warning: the plan declares errors the stand's stations share, which \
