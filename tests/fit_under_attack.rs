@@ -9,7 +9,7 @@ use tiltcal::core::stations::StandAccuracy;
 use tiltcal::eval::bounds::FULL;
 use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run, simulate_run_with, test_rows};
+use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 /// The band of `cal` at `deg` (as the plan writes it).
@@ -204,10 +204,13 @@ fn tool_face_harmonics_are_not_extrapolated_past_the_bands() {
         1,
     );
     let plan = Plan::from_yaml("near_vertical.yaml", &near_vertical).unwrap();
-    let model = ErrorModel::family(tiltcal::sim::Family::C, None);
+    let model = ErrorModel {
+        independent_stand: true,
+        ..ErrorModel::family(tiltcal::sim::Family::C, None)
+    };
     // The stand's errors each station's own: where they are shared, a
     // wobble of the tool-face axis is (`a_wobbling_stand_...`).
-    let sim = simulate_run_with(&plan, &model, Turntable::REAL, 4, false);
+    let sim = simulate_run(&plan, &model, Turntable::REAL, 4);
     let (cal, with, without) = with_and_without_harmonics(&sim);
     let tumble = cal.record.tumble.as_ref().expect("a tumble series");
     assert!(tumble.periodic.is_some(), "harmonics kept near vertical");

@@ -171,7 +171,7 @@ fn a_position_visited_again_does_not_inflate_the_noise() {
 fn declared_shared_stand_errors_make_the_inclination_sigmas_honest() {
     let model = ErrorModel::family(Family::C, None);
     let declared = FitOptions {
-        stand_accuracy: Turntable::REAL.declared_accuracy(&ErrorModel::family(Family::C, None)),
+        stand_accuracy: Turntable::REAL.declared_accuracy(&model),
         ..FitOptions::default()
     };
     let undeclared = FitOptions {

@@ -8,7 +8,7 @@ use tiltcal::core::fit::{FitOptions, fit};
 use tiltcal::eval::baseline::LinearBaseline;
 use tiltcal::eval::evaluate::{Evaluation, Method, evaluate};
 use tiltcal::io::plan::Plan;
-use tiltcal::sim::experiment::{fit_rows, simulate_run, simulate_run_with, test_rows};
+use tiltcal::sim::experiment::{fit_rows, simulate_run, test_rows};
 use tiltcal::sim::{ErrorModel, Turntable};
 
 fn plan() -> Plan {
@@ -164,10 +164,13 @@ fn tool_face_harmonics_hold_on_a_real_stand_where_its_errors_bend_the_band_fits(
     // the floor on 8 seeds, README), fitted jointly with the bands' corrections
     // 1.02-1.06 (since 2026-12-18 they are fitted with the series instead).
     let plan = plan();
-    let model = ErrorModel::family(tiltcal::sim::Family::C, None);
+    let model = ErrorModel {
+        independent_stand: true,
+        ..ErrorModel::family(tiltcal::sim::Family::C, None)
+    };
     let (mut full, mut without) = (Evaluation::default(), Evaluation::default());
     for seed in 0..3 {
-        let run = simulate_run_with(&plan, &model, Turntable::REAL, seed, false);
+        let run = simulate_run(&plan, &model, Turntable::REAL, seed);
         let (fit_set, test_set) = (run.fit, run.test);
         let options = FitOptions {
             stand_accuracy: Turntable::REAL.accuracy(),

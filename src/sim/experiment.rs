@@ -16,24 +16,13 @@ pub struct SimulatedRun {
     pub test: Vec<SimSample>,
 }
 
+/// One seed's fit and test runs; family (c)'s stand shares its errors
+/// unless `model.independent_stand`.
 pub fn simulate_run(
     plan: &Plan,
     model: &ErrorModel,
     turntable: Turntable,
     seed: u64,
-) -> SimulatedRun {
-    simulate_run_with(plan, model, turntable, seed, true)
-}
-
-/// As `simulate_run`; without `shared_stand_errors` family (c)'s stand
-/// errs at each station on its own, as (a)'s and (b)'s (the sensor is the
-/// same seed's).
-pub fn simulate_run_with(
-    plan: &Plan,
-    model: &ErrorModel,
-    turntable: Turntable,
-    seed: u64,
-    shared_stand_errors: bool,
 ) -> SimulatedRun {
     let mut rng = Rng::new(seed);
     let sensor = SensorTruth::draw(model, &mut rng);
@@ -44,7 +33,7 @@ pub fn simulate_run_with(
     // the samples' noise stay the seed's: an independent stand is the same
     // run without them.
     if let Some(s) = stand.as_mut() {
-        s.applied = shared_stand_errors && !model.independent_stand;
+        s.applied = !model.independent_stand;
     }
     let fit = sim::simulate_with(
         &sensor,

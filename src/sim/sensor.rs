@@ -169,7 +169,7 @@ impl ErrorModel {
     /// stations share (family (c) on a real stand, unless its stand is
     /// independent).
     pub fn correlated_stand(&self, accuracy: StandAccuracy) -> bool {
-        self.family.correlated_stand(accuracy) && !self.independent_stand
+        crate::sim::exact::Form::of(self).shared_errors(accuracy)
     }
 }
 
