@@ -650,8 +650,12 @@ fn normal_equations(
         if let Some(&k) = keys.get(&stations::angle_key(s.reference.inclination)) {
             let (along_i, _) = s.reference.tangents();
             for (row, out) in rows.iter_mut().enumerate() {
+                // The sums take one column per key: the others are zeros,
+                // which would add nothing (and cost two thirds of the time).
                 for (m, z) in rough.row(k).iter().enumerate() {
-                    out.push((columns.offsets + m, -along_i[row] * z));
+                    if *z != 0.0 {
+                        out.push((columns.offsets + m, -along_i[row] * z));
+                    }
                 }
             }
         }
