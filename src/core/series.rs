@@ -322,16 +322,42 @@ fn posterior(
     }
     let cholesky = sub.cholesky()?;
     let mean = cholesky.solve(&rhs);
-    // diag (L Lᵀ)⁻¹ = the squared column norms of L⁻¹.
-    let inverse_factor = cholesky
-        .l_dirty()
-        .solve_lower_triangular(&DMatrix::identity(size, size))?;
-    let variance = (0..size)
-        .map(|c| inverse_factor.column(c).norm_squared())
-        .collect();
+    let variance = inverse_diagonal(cholesky.l_dirty())?;
+    debug_assert_eq!(variance.len(), size);
     mean.iter()
         .all(|v| v.is_finite())
         .then_some((mean, variance))
+}
+
+/// `diag (L Lᵀ)⁻¹`, the squared norms of the columns of `L⁻¹`, from the
+/// lower triangle of `l` (the upper one is not read). Column `c` of `L⁻¹`
+/// is zero above row `c`, so it is solved from row `c` down: half the work
+/// of a triangular solve of the identity, with the same values. `None`
+/// where a pivot is 0.
+pub fn inverse_diagonal(l: &DMatrix<f64>) -> Option<Vec<f64>> {
+    let n = l.nrows();
+    let factor = l.as_slice();
+    let mut column: DVector<f64> = DVector::zeros(n);
+    (0..n)
+        .map(|c| {
+            column.fill(0.0);
+            column[c] = 1.0;
+            for i in c..n {
+                // Column-major: the factor's column i is contiguous.
+                let below = &factor[i * n + i..(i + 1) * n];
+                if below[0] == 0.0 {
+                    return None;
+                }
+                let (done, rest) = column.as_mut_slice().split_at_mut(i + 1);
+                let x = done[i] / below[0];
+                done[i] = x;
+                for (value, l_ki) in rest.iter_mut().zip(&below[1..]) {
+                    *value += -x * l_ki;
+                }
+            }
+            Some(column.norm_squared())
+        })
+        .collect()
 }
 
 /// The Cholesky factor of normal equations; `None` where singular or so
@@ -424,6 +450,24 @@ pub fn piecewise_linear<const N: usize>(knots: &[f64], values: &[[f64; N]], x: f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inverse_diagonal_is_the_diagonal_of_the_inverse() {
+        // A well-mixed symmetric positive definite matrix, not diagonal.
+        let n = 7;
+        let a = DMatrix::from_fn(n, n, |i, j| ((i * 3 + j * 5) % 11) as f64 - 5.0);
+        let normal = &a * a.transpose() + DMatrix::identity(n, n);
+        let cholesky = normal.clone().cholesky().unwrap();
+        let diagonal = inverse_diagonal(cholesky.l_dirty()).unwrap();
+        let inverse = normal.try_inverse().unwrap();
+        for (k, value) in diagonal.iter().enumerate() {
+            assert!((value - inverse[(k, k)]).abs() < 1e-12 * inverse[(k, k)].abs().max(1.0));
+        }
+        // A zero pivot is refused, not divided by.
+        let mut singular = cholesky.l();
+        singular[(3, 3)] = 0.0;
+        assert!(inverse_diagonal(&singular).is_none());
+    }
 
     #[test]
     fn basis_recursion_matches_trig_and_station_series_recover_a_series() {

@@ -481,19 +481,14 @@ fn with_relevance(
     }
     for _ in 0..RELEVANCE_STEPS {
         fit = system.solve(&precision)?;
-        // Σ_kk = |L⁻¹ e_k|² with N = L Lᵀ: a triangular inverse, a sixth
-        // of the work of the whole of N⁻¹.
-        let n = fit.x.len();
-        let l_inverse = fit
-            .factor
-            .l()
-            .solve_lower_triangular(&DMatrix::identity(n, n))?;
+        // Σ_kk with N = L Lᵀ.
+        let variances = series::inverse_diagonal(fit.factor.l_dirty())?;
         let mut change: f64 = 0.0;
         for k in relevant_columns(columns) {
             if precision[k] >= pruned {
                 continue;
             }
-            let variance = l_inverse.column(k).norm_squared();
+            let variance = variances[k];
             let gamma = (1.0 - precision[k] * variance).max(0.0);
             let next = if gamma < 1e-3 {
                 pruned
