@@ -56,13 +56,75 @@ impl Attitude {
         // The root is taken while the tool face's atan2 runs, which does
         // not wait for it.
         let radial = (g.x * g.x + g.y * g.y).sqrt();
-        let toolface = wrap_toolface(g.y.atan2(g.x));
+        let toolface = wrap_toolface(atan2(g.y, g.x));
         Self {
-            inclination: radial.atan2(-g.z),
+            inclination: atan2(radial, -g.z),
             toolface,
         }
     }
 }
+
+/// `y.atan2(x)`, inlined: the library's call was a third of the live path
+/// (`perf`), two per sample. One division and a polynomial, whose chain
+/// the two calls of a sample run side by side. Within 2 ulp of the
+/// library's over the plane (`tests`), the library's own where either
+/// input is zero, infinite or NaN.
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let (low, high) = if swap { (ax, ay) } else { (ay, ax) };
+    // Zero, infinite or NaN (a NaN fails both comparisons or stays NaN).
+    if !(high > 0.0 && high < f64::INFINITY) {
+        return y.atan2(x);
+    }
+    // atan(low/high) on [0, 1]; above tan(π/8) as π/4 + atan((l-h)/(l+h)),
+    // so that the polynomial only needs |a| ≤ √2 - 1.
+    let reduce = low > (std::f64::consts::SQRT_2 - 1.0) * high;
+    let (a, offset) = if reduce {
+        ((low - high) / (low + high), FRAC_PI_4)
+    } else {
+        (low / high, 0.0)
+    };
+    let t = a * a;
+    // atan(a) = a (1 + t P(t)): P interpolated at Chebyshev nodes of
+    // [0, 3 - 2√2], 2.8e-18 from atan there; evaluated by Estrin's scheme,
+    // whose products are independent.
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let p01 = ATAN_P[1] * t + ATAN_P[0];
+    let p23 = ATAN_P[3] * t + ATAN_P[2];
+    let p45 = ATAN_P[5] * t + ATAN_P[4];
+    let p67 = ATAN_P[7] * t + ATAN_P[6];
+    let p89 = ATAN_P[9] * t + ATAN_P[8];
+    let p03 = p23 * t2 + p01;
+    let p47 = p67 * t2 + p45;
+    let p8 = ATAN_P[10] * t2 + p89;
+    let p = (p8 * t4 + p47) * t4 + p03;
+    let mut angle = offset + (a + a * t * p);
+    if swap {
+        angle = FRAC_PI_2 - angle;
+    }
+    if x.is_sign_negative() {
+        angle = PI - angle;
+    }
+    angle.copysign(y)
+}
+
+const ATAN_P: [f64; 11] = [
+    -0.333_333_333_333_333_3,
+    0.199_999_999_999_955_2,
+    -0.142_857_142_846_665_42,
+    0.111_111_110_152_563_61,
+    -0.090_909_045_781_239_03,
+    0.076_921_831_908_260_87,
+    -0.066_645_114_473_819_48,
+    0.058_581_489_128_022_1,
+    -0.050_854_497_379_402_6,
+    0.039_231_658_295_587_19,
+    -0.019_176_887_119_062_26,
+];
 
 /// Maps any angle to [0, 2π). The common case (an `atan2` result) takes
 /// one comparison; `rem_euclid` (an fmod) only for the rest. A tiny negative
@@ -96,6 +158,81 @@ mod tests {
                 let b = Attitude::from_gravity(&(a.gravity() * 9.8));
                 assert!((a.inclination - b.inclination).abs() < 1e-12);
                 assert!(angle_difference(a.toolface, b.toolface).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Units in the last place between two angles of the same sign.
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0;
+        }
+        assert_eq!(
+            a.is_sign_negative(),
+            b.is_sign_negative(),
+            "{a} against {b}"
+        );
+        a.to_bits().abs_diff(b.to_bits())
+    }
+
+    #[test]
+    fn atan2_is_the_librarys_within_two_ulp() {
+        // Directions over the whole turn, finely near the axes and the
+        // diagonals (where the reduction switches), at magnitudes from
+        // subnormal to near overflow.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0;
+        for k in 0..400_000 {
+            let angle = match k % 4 {
+                0 => next() * TAU,
+                1 => (next() - 0.5) * 1e-6 + (k % 8) as f64 * std::f64::consts::FRAC_PI_4,
+                2 => (next() - 0.5) * 1e-12 + (k % 16) as f64 * std::f64::consts::FRAC_PI_8,
+                _ => (next() - 0.5) * 1e-300,
+            };
+            let magnitude = 10f64.powf(next() * 600.0 - 300.0);
+            let (y, x) = (angle.sin() * magnitude, angle.cos() * magnitude);
+            let (ours, library) = (atan2(y, x), y.atan2(x));
+            let u = ulps(ours, library);
+            assert!(
+                u <= 2,
+                "atan2({y:e}, {x:e}) = {ours:e}, the library's {library:e}"
+            );
+            worst = worst.max(u);
+        }
+        assert!(worst > 0, "the test would not see a difference");
+        for y in [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            5e-324,
+        ] {
+            for x in [
+                0.0,
+                -0.0,
+                1.0,
+                -1.0,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NAN,
+                -5e-324,
+            ] {
+                let (ours, library) = (atan2(y, x), y.atan2(x));
+                assert!(
+                    ours.to_bits() == library.to_bits()
+                        || ulps(ours, library) <= 2
+                        || (ours.is_nan() && library.is_nan()),
+                    "atan2({y}, {x}) = {ours}, the library's {library}"
+                );
             }
         }
     }
