@@ -1400,11 +1400,16 @@ pub fn series_stage(
         return None;
     };
     let all: Vec<&SeriesInput> = inputs.iter().collect();
+    let here: Vec<Correction> = inputs
+        .iter()
+        .map(|input| series_at(&coefficients, input.inclination))
+        .collect();
     let mut record = interpolant(coefficients, &all, harmonics);
     record.cross_validation = scores;
-    for (residual, input) in record.band_residuals.iter_mut().zip(&inputs) {
+    for ((residual, input), series_here) in record.band_residuals.iter_mut().zip(&inputs).zip(&here)
+    {
         let band = &mut bands[input.band];
-        let blend = match own_weight(g, band, &sums, input.band, harmonics) {
+        let blend = match own_weight(g, band, &sums, input.band, harmonics, series_here) {
             Ok(blend) => blend,
             Err(why) => {
                 band.notes.extend(why);
@@ -1416,6 +1421,8 @@ pub fn series_stage(
             for (v, own) in residual.iter_mut().zip(input.values) {
                 *v -= own;
             }
+        } else if let Some((delta, tilt)) = blend.tilt.zip(unit_tilt(input.inclination)) {
+            *residual = tilt.to_array().map(|v| delta * v);
         } else {
             for v in residual.iter_mut() {
                 *v *= blend.alpha;
@@ -1616,7 +1623,12 @@ fn last_band_weight(bands: &[BandFit], series: &TumbleRecord) -> f64 {
             off(a).total_cmp(&off(b))
         })
         .and_then(|b| b.validation.as_ref()?.blend.as_ref())
-        .map_or(1.0, |blend| if blend.efpf { 1.0 } else { blend.alpha })
+        .map_or(1.0, |blend| match blend.tilt {
+            // A tilt fitted to what the series leaves moves with it.
+            Some(_) => 0.0,
+            None if blend.efpf => 1.0,
+            None => blend.alpha,
+        })
 }
 
 /// Bands further apart than this (degrees of inclination) leave the
@@ -2119,15 +2131,46 @@ fn candidate_order(
         }
         judged.push(format!("{rival} {score:.3} (standard error {se:.4})"));
     }
-    let note = format!(
+    let mut note = format!(
         "tool-face harmonics: the second-order prior ({prior_text}) is kept, held out \
          {prior_score:.3}: no rival beats it by {PRIOR_DISPLACED_Z} standard errors ({})",
         judged.join(", ")
     );
-    order.retain(|&b| b != prior);
-    order.insert(0, prior);
-    (order, Some((prior, note)))
+    // The same terms on the tool axis too: a product of the transverse
+    // components on the z sensor (`K_po a_x a_y`) is as second-order as
+    // any; two numbers more, nested in the prior, need a standard error.
+    let mut kept = prior;
+    let axial = periodic::Counts {
+        axial: true,
+        ..periodic::Counts::SECOND_ORDER
+    };
+    if let Some(on_axis) = scores
+        .iter()
+        .position(|s| s.0 == periodic::Envelope::Vanishing && s.1 == axial)
+    {
+        let shares = inputs.shares(Some(&folds_of[on_axis]));
+        let se = paired_standard_error(&shares, &prior_shares, &blocks) * without;
+        let gain = prior_score - scores[on_axis].2;
+        if gain.is_finite() && se.is_finite() && gain > PRIOR_AXIAL_Z * se {
+            note.push_str(&format!(
+                "; on the tool axis too ({:.3}): better by {gain:.4}, {PRIOR_AXIAL_Z} standard \
+                 error being {:.4}",
+                scores[on_axis].2,
+                PRIOR_AXIAL_Z * se
+            ));
+            kept = on_axis;
+        }
+    }
+    order.retain(|&b| b != kept);
+    order.insert(0, kept);
+    (order, Some((kept, note)))
 }
+
+/// How many standard errors of the paired held-out difference the
+/// second-order prior on every axis must gain over the prior off the tool
+/// axis to be kept instead: nested, two numbers more, one standard error
+/// (as `MOST_HARMONICS_Z`).
+pub const PRIOR_AXIAL_Z: f64 = 1.0;
 
 /// A candidate's held-out score over the tumble's without harmonics, per
 /// band, averaged over bands: every band counts alike, so that the many
@@ -2336,6 +2379,7 @@ fn own_weight(
     sums: &SeriesSums,
     index: usize,
     harmonics: usize,
+    series_here: &Correction,
 ) -> Result<Blend, Option<String>> {
     let tv = band.validation.as_ref().ok_or(None)?;
     // Where the references are declared weaker than EF+PF's direction, the
@@ -2383,12 +2427,65 @@ fn own_weight(
     if g.references_share_offsets {
         return Ok(blend_of(g, band, tv, pairs, 0.0));
     }
+    let alpha = held_out_weight(g, &pairs, test, OWN_FIT_Z2).ok_or(None)?;
+    let own = blend_of(g, band, tv, pairs.clone(), alpha);
+    // The band's mean tilt over the series: one number where the own fit
+    // has nine, so that a band whose references all lean one way against
+    // the series is taken where the nine numbers' noise would hide it.
+    let Some(tilt) = unit_tilt(band.tumble.inclination) else {
+        return Ok(own);
+    };
+    let tilted: Vec<_> = pairs
+        .iter()
+        .map(|&(k, from_series, _)| {
+            let others = band
+                .tumble
+                .stations
+                .iter()
+                .copied()
+                .filter(|&i| fold_of(g.stations[i].reference.toolface) != k);
+            let delta = band_tilt(g, others, &from_series, &tilt);
+            let along =
+                std::array::from_fn(|q| from_series.to_array()[q] + delta * tilt.to_array()[q]);
+            (k, from_series, Correction::from_array(&along))
+        })
+        .collect();
+    let Some(beta) = held_out_weight(g, &tilted, test, TILT_Z2) else {
+        return Ok(own);
+    };
+    let by_tilt = blend_of(g, band, tv, tilted, beta);
+    if by_tilt.efpf || by_tilt.sums.score >= own.sums.score {
+        return Ok(own);
+    }
+    let delta = band_tilt(g, band.tumble.stations.iter().copied(), series_here, &tilt);
+    Ok(Blend {
+        tilt: Some(beta * delta),
+        ..by_tilt
+    })
+}
+
+/// How far out of its standard error (squared) the held-out blocks must
+/// find a weight on a band's mean tilt over the series before the blend
+/// takes any: 2 standard errors. One number, orthogonal to every tool-face
+/// pattern, has none of the own fit's reasons for more (`OWN_FIT_Z2`).
+const TILT_Z2: f64 = 4.0;
+
+/// The weight `w` on each block's `(series, candidate)` that minimises the
+/// held-out score of `s + w (candidate - s)` over the blocks' stations
+/// (`test(k)`), shrunk by the positive part of `1 - threshold/z²`, in
+/// [0, 1]; `None` where the blocks hold nothing to weigh.
+fn held_out_weight<I: Iterator<Item = usize>>(
+    g: &GlobalStage,
+    pairs: &[(usize, Correction, Correction)],
+    test: impl Fn(usize) -> I,
+    threshold: f64,
+) -> Option<f64> {
     let (mut num, mut den, mut series_sq, mut terms) = (0.0, 0.0, 0.0, 0usize);
-    for &(k, from_series, own) in &pairs {
+    for &(k, from_series, candidate) in pairs {
         for i in test(k) {
             let first = g.corrected[i];
             let p_s = from_series.apply(&first);
-            let d = own.apply(&first) - p_s;
+            let d = candidate.apply(&first) - p_s;
             let r0 = p_s - g.references[i];
             let (e_i, e_t) = g.stations[i].reference.tangents();
             let (vi, vt) = g.tangential_variances[i];
@@ -2399,19 +2496,54 @@ fn own_weight(
         }
     }
     if den <= 0.0 || terms < 2 {
-        return Err(None);
+        return None;
     }
-    // α is itself estimated from the held-out stations: z² is how far it
-    // stands out of its own standard error, with the residual's scatter
-    // measured rather than assumed. It is shrunk by the positive part of
-    // 1 - OWN_FIT_Z2/z², so that a weight the blocks cannot tell from 0
-    // adds the band's stand errors back no more than its evidence says.
+    // The weight is itself estimated from the held-out stations: z² is how
+    // far it stands out of its own standard error, with the residual's
+    // scatter measured rather than assumed. The shrink makes a weight the
+    // blocks cannot tell from 0 add the band's stand errors back no more
+    // than its evidence says.
     let fitted = num / den;
     let scatter = ((series_sq - num * num / den) / (terms - 1) as f64).max(f64::MIN_POSITIVE);
     let z2 = fitted * fitted * den / scatter;
-    let shrink = (1.0 - OWN_FIT_Z2 / z2).max(0.0);
-    let alpha = (fitted * shrink).clamp(0.0, 1.0);
-    Ok(blend_of(g, band, tv, pairs, alpha))
+    let shrink = (1.0 - threshold / z2).max(0.0);
+    Some((fitted * shrink).clamp(0.0, 1.0))
+}
+
+/// A tilt of 1 (radian) about the tool-face axis at a band of
+/// `inclination` as a correction of the band's EF+PF output: gravity
+/// moved along `∂G/∂I = (cos I cos T, cos I sin T, sin I)`, the radial
+/// part by `cot I` on the transverse axes and the axial by `m_z = sin I`,
+/// which keeps |G|. `None` within `NEAR_BAND_DEG` of vertical or upside
+/// down, where the radial part has no direction to scale.
+fn unit_tilt(inclination: f64) -> Option<Correction> {
+    let (sin_i, cos_i) = inclination.sin_cos();
+    (sin_i > NEAR_BAND_DEG.to_radians().sin()).then(|| {
+        let radial = cos_i / sin_i;
+        Correction::from_array(&[radial, 0.0, 0.0, radial, 0.0, 0.0, 0.0, 0.0, sin_i])
+    })
+}
+
+/// The tilt (radians, as `unit_tilt` scales it) that best takes the
+/// residuals of `stations` after `series`, each weighted by its stated
+/// variances along inclination and tool face.
+fn band_tilt(
+    g: &GlobalStage,
+    stations: impl Iterator<Item = usize>,
+    series: &Correction,
+    tilt: &Correction,
+) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in stations {
+        let first = g.corrected[i];
+        let r0 = series.apply(&first) - g.references[i];
+        let d = tilt.apply(&first) - first;
+        let (e_i, e_t) = g.stations[i].reference.tangents();
+        let (vi, vt) = g.tangential_variances[i];
+        num -= e_i.dot(&r0) * e_i.dot(&d) / vi + e_t.dot(&r0) * e_t.dot(&d) / vt;
+        den += e_i.dot(&d).powi(2) / vi + e_t.dot(&d).powi(2) / vt;
+    }
+    if den > 0.0 { num / den } else { 0.0 }
 }
 
 /// The blend of `weight` on each block of `pairs` (block, series, own
@@ -2426,6 +2558,7 @@ fn blend_of(
     let mut blend = Blend {
         alpha,
         efpf: false,
+        tilt: None,
         sums: HeldOutSums::default(),
         held_out: Vec::new(),
     };
@@ -2447,6 +2580,7 @@ fn blend_of(
         blend = Blend {
             alpha: 1.0,
             efpf: true,
+            tilt: None,
             sums: tv.efpf,
             held_out: blend
                 .held_out
@@ -2465,6 +2599,10 @@ pub struct Blend {
     pub alpha: f64,
     /// The band passes through EF+PF instead (no blend beat it).
     pub efpf: bool,
+    /// Instead of its own fit, the band takes its mean tilt over the
+    /// series (radians, `unit_tilt`'s scale; `alpha` its weight, which
+    /// this includes) where that validates better.
+    pub tilt: Option<f64>,
     /// The blend's held-out sums.
     pub sums: HeldOutSums,
     /// Each of the band's stations with its held-out prediction: the
@@ -2538,6 +2676,14 @@ fn tumble_text(tv: &TumbleValidation, used: bool, tumble: f64, efpf: f64) -> Str
         Some(b) if b.efpf => format!(
             "neither the band's own fit ({own_score:.3}) nor its blend with the series beats \
              EF+PF ({efpf:.3}): the band passes through EF+PF"
+        ),
+        Some(Blend {
+            tilt: Some(tilt), ..
+        }) => format!(
+            "the tumble (the series across inclination and the band's mean tilt against it, \
+             {:.2} µrad, which its held-out blocks prefer to its own fit, {own_score:.3}) \
+             {verb} EF+PF ({tumble:.3} against {efpf:.3})",
+            tilt * 1e6
         ),
         Some(b) if tv.kept => format!(
             "the tumble (the series across inclination with {:.2} of the band's own fit; the own \
