@@ -67,8 +67,8 @@ impl Attitude {
 /// `y.atan2(x)`, inlined: the library's call was a third of the live path
 /// (`perf`), two per sample. One division and a polynomial, whose chain
 /// the two calls of a sample run side by side. Within 2 ulp of the
-/// library's over the plane (`tests`), the library's own where either
-/// input is zero, infinite or NaN.
+/// library's over the plane (`tests`); the library's own where the larger
+/// of `|x|`, `|y|` is zero, infinite or NaN (a NaN gives NaN either way).
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
