@@ -206,7 +206,7 @@ mod tests {
             worst = worst.max(u);
         }
         assert!(worst > 0, "the test would not see a difference");
-        for y in [
+        let special = [
             0.0,
             -0.0,
             1.0,
@@ -215,17 +215,10 @@ mod tests {
             f64::NEG_INFINITY,
             f64::NAN,
             5e-324,
-        ] {
-            for x in [
-                0.0,
-                -0.0,
-                1.0,
-                -1.0,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NAN,
-                -5e-324,
-            ] {
+            -5e-324,
+        ];
+        for y in special {
+            for x in special {
                 let (ours, library) = (atan2(y, x), y.atan2(x));
                 assert!(
                     ours.to_bits() == library.to_bits()
