@@ -32,6 +32,56 @@ fn calibrated_with(name: &str, simulate: &[&str]) -> PathBuf {
     d
 }
 
+/// Without `--stage` the full pipeline is what the calibration has at each
+/// row, said as a count per stage; only a stage asked for and not reached
+/// is a warning.
+#[test]
+fn correct_warns_only_of_a_stage_asked_for() {
+    let d = calibrated("stages_said");
+    let (cal_path, test_path, out_path) =
+        (d.join("cal.yaml"), d.join("test.csv"), d.join("out.csv"));
+    let run = |stage: Option<&str>| {
+        let mut args = vec![
+            "correct",
+            "--calibration",
+            s(&cal_path),
+            "--input",
+            s(&test_path),
+            "--output",
+            s(&out_path),
+        ];
+        args.extend(stage.iter().flat_map(|n| ["--stage", *n]));
+        let o = tiltcal(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let default = run(None);
+    assert!(!default.contains("warning"), "{default}");
+    let asked = run(Some("balance"));
+    let cal = calfile::load(s(&d.join("cal.yaml"))).unwrap();
+    let rows = std::fs::read_to_string(d.join("test.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    let input =
+        csvio::read_accel_rows("test.csv", std::fs::File::open(d.join("test.csv")).unwrap())
+            .unwrap();
+    let short = input
+        .iter()
+        .filter(|e| cal.correct(e, Stage::Balance).stage < Stage::Balance)
+        .count();
+    assert!(
+        short > 0,
+        "the simulated calibration has balance at every row"
+    );
+    assert!(
+        default.contains("the full pipeline by the calibration's stages")
+            && asked.contains(&format!("warning: {short} of {rows} rows")),
+        "{default}\n{asked}"
+    );
+}
+
 #[test]
 fn fit_then_correct_matches_the_library_row_for_row() {
     let d = calibrated("contract");

@@ -357,6 +357,7 @@ fn correct_csv(
     stage: Option<Stage>,
     variant: Option<BalanceVariant>,
 ) -> Result<(), AppError> {
+    let asked = stage;
     let stage = stage.unwrap_or(if cal.is_reference_free() {
         Stage::EfPf
     } else {
@@ -378,6 +379,7 @@ fn correct_csv(
     // is kept here and the partial output discarded by write_atomic.
     let mut failure: Option<AppError> = None;
     let (mut rows, mut short, mut far) = (0u64, 0u64, 0u64);
+    let mut by_stage = [0u64; 4];
     let written = write_atomic(output, |w| {
         csvio::write_rows(w, &header, std::iter::empty())?;
         let streamed = csvio::for_each_accel_row(&display(input), file, |line, raw| {
@@ -401,6 +403,7 @@ fn correct_csv(
             }
             rows += 1;
             short += u64::from(c.stage < stage);
+            by_stage[c.stage as usize] += 1;
             far += u64::from((c.gravity_g.norm() - 1.0).abs() > 0.5);
             let row = [
                 c.attitude.inclination.to_degrees(),
@@ -432,14 +435,33 @@ fn correct_csv(
         return Err(e);
     }
     written?;
-    if short > 0 {
-        eprintln!(
-            "tiltcal: warning: {short} of {rows} rows corrected only to a lower stage (the calibration lacks `{}` there; see the `stage` column)",
-            stage.name()
-        );
-    }
+    say_stages(asked, stage, rows, short, &by_stage);
     eprintln!("tiltcal: {rows} rows corrected to {}", display(output));
     Ok(())
+}
+
+/// What `correct` reached: without a stage asked for, the full pipeline is
+/// whatever the calibration has at each row, said as a count per stage;
+/// a stage asked for and not reached at `short` of `rows` is a warning.
+fn say_stages(asked: Option<Stage>, stage: Stage, rows: u64, short: u64, by_stage: &[u64; 4]) {
+    match asked {
+        None if short > 0 => {
+            let applied: Vec<String> = Stage::ALL
+                .into_iter()
+                .filter(|&s| by_stage[s as usize] > 0)
+                .map(|s| format!("{} {}", s.name(), by_stage[s as usize]))
+                .collect();
+            eprintln!(
+                "tiltcal: the full pipeline by the calibration's stages: {} rows (see the `stage` column)",
+                applied.join(", ")
+            );
+        }
+        Some(_) if short > 0 => eprintln!(
+            "tiltcal: warning: {short} of {rows} rows corrected only to a lower stage (the calibration lacks `{}` there; see the `stage` column)",
+            stage.name()
+        ),
+        _ => {}
+    }
 }
 
 /// Every method of the evaluation on `test`; with fit rows, the linear baseline too.
