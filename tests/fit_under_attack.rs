@@ -24,6 +24,15 @@ fn band_at(
         .unwrap()
 }
 
+/// The paper plan's two rotation sweeps, as a plan's `fit:` lists them.
+const ROTATION_SWEEPS: &str = "  - name: rotation about x
+    inclinations_deg: {from: 0, to: 180, step: 10}
+    toolfaces_deg: [90, 270]
+  - name: rotation about y
+    inclinations_deg: {from: 0, to: 180, step: 10}
+    toolfaces_deg: [0, 180]
+";
+
 fn plan(name: &str) -> Plan {
     let path = format!("{}/params/{name}", env!("CARGO_MANIFEST_DIR"));
     Plan::from_yaml(&path, &std::fs::read_to_string(&path).unwrap()).unwrap()
@@ -517,24 +526,18 @@ fn a_strong_tool_face_term_is_not_taken_for_references_that_disagree() {
 /// others, and the harmonics cost nothing near vertical.
 #[test]
 fn the_second_order_prior_has_no_standing_where_no_band_reaches_its_tilt() {
-    let text = "
-fit:
-  - name: rotation about x
-    inclinations_deg: {from: 0, to: 180, step: 10}
-    toolfaces_deg: [90, 270]
-  - name: rotation about y
-    inclinations_deg: {from: 0, to: 180, step: 10}
-    toolfaces_deg: [0, 180]
-  - name: tumbles
+    let text = format!(
+        "\nfit:\n{ROTATION_SWEEPS}  - name: tumbles
     inclinations_deg: [1.8, 3.006]
-    toolfaces_deg: {from: 0, to: 355, step: 5}
+    toolfaces_deg: {{from: 0, to: 355, step: 5}}
 samples_per_station: 8
 test:
   - name: near vertical
     inclinations_deg: [1.8, 3.006]
-    toolfaces_deg: {from: 2.5, to: 357.5, step: 10}
-";
-    let plan = Plan::from_yaml("near_vertical_tumbles.yaml", text).unwrap();
+    toolfaces_deg: {{from: 2.5, to: 357.5, step: 10}}
+"
+    );
+    let plan = Plan::from_yaml("near_vertical_tumbles.yaml", &text).unwrap();
     let model = ErrorModel::family(tiltcal::sim::Family::A, None);
     for seed in [0, 2, 3] {
         let sim = simulate_run(&plan, &model, Turntable::REAL, seed);
@@ -876,4 +879,59 @@ fn a_fits_own_misfit_is_not_taken_for_slipped_stations() {
             .any(|n| n.contains("slipped") || n.contains("disagree with the calibration")),
         "{notes:?}"
     );
+}
+
+/// A band next to the tool axis whose neighbour is far: what it leaves of
+/// the series there is mostly a radial scale of `cot I` times a tilt, which
+/// the bands' interpolation carried to every inclination up to the next
+/// band (hostile pass: family (c) seed 10 with a tumble at 0.594° beside
+/// 30.006°, dI at 7.002° 3.85 mdeg against 2.31 for EF+PF). The band keeps
+/// the series, and says so.
+#[test]
+fn a_band_beside_the_axis_keeps_the_series_where_its_neighbour_is_far() {
+    let text = format!(
+        "samples_per_station: 8\nfit:\n{ROTATION_SWEEPS}  - name: rotation about z
+    inclinations_deg: [90]
+    toolfaces_deg: {{from: 0, to: 350, step: 10}}
+  - name: tumbles
+    inclinations_deg: [0.6, 30.006, 89.9, 90, 120, 179, 179.6]
+    toolfaces_deg: {{from: 0, to: 355, step: 5}}
+test:
+  - name: between
+    inclinations_deg: [7.002]
+    toolfaces_deg: {{from: 7.5, to: 357.5, step: 10}}
+"
+    );
+    let plan = Plan::from_yaml("axis_plan.yaml", &text).unwrap();
+    let model = ErrorModel::family(tiltcal::sim::Family::C, None);
+    for seed in [1, 10] {
+        let run = simulate_run(&plan, &model, Turntable::REAL, seed);
+        let options = FitOptions {
+            stand_accuracy: Turntable::REAL.declared_accuracy(&model),
+            ..FitOptions::default()
+        };
+        let cal = fit(&fit_rows(&run.fit), &options).unwrap();
+        let rms = |stage: Stage| {
+            let test = test_rows(&run.test);
+            let sum: f64 = test
+                .iter()
+                .map(|t| {
+                    (cal.correct(&t.accel_g, stage).attitude.inclination - t.truth.inclination)
+                        .powi(2)
+                })
+                .sum();
+            (sum / test.len() as f64).sqrt()
+        };
+        let (full, efpf) = (rms(Stage::Balance), rms(Stage::EfPf));
+        assert!(
+            full < efpf,
+            "seed {seed}: dI at 7.002° {full:e} against EF+PF {efpf:e}"
+        );
+        let first = band_at(&cal, 0.594);
+        assert!(
+            first.notes.iter().any(|n| n.contains("keeps the series")),
+            "seed {seed}: {:?}",
+            first.notes
+        );
+    }
 }

@@ -331,10 +331,12 @@ impl BalanceTable {
     /// are interpolated. Interpolating the matrices instead would mix the
     /// z-column and x/y-column parts of a cell, which only balance each other
     /// at the cell's own inclination.
-    pub fn correction(&self, versine: f64, sin_t: f64, cos_t: f64) -> Vector3<f64> {
+    /// `None` where neither band around the inclination has cells: the
+    /// sample is not corrected by this stage, and says so.
+    pub fn correction(&self, versine: f64, sin_t: f64, cos_t: f64) -> Option<Vector3<f64>> {
         let n = self.knots.len();
         if n == 0 {
-            return Vector3::zeros();
+            return None;
         }
         let (lower, upper, t) = match self.knots.iter().position(|&b| b > versine) {
             Some(0) => (0, 0, 0.0),
@@ -364,11 +366,14 @@ impl BalanceTable {
             let (si, ci) = self.sin_cos[k];
             ds * Vector3::new(si * cos_t, si * sin_t, -ci)
         };
-        if lower == upper {
+        if self.cells[lower].is_none() && self.cells[upper].is_none() {
+            return None;
+        }
+        Some(if lower == upper {
             band(lower)
         } else {
             band(lower) * (1.0 - t) + band(upper) * t
-        }
+        })
     }
 }
 
@@ -376,6 +381,23 @@ impl BalanceTable {
 mod tests {
     use super::*;
     use crate::core::attitude::Attitude;
+
+    /// Where neither band around a sample has cells, the table applies
+    /// nothing and says so; a sample beside a band with cells is corrected.
+    #[test]
+    fn a_table_says_where_it_applies_nothing() {
+        let cells = [Matrix3::identity() * 1e-4; 4];
+        let table = BalanceTable::new(vec![0.1, 0.5, 1.0], vec![Some(cells), None, None]);
+        let at = |i: f64| table.correction(1.0 - i.cos(), 0.3, 0.9_f64.sqrt());
+        assert!(at(0.1).is_some_and(|c| c.norm() > 0.0));
+        assert!(
+            at(0.3).is_some(),
+            "between a band with cells and one without"
+        );
+        assert!(at(0.7).is_none() && at(1.0).is_none() && at(1.5).is_none());
+        let empty = BalanceTable::new(vec![0.1], vec![None]);
+        assert!(empty.correction(0.01, 0.0, 1.0).is_none());
+    }
 
     #[test]
     fn weights_are_continuous_and_exact_at_balance_points() {

@@ -729,23 +729,30 @@ impl Calibration {
         };
         let g = tumble.apply(&first, (cos_i, sin_i), (cos_t, sin_t));
         let table = self.table(variant);
-        if stage < Stage::Balance || !table.any_cells() {
-            return self.finish(
+        // The stage a sample reaches is the one applied to it: a band
+        // without cells passes its samples through at the tumble's.
+        let balance = (stage >= Stage::Balance)
+            .then(|| table.correction(versine, sin_t, cos_t))
+            .flatten();
+        match balance {
+            Some(correction) => {
+                let corrected = g - correction;
+                self.finish(
+                    corrected,
+                    Attitude::from_gravity(&corrected),
+                    versine,
+                    quadrant,
+                    Stage::Balance,
+                )
+            }
+            None => self.finish(
                 g,
                 Attitude::from_gravity(&g),
                 versine,
                 quadrant,
                 Stage::Tumble,
-            );
+            ),
         }
-        let corrected = g - table.correction(versine, sin_t, cos_t);
-        self.finish(
-            corrected,
-            Attitude::from_gravity(&corrected),
-            versine,
-            quadrant,
-            Stage::Balance,
-        )
     }
 
     fn finish(

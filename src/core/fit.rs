@@ -1400,16 +1400,31 @@ pub fn series_stage(
         return None;
     };
     let all: Vec<&SeriesInput> = inputs.iter().collect();
-    let here: Vec<Correction> = inputs
+    let mut knots: Vec<f64> = inputs.iter().map(|input| input.inclination).collect();
+    knots.sort_by(f64::total_cmp);
+    // The series at each band, where what the band leaves of it (its own
+    // fit's or its mean tilt) may be kept.
+    let here: Vec<Option<Correction>> = inputs
         .iter()
-        .map(|input| series_at(&coefficients, input.inclination))
+        .map(|input| {
+            (tilt_spread(&knots, input.inclination) <= MAX_TILT_SPREAD)
+                .then(|| series_at(&coefficients, input.inclination))
+        })
         .collect();
     let mut record = interpolant(coefficients, &all, harmonics);
     record.cross_validation = scores;
     for ((residual, input), series_here) in record.band_residuals.iter_mut().zip(&inputs).zip(&here)
     {
         let band = &mut bands[input.band];
-        let blend = match own_weight(g, band, &sums, input.band, harmonics, series_here) {
+        if series_here.is_none() {
+            band.notes.push(format!(
+                "the band keeps the series: what it leaves of it, near the tool axis mostly a \
+                 radial scale, would reach {:.1} times itself at other inclinations (interpolated \
+                 towards a distant band), more than {MAX_TILT_SPREAD}",
+                tilt_spread(&knots, input.inclination)
+            ));
+        }
+        let blend = match own_weight(g, band, &sums, input.band, harmonics, series_here.as_ref()) {
             Ok(blend) => blend,
             Err(why) => {
                 band.notes.extend(why);
@@ -2373,13 +2388,17 @@ const OWN_FIT_Z2: f64 = 16.0;
 /// taken at the band's inclination) and the blend's held-out sums; where
 /// the band keeps its own fit, why
 /// (`None` where there is nothing to say: no blocks, or nothing to blend).
+/// Or, where it validates better, the series and the band's mean tilt
+/// against it (`unit_tilt`). `series_here`: the series at the band, `None`
+/// where what the band leaves would spread too far (`tilt_spread`), and
+/// the band keeps the series.
 fn own_weight(
     g: &GlobalStage,
     band: &BandFit,
     sums: &SeriesSums,
     index: usize,
     harmonics: usize,
-    series_here: &Correction,
+    series_here: Option<&Correction>,
 ) -> Result<Blend, Option<String>> {
     let tv = band.validation.as_ref().ok_or(None)?;
     // Where the references are declared weaker than EF+PF's direction, the
@@ -2424,6 +2443,11 @@ fn own_weight(
     // fitted across inclinations, cannot take it (probe: family (c) seed
     // 25, 59.994°, 1.19 times the exact form with the band's own fit, 1.05
     // with the series). The band keeps the series.
+    // Nor where what the band leaves would reach far beyond it
+    // (`tilt_spread`): its own numbers there are mostly a radial scale.
+    let Some(series_here) = series_here else {
+        return Ok(blend_of(g, band, tv, pairs, 0.0));
+    };
     if g.references_share_offsets {
         return Ok(blend_of(g, band, tv, pairs, 0.0));
     }
@@ -2523,6 +2547,45 @@ fn unit_tilt(inclination: f64) -> Option<Correction> {
         Correction::from_array(&[radial, 0.0, 0.0, radial, 0.0, 0.0, 0.0, 0.0, sin_i])
     })
 }
+
+/// How far a band's mean tilt, kept as its residual (`unit_tilt`: `cot I`
+/// of the band on the transverse scales), reaches where the live path
+/// interpolates it (linearly in `1 - cos I` to the neighbouring bands,
+/// held past the end ones): the largest `sin I · w(I)` over the band's
+/// `sin I`, `w` the band's weight at I, against the 1 it has at the band.
+/// Near vertical a tilt is a radial scale of `cot I` times it, which a
+/// distant neighbour carries far: a 0.594° band beside 30.006° spreads it
+/// elevenfold at 7°, and 0.01° of references at 179.468° put 0.4° into
+/// dI at 150° (hostile pass). `knots`: every band's inclination, ascending.
+fn tilt_spread(knots: &[f64], inclination: f64) -> f64 {
+    let versine = |i: f64| 1.0 - i.cos();
+    let at = inclination.sin();
+    let below = knots.iter().rev().copied().find(|&k| k < inclination);
+    let above = knots.iter().copied().find(|&k| k > inclination);
+    let mut worst: f64 = 1.0;
+    for (to, neighbour) in [(below, 0.0), (above, std::f64::consts::PI)] {
+        let end = to.unwrap_or(neighbour);
+        for k in 1..=TILT_SPREAD_STEPS {
+            let i = inclination + (end - inclination) * k as f64 / TILT_SPREAD_STEPS as f64;
+            let weight = match to {
+                Some(n) => {
+                    1.0 - (versine(i) - versine(inclination)) / (versine(n) - versine(inclination))
+                }
+                None => 1.0,
+            };
+            worst = worst.max(i.sin().abs() * weight / at);
+        }
+    }
+    worst
+}
+
+/// Points on each side of a band at which `tilt_spread` looks.
+const TILT_SPREAD_STEPS: usize = 64;
+
+/// The most what a band leaves of the series (its own fit's or its mean
+/// tilt) may spread (`tilt_spread`) and be kept; beyond it the band keeps
+/// the series. On the paper plan every band is within 1.3.
+const MAX_TILT_SPREAD: f64 = 2.0;
 
 /// The tilt (radians, as `unit_tilt` scales it) that best takes the
 /// residuals of `stations` after `series`, each weighted by its stated
@@ -3585,6 +3648,27 @@ mod tests {
     use super::*;
     use crate::core::lm::SolverReport;
     use crate::core::tumble::AxisFit;
+
+    /// A band's mean tilt spreads no further than twice its size on the
+    /// paper plan's bands, and far further beside a distant neighbour near
+    /// vertical or upside down.
+    #[test]
+    fn a_tilt_spreads_far_only_from_a_band_near_the_axis() {
+        let rad = |d: &[f64]| d.iter().map(|x: &f64| x.to_radians()).collect::<Vec<f64>>();
+        let paper = rad(&[1.8, 3.006, 4.806, 10.008, 30.006, 59.994, 90.0]);
+        for &b in &paper {
+            let spread = tilt_spread(&paper, b);
+            assert!((1.0..1.3).contains(&spread), "{} {spread}", b.to_degrees());
+        }
+        let near = rad(&[0.594, 30.006, 59.994]);
+        assert!(tilt_spread(&near, near[0]) > 10.0);
+        assert!(tilt_spread(&near, near[1]) < MAX_TILT_SPREAD);
+        let upside = rad(&[30.006, 120.0, 179.468]);
+        assert!(tilt_spread(&upside, upside[2]) > 10.0);
+        // A last band short of 90° holds its tilt's scale up to horizontal.
+        let short = rad(&[1.8, 10.008]);
+        assert!(tilt_spread(&short, short[1]) > MAX_TILT_SPREAD);
+    }
 
     /// The paired standard error comes from the units' scatter, and a
     /// single unit cannot give one.
