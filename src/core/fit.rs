@@ -222,6 +222,20 @@ pub fn global_stage(rows: &[FitRow], stand: StandAccuracy) -> Result<GlobalStage
     if let Some(note) = visits_note(rows, &stations) {
         notes.push(note);
     }
+    let noisy = stations::noisy_stations(&stations);
+    if let Some(&first) = noisy.first() {
+        let s = &stations[first];
+        notes.push(format!(
+            "{} station(s) scatter more than {} times the median station's variance and are left \
+             out of the pooled noise (the first at I {:.3}° T {:.3}°, 1σ {:.3e} g a sample): a \
+             glitched sample, which moves its station's mean too",
+            noisy.len(),
+            stations::NOISY_STATION_VARIANCE,
+            s.reference.inclination.to_degrees(),
+            s.reference.toolface.to_degrees(),
+            (s.spread_g.norm_squared() / 3.0).sqrt()
+        ));
+    }
     for (deg, faces) in stations::short_tumbles(&stations) {
         notes.push(format!(
             "inclination {deg:.3}°: {faces} tool faces, a tumble needs {}: no band there",

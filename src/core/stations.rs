@@ -357,14 +357,47 @@ fn station_of(reference: Attitude, visits: Vec<Vec<Vector3<f64>>>) -> Station {
 }
 
 /// Pooled within-station noise per sample (g), from every station's
-/// spread within its visits; `None` when no station has a spread.
+/// spread within its visits, but those `noisy_stations` names; `None`
+/// when no station has a spread.
 pub fn pooled_noise(stations: &[Station]) -> Option<f64> {
+    let noisy = noisy_stations(stations);
     let (mut sum, mut dof) = (0.0, 0usize);
-    for s in stations {
+    for (i, s) in stations.iter().enumerate() {
+        if noisy.contains(&i) {
+            continue;
+        }
         sum += s.spread_g.norm_squared() * s.spread_dof as f64;
         dof += 3 * s.spread_dof;
     }
     (dof > 0).then(|| (sum / dof as f64).sqrt())
+}
+
+/// A station whose spread (variance per axis) is more than this times the
+/// median station's is not pooled into the noise: one zeroed sample in
+/// 4,352 took the noise 880 times up, and with it every weight and sigma
+/// (hostile pass).
+pub const NOISY_STATION_VARIANCE: f64 = 100.0;
+
+/// The stations (indices) that scatter more than `NOISY_STATION_VARIANCE`
+/// times the median station.
+pub fn noisy_stations(stations: &[Station]) -> Vec<usize> {
+    let variance = |s: &Station| s.spread_g.norm_squared() / 3.0;
+    let mut spread: Vec<f64> = stations
+        .iter()
+        .filter(|s| s.spread_dof > 0)
+        .map(variance)
+        .collect();
+    if spread.len() < 3 {
+        return Vec::new();
+    }
+    spread.sort_by(f64::total_cmp);
+    let median = spread[spread.len() / 2];
+    stations
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.spread_dof > 0 && variance(s) > NOISY_STATION_VARIANCE * median)
+        .map(|(i, _)| i)
+        .collect()
 }
 
 /// Stations on one circle about a tool axis.
@@ -551,6 +584,32 @@ mod tests {
             assert_eq!((s.count, s.spread_dof), (8, 4));
             assert!((s.spread_g.z - 2f64.sqrt() * 1e-6).abs() < 1e-12);
         }
+    }
+
+    /// One glitched sample (a zeroed row) leaves its station out of the
+    /// pooled noise, which stays that of the others.
+    #[test]
+    fn a_glitched_station_is_not_pooled_into_the_noise() {
+        let mut rows = Vec::new();
+        for k in 0..10 {
+            let gravity = Attitude::from_degrees(30.0, k as f64 * 36.0).gravity();
+            for j in 0..4 {
+                let wobble = if j % 2 == 0 { 1e-5 } else { -1e-5 };
+                rows.push(FitRow {
+                    accel_g: gravity + Vector3::new(wobble, wobble, wobble),
+                    reference: Attitude::from_degrees(30.0, k as f64 * 36.0),
+                });
+            }
+        }
+        let clean = pooled_noise(&group_stations(&rows)).unwrap();
+        rows[5].accel_g = Vector3::new(1e-310, 1e-310, 1e-310);
+        let stations = group_stations(&rows);
+        assert_eq!(noisy_stations(&stations), vec![1]);
+        let glitched = pooled_noise(&stations).unwrap();
+        assert!(
+            (glitched - clean).abs() < 1e-12 * clean,
+            "{glitched:e} against {clean:e}"
+        );
     }
 
     #[test]
