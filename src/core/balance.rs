@@ -319,10 +319,6 @@ impl BalanceTable {
         }
     }
 
-    pub fn any_cells(&self) -> bool {
-        self.cells.iter().any(Option::is_some)
-    }
-
     /// The correction to subtract at a first-pass attitude, given as
     /// `1 - cos I₀` and `(sin T₀, cos T₀)` (no trigonometry per sample).
     ///

@@ -173,6 +173,14 @@ impl GlobalStage {
         vi < geometry && vt < geometry
     }
 
+    /// `a · b` of station `i` along the inclination and the tool-face
+    /// directions, each over its stated variance.
+    fn tangential_dot(&self, i: usize, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        let (e_i, e_t) = self.stations[i].reference.tangents();
+        let (vi, vt) = self.tangential_variances[i];
+        e_i.dot(a) * e_i.dot(b) / vi + e_t.dot(a) * e_t.dot(b) / vt
+    }
+
     /// One station's residual `predicted - G_ref` along the inclination and
     /// tool-face directions, each over its stated variance, averaged; and
     /// each square less that variance (g²).
@@ -1416,26 +1424,20 @@ pub fn series_stage(
     let all: Vec<&SeriesInput> = inputs.iter().collect();
     let mut knots: Vec<f64> = inputs.iter().map(|input| input.inclination).collect();
     knots.sort_by(f64::total_cmp);
-    // The series at each band, where what the band leaves of it (its own
-    // fit's or its mean tilt) may be kept.
-    let here: Vec<Option<Correction>> = inputs
-        .iter()
-        .map(|input| {
-            (tilt_spread(&knots, input.inclination) <= MAX_TILT_SPREAD)
-                .then(|| series_at(&coefficients, input.inclination))
-        })
-        .collect();
     let mut record = interpolant(coefficients, &all, harmonics);
     record.cross_validation = scores;
-    for ((residual, input), series_here) in record.band_residuals.iter_mut().zip(&inputs).zip(&here)
-    {
+    for (residual, input) in record.band_residuals.iter_mut().zip(&inputs) {
         let band = &mut bands[input.band];
+        // The series at the band, where what the band leaves of it (its
+        // own fit's or its mean tilt) may be kept.
+        let spread = tilt_spread(&knots, input.inclination);
+        let series_here =
+            (spread <= MAX_TILT_SPREAD).then(|| series_at(&record.coefficients, input.inclination));
         if series_here.is_none() {
             band.notes.push(format!(
                 "the band keeps the series: what it leaves of it, near the tool axis mostly a \
-                 radial scale, would reach {:.1} times itself at other inclinations (interpolated \
-                 towards a distant band), more than {MAX_TILT_SPREAD}",
-                tilt_spread(&knots, input.inclination)
+                 radial scale, would reach {spread:.1} times itself at other inclinations \
+                 (interpolated towards a distant band), more than {MAX_TILT_SPREAD}"
             ));
         }
         let blend = match own_weight(g, band, &sums, input.band, harmonics, series_here.as_ref()) {
@@ -2483,8 +2485,8 @@ fn own_weight(
                 .copied()
                 .filter(|&i| fold_of(g.stations[i].reference.toolface) != k);
             let delta = band_tilt(g, others, &from_series, &tilt);
-            let along =
-                std::array::from_fn(|q| from_series.to_array()[q] + delta * tilt.to_array()[q]);
+            let (series, unit) = (from_series.to_array(), tilt.to_array());
+            let along = std::array::from_fn(|q| series[q] + delta * unit[q]);
             (k, from_series, Correction::from_array(&along))
         })
         .collect();
@@ -2525,11 +2527,9 @@ fn held_out_weight<I: Iterator<Item = usize>>(
             let p_s = from_series.apply(&first);
             let d = candidate.apply(&first) - p_s;
             let r0 = p_s - g.references[i];
-            let (e_i, e_t) = g.stations[i].reference.tangents();
-            let (vi, vt) = g.tangential_variances[i];
-            num -= e_i.dot(&r0) * e_i.dot(&d) / vi + e_t.dot(&r0) * e_t.dot(&d) / vt;
-            den += e_i.dot(&d).powi(2) / vi + e_t.dot(&d).powi(2) / vt;
-            series_sq += e_i.dot(&r0).powi(2) / vi + e_t.dot(&r0).powi(2) / vt;
+            num -= g.tangential_dot(i, &r0, &d);
+            den += g.tangential_dot(i, &d, &d);
+            series_sq += g.tangential_dot(i, &r0, &r0);
             terms += 2;
         }
     }
@@ -2615,10 +2615,8 @@ fn band_tilt(
         let first = g.corrected[i];
         let r0 = series.apply(&first) - g.references[i];
         let d = tilt.apply(&first) - first;
-        let (e_i, e_t) = g.stations[i].reference.tangents();
-        let (vi, vt) = g.tangential_variances[i];
-        num -= e_i.dot(&r0) * e_i.dot(&d) / vi + e_t.dot(&r0) * e_t.dot(&d) / vt;
-        den += e_i.dot(&d).powi(2) / vi + e_t.dot(&d).powi(2) / vt;
+        num -= g.tangential_dot(i, &r0, &d);
+        den += g.tangential_dot(i, &d, &d);
     }
     if den > 0.0 { num / den } else { 0.0 }
 }
